@@ -1,0 +1,60 @@
+"""Solve one problem with one solver and put the answer through the referee: one result row."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from bench.problem import Problem, Solution
+from bench.referee import judge
+from solvers import get_solver
+
+
+def row_from_solution(problem: Problem, sol: Solution, fixture: str) -> dict:
+    params = sol.info.get("params", {})
+    row = {
+        "solver": sol.solver, "fixture": fixture, "grid": params.get("grid"),
+        "nv": params.get("nv"), "kappa": problem.kappa, "tf": problem.tf,
+        "status": sol.status, "message": sol.message,
+        "claimed_cost": _num(sol.claimed_cost), "cost": None, "travel_time": None,
+        "feasible": False, "max_torque_ratio": None, "max_velocity_ratio": None,
+        "repair_scale": None, "compute_s": _num(sol.compute_s), "setup_s": _num(sol.setup_s),
+        "repeats": sol.info.get("repeats"),
+    }
+    for k in ("ref_joint", "criterion_joint", "best_joint", "abs_diff_sums_deg", "joint_costs"):
+        if k in sol.info:
+            row[k] = sol.info[k]
+    if "joint_profiles" in sol.info:  # singh-all: the referee's cost for every reference joint
+        row["joint_costs_verified"] = {
+            j: (_num(judge(problem, sol.s, sd).verified_cost) if sd is not None else None)
+            for j, sd in sol.info["joint_profiles"].items()}
+    if sol.has_profile:
+        v = judge(problem, sol.s, sol.sd)
+        row.update(cost=_num(v.verified_cost), travel_time=_num(v.travel_time),
+                   feasible=bool(v.feasible), max_torque_ratio=_num(v.max_torque_ratio),
+                   max_velocity_ratio=_num(v.max_velocity_ratio),
+                   repair_scale=_num(v.repair_scale))
+        if v.message and not row["message"]:
+            row["message"] = v.message
+        elif v.message:
+            row["message"] += f" | referee: {v.message}"
+    return row
+
+
+def _num(x):
+    if x is None:
+        return None
+    x = float(x)
+    return None if math.isnan(x) else (x if math.isfinite(x) else None)
+
+
+def solve_and_judge(problem: Problem, solver_name: str, fixture: str, repeat: int = 1,
+                    **params) -> tuple[dict, Solution]:
+    solver = get_solver(solver_name)
+    sol = solver.solve(problem, repeat=repeat, **params)
+    return row_from_solution(problem, sol, fixture), sol
+
+
+def profile_arrays(sol: Solution) -> tuple[np.ndarray, np.ndarray] | None:
+    return (sol.s, sol.sd) if sol.has_profile else None

@@ -1,0 +1,158 @@
+"""The referee: one independent judgement of every solver's answer.
+
+A solution is only s'_k at nodes s_k.  The referee rebuilds the time law with constant path
+acceleration on each segment (s'^2 linear in s), samples every segment at Gauss-Legendre points *in
+time* (so the 1/s' singularity at rest never enters a quadrature) plus both ends, evaluates the
+exact path dynamics there, and reports time, cost and the worst limit ratios.
+
+An infeasible profile is repaired by the largest uniform speed scale lam <= 1 (s' -> lam s').
+Under that scale tau = lam^2 (m s'' + c s'^2) + g and q_dot = lam q' s', so for every sample
+the admissible lam^2 form an interval [0, lam_i^2] as long as gravity alone is within limits; lam is
+their minimum, computed in closed form (the bisection of the issue, done exactly).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from bench.problem import BREAK_EPS, Problem
+
+TOL = 1e-3  # a ratio up to 1 + TOL counts as within limits
+
+
+@dataclass
+class Verdict:
+    travel_time: float
+    cost: float  # J of the profile as given
+    max_torque_ratio: float
+    max_velocity_ratio: float
+    feasible: bool
+    repair_scale: float  # 1.0 when no repair was needed; 0.0 when no scale helps
+    repaired_cost: float  # J after repair (== cost when feasible)
+    repaired_time: float
+    rest_to_rest: bool
+    message: str = ""
+
+    @property
+    def verified_cost(self) -> float:
+        return self.cost if self.feasible else self.repaired_cost
+
+    def as_dict(self) -> dict:
+        d = asdict(self)
+        d["verified_cost"] = self.verified_cost
+        return d
+
+
+@dataclass
+class Samples:
+    """The referee's dense reconstruction of a profile."""
+
+    t: np.ndarray  # time at every sample (N_samples,)
+    s: np.ndarray
+    sd: np.ndarray
+    sdd: np.ndarray
+    tau: np.ndarray  # (N_samples, n)
+    qd: np.ndarray  # joint velocities (N_samples, n)
+    weights: np.ndarray  # quadrature weights in time (zero at segment ends)
+    x: np.ndarray  # tau - g: the part that scales with lam^2
+    g: np.ndarray
+
+
+def _segment_times(s, sd):
+    ds = np.diff(s)
+    den = sd[:-1] + sd[1:]
+    with np.errstate(divide="ignore"):
+        return np.where(den > 0, 2 * ds / den, np.inf)
+
+
+def reconstruct(problem: Problem, s: np.ndarray, sd: np.ndarray, points: int = 8) -> Samples:
+    s, sd = np.asarray(s, float), np.asarray(sd, float)
+    dt = _segment_times(s, sd)
+    if not np.all(np.isfinite(dt)):
+        raise ValueError("profile stops inside the path (a segment with zero speed at both ends)")
+    b = sd**2
+    a = np.diff(b) / (2 * np.diff(s))  # constant path acceleration per segment
+    xi, wi = np.polynomial.legendre.leggauss(points)
+    xi, wi = 0.5 * (xi + 1), 0.5 * wi
+    tau_loc = np.concatenate([[0.0], xi, [1.0]])  # local time fractions: ends + interior
+    w_loc = np.concatenate([[0.0], wi, [0.0]])
+    T = dt[:, None] * tau_loc[None, :]  # (K, P) time into each segment
+    sdk = sd[:-1, None] + a[:, None] * T
+    sk = s[:-1, None] + sd[:-1, None] * T + 0.5 * a[:, None] * T**2
+    sk[:, -1] = s[1:]  # pin segment ends exactly to the nodes
+    sdk[:, -1] = sd[1:]
+    t0 = np.concatenate([[0.0], np.cumsum(dt)[:-1]])
+    flat_s = np.clip(sk.ravel(), s[0], s[-1])
+    s_eval = sk.copy()
+    if problem.path.breakpoints:  # evaluate each segment's ends from inside the segment
+        s_eval[:, 0] += BREAK_EPS
+        s_eval[:, -1] -= BREAK_EPS
+    dyn = problem.dynamics(np.clip(s_eval.ravel(), s[0], s[-1]))
+    sdd = np.repeat(a, len(tau_loc))
+    sdf = np.maximum(sdk.ravel(), 0.0)
+    x = dyn.m * sdd[:, None] + dyn.c * (sdf**2)[:, None]
+    return Samples(t=(t0[:, None] + T).ravel(), s=flat_s, sd=sdf, sdd=sdd, tau=x + dyn.g,
+                   qd=dyn.dq * sdf[:, None], weights=(dt[:, None] * w_loc[None]).ravel(),
+                   x=x, g=dyn.g)
+
+
+def _cost(problem: Problem, smp: Samples, travel_time: float) -> float:
+    u2 = ((smp.tau / problem.tau_max) ** 2).sum(1)
+    return problem.kappa * travel_time + (1 - problem.kappa) * float(smp.weights @ u2)
+
+
+def repair_scale(problem: Problem, smp: Samples) -> float:
+    """Largest lam in [0, 1] with the lam-scaled profile within limits (exact, per sample)."""
+    tau = problem.tau_max
+    if np.any(np.abs(smp.g) > tau * (1 + 1e-12)):
+        return 0.0  # gravity alone breaks a limit somewhere: no speed scale helps
+    x = smp.x
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lam2 = np.where(x > 0, (tau - smp.g) / x, np.where(x < 0, (tau + smp.g) / -x, np.inf))
+        lam_v = np.where(smp.qd != 0, problem.vmax / np.abs(smp.qd), np.inf)
+    lam = min(1.0, float(np.sqrt(np.min(lam2))), float(np.min(lam_v)))
+    return max(lam, 0.0)
+
+
+def judge(problem: Problem, s: np.ndarray, sd: np.ndarray, points: int = 8) -> Verdict:
+    s, sd = np.asarray(s, float), np.asarray(sd, float)
+    if s.ndim != 1 or s.shape != sd.shape or len(s) < 2:
+        raise ValueError("a profile needs matching 1-D arrays s and sd with at least 2 nodes")
+    if np.any(np.diff(s) <= 0) or abs(s[0]) > 1e-12 or abs(s[-1] - 1) > 1e-12:
+        raise ValueError("profile nodes must increase strictly from s = 0 to s = 1")
+    if np.any(~np.isfinite(sd)) or np.any(sd < 0):
+        raise ValueError("path speeds must be finite and non-negative")
+    rest = bool(sd[0] <= 1e-9 and sd[-1] <= 1e-9)
+    nan = float("nan")
+    try:
+        smp = reconstruct(problem, s, sd, points)
+    except ValueError as e:
+        return Verdict(float("inf"), float("inf"), nan, nan, False, 0.0, float("inf"),
+                       float("inf"), rest, str(e))
+    T = float(smp.t[-1])
+    tr = float(np.max(np.abs(smp.tau) / problem.tau_max))
+    vr = float(np.max(np.abs(smp.qd) / problem.vmax))
+    feasible = tr <= 1 + TOL and vr <= 1 + TOL and rest
+    cost = _cost(problem, smp, T)
+    msg = "" if rest else "profile does not start and end at rest"
+    if problem.tf is not None and T > problem.tf * (1 + TOL):
+        msg = (msg + "; " if msg else "") + f"misses the deadline: T = {T:.6g} s > tf = {problem.tf:g} s"
+        feasible = False
+    if feasible or not rest:
+        return Verdict(T, cost, tr, vr, feasible, 1.0 if feasible else 0.0,
+                       cost if feasible else float("inf"), T if feasible else float("inf"), rest, msg)
+    lam = repair_scale(problem, smp)
+    if lam <= 0:
+        return Verdict(T, cost, tr, vr, False, 0.0, float("inf"), float("inf"), rest,
+                       msg or "gravity alone exceeds a torque limit: no speed scale repairs it")
+    fixed = reconstruct(problem, s, sd * lam, points)
+    Tr = float(fixed.t[-1])
+    return Verdict(T, cost, tr, vr, False, lam, _cost(problem, fixed, Tr), Tr, rest,
+                   msg or f"repaired by speed scale {lam:.6f}")
+
+
+def dense_profile(problem: Problem, s, sd, points: int = 8) -> Samples:
+    """For plots: the referee's samples of a profile (torques against time)."""
+    return reconstruct(problem, s, sd, points)

@@ -1,0 +1,98 @@
+"""User paths from CSV: header x,y,z (metres), optionally s; a C^2 cubic spline through the rows."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path as FilePath
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from paths.base import Path
+
+
+class PathFileError(ValueError):
+    pass
+
+
+class SplinePath(Path):
+    """Natural cubic spline through points, parameter normalised to [0, 1]."""
+
+    def __init__(self, name: str, points: np.ndarray, s: np.ndarray | None = None):
+        points = np.asarray(points, float)
+        if s is None:
+            chord = np.linalg.norm(np.diff(points, axis=0), axis=1)
+            s = np.concatenate([[0.0], np.cumsum(chord)])
+        s = np.asarray(s, float)
+        s = (s - s[0]) / (s[-1] - s[0])
+        self.name, self.points, self.knots = name, points, s
+        # natural end conditions: p'' = 0 at both ends, so the path adds no centripetal load at rest
+        self._sp = CubicSpline(s, points, bc_type="natural")
+
+    def evaluate(self, s):
+        s = np.clip(np.asarray(s, float), 0, 1)
+        return self._sp(s), self._sp(s, 1), self._sp(s, 2)
+
+
+def read_path_csv(filename: str | FilePath) -> SplinePath:
+    filename = FilePath(filename)
+    try:
+        text = filename.read_text()
+    except OSError as e:
+        raise PathFileError(f"{filename}: cannot read ({e.strerror})") from None
+    rows = list(csv.reader(text.splitlines()))
+    if not rows:
+        raise PathFileError(f"{filename}: line 1: empty file, expected a header x,y,z[,s]")
+    header = [h.strip().lower() for h in rows[0]]
+    missing = [c for c in ("x", "y", "z") if c not in header]
+    if missing:
+        raise PathFileError(
+            f"{filename}: line 1: header {','.join(rows[0])!r} lacks column(s) {', '.join(missing)}"
+            " (expected x,y,z and optionally s)")
+    cols = ["x", "y", "z"] + (["s"] if "s" in header else [])
+    idx = [header.index(c) for c in cols]
+    data, lines = [], []
+    for lineno, row in enumerate(rows[1:], start=2):
+        if not row or all(not c.strip() for c in row):
+            continue
+        vals = []
+        for c, i in zip(cols, idx, strict=True):
+            if i >= len(row):
+                raise PathFileError(f"{filename}: line {lineno}: missing value for column {c}")
+            try:
+                v = float(row[i])
+            except ValueError:
+                raise PathFileError(
+                    f"{filename}: line {lineno}: column {c} is not a number: {row[i]!r}") from None
+            if not math.isfinite(v):
+                raise PathFileError(f"{filename}: line {lineno}: column {c} is {row[i].strip()}")
+            vals.append(v)
+        data.append(vals)
+        lines.append(lineno)
+    if len(data) < 4:
+        raise PathFileError(f"{filename}: {len(data)} data row(s); a path needs at least 4")
+    arr = np.array(data)
+    pts = arr[:, :3]
+    for k in range(1, len(pts)):
+        if np.allclose(pts[k], pts[k - 1], rtol=0, atol=1e-12):
+            raise PathFileError(
+                f"{filename}: line {lines[k]}: point repeats the previous row (line {lines[k - 1]})")
+    s = None
+    if "s" in cols:
+        s = arr[:, 3]
+        for k in range(1, len(s)):
+            if not s[k] > s[k - 1]:
+                raise PathFileError(f"{filename}: line {lines[k]}: s must increase strictly")
+    path = SplinePath(filename.stem, pts, s)
+    path.source_lines = lines
+    path.source = str(filename)
+    return path
+
+
+def write_path_csv(filename, points: np.ndarray) -> None:
+    with open(filename, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["x", "y", "z"])
+        for p in np.asarray(points):
+            w.writerow([f"{v:.9f}" for v in p])

@@ -1,0 +1,27 @@
+"""Solver registry.  Adding a solver = one module with a `Solver` subclass + one line here."""
+
+from __future__ import annotations
+
+from solvers.base import Solver, Supports
+from solvers.copp import CoppRA, CoppSOCP
+from solvers.shin import ShinDP
+from solvers.singh import SinghAll, SinghModified, SinghOriginal
+from solvers.socp_casadi import SocpCasadi
+from solvers.socp_cvxpy import SocpCvxpy
+from solvers.topp_ra import ToppraSolver
+
+REGISTRY: dict[str, type[Solver]] = {
+    cls.name: cls
+    for cls in (SinghOriginal, SinghAll, SinghModified, ShinDP, ToppraSolver, SocpCvxpy,
+                SocpCasadi, CoppRA, CoppSOCP)
+}
+
+
+def get_solver(name: str) -> Solver:
+    try:
+        return REGISTRY[name]()
+    except KeyError:
+        raise ValueError(f"unknown solver {name!r}; valid: {', '.join(REGISTRY)}") from None
+
+
+__all__ = ["REGISTRY", "Solver", "Supports", "get_solver"]

@@ -1,0 +1,90 @@
+"""The solver interface: one small base class, one file per family (benchopt style).
+
+An adapter declares `name`, `supports` and `params` (grid parameters with defaults) and implements
+one method, `_solve(problem, dyn, **params) -> Solution`, which receives the path dynamics already
+evaluated on its grid (`grid_nodes`).  `Solver.solve` times the set-up (path dynamics) apart from the
+solve, repeats the solve for a median, and turns any exception into a `failed` solution so a sweep
+never stops because one solver broke.
+"""
+
+from __future__ import annotations
+
+import time
+import traceback
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+
+from bench.problem import Problem, Solution
+from robots.base import PathDynamics
+
+
+@dataclass(frozen=True)
+class Supports:
+    mixed_cost: bool = True  # kappa < 1
+    final_time: bool = False  # a deadline tf
+    velocity_limits: bool = True
+    torque_limits: bool = True
+
+
+class Solver(ABC):
+    name: str = ""
+    family: str = ""
+    description: str = ""
+    supports: Supports = Supports()
+    params: dict = {"grid": 100}  # defaults; "grid" is the number of path segments
+
+    def grid_nodes(self, problem: Problem, grid: int, **_) -> np.ndarray:
+        return problem.grid(grid)
+
+    def check_params(self, params: dict) -> dict:
+        unknown = set(params) - set(self.params)
+        if unknown:
+            raise ValueError(f"{self.name}: unknown parameter(s) {sorted(unknown)}; "
+                             f"valid: {sorted(self.params)}")
+        full = {**self.params, **{k: v for k, v in params.items() if v is not None}}
+        for k in ("grid", "nv"):
+            if k in full and (not isinstance(full[k], int | np.integer) or full[k] < 2):
+                raise ValueError(f"{self.name}: {k} must be an integer >= 2, got {full[k]!r}")
+        return full
+
+    def unsupported_reason(self, problem: Problem) -> str | None:
+        if problem.kappa < 1 and not self.supports.mixed_cost:
+            return f"{self.name} is time-optimal only (kappa = 1)"
+        if problem.tf is not None and not self.supports.final_time:
+            return f"{self.name} does not take a final time"
+        return None
+
+    @abstractmethod
+    def _solve(self, problem: Problem, dyn: PathDynamics, **params) -> Solution:
+        """Solve on the grid whose dynamics are `dyn`; return a Solution (without timings)."""
+
+    def solve(self, problem: Problem, repeat: int = 1, warmup: bool = True, **params) -> Solution:
+        """Validate, set up, solve (warm-up + `repeat` timed calls), never raise for the problem."""
+        params = self.check_params(params)
+        why = self.unsupported_reason(problem)
+        if why:
+            return Solution(self.name, "unsupported", message=why, info={"params": params})
+        try:
+            t0 = time.perf_counter()
+            s = self.grid_nodes(problem, **params)
+            dyn = problem.node_dynamics(s)
+            setup = time.perf_counter() - t0
+            times, sol = [], None
+            # the warm-up call pays for JIT loading and imports inside the peers' packages
+            for _ in range(max(1, repeat) + (1 if warmup else 0)):
+                t0 = time.perf_counter()
+                sol = self._solve(problem, dyn, **params)
+                times.append(time.perf_counter() - t0)
+            if warmup:
+                times = times[1:]
+        except Exception as e:  # noqa: BLE001 -- recorded, the sweep goes on
+            return Solution(self.name, "failed", message=f"{type(e).__name__}: {e}",
+                            info={"params": params, "traceback": traceback.format_exc(limit=4)})
+        sol.solver = self.name
+        sol.compute_s = float(np.median(times))
+        sol.setup_s = setup
+        sol.info.setdefault("params", params)
+        sol.info["repeats"] = len(times)
+        return sol

@@ -1,0 +1,119 @@
+"""copp-py 0.2.3 (Rust core, Clarabel): the fastest open peer, as two adapters.
+
+copp's naming is swapped against ours: its `a` is s'^2 and its `b` is s'', so a raw second-order
+row acc_a * a + acc_b * b <= acc_max takes c(s) first and m(s) second.  Torque rows are scaled by
+tau_max (|tau / tau_max| <= 1) as in the suite's own SOCP.  COPP checks each interval's constant s''
+at both of its end stations, like the suite's SOCP and DPs.
+
+COPP2-SOCP's ThermalEnergy objective asks the robot's inverse dynamics at each station for four
+(q, dq, ddq) combinations on the path's tangent structure.  The callback answers from the path
+dynamics already evaluated on the grid -- tau = m s'' + c s'^2 + g with (s', s'') recovered from
+(dq, ddq) -- so copp is timed on the same pre-computed dynamics as every other solver.
+"""
+
+from __future__ import annotations
+
+import copp_py as copp
+import numpy as np
+
+from bench.problem import Problem, Solution
+from robots.base import PathDynamics
+from solvers.base import Solver, Supports
+from solvers.socp_common import cost_from_b
+
+
+def _robot(problem: Problem, dyn: PathDynamics, callback=None):
+    n = len(dyn.s)
+    robot = copp.Robot(problem.robot.n_joints, capacity=n, inverse_dynamics=callback) \
+        if callback is not None else copp.Robot(problem.robot.n_joints, capacity=n)
+    robot.append_s(dyn.s)
+    robot.set_q(dyn.q, dyn.dq, dyn.ddq, 0)
+    robot.add_velocity_limits(np.tile(problem.vmax, (n, 1)), np.tile(-problem.vmax, (n, 1)),
+                              start_idx_s=0, length=n)
+    tau = problem.tau_max
+    robot.constraints.add_constraint_2nd(dyn.c / tau, dyn.m / tau, 1 - dyn.g / tau, 0)
+    robot.constraints.add_constraint_2nd(dyn.c / tau, dyn.m / tau, -1 - dyn.g / tau, 0,
+                                         is_negative=True)
+    return robot
+
+
+class _PathInverseDynamics:
+    """tau(q, dq, ddq) restricted to the path, answered from grid path dynamics."""
+
+    def __init__(self, problem: Problem, dyn: PathDynamics):
+        self.problem, self.dyn = problem, dyn
+        self.index = {np.round(q, 12).tobytes(): k for k, q in enumerate(dyn.q)}
+
+    def __call__(self, q, dq, ddq):
+        q, dq, ddq = (np.asarray(x, float) for x in (q, dq, ddq))
+        k = self.index.get(np.round(q, 12).tobytes())
+        if k is None:  # not a grid station: the full model (never seen in practice)
+            return self.problem.robot.inverse_dynamics(q[None], dq[None], ddq[None])[0]
+        d = self.dyn
+        qp, qpp = d.dq[k], d.ddq[k]
+        nrm = float(qp @ qp)
+        sd = float(dq @ qp) / nrm
+        sdd = float((ddq - qpp * sd * sd) @ qp) / nrm
+        return d.m[k] * sdd + d.c[k] * sd * sd + d.g[k]
+
+
+def _profile(dyn, a) -> tuple[np.ndarray, float]:
+    b = np.maximum(np.asarray(a, float).ravel(), 0.0)
+    b[0] = b[-1] = 0.0
+    sd = np.sqrt(b)
+    T = float(np.sum(2 * np.diff(dyn.s) / np.maximum(sd[:-1] + sd[1:], 1e-300)))
+    return sd, T
+
+
+class CoppRA(Solver):
+    name = "copp-ra"
+    family = "phase-plane"
+    description = "copp-py TOPP2-RA (reachability analysis, Rust core)"
+    supports = Supports(mixed_cost=False, final_time=False)
+    params = {"grid": 400}
+
+    def _solve(self, problem: Problem, dyn: PathDynamics, grid) -> Solution:
+        robot = _robot(problem, dyn)
+        N = len(dyn.s) - 1
+        try:
+            a = copp.solver.topp2_ra.solve(
+                copp.solver.topp2_ra.Problem(robot.constraints, (0, N), (0.0, 0.0)))
+        except copp.CoppError as e:
+            return Solution(self.name, "infeasible" if "infeas" in str(e).lower() else "failed",
+                            message=f"copp: {e}")
+        sd, T = _profile(dyn, a)
+        return Solution(self.name, "optimal", s=dyn.s, sd=sd, claimed_cost=T)
+
+
+class CoppSOCP(Solver):
+    name = "copp-socp"
+    family = "socp"
+    description = "copp-py COPP2-SOCP, Time + ThermalEnergy objectives (Clarabel)"
+    supports = Supports(mixed_cost=True, final_time=False)
+    params = {"grid": 400}
+
+    def _solve(self, problem: Problem, dyn: PathDynamics, grid) -> Solution:
+        kappa = problem.kappa
+        robot = _robot(problem, dyn, _PathInverseDynamics(problem, dyn) if kappa < 1 else None)
+        objectives = []
+        if kappa > 0:
+            objectives.append(copp.objective.Time(kappa))
+        if kappa < 1:
+            objectives.append(copp.objective.ThermalEnergy(1 - kappa, 1.0 / problem.tau_max))
+        N = len(dyn.s) - 1
+        try:
+            res = copp.solver.copp2_socp.solve_expert(
+                copp.solver.copp2_socp.Problem(robot, objectives, (0, N), (0.0, 0.0)))
+        except copp.CoppError as e:
+            return Solution(self.name, "infeasible" if "infeas" in str(e).lower() else "failed",
+                            message=f"copp: {e}")
+        a = getattr(res, "a", None)
+        if a is None:
+            status = str(res.solver_status)
+            kind = "infeasible" if "infeas" in status.lower() else "failed"
+            return Solution(self.name, kind, message=f"copp/clarabel: {status}")
+        sd, T = _profile(dyn, a)
+        J, _ = cost_from_b(problem, dyn, sd**2)
+        return Solution(self.name, "optimal", s=dyn.s, sd=sd, claimed_cost=J,
+                        message="" if str(res.solver_status) == "Solved" else str(res.solver_status),
+                        info={"claimed_time": T})

@@ -1,0 +1,130 @@
+"""The Bellman recursion shared by both dynamic programmes (Singh & Leu, Shin & McKay).
+
+Both walk the path nodes k = N-1 .. 0 with a set of candidate path speeds at each node (levels,
+shape (N+1, Nv)); a transition (k, j) -> (k+1, j') has constant path acceleration
+a = (sd'^2 - sd^2) / (2 ds), its torques are checked at both ends of the segment (the discretisation
+the referee is strict about), and it costs dt * (kappa + (1 - kappa) mean(u^2 at both ends)).
+The families differ only in their levels, in the segment-time formula
+dt = 2 D_k / (alpha_k sd + beta_k sd') and in which joints are checked inside the loop.
+
+Torque feasibility is an interval test on a, because tau is linear in a for a fixed start (or end)
+speed: the windows are computed once per node, vectorised, and the Nv x Nv sweep per segment is a
+compiled loop (numba): numpy temporaries over 80 x 80 cost ~4x more than the arithmetic.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from bench.problem import Problem
+from robots.base import PathDynamics
+
+
+def accel_windows(dyn: PathDynamics, b: np.ndarray, tau: np.ndarray, joints: np.ndarray):
+    """Intervals [lo, hi] (each (N+1, Nv)) of path accelerations with |m a + c b + g| <= tau.
+
+    b: squared speeds (N+1, Nv).  A joint whose m_i is zero constrains b alone (hi = -inf marks a
+    speed that breaks it whatever a is).
+    """
+    m, c, g, t = dyn.m[:, joints], dyn.c[:, joints], dyn.g[:, joints], tau[joints]
+    rest = c[:, None, :] * b[:, :, None] + g[:, None, :]  # (N+1, Nv, nj)
+    up, dn = t - rest, -t - rest  # m a must lie in [dn, up]
+    mm = m[:, None, :]
+    pos, neg = mm > 0, mm < 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lo = np.where(pos, dn / mm, np.where(neg, up / mm, -np.inf))
+        hi = np.where(pos, up / mm, np.where(neg, dn / mm, np.inf))
+    bad = (~(pos | neg)) & ((up < 0) | (dn > 0))
+    return lo.max(axis=2), np.where(bad.any(axis=2), -np.inf, hi.min(axis=2))
+
+
+def u2_coeffs(dyn: PathDynamics, b: np.ndarray, inv_tau: np.ndarray):
+    """sum_i u_i^2 = A a^2 + 2 B(b) a + C(b) at every node: A (N+1,), B and C (N+1, Nv)."""
+    m, c, g = dyn.m * inv_tau, dyn.c * inv_tau, dyn.g * inv_tau
+    rest = c[:, None, :] * b[:, :, None] + g[:, None, :]
+    return (m * m).sum(1), np.einsum("kji,ki->kj", rest, m), (rest**2).sum(2)
+
+
+@numba.njit(cache=True)
+def _sweep(levels, b, valid, lo, hi, lo_e, hi_e, ds, D, alpha, beta, kappa,
+           A, B, C, Ae, Be, Ce):  # pragma: no cover -- compiled
+    N1, nv = levels.shape
+    N = N1 - 1
+    V = np.full(nv, np.inf)
+    for j in range(nv):
+        if valid[N, j] and levels[N, j] == 0.0:
+            V[j] = 0.0
+    ptr = np.zeros((N, nv), dtype=np.int32)
+    Vn = np.empty(nv)
+    for k in range(N - 1, -1, -1):
+        inv2ds = 0.5 / ds[k]
+        for i in range(nv):
+            best, arg = np.inf, 0
+            if valid[k, i]:
+                x, bx = levels[k, i], b[k, i]
+                for j in range(nv):
+                    if V[j] == np.inf:
+                        continue
+                    a = (b[k + 1, j] - bx) * inv2ds
+                    if a < lo[k, i] or a > hi[k, i] or a < lo_e[k + 1, j] or a > hi_e[k + 1, j]:
+                        continue
+                    den = alpha[k] * x + beta[k] * levels[k + 1, j]
+                    if den <= 0.0:
+                        continue
+                    step = 2.0 * D[k] / den
+                    if kappa < 1.0:
+                        u2 = 0.5 * ((A[k] + Ae[k + 1]) * a * a + 2.0 * (B[k, i] + Be[k + 1, j]) * a
+                                    + C[k, i] + Ce[k + 1, j])
+                        step *= kappa + (1.0 - kappa) * u2
+                    tot = step + V[j]
+                    if tot < best:
+                        best, arg = tot, j
+            Vn[i] = best
+            ptr[k, i] = arg
+        V[:] = Vn
+    return V, ptr
+
+
+def bellman(problem: Problem, dyn: PathDynamics, levels: np.ndarray, valid: np.ndarray,
+            D: np.ndarray, alpha: np.ndarray, beta: np.ndarray, loop_joints: np.ndarray):
+    """Backward DP; returns (cost, node speeds sd (N+1,)) or (inf, None).
+
+    levels (N+1, Nv) candidate speeds, valid (N+1, Nv) mask (velocity limits already applied),
+    D, alpha, beta (N,) the segment-time coefficients, loop_joints the joints checked per step.
+    """
+    levels = np.ascontiguousarray(levels, dtype=float)
+    b = levels**2
+    # segment starts see the node dynamics, segment ends their left limits (== at C2 paths)
+    lo, hi = accel_windows(dyn, b, problem.tau_max, loop_joints)
+    lo_e, hi_e = (lo, hi) if dyn.left is None else accel_windows(dyn.end, b, problem.tau_max,
+                                                                  loop_joints)
+    if problem.kappa < 1:
+        cs = u2_coeffs(dyn, b, 1.0 / problem.tau_max)
+        ce = cs if dyn.left is None else u2_coeffs(dyn.end, b, 1.0 / problem.tau_max)
+    else:
+        cs = ce = (np.zeros(len(b)), np.zeros_like(b), np.zeros_like(b))
+    V, ptr = _sweep(levels, b, np.ascontiguousarray(valid), lo, hi, lo_e, hi_e, np.diff(dyn.s),
+                    np.asarray(D, float), np.asarray(alpha, float), np.asarray(beta, float),
+                    float(problem.kappa), *cs, *ce)
+    start = np.flatnonzero(valid[0] & (levels[0] == 0))
+    if len(start) == 0 or not np.isfinite(V[start[0]]):
+        return np.inf, None
+    j = [int(start[0])]
+    for k in range(len(ptr)):
+        j.append(int(ptr[k, j[-1]]))
+    return float(V[start[0]]), levels[np.arange(len(levels)), np.array(j)]
+
+
+def check_profile(problem: Problem, dyn: PathDynamics, sd: np.ndarray):
+    """The DP's own node check of a finished profile (Singh's Step 17): ratios per joint.
+
+    Returns torque ratios (N, n) (worst of each segment's two ends) and velocity ratios (N+1, n).
+    """
+    b = sd**2
+    a = np.diff(b) / (2 * np.diff(dyn.s))
+    t0 = dyn.m[:-1] * a[:, None] + dyn.c[:-1] * b[:-1, None] + dyn.g[:-1]
+    e = dyn.end
+    t1 = e.m[1:] * a[:, None] + e.c[1:] * b[1:, None] + e.g[1:]
+    tr = np.maximum(np.abs(t0), np.abs(t1)) / problem.tau_max
+    return tr, np.abs(dyn.dq * sd[:, None]) / problem.vmax

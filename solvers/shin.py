@@ -1,0 +1,39 @@
+"""Shin & McKay 1986: dynamic programming over the path parameter (s, s').
+
+Speed grid: Nv levels uniform in s' from 0 to the largest speed the joint velocity limits allow
+anywhere on the path.  Uniform in s' (not s'^2) so that the first level is reachable from rest with
+a finite acceleration; levels above the velocity-limit curve at a node are inadmissible there.
+All joints' torque and velocity limits are checked on every transition; any J(kappa).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from bench.problem import Problem, Solution
+from robots.base import PathDynamics
+from solvers.base import Solver, Supports
+from solvers.dp_core import bellman
+
+
+class ShinDP(Solver):
+    name = "shin"
+    family = "dp"
+    description = "Shin & McKay 1986 DP over (s, s'), constant s'' per segment"
+    supports = Supports(mixed_cost=True, final_time=False)
+    params = {"grid": 80, "nv": 80}
+
+    def _solve(self, problem: Problem, dyn: PathDynamics, grid: int, nv: int) -> Solution:
+        vlc = problem.speed_limit(dyn)
+        top = float(np.max(vlc[np.isfinite(vlc)])) if np.isfinite(vlc).any() else 10.0
+        lv = np.linspace(0.0, top, nv)
+        levels = np.broadcast_to(lv, (grid + 1, nv))
+        valid = levels <= vlc[:, None] * (1 + 1e-12)
+        ds = np.diff(dyn.s)
+        ones = np.ones(grid)
+        cost, sd = bellman(problem, dyn, levels, valid, ds, ones, ones,
+                              np.arange(problem.robot.n_joints))
+        if sd is None:
+            return Solution(self.name, "infeasible", message="no admissible path through the grid")
+        return Solution(self.name, "optimal", s=dyn.s, sd=sd, claimed_cost=cost,
+                        info={"speed_levels_max": top})

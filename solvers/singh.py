@@ -1,0 +1,163 @@
+"""Singh & Leu 1987 dynamic programming over one reference joint's velocity (paper, Section 3).
+
+The state at path point k is the velocity level j of the reference joint i*:
+q_dot(j) = vmax_i* j / (Nv - 1) in the joint's direction of motion, so the path speed there is
+s' = q_dot(j) / |q'_i*(s_k)|.  A transition takes the time of eq. (15),
+dt = 2 |dq_i*| / (|q_dot_k| + |q_dot_k+1|), the other joints follow the path at the same s (eq. 16
+in the limit of a fine grid: q_dot_m = q'_m s'), and the torques of eq. (9) are evaluated from the
+exact path dynamics at both ends of the segment with its constant path acceleration.
+
+Degeneracy: where q'_i* crosses zero (the reference joint turns back) eq. (15) divides by a chord
+that no longer measures the motion, and the joint's velocity levels spread so far apart in s' that
+only "stop here" stays admissible.  The adapters therefore floor |q'_i*| at TURN_FLOOR (10 %) of
+its largest value along the path -- the levels near a turning point are those of a joint moving at
+that floor rate -- and use dt = 2 ds / (s'_k + s'_k+1) on every segment that touches a floored node
+or in which the joint turns.  `turn_floor=0` restores the unhandled algorithm for comparison.
+
+Three adapters:
+- `singh`: the original algorithm, only the reference joint's limits in the loop; the other joints
+  are checked once at the end (Step 17) and a violation is reported in the status.
+- `singh-modified`: the paper's method, i* by Criterion 1 (eq. 18) and all joints in the loop.
+- `singh-all`: the modified algorithm with every usable joint as i*, keeping the best.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from bench.problem import Problem, Solution
+from robots.base import PathDynamics
+from solvers.base import Solver, Supports
+from solvers.dp_core import bellman, check_profile
+
+# A non-stationary joint is "comparable" (usable as i*) when its sum of absolute angle differences
+# is at least this fraction of the largest joint's sum; stationary joints (sum < 1e-9 rad) never are.
+COMPARABLE_FRACTION = 1.0 / 3.0
+
+
+def abs_diff_sums(q: np.ndarray) -> np.ndarray:
+    """Eq. (18): sum over the path of |q_i(m+1) - q_i(m)|, per joint (radians)."""
+    return np.abs(np.diff(q, axis=0)).sum(axis=0)
+
+
+def criterion_pick(sums: np.ndarray, fraction: float = COMPARABLE_FRACTION) -> int:
+    """Criterion 1: the lowest sum among the non-stationary joints whose sums are comparable."""
+    usable = (sums > 1e-9) & (sums >= fraction * sums.max())
+    return int(np.flatnonzero(usable)[np.argmin(sums[usable])])
+
+
+# Near a turning point of the reference joint |q'_i*| -> 0 and its velocity levels stop resolving
+# the path speed (spacing vmax / ((Nv - 1) |q'|) in s').  Below this fraction of its largest |q'|
+# along the path, |q'_i*| is floored there, and the segment time uses the path-parameter form.
+TURN_FLOOR = 0.1
+
+
+def singh_dp(problem: Problem, dyn: PathDynamics, ref: int, nv: int, all_joints: bool,
+             turn_floor: float = TURN_FLOOR):
+    """One DP run with reference joint `ref` (0-based): (cost, sd or None, n degenerate segments)."""
+    n = problem.robot.n_joints
+    dq_ref = dyn.dq[:, ref]
+    gain = np.abs(dq_ref)
+    floored = gain < turn_floor * gain.max()
+    gain = np.where(floored, turn_floor * gain.max(), gain)
+    qd_levels = np.linspace(0.0, problem.vmax[ref], nv)
+    with np.errstate(divide="ignore"):
+        levels = qd_levels[None, :] / gain[:, None]  # s' at each node and level
+    finite = np.isfinite(levels)
+    levels = np.where(finite, levels, 0.0)
+    valid = finite | (np.arange(nv) == 0)[None, :]
+    if all_joints:  # the paper's modification: every joint's velocity limit in the loop
+        valid &= levels <= problem.speed_limit(dyn)[:, None] * (1 + 1e-12)
+    dqr = np.diff(dyn.q[:, ref])
+    monotone = (np.sign(dq_ref[:-1]) == np.sign(dqr)) & (np.sign(dq_ref[1:]) == np.sign(dqr))
+    monotone &= (np.abs(dqr) > 0) & ~floored[:-1] & ~floored[1:]
+    D = np.where(monotone, np.abs(dqr), np.diff(dyn.s))  # eq. (15), or its path-parameter form
+    alpha = np.where(monotone, np.abs(dq_ref[:-1]), 1.0)
+    beta = np.where(monotone, np.abs(dq_ref[1:]), 1.0)
+    joints = np.arange(n) if all_joints else np.array([ref])
+    cost, sd = bellman(problem, dyn, levels, valid, D, alpha, beta, joints)
+    return cost, sd, int((~monotone).sum())
+
+
+class _SinghBase(Solver):
+    family = "dp"
+    supports = Supports(mixed_cost=True, final_time=False)
+    params = {"grid": 80, "nv": 80, "ref_joint": None}
+
+    def _report(self, problem, dyn, info):
+        sums = abs_diff_sums(dyn.q)
+        info["abs_diff_sums_deg"] = np.rad2deg(sums).round(4).tolist()
+        info["criterion_joint"] = criterion_pick(sums) + 1
+        return sums
+
+
+class SinghOriginal(_SinghBase):
+    name = "singh"
+    description = "Singh & Leu 1987 DP, reference joint's limits only in the loop (Step 17 check)"
+    params = {"grid": 80, "nv": 80, "ref_joint": 1}
+
+    def _solve(self, problem, dyn, grid, nv, ref_joint) -> Solution:
+        n = problem.robot.n_joints
+        if not 1 <= int(ref_joint) <= n:
+            raise ValueError(f"ref_joint must be 1..{n}, got {ref_joint}")
+        ref = int(ref_joint) - 1
+        info = {"ref_joint": ref + 1}
+        self._report(problem, dyn, info)
+        cost, sd, turns = singh_dp(problem, dyn, ref, nv, all_joints=False)
+        info["reversal_segments"] = turns
+        if sd is None:
+            return Solution(self.name, "infeasible", message="no admissible path through the grid",
+                            info=info)
+        tr, vr = check_profile(problem, dyn, sd)  # Step 17: the other joints, at the end
+        worst_t, worst_v = tr.max(axis=0), vr.max(axis=0)
+        broken = [f"joint {i + 1} torque x{worst_t[i]:.3f} at segment {int(tr[:, i].argmax())}"
+                  for i in range(n) if worst_t[i] > 1 + 1e-9]
+        broken += [f"joint {i + 1} velocity x{worst_v[i]:.3f} at node {int(vr[:, i].argmax())}"
+                   for i in range(n) if worst_v[i] > 1 + 1e-9]
+        if broken:
+            return Solution(self.name, "infeasible", s=dyn.s, sd=sd, claimed_cost=cost,
+                            message="Step 17 check failed: " + "; ".join(broken), info=info)
+        return Solution(self.name, "optimal", s=dyn.s, sd=sd, claimed_cost=cost, info=info)
+
+
+class SinghModified(_SinghBase):
+    name = "singh-modified"
+    description = "Shareef & Traechtler 2014: Criterion 1 picks i*, all joints checked in the loop"
+
+    def _solve(self, problem, dyn, grid, nv, ref_joint) -> Solution:
+        info = {}
+        sums = self._report(problem, dyn, info)
+        ref = (int(ref_joint) - 1) if ref_joint else criterion_pick(sums)
+        info["ref_joint"] = ref + 1
+        cost, sd, turns = singh_dp(problem, dyn, ref, nv, all_joints=True)
+        info["reversal_segments"] = turns
+        if sd is None:
+            return Solution(self.name, "infeasible", message="no admissible path through the grid",
+                            info=info)
+        return Solution(self.name, "optimal", s=dyn.s, sd=sd, claimed_cost=cost, info=info)
+
+
+class SinghAll(_SinghBase):
+    name = "singh-all"
+    description = "modified Singh DP with every usable joint as i*, best kept (paper's Tables 2-3)"
+    params = {"grid": 80, "nv": 80}
+
+    def _solve(self, problem, dyn, grid, nv) -> Solution:
+        info = {}
+        sums = self._report(problem, dyn, info)
+        usable = np.flatnonzero(sums > 1e-9)
+        per_joint, profiles, best = {}, {}, (np.inf, None, None)
+        for ref in usable:
+            cost, sd, _ = singh_dp(problem, dyn, int(ref), nv, all_joints=True)
+            per_joint[int(ref) + 1] = cost
+            profiles[int(ref) + 1] = sd
+            if cost < best[0]:
+                best = (cost, sd, int(ref) + 1)
+        info["joint_costs"] = per_joint  # the DP's own (claimed) cost per reference joint
+        info["joint_profiles"] = profiles  # for the referee's per-joint verdicts
+        info["best_joint"] = best[2]
+        info["ref_joint"] = best[2]
+        if best[1] is None:
+            return Solution(self.name, "infeasible", message="no joint gives an admissible path",
+                            info=info)
+        return Solution(self.name, "optimal", s=dyn.s, sd=best[1], claimed_cost=best[0], info=info)

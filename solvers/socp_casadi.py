@@ -1,0 +1,77 @@
+"""The same Verscheure problem through casadi: an NLP in (b, c) solved by IPOPT.
+
+casadi's conic interface has no Clarabel plugin here (`casadi.has_conic('clarabel')` is False), so
+the convex problem is handed to IPOPT in smooth form: variables b and c = sqrt(b) relaxed to
+c^2 <= b (tight at the optimum because the cost falls as c grows), segment time
+2 ds / (c_k + c_k+1), energy 2 ds |u_k|^2 / 2 / (c_k + c_k+1), the same scaled torque rows at both
+ends of every segment and the same velocity bounds as `socp-cvxpy`.  Convex, so IPOPT's local
+optimum is the global one.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from bench.problem import Problem, Solution
+from robots.base import PathDynamics
+from solvers.base import Solver, Supports
+from solvers.socp_common import b_upper, cost_from_b, torque_rows
+
+
+class SocpCasadi(Solver):
+    name = "socp-casadi"
+    family = "socp"
+    description = "Verscheure 2009 problem modelled in casadi, solved by IPOPT"
+    supports = Supports(mixed_cost=True, final_time=True)
+    params = {"grid": 400}
+
+    def _solve(self, problem: Problem, dyn: PathDynamics, grid) -> Solution:
+        N = len(dyn.s) - 1
+        ds = np.diff(dyn.s)
+        Ms, Cs, Gs, Me, Ce, Ge = torque_rows(problem, dyn)
+        ub = b_upper(problem, dyn)
+        scale = float(np.median(ub[1:-1]))
+        opti = ca.Opti()
+        bt = opti.variable(N + 1)  # b / scale
+        c = opti.variable(N + 1)  # sqrt(bt)
+        b = scale * bt
+        a = (b[1:] - b[:-1]) / (2 * ds)
+        sig = c[:-1] + c[1:]
+        w = 2 * ds / np.sqrt(scale)
+        T = ca.sum1(w / sig)
+        obj = problem.kappa * T
+        us = ca.repmat(a, 1, Ms.shape[1]) * Ms + ca.repmat(b[:-1], 1, Ms.shape[1]) * Cs + Gs
+        ue = ca.repmat(a, 1, Me.shape[1]) * Me + ca.repmat(b[1:], 1, Me.shape[1]) * Ce + Ge
+        if problem.kappa < 1:
+            u2 = 0.5 * (ca.sum2(us**2) + ca.sum2(ue**2))
+            obj = obj + (1 - problem.kappa) * ca.sum1(w * u2 / sig)
+        opti.minimize(100.0 * obj)  # same objective scaling as socp-cvxpy
+        opti.subject_to(opti.bounded(0, bt, ub / scale))
+        opti.subject_to(c >= 0)
+        opti.subject_to(c[0] == 0)
+        opti.subject_to(c[N] == 0)
+        opti.subject_to(c**2 <= bt)
+        opti.subject_to(opti.bounded(-1, ca.vec(us), 1))
+        opti.subject_to(opti.bounded(-1, ca.vec(ue), 1))
+        if problem.tf is not None:
+            opti.subject_to(T <= problem.tf)
+        # start inside: a slow, feasible-looking profile, 10 % of the velocity-limit curve
+        guess = 0.01 * np.minimum(ub / scale, 1.0)
+        opti.set_initial(bt, guess)
+        opti.set_initial(c, np.sqrt(guess))
+        opti.solver("ipopt", {"print_time": False},
+                    {"print_level": 0, "sb": "yes", "tol": 1e-9, "max_iter": 500})
+        try:
+            sol = opti.solve()
+        except RuntimeError as e:
+            stats = opti.stats()
+            status = stats.get("return_status", str(e))
+            kind = "infeasible" if "Infeasible" in status else "failed"
+            return Solution(self.name, kind, message=f"ipopt: {status}")
+        bv = np.maximum(np.asarray(sol.value(bt)).ravel() * scale, 0.0)
+        bv[0] = bv[-1] = 0.0
+        J, Tc = cost_from_b(problem, dyn, bv)
+        return Solution(self.name, "optimal", s=dyn.s, sd=np.sqrt(bv), claimed_cost=J,
+                        info={"solver_objective": float(sol.value(obj)), "claimed_time": Tc,
+                              "iterations": int(opti.stats().get("iter_count", -1))})

@@ -1,0 +1,93 @@
+"""The Bobrow phase-plane family through the `toppra` package (TOPP-RA, Pham & Pham 2018).
+
+The robot's path dynamics become a toppra `LinearConstraint` (a u + b x + c in F v <= h with
+u = s'', x = s'^2: a = m, b = c, c = g, |tau| <= tau_max), joint velocities a
+`JointVelocityConstraint` on the exact q'(s).  Time-optimal only.  Only toppra's `seidel` backend
+works from a plain pip install (REFERENCE.md section 3), so that is the one used.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import toppra.algorithm as talgo
+import toppra.constraint as tc
+from toppra.interpolator import AbstractGeometricPath
+
+from bench.problem import Problem, Solution
+from robots.base import PathDynamics
+from solvers.base import Solver, Supports
+
+logging.getLogger("toppra").setLevel(logging.ERROR)  # its per-call INFO chatter, not its errors
+
+
+class _ExactJointPath(AbstractGeometricPath):
+    """q(s), q'(s), q''(s) straight from the robot model (no re-interpolation)."""
+
+    def __init__(self, problem: Problem, dyn: PathDynamics):
+        self.problem, self.dyn = problem, dyn
+
+    def __call__(self, ss, order=0):
+        ss = np.atleast_1d(np.asarray(ss, float))
+        d = self.dyn if (len(ss) == len(self.dyn.s) and np.array_equal(ss, self.dyn.s)) \
+            else self.problem.dynamics(ss)
+        return (d.q, d.dq, d.ddq)[order]
+
+    @property
+    def dof(self):
+        return self.problem.robot.n_joints
+
+    @property
+    def path_interval(self):
+        return np.array([0.0, 1.0])
+
+
+class _PathTorqueConstraint(tc.LinearConstraint):
+    """|m(s) s'' + c(s) s'^2 + g(s)| <= tau_max with the exact path dynamics at the gridpoints."""
+
+    def __init__(self, problem: Problem, dyn: PathDynamics, discretization):
+        super().__init__()
+        self.problem, self.dyn = problem, dyn
+        n = problem.robot.n_joints
+        self.F = np.vstack([np.eye(n), -np.eye(n)])
+        self.h = np.concatenate([problem.tau_max, problem.tau_max])
+        self.identical = True
+        self.set_discretization_type(discretization)
+
+    def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
+        d = path.dyn if np.array_equal(gridpoints, path.dyn.s) else self.problem.dynamics(gridpoints)
+        a, b, c = d.m, d.c, d.g
+        if self.discretization_type == tc.DiscretizationType.Interpolation:
+            return tc.canlinear_colloc_to_interpolate(a, b, c, self.F, self.h, None, None,
+                                                      gridpoints, identical=True)
+        return a, b, c, self.F, self.h, None, None
+
+
+class ToppraSolver(Solver):
+    name = "toppra"
+    family = "phase-plane"
+    description = "TOPP-RA (toppra 0.6, seidel backend), exact path dynamics as constraints"
+    supports = Supports(mixed_cost=False, final_time=False)
+    params = {"grid": 400, "discretization": "interpolation"}
+
+    def _solve(self, problem: Problem, dyn: PathDynamics, grid, discretization) -> Solution:
+        kinds = {"collocation": tc.DiscretizationType.Collocation,
+                 "interpolation": tc.DiscretizationType.Interpolation}
+        if discretization not in kinds:
+            raise ValueError(f"discretization must be one of {sorted(kinds)}")
+        kind = kinds[discretization]
+        path = _ExactJointPath(problem, dyn)
+        vel = tc.JointVelocityConstraint(np.stack([-problem.vmax, problem.vmax], axis=1))
+        vel.set_discretization_type(kind)
+        torque = _PathTorqueConstraint(problem, dyn, kind)
+        algo = talgo.TOPPRA([vel, torque], path, gridpoints=dyn.s, solver_wrapper="seidel",
+                            parametrizer="ParametrizeConstAccel")
+        sdd, sd, _ = algo.compute_parameterization(0.0, 0.0)
+        if sd is None or np.any(~np.isfinite(sd)):
+            code = getattr(algo.problem_data, "return_code", None)
+            return Solution(self.name, "infeasible", message=f"toppra: {code}")
+        sd = np.maximum(sd, 0.0)
+        T = float(np.sum(2 * np.diff(dyn.s) / np.maximum(sd[:-1] + sd[1:], 1e-300)))
+        return Solution(self.name, "optimal", s=dyn.s, sd=sd, claimed_cost=T,
+                        info={"discretization": discretization})

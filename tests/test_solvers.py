@@ -1,0 +1,187 @@
+"""Every solver against the fine-grid SOCP and the referee (issue 3's 'what must hold')."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from bench.evaluate import solve_and_judge
+from bench.problem import Problem
+from paths import get_fixture
+from solvers import REGISTRY, get_solver
+from solvers.singh import abs_diff_sums, criterion_pick
+
+FIXTURES = ["line", "arch", "spring", "adept"]
+# Measured gaps of the DPs at 80 x 80 against the N = 2000 SOCP (README, "DP bounds"): shin <= 3.4 %,
+# singh-all <= 4.7 % at kappa = 1.  The bound is one level spacing in s' (top speed / 79) worth of
+# time lost where the optimal profile rides the limit curve between levels.
+DP_BOUND = {"shin": 0.04, "singh-all": 0.05}
+DP_BOUND_MIXED = {"shin": 0.015, "singh-all": 0.015}  # kappa = 0.5, measured <= 1.2 %
+
+
+@pytest.fixture(scope="module")
+def reference():
+    cache = {}
+
+    def get(robot, fixture, kappa=1.0):
+        key = (fixture, kappa)
+        if key not in cache:
+            pr = Problem.make(robot, get_fixture(fixture), kappa=kappa)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # cvxpy's 'may be inaccurate' (message kept in row)
+                row, _ = solve_and_judge(pr, "socp-cvxpy", fixture, grid=2000)
+            assert row["status"] == "optimal" and row["feasible"], row
+            cache[key] = row["cost"]
+        return cache[key]
+
+    return get
+
+
+def gap(row, ref):
+    return (row["cost"] - ref) / ref
+
+
+@pytest.mark.parametrize("fixture", FIXTURES)
+@pytest.mark.parametrize("solver", ["toppra", "socp-cvxpy", "socp-casadi", "copp-ra", "copp-socp"])
+def test_convex_and_phase_plane_within_half_a_percent(robot, reference, fixture, solver):
+    pr = Problem.make(robot, get_fixture(fixture))
+    row, _ = solve_and_judge(pr, solver, fixture, grid=400)
+    assert row["status"] == "optimal", row["message"]
+    assert row["repair_scale"] >= 0.98
+    assert abs(gap(row, reference(robot, fixture))) <= 0.005, row
+
+
+@pytest.mark.parametrize("fixture", FIXTURES)
+@pytest.mark.parametrize("solver", ["shin", "singh-all"])
+def test_dp_within_measured_bound(robot, reference, fixture, solver):
+    pr = Problem.make(robot, get_fixture(fixture))
+    row, _ = solve_and_judge(pr, solver, fixture, grid=80, nv=80)
+    assert row["status"] == "optimal" and row["repair_scale"] >= 0.98
+    g = gap(row, reference(robot, fixture))
+    assert -0.001 <= g <= DP_BOUND[solver], g
+
+
+def test_singh_modified_is_singh_all_at_the_criterion_joint(robot, problems):
+    """The same DP: singh-modified's answer is singh-all's cost for the joint Criterion 1 picks."""
+    for fx, pr in problems.items():
+        mod, _ = solve_and_judge(pr, "singh-modified", fx, grid=80, nv=80)
+        al, _ = solve_and_judge(pr, "singh-all", fx, grid=80, nv=80)
+        assert mod["ref_joint"] == al["criterion_joint"]
+        assert mod["claimed_cost"] == pytest.approx(al["joint_costs"][mod["ref_joint"]], rel=1e-12)
+        assert mod["max_torque_ratio"] <= 1.02 and mod["max_velocity_ratio"] <= 1.02
+
+
+@pytest.mark.parametrize("fixture", ["arch", "spring"])
+def test_dp_converges_as_the_grid_refines(robot, reference, fixture):
+    pr = Problem.make(robot, get_fixture(fixture))
+    ref = reference(robot, fixture)
+    gaps = []
+    for np_, nv in [(40, 40), (80, 160), (160, 640)]:  # Nv grows faster than Np
+        row, _ = solve_and_judge(pr, "shin", fixture, grid=np_, nv=nv)
+        gaps.append(gap(row, ref))
+    assert gaps[0] > gaps[1] > gaps[2] > -0.001, gaps
+    assert gaps[2] < 0.01
+
+
+def test_dp_with_fixed_levels_gets_worse_when_only_the_path_refines(robot, reference):
+    """REFERENCE.md's pitfall, reproduced: the acceleration step grows as ds shrinks."""
+    pr = Problem.make(robot, get_fixture("arch"))
+    coarse, _ = solve_and_judge(pr, "shin", "arch", grid=40, nv=20)
+    fine, _ = solve_and_judge(pr, "shin", "arch", grid=320, nv=20)
+    assert fine["cost"] > coarse["cost"]
+
+
+def test_singh_all_reproduces_the_paper_table_shape(robot, problems):
+    for fx in ("arch", "spring"):
+        row, _ = solve_and_judge(problems[fx], "singh-all", fx, grid=80, nv=80)
+        assert set(row["joint_costs"]) == {1, 2, 3}
+        assert len(row["abs_diff_sums_deg"]) == 3
+        costs = row["joint_costs_verified"]
+        assert row["best_joint"] == min(costs, key=lambda j: row["joint_costs"][j])
+        assert 1 <= row["criterion_joint"] <= 3  # agreement with best_joint is a finding
+
+
+def test_criterion_one():
+    sums = np.array([15.2207, 28.8829, 19.0677])  # the paper's Table 2: joint 1
+    assert criterion_pick(np.deg2rad(sums)) == 0
+    sums = np.array([11.7408, 11.0382, 11.9253])  # Table 3: joint 2 has the lowest sum
+    assert criterion_pick(np.deg2rad(sums)) == 1
+    # a joint whose sum is tiny is not comparable and is skipped; a stationary one too
+    assert criterion_pick(np.array([0.01, 1.0, 0.9])) == 2
+    assert criterion_pick(np.array([0.0, 1.0, 0.9])) == 2
+    q = np.array([[0, 0, 0], [1, 2, -1], [0, 3, -3.0]])
+    np.testing.assert_allclose(abs_diff_sums(q), [2, 3, 3])
+
+
+def test_original_singh_can_break_another_joint_modified_never_does(robot, problems):
+    broke = 0
+    for fx, pr in problems.items():
+        for j in (1, 2, 3):
+            orig, _ = solve_and_judge(pr, "singh", fx, grid=80, nv=80, ref_joint=j)
+            if orig["status"] == "infeasible" and orig["max_torque_ratio"] is not None:
+                assert "Step 17" in orig["message"]
+                assert max(orig["max_torque_ratio"], orig["max_velocity_ratio"]) > 1.05
+                broke += 1
+            mod, _ = solve_and_judge(pr, "singh-modified", fx, grid=80, nv=80, ref_joint=j)
+            assert mod["status"] == "optimal"
+            assert mod["max_torque_ratio"] <= 1.02 and mod["max_velocity_ratio"] <= 1.02
+    assert broke > 0
+
+
+@pytest.mark.parametrize("fixture", ["arch", "adept"])
+def test_mixed_cost_dp_and_socp_agree(robot, reference, fixture):
+    pr = Problem.make(robot, get_fixture(fixture), kappa=0.5)
+    ref = reference(robot, fixture, 0.5)
+    for solver in ("shin", "singh-all"):
+        row, _ = solve_and_judge(pr, solver, fixture, grid=80, nv=80)
+        assert -0.001 <= gap(row, ref) <= DP_BOUND_MIXED[solver]
+    for solver in ("socp-casadi", "copp-socp"):
+        row, _ = solve_and_judge(pr, solver, fixture, grid=400)
+        assert abs(gap(row, ref)) <= 0.005
+
+
+def test_minimum_energy_dp_approaches_socp(robot, reference):
+    """kappa = 0: the DP's gap is large on a coarse speed grid (slow optimum) and shrinks."""
+    pr = Problem.make(robot, get_fixture("arch"), kappa=0.0)
+    ref = reference(robot, "arch", 0.0)
+    gaps = [gap(solve_and_judge(pr, "shin", "arch", grid=g, nv=v)[0], ref)
+            for g, v in [(40, 40), (80, 160), (160, 640)]]
+    assert gaps[0] > gaps[1] > gaps[2] > -0.001 and gaps[0] < 0.15, gaps
+
+
+def test_socp_meets_a_fixed_final_time(robot, reference):
+    free = Problem.make(robot, get_fixture("arch"), kappa=0.0)
+    T_free = solve_and_judge(free, "socp-cvxpy", "arch", grid=200)[0]["travel_time"]
+    tf = 0.6 * T_free
+    for solver in ("socp-cvxpy", "socp-casadi"):
+        pr = Problem.make(robot, get_fixture("arch"), kappa=0.0, tf=tf)
+        row, _ = solve_and_judge(pr, solver, "arch", grid=200)
+        assert row["status"] == "optimal" and row["feasible"]
+        assert row["travel_time"] == pytest.approx(tf, rel=1e-3)
+        assert row["cost"] > reference(robot, "arch", 0.0)  # hurrying costs energy
+
+
+@pytest.mark.parametrize("solver", list(REGISTRY))
+def test_infeasible_problem_gives_infeasible_never_a_profile(robot, solver):
+    pr = Problem.make(robot, get_fixture("arch"), tau_max=0.3)  # gravity needs ~0.65 Nm
+    sol = get_solver(solver).solve(pr, grid=40, warmup=False)
+    assert sol.status == "infeasible", (sol.status, sol.message)
+    assert not sol.has_profile
+
+
+def test_time_only_solvers_refuse_mixed_cost(robot):
+    pr = Problem.make(robot, get_fixture("arch"), kappa=0.5)
+    for name in ("toppra", "copp-ra"):
+        assert get_solver(name).solve(pr).status == "unsupported"
+
+
+def test_a_solver_that_raises_is_recorded_as_failed(robot, monkeypatch):
+    solver = get_solver("shin")
+    monkeypatch.setattr(type(solver), "_solve", lambda *a, **k: 1 / 0)
+    sol = solver.solve(Problem.make(robot, get_fixture("arch")))
+    assert sol.status == "failed" and "ZeroDivisionError" in sol.message
+
+
+def test_unknown_parameter_is_an_error(robot):
+    with pytest.raises(ValueError, match="unknown parameter"):
+        get_solver("toppra").solve(Problem.make(robot, get_fixture("arch")), nv=10)
