@@ -50,9 +50,9 @@ def _num(x):
 
 
 def solve_and_judge(problem: Problem, solver_name: str, fixture: str, repeat: int = 1,
-                    **params) -> tuple[dict, Solution]:
+                    warmup: bool = True, **params) -> tuple[dict, Solution]:
     solver = get_solver(solver_name)
-    sol = solver.solve(problem, repeat=repeat, **params)
+    sol = solver.solve(problem, repeat=repeat, warmup=warmup, **params)
     return row_from_solution(problem, sol, fixture), sol
 
 

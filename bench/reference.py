@@ -1,0 +1,100 @@
+"""The reference optimum a gap is measured against, cached on disk.
+
+For each (fixture, kappa, limits): the fine-grid SOCP (socp-cvxpy: torque rows scaled by tau_max,
+each segment's s'' imposed at both ends, so the referee finds it feasible) is the reference; it is
+cross-checked by a second method (TOPP-RA on a finer grid for kappa = 1, the casadi/IPOPT model of
+the same problem otherwise) and by a Richardson estimate from grids N/4, N/2, N.  A reference whose
+two methods disagree beyond 0.1 % is flagged, not silently used.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import warnings
+from pathlib import Path
+
+from bench.evaluate import solve_and_judge
+from bench.problem import Problem
+
+AGREEMENT = 1e-3
+_SOURCES = ["robots/delta.py", "robots/base.py", "paths/fixtures.py", "paths/base.py",
+            "bench/referee.py", "bench/problem.py", "solvers/socp_cvxpy.py", "solvers/socp_common.py",
+            "solvers/socp_casadi.py", "solvers/topp_ra.py"]
+
+
+def code_version() -> str:
+    root = Path(__file__).resolve().parent.parent
+    h = hashlib.sha1()
+    for rel in _SOURCES:
+        f = root / rel
+        h.update(f.read_bytes() if f.exists() else rel.encode())
+    return h.hexdigest()[:12]
+
+
+def reference_key(problem: Problem, grid: int, second_grid: int) -> str:
+    blob = json.dumps({**problem.key(), "grid": grid, "second_grid": second_grid,
+                       "code": code_version()}, sort_keys=True)
+    return hashlib.sha1(blob.encode()).hexdigest()[:16]
+
+
+def richardson(c1: float, c2: float, c3: float) -> tuple[float, float | None]:
+    """Extrapolate costs on grids h, h/2, h/4; returns (estimate, observed order or None)."""
+    d1, d2 = c1 - c2, c2 - c3
+    if d1 == 0 or d2 == 0 or d1 / d2 <= 1:
+        return c3, None
+    p = math.log2(d1 / d2)
+    return c3 - d2 / (2**p - 1), p
+
+
+def compute_reference(problem: Problem, fixture: str, grid: int, second_grid: int) -> dict:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # cvxpy's "may be inaccurate": the status is recorded
+        fine = [solve_and_judge(problem, "socp-cvxpy", fixture, grid=g, warmup=False)[0]
+                for g in (grid // 4, grid // 2, grid)]
+        if problem.kappa == 1:
+            second_name, second = "toppra", solve_and_judge(problem, "toppra", fixture,
+                                                            grid=second_grid, warmup=False)[0]
+        else:
+            second_name, second = "socp-casadi", solve_and_judge(problem, "socp-casadi", fixture,
+                                                                 grid=grid, warmup=False)[0]
+    main = fine[-1]
+    cost = main["cost"]
+    ok = main["status"] == "optimal" and main["feasible"] and cost is not None
+    rich, order = richardson(*(r["cost"] or math.nan for r in fine)) if ok else (None, None)
+    sc = second["cost"]
+    disagreement = abs(sc - cost) / cost if ok and sc is not None else None
+    flags = []
+    if not ok:
+        flags.append(f"fine SOCP not usable: {main['status']} {main.get('message', '')}")
+    if disagreement is None or disagreement > AGREEMENT:
+        flags.append(f"{second_name} disagrees with the SOCP by "
+                     f"{'n/a' if disagreement is None else f'{disagreement:.3%}'}")
+    values = [v for v in (cost, sc, rich) if v is not None]
+    return {
+        "fixture": fixture, "kappa": problem.kappa, "cost": cost if ok else None,
+        "method": f"socp-cvxpy N={grid}", "status": main["status"], "feasible": main["feasible"],
+        "second_method": f"{second_name} N={second_grid if problem.kappa == 1 else grid}",
+        "second_cost": sc, "disagreement": disagreement, "richardson": rich,
+        "richardson_order": order, "ladder": [r["cost"] for r in fine],
+        "spread": (max(values) - min(values)) / min(values) if values else None,
+        "flagged": bool(flags), "flags": flags,
+    }
+
+
+def get_reference(problem: Problem, fixture: str, grid: int, second_grid: int,
+                  cache_dir: str | Path | None) -> dict:
+    key = reference_key(problem, grid, second_grid)
+    if cache_dir is not None:
+        f = Path(cache_dir) / f"{key}.json"
+        if f.exists():
+            return {**json.loads(f.read_text()), "cached": True}
+    ref = compute_reference(problem, fixture, grid, second_grid)
+    ref["key"] = key
+    if cache_dir is not None:
+        Path(cache_dir).mkdir(parents=True, exist_ok=True)
+        tmp = f.with_suffix(".tmp")
+        tmp.write_text(json.dumps(ref, indent=1))
+        tmp.replace(f)
+    return {**ref, "cached": False}

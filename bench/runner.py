@@ -1,0 +1,235 @@
+"""The sweep: every solver x fixture x grid x kappa, each row judged and compared with the reference.
+
+Each row runs in its own child process (forkserver, modules preloaded) so a solver that hangs past
+the per-run limit is killed and recorded as `timeout`, and one that crashes as `failed`; the sweep
+goes on.  Rows are appended to results.csv and flushed as they finish; `resume` skips rows already
+there.  Timing: a warm-up call, then `repeat` timed calls in the child, median reported; the problem
+set-up (path dynamics) is timed apart from the solve.
+"""
+
+from __future__ import annotations
+
+import csv
+import datetime as dt
+import json
+import multiprocessing as mp
+import os
+import platform
+import subprocess
+import sys
+import time
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+from bench.config import Config, task_key
+from bench.problem import Problem
+from bench.reference import get_reference
+from paths import get_fixture
+from robots import get_robot
+
+COLUMNS = ["key", "solver", "fixture", "grid", "nv", "kappa", "status", "message", "claimed_cost",
+           "cost", "reference_cost", "gap", "travel_time", "feasible", "max_torque_ratio",
+           "max_velocity_ratio", "repair_scale", "compute_s", "setup_s", "repeats", "parallel",
+           "ref_joint", "criterion_joint", "best_joint", "abs_diff_sums_deg", "joint_costs_verified"]
+JSON_COLUMNS = {"abs_diff_sums_deg", "joint_costs_verified"}
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def make_problem(fixture: str, kappa: float) -> Problem:
+    return Problem.make(get_robot("delta"), get_fixture(fixture), kappa=kappa)
+
+
+def _child(conn, task: dict, repeat: int, profile_file: str | None) -> None:  # pragma: no cover
+    try:
+        from bench.evaluate import solve_and_judge
+
+        problem = make_problem(task["fixture"], task["kappa"])
+        params = {"grid": task["grid"]}
+        if task.get("nv"):
+            params["nv"] = task["nv"]
+        row, sol = solve_and_judge(problem, task["solver"], task["fixture"], repeat=repeat, **params)
+        if profile_file and sol.has_profile:
+            np.savez(profile_file, s=sol.s, sd=sol.sd)
+        conn.send(row)
+    except BaseException as e:  # noqa: BLE001 -- reported as a failed row by the parent
+        conn.send({"status": "failed", "message": f"{type(e).__name__}: {e}"})
+    finally:
+        conn.close()
+
+
+def _context():
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(["bench.evaluate", "solvers"])
+    return ctx
+
+
+def read_rows(csv_file: Path) -> list[dict]:
+    if not csv_file.exists():
+        return []
+    with open(csv_file, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+class Progress:
+    """rows done / left and the current row, on one refreshed line (a line per row when piped)."""
+
+    def __init__(self, total: int, done: int, stream=sys.stderr, enabled: bool = True):
+        self.total, self.done, self.stream, self.enabled = total, done, stream, enabled
+        self.tty = hasattr(stream, "isatty") and stream.isatty()
+
+    def show(self, current: str) -> None:
+        if not self.enabled:
+            return
+        width = 30
+        frac = self.done / self.total if self.total else 1.0
+        bar = "#" * int(width * frac) + "." * (width - int(width * frac))
+        line = f"[{bar}] {self.done}/{self.total} done, {self.total - self.done} left | {current}"
+        if self.tty:
+            self.stream.write("\r" + line[:150].ljust(150))
+        else:
+            self.stream.write(line + "\n")
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.enabled and self.tty:
+            self.stream.write("\n")
+
+
+def _versions() -> dict:
+    out = {"python": platform.python_version()}
+    for pkg in ("numpy", "scipy", "toppra", "cvxpy", "clarabel", "casadi", "copp-py", "numba", "pandas"):
+        try:
+            out[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            out[pkg] = None
+    return out
+
+
+def _git_commit() -> str | None:
+    try:
+        return subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True,
+                              timeout=5).stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def machine() -> dict:
+    cpu = platform.processor() or ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "system": platform.platform()}
+
+
+def references(cfg: Config, cache_dir: Path, quiet: bool = False) -> dict:
+    refs = {}
+    for fx in cfg.fixtures:
+        for kappa in cfg.kappas:
+            if not quiet:
+                print(f"reference: {fx} kappa={kappa:g} ...", file=sys.stderr, flush=True)
+            refs[(fx, kappa)] = get_reference(make_problem(fx, kappa), fx, cfg.reference_grid,
+                                              cfg.second_grid, cache_dir)
+    return refs
+
+
+def run_sweep(cfg: Config, out_dir: Path, resume: bool = False, quiet: bool = False,
+              cache_dir: Path | None = None, save_profiles: bool = True) -> Path:
+    out_dir = Path(out_dir)
+    if out_dir.exists() and (out_dir / "results.csv").exists() and not resume:
+        raise ValueError(f"{out_dir} already holds results; pass --resume to continue it")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "profiles").mkdir(exist_ok=True)
+    cache_dir = Path(cache_dir) if cache_dir else ROOT / "results" / ".cache" / "reference"
+    meta_file = out_dir / "meta.json"
+    meta = json.loads(meta_file.read_text()) if resume and meta_file.exists() else {
+        "git_commit": _git_commit(), "versions": _versions(), "machine": machine(),
+        "config_file": cfg.source, "config": cfg.raw, "jobs": cfg.jobs,
+        "timings_parallel": cfg.jobs > 1, "start": dt.datetime.now().isoformat(timespec="seconds")}
+    meta.setdefault("resumed", [])
+    if resume:
+        meta["resumed"].append(dt.datetime.now().isoformat(timespec="seconds"))
+    meta_file.write_text(json.dumps(meta, indent=1))
+
+    refs = references(cfg, cache_dir, quiet)
+    (out_dir / "references.json").write_text(json.dumps(
+        [{**v, "fixture": k[0], "kappa": k[1]} for k, v in refs.items()], indent=1))
+
+    csv_file = out_dir / "results.csv"
+    done = {r["key"] for r in read_rows(csv_file)}
+    tasks = [t for t in cfg.tasks() if task_key(t) not in done]
+    progress = Progress(len(cfg.tasks()), len(cfg.tasks()) - len(tasks), enabled=not quiet)
+    new_file = not csv_file.exists()
+    ctx = _context()
+    with open(csv_file, "a", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=COLUMNS, extrasaction="ignore")
+        if new_file:
+            writer.writeheader()
+            f.flush()
+        running: list[tuple] = []
+        queue = list(tasks)
+        while queue or running:
+            while queue and len(running) < cfg.jobs:
+                t = queue.pop(0)
+                rx, tx = ctx.Pipe(duplex=False)
+                prof = str(out_dir / "profiles" / (task_key(t).replace("|", "_") + ".npz")) \
+                    if save_profiles else None
+                p = ctx.Process(target=_child, args=(tx, t, cfg.repeat, prof), daemon=True)
+                p.start()
+                tx.close()
+                running.append((t, p, rx, time.monotonic()))
+                progress.show(_label(t))
+            finished = []
+            for item in running:
+                t, p, rx, t0 = item
+                row = None
+                if rx.poll(0.01):
+                    try:
+                        row = rx.recv()
+                    except EOFError:
+                        row = {"status": "failed", "message": f"worker died (exit {p.exitcode})"}
+                elif not p.is_alive():
+                    row = {"status": "failed", "message": f"worker died (exit {p.exitcode})"}
+                elif time.monotonic() - t0 > cfg.timeout_s:
+                    p.kill()
+                    row = {"status": "timeout", "message": f"no answer within {cfg.timeout_s:g} s"}
+                if row is not None:
+                    p.join(timeout=5)
+                    rx.close()
+                    writer.writerow(_finish(row, t, refs, cfg))
+                    f.flush()
+                    os.fsync(f.fileno())
+                    progress.done += 1
+                    progress.show(_label(t))
+                    finished.append(item)
+            for item in finished:
+                running.remove(item)
+    progress.close()
+    meta["end"] = dt.datetime.now().isoformat(timespec="seconds")
+    meta_file.write_text(json.dumps(meta, indent=1))
+    return out_dir
+
+
+def _label(t: dict) -> str:
+    g = f"{t['grid']}x{t['nv']}" if t.get("nv") else f"N={t['grid']}"
+    return f"{t['solver']} {t['fixture']} kappa={t['kappa']:g} {g}"
+
+
+def _finish(row: dict, task: dict, refs: dict, cfg: Config) -> dict:
+    row = {**task, **{k: v for k, v in row.items() if v is not None or k not in task}}
+    row["key"] = task_key(task)
+    ref = refs.get((task["fixture"], task["kappa"]), {})
+    rc = ref.get("cost")
+    row["reference_cost"] = rc
+    cost = row.get("cost")
+    row["gap"] = (cost - rc) / rc if (cost is not None and rc) else None
+    row["parallel"] = cfg.jobs > 1
+    for k in JSON_COLUMNS:
+        if k in row and row[k] is not None:
+            row[k] = json.dumps(row[k])
+    return row
