@@ -1,9 +1,126 @@
-"""Sub-commands of the benchmark runner (filled in by the runner)."""
+"""Sub-commands of the benchmark runner: run, report, compare, baseline."""
+
+from __future__ import annotations
+
+import datetime as dt
+import os
+import sys
+from pathlib import Path
+
+from bench.config import load_config
+
+ROOT = Path(__file__).resolve().parent.parent
+DEFAULT_CONFIG = ROOT / "bench" / "default.toml"
+BASELINE_CONFIG = ROOT / "bench" / "baseline.toml"
+
+
+def _csv_list(text, conv=str):
+    return [conv(x) for x in text.split(",") if x.strip()] if text else None
 
 
 def add_commands(sub) -> None:
-    pass
+    r = sub.add_parser("run", help="run a sweep, write results/<run-id>/ and reports/<run-id>/")
+    r.add_argument("--config", default=str(DEFAULT_CONFIG))
+    r.add_argument("--fixtures")
+    r.add_argument("--solvers")
+    r.add_argument("--grids", help="keep only these grid sizes (N, or Np for a DP), comma separated")
+    r.add_argument("--kappas")
+    r.add_argument("--repeat", type=int)
+    r.add_argument("--jobs", type=int)
+    r.add_argument("--timeout", type=float, help="per-run limit (s)")
+    r.add_argument("--out", help="results directory (default results/<timestamp>)")
+    r.add_argument("--resume", action="store_true", help="continue the run in --out (or latest)")
+    r.add_argument("--quiet", action="store_true")
+
+    p = sub.add_parser("report", help="rebuild report.md and plots from a results directory")
+    p.add_argument("dir")
+    p.add_argument("--out")
+
+    c = sub.add_parser("compare", help="compare results A with B; exit 1 when B is worse")
+    c.add_argument("a")
+    c.add_argument("b")
+    c.add_argument("--tol-gap", type=float, default=0.002)
+
+    b = sub.add_parser("baseline", help="run the small baseline sweep; compare or --write it")
+    b.add_argument("--write", metavar="CSV", help="store the sweep's rows as the new baseline")
+    b.add_argument("--against", default=str(ROOT / "results" / "baseline.csv"))
+    b.add_argument("--tol-gap", type=float, default=0.002)
 
 
 def dispatch(args) -> int:
+    if args.cmd == "run":
+        return cmd_run(args)
+    if args.cmd == "report":
+        from bench.report import write_report
+
+        print(write_report(args.dir, args.out))
+        return 0
+    if args.cmd == "compare":
+        from bench.compare import compare, format_table
+
+        rows, worse = compare(args.a, args.b, args.tol_gap)
+        print(format_table(rows))
+        if worse:
+            print(f"\n{len(worse)} row(s) worse in B than in A (tolerance {args.tol_gap:g}):")
+            for w in worse:
+                print(f"  {w}")
+            return 1
+        print(f"\nno row worse (tolerance {args.tol_gap:g}); {len(rows)} rows compared")
+        return 0
+    if args.cmd == "baseline":
+        return cmd_baseline(args)
     raise ValueError(f"unknown command {args.cmd}")
+
+
+def cmd_run(args) -> int:
+    from bench.report import write_report
+    from bench.runner import run_sweep
+
+    overrides = {"fixtures": _csv_list(args.fixtures), "solvers": _csv_list(args.solvers),
+                 "grids": _csv_list(args.grids, int), "kappas": _csv_list(args.kappas, float),
+                 "repeat": args.repeat, "jobs": args.jobs, "timeout_s": args.timeout}
+    for k in ("repeat", "jobs"):
+        if overrides[k] is not None and overrides[k] < 1:
+            raise ValueError(f"--{k} must be at least 1")
+    cfg = load_config(args.config, overrides)  # rejected here, before anything runs
+    results = ROOT / "results"
+    latest = results / "latest"
+    if args.out:
+        out = Path(args.out)
+    elif args.resume and latest.exists():
+        out = latest.resolve()
+    else:
+        out = results / dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    run_sweep(cfg, out, resume=args.resume, quiet=args.quiet)
+    if out.resolve().parent == results.resolve():
+        if latest.is_symlink() or latest.exists():
+            latest.unlink()
+        os.symlink(out.name, latest)
+        report_dir = ROOT / "reports" / out.name
+    else:
+        report_dir = out / "report"
+    report = write_report(out, report_dir)
+    print(f"results: {out / 'results.csv'}\nreport:  {report}")
+    return 0
+
+
+def cmd_baseline(args) -> int:
+    import shutil
+    import tempfile
+
+    from bench.compare import compare, format_table
+    from bench.runner import run_sweep
+
+    cfg = load_config(BASELINE_CONFIG)
+    with tempfile.TemporaryDirectory() as tmp:
+        out = run_sweep(cfg, Path(tmp) / "baseline", quiet=True, save_profiles=False)
+        if args.write:
+            shutil.copy(out / "results.csv", args.write)
+            print(f"baseline written to {args.write}")
+            return 0
+        rows, worse = compare(args.against, out, args.tol_gap)
+    print(format_table(rows))
+    if worse:
+        print("\nworse than the baseline:\n  " + "\n  ".join(worse), file=sys.stderr)
+        return 1
+    return 0

@@ -1,0 +1,202 @@
+"""report.md and its plots from a results directory (rebuildable: `trajbench report DIR`)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from bench.referee import dense_profile  # noqa: E402
+from bench.runner import make_problem  # noqa: E402
+from solvers import REGISTRY  # noqa: E402
+
+MARKERS = dict(zip(REGISTRY, "os^vDPX*<h", strict=False))
+COLORS = dict(zip(REGISTRY, plt.get_cmap("tab10").colors, strict=False))  # one colour per solver
+
+
+def _load(results_dir: Path) -> pd.DataFrame:
+    df = pd.read_csv(results_dir / "results.csv")
+    df["nv"] = df["nv"].astype("Int64")
+    df["grid_label"] = [f"{g}x{n}" if pd.notna(n) else f"{g}" for g, n in zip(df.grid, df.nv,
+                                                                              strict=True)]
+    return df
+
+
+def _fmt(x, spec=".5f"):
+    return "" if x is None or (isinstance(x, float) and math.isnan(x)) else format(x, spec)
+
+
+def _best_rows(df: pd.DataFrame) -> pd.DataFrame:
+    ok = df[df.status.eq("optimal") & df.cost.notna()]
+    fam = ok.solver.map(lambda s: REGISTRY[s].family)
+    return ok.assign(family=fam).sort_values("cost").groupby(["fixture", "kappa", "family"]).head(1)
+
+
+def plot_pareto(df, fixture, out: Path) -> str:
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=False)
+    for ax, kappa in zip(axes, sorted(df.kappa.unique(), reverse=True), strict=False):
+        sub = df[(df.fixture == fixture) & (df.kappa == kappa) & df.cost.notna() & df.compute_s.notna()]
+        for name, g in sub.groupby("solver"):
+            g = g.sort_values("compute_s")
+            ax.plot(g.compute_s * 1e3, g.cost, marker=MARKERS.get(name, "o"), color=COLORS.get(name),
+                    ls="-", label=name)
+        ref = sub.reference_cost.dropna()
+        if len(ref):
+            ax.axhline(ref.iloc[0], color="k", lw=0.8, ls="--", label="reference")
+        ax.set_xscale("log")
+        ax.set_xlabel("compute time per solve (ms, log)")
+        ax.set_ylabel("verified cost J (s)")
+        ax.set_title(f"{fixture}, kappa = {kappa:g}")
+        ax.grid(alpha=0.3)
+    for ax in axes:
+        ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    name = f"pareto_{fixture}.png"
+    fig.savefig(out / name, dpi=110)
+    plt.close(fig)
+    return name
+
+
+def _profile(results_dir: Path, key: str):
+    f = results_dir / "profiles" / (key.replace("|", "_") + ".npz")
+    if not f.exists():
+        return None
+    d = np.load(f)
+    return d["s"], d["sd"]
+
+
+def plot_torques_and_phase(df, results_dir, fixture, kappa, out: Path) -> list[str]:
+    best = _best_rows(df)
+    best = best[(best.fixture == fixture) & (best.kappa == kappa)]
+    if best.empty:
+        return []
+    profiles = [(r, _profile(results_dir, r.key)) for _, r in best.iterrows()]
+    profiles = [(r, p) for r, p in profiles if p is not None]
+    if not profiles:  # a sweep run without saving profiles
+        return []
+    pr = make_problem(fixture, kappa)
+    n = pr.robot.n_joints
+    fig, axes = plt.subplots(n, 1, figsize=(8, 2.1 * n), sharex=True)
+    fig2, ax2 = plt.subplots(figsize=(8, 4))
+    s_f = np.linspace(0, 1, 1001)
+    vlc = pr.speed_limit(pr.dynamics(s_f))
+    ax2.plot(s_f, vlc, "k-", lw=1.2, label="velocity-limit curve")
+    for r, prof in profiles:
+        smp = dense_profile(pr, *prof)
+        lab = f"{r.family}: {r.solver} {r.grid_label}"
+        for i in range(n):
+            axes[i].plot(smp.t, smp.tau[:, i], lw=1, label=lab)
+        ax2.plot(prof[0], prof[1], lw=1, label=lab)
+    for i in range(n):
+        for sgn in (1, -1):
+            axes[i].axhline(sgn * pr.tau_max[i], color="r", lw=0.8, ls="--")
+        axes[i].set_ylabel(f"tau_{i + 1} (Nm)")
+        axes[i].grid(alpha=0.3)
+    axes[0].legend(fontsize=7, loc="upper right")
+    axes[0].set_title(f"joint torques of the best solution per family: {fixture}, kappa = {kappa:g}"
+                      " (limits dashed)")
+    axes[-1].set_xlabel("t (s)")
+    fig.tight_layout()
+    ax2.set_ylim(0, 1.15 * float(np.nanmax(np.where(np.isfinite(vlc), vlc, np.nan))))
+    ax2.set_xlabel("s")
+    ax2.set_ylabel("s' (1/s)")
+    ax2.set_title(f"phase plane: {fixture}, kappa = {kappa:g}")
+    ax2.grid(alpha=0.3)
+    ax2.legend(fontsize=7)
+    fig2.tight_layout()
+    names = [f"torque_{fixture}_k{kappa:g}.png", f"phase_{fixture}_k{kappa:g}.png"]
+    fig.savefig(out / names[0], dpi=110)
+    fig2.savefig(out / names[1], dpi=110)
+    plt.close(fig)
+    plt.close(fig2)
+    return names
+
+
+def plot_gap_vs_grid(df, out: Path) -> str:
+    kappas = sorted(df.kappa.unique(), reverse=True)
+    fig, axes = plt.subplots(1, len(kappas), figsize=(5.5 * len(kappas), 4), squeeze=False)
+    for ax, kappa in zip(axes[0], kappas, strict=True):
+        sub = df[(df.kappa == kappa) & df.gap.notna()]
+        for name, g in sub.groupby("solver"):
+            med = g.groupby("grid").gap.median().clip(lower=1e-6)
+            ax.plot(med.index, med.values * 100, marker=MARKERS.get(name, "o"), color=COLORS.get(name),
+                    label=name)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("path segments N (DP: Np)")
+        ax.set_ylabel("median gap over fixtures (%)")
+        ax.set_title(f"optimality gap vs grid, kappa = {kappa:g}")
+        ax.grid(alpha=0.3, which="both")
+    axes[0][0].legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(out / "gap_vs_grid.png", dpi=110)
+    plt.close(fig)
+    return "gap_vs_grid.png"
+
+
+def write_report(results_dir: str | Path, reports_dir: str | Path | None = None) -> Path:
+    results_dir = Path(results_dir)
+    if not (results_dir / "results.csv").exists():
+        raise ValueError(f"{results_dir}: no results.csv")
+    out = Path(reports_dir) if reports_dir else results_dir.parent.parent / "reports" / results_dir.name
+    out.mkdir(parents=True, exist_ok=True)
+    df = _load(results_dir)
+    meta = json.loads((results_dir / "meta.json").read_text()) if (results_dir / "meta.json").exists() else {}
+    refs = json.loads((results_dir / "references.json").read_text()) \
+        if (results_dir / "references.json").exists() else []
+    md = [f"# trajbench report: {results_dir.name}", ""]
+    m = meta.get("machine", {})
+    md += [f"Machine: {m.get('cpu', '?')}, {m.get('cores', '?')} cores; commit "
+           f"`{(meta.get('git_commit') or '?')[:10]}`; {meta.get('start', '?')} to {meta.get('end', '?')}."
+           + (" **Timings were taken in parallel.**" if meta.get("timings_parallel") else ""), ""]
+    md += ["Cost is the referee's verified cost (the repaired cost where the profile broke a limit "
+           "between nodes); gap = (cost - reference) / reference.", ""]
+    md += ["## Reference optima", "", "| fixture | kappa | reference J | second method | its J | "
+           "disagreement | Richardson | spread | flag |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in refs:
+        flag = "**FLAGGED** " + "; ".join(r["flags"]) if r.get("flagged") else "ok"
+        md.append(f"| {r['fixture']} | {r['kappa']:g} | {_fmt(r.get('cost'), '.6f')} | "
+                  f"{r.get('second_method', '')} | {_fmt(r.get('second_cost'), '.6f')} | "
+                  f"{_fmt(r.get('disagreement'), '.3%')} | {_fmt(r.get('richardson'), '.6f')} | "
+                  f"{_fmt(r.get('spread'), '.3%')} | {flag} |")
+    md.append("")
+    for fx in df.fixture.unique():
+        md += [f"## {fx}", ""]
+        for kappa in sorted(df.kappa.unique(), reverse=True):
+            sub = df[(df.fixture == fx) & (df.kappa == kappa)]
+            md += [f"### kappa = {kappa:g}", "", "| solver | grid | status | verified J | claimed J | "
+                   "gap | feasible | repair | compute (ms) |", "|---|---|---|---|---|---|---|---|---|"]
+            for _, r in sub.iterrows():
+                md.append(f"| {r.solver} | {r.grid_label} | {r.status} | {_fmt(r.cost)} | "
+                          f"{_fmt(r.claimed_cost)} | {_fmt(r.gap, '+.3%')} | {r.feasible} | "
+                          f"{_fmt(r.repair_scale, '.4f')} | {_fmt(r.compute_s * 1e3, '.2f')} |")
+            md.append("")
+        md += [f"![pareto]({plot_pareto(df, fx, out)})", ""]
+        for kappa in sorted(df.kappa.unique(), reverse=True):
+            for name in plot_torques_and_phase(df, results_dir, fx, kappa, out):
+                md.append(f"![{name}]({name})")
+            md.append("")
+    md += ["## Joint selection (Criterion 1, eq. 18)", "",
+           "| fixture | kappa | grid | sums of abs. differences (deg) | verified J per reference joint "
+           "| criterion's pick | best joint | agree |", "|---|---|---|---|---|---|---|---|"]
+    sa = df[df.solver.eq("singh-all") & df.joint_costs_verified.notna()]
+    for _, r in sa.iterrows():
+        costs = {int(k): v for k, v in json.loads(r.joint_costs_verified).items()}
+        finite = {k: v for k, v in costs.items() if v is not None}
+        best = min(finite, key=finite.get) if finite else None
+        sums = json.loads(r.abs_diff_sums_deg)
+        pick = int(r.criterion_joint)
+        md.append(f"| {r.fixture} | {r.kappa:g} | {r.grid_label} | "
+                  f"{', '.join(f'{x:.2f}' for x in sums)} | "
+                  f"{', '.join(f'{k}: {_fmt(v)}' for k, v in sorted(costs.items()))} | "
+                  f"{pick} | {best} | {'yes' if best == pick else 'no'} |")
+    md += ["", f"![gap vs grid]({plot_gap_vs_grid(df, out)})", ""]
+    (out / "report.md").write_text("\n".join(md) + "\n")
+    return out / "report.md"

@@ -1,0 +1,157 @@
+"""The sweep runner: baseline regression gate, compare, resume after a kill, timeouts, bad configs."""
+
+import csv
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from bench.compare import compare
+from bench.config import ConfigError, load_config
+from bench.runner import read_rows, run_sweep
+
+ROOT = Path(__file__).resolve().parent.parent
+BASELINE = ROOT / "results" / "baseline.csv"
+
+
+@pytest.fixture(scope="module")
+def baseline_run(tmp_path_factory):
+    cfg = load_config(ROOT / "bench" / "baseline.toml")
+    return run_sweep(cfg, tmp_path_factory.mktemp("b") / "run", quiet=True, save_profiles=False)
+
+
+def test_no_solver_is_less_optimal_than_the_committed_baseline(baseline_run):
+    rows, worse = compare(BASELINE, baseline_run, tol_gap=0.002)
+    assert len(rows) == len(read_rows(BASELINE)) and len(rows) > 20
+    assert worse == []
+
+
+def _rewrite(src: Path, dst: Path, key: str, **changes) -> None:
+    rows = read_rows(src)
+    for r in rows:
+        if r["key"] == key:
+            r.update({k: str(v) for k, v in changes.items()})
+    with open(dst, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+
+
+def test_a_worsened_gap_fails_the_comparison(baseline_run, tmp_path):
+    src = baseline_run / "results.csv"
+    key = "shin|arch|1|40|40"
+    gap = float(next(r for r in read_rows(src) if r["key"] == key)["gap"])
+    _rewrite(src, tmp_path / "worse.csv", key, gap=gap + 0.005)
+    _, worse = compare(src, tmp_path / "worse.csv")
+    assert len(worse) == 1 and key in worse[0] and "gap" in worse[0]
+    _rewrite(src, tmp_path / "small.csv", key, gap=gap + 0.001)  # within tolerance
+    assert compare(src, tmp_path / "small.csv")[1] == []
+    _rewrite(src, tmp_path / "broken.csv", key, status="failed", feasible="False", gap="")
+    _, worse = compare(src, tmp_path / "broken.csv")
+    assert "failed" in worse[0] and "infeasible" in worse[0]
+
+
+def test_compare_command_exit_codes(baseline_run, tmp_path):
+    src = baseline_run / "results.csv"
+    _rewrite(src, tmp_path / "worse.csv", "toppra|arch|1|100|", gap=0.5)
+    cmd = [sys.executable, "-m", "bench", "compare"]
+    ok = subprocess.run(cmd + [str(src), str(src)], capture_output=True, text=True, cwd=ROOT)
+    bad = subprocess.run(cmd + [str(src), str(tmp_path / "worse.csv")], capture_output=True,
+                         text=True, cwd=ROOT)
+    assert ok.returncode == 0 and "no row worse" in ok.stdout
+    assert bad.returncode == 1 and "toppra|arch|1|100|" in bad.stdout and "WORSE" in bad.stdout
+
+
+SMALL = """
+fixtures = ["arch", "line"]
+kappas = [1.0]
+repeat = 1
+[reference]
+grid = 400
+second_grid = 800
+[solvers.shin]
+grids = [[40, 40], [60, 60], [80, 80]]
+[solvers.socp-casadi]
+grids = [100, 150]
+[solvers.copp-ra]
+grids = [100]
+"""
+
+
+def test_interrupted_sweep_resumes_without_losing_rows(tmp_path):
+    cfg_file = tmp_path / "small.toml"
+    cfg_file.write_text(SMALL)
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "bench", "run", "--config", str(cfg_file), "--out", str(out),
+           "--quiet"]
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        if len(read_rows(out / "results.csv")) >= 3:
+            break
+        time.sleep(0.05)
+    proc.kill()
+    proc.wait()
+    before = read_rows(out / "results.csv")
+    total = len(load_config(cfg_file).tasks())
+    assert 3 <= len(before) < total, "the kill came too late to test resuming"
+    res = subprocess.run(cmd + ["--resume"], cwd=ROOT, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    after = read_rows(out / "results.csv")
+    keys = [r["key"] for r in after]
+    assert len(keys) == len(set(keys)) == total
+    assert after[: len(before)] == before  # finished rows kept as they were, not recomputed
+    assert (out / "report" / "report.md").exists()
+
+
+def test_a_hanging_run_is_recorded_as_timeout_and_the_sweep_goes_on(tmp_path):
+    cfg_file = tmp_path / "slow.toml"
+    cfg_file.write_text("""
+fixtures = ["arch"]
+kappas = [1.0]
+repeat = 1
+timeout_s = 0.5
+[reference]
+grid = 400
+second_grid = 400
+[solvers.shin]
+grids = [[1200, 1200], [40, 40]]
+""")
+    out = run_sweep(load_config(cfg_file), tmp_path / "run", quiet=True)
+    rows = {r["key"]: r for r in read_rows(out / "results.csv")}
+    assert rows["shin|arch|1|1200|1200"]["status"] == "timeout"
+    assert "0.5 s" in rows["shin|arch|1|1200|1200"]["message"]
+    assert rows["shin|arch|1|40|40"]["status"] == "optimal"
+
+
+@pytest.mark.parametrize("text, needle", [
+    ('[solvers.simplex]\ngrids = [10]', "unknown solver 'simplex'"),
+    ('fixtures = ["moon"]\n[solvers.shin]\ngrids = [[40, 40]]', "unknown fixture 'moon'"),
+    ('kappas = [2.0]\n[solvers.shin]\ngrids = [[40, 40]]', "kappa 2.0"),
+    ('[solvers.shin]\ngrids = [40]', "solvers.shin: grid 40 must be [Np, Nv]"),
+    ('[solvers.toppra]\ngrids = [0]', "solvers.toppra: grid 0"),
+    ('[solvers.shin\ngrids = 1', "bad.toml"),
+])
+def test_bad_config_is_rejected_naming_the_entry(tmp_path, text, needle):
+    f = tmp_path / "bad.toml"
+    f.write_text(text)
+    with pytest.raises(ConfigError) as e:
+        load_config(f)
+    assert needle in str(e.value)
+
+
+def test_run_refuses_to_overwrite_without_resume(baseline_run):
+    with pytest.raises(ValueError, match="--resume"):
+        run_sweep(load_config(ROOT / "bench" / "baseline.toml"), baseline_run, quiet=True)
+
+
+def test_report_is_rebuilt_from_a_results_directory(baseline_run, tmp_path):
+    from bench.report import write_report
+
+    shutil.copytree(baseline_run, tmp_path / "r")
+    md = write_report(tmp_path / "r", tmp_path / "rep").read_text()
+    assert "## Joint selection" in md and "| singh-all |" in md and "pareto_arch.png" in md
+    assert (tmp_path / "rep" / "gap_vs_grid.png").exists()
