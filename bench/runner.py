@@ -41,20 +41,23 @@ def make_problem(fixture: str, kappa: float) -> Problem:
     return Problem.make(get_robot("delta"), get_fixture(fixture), kappa=kappa)
 
 
-def _child(conn, task: dict, repeat: int, profile_file: str | None) -> None:  # pragma: no cover
-    try:
-        from bench.evaluate import solve_and_judge
+def row_task(task: dict, repeat: int):
+    """One row: (row dict, s, sd or None).  Runs in a child process or on a dask worker."""
+    from bench.evaluate import solve_and_judge
 
-        problem = make_problem(task["fixture"], task["kappa"])
-        params = {"grid": task["grid"]}
-        if task.get("nv"):
-            params["nv"] = task["nv"]
-        row, sol = solve_and_judge(problem, task["solver"], task["fixture"], repeat=repeat, **params)
-        if profile_file and sol.has_profile:
-            np.savez(profile_file, s=sol.s, sd=sol.sd)
-        conn.send(row)
+    problem = make_problem(task["fixture"], task["kappa"])
+    params = {"grid": task["grid"]}
+    if task.get("nv"):
+        params["nv"] = task["nv"]
+    row, sol = solve_and_judge(problem, task["solver"], task["fixture"], repeat=repeat, **params)
+    return row, (sol.s if sol.has_profile else None), (sol.sd if sol.has_profile else None)
+
+
+def _child(conn, task: dict, repeat: int) -> None:  # pragma: no cover -- runs in the child
+    try:
+        conn.send(row_task(task, repeat))
     except BaseException as e:  # noqa: BLE001 -- reported as a failed row by the parent
-        conn.send({"status": "failed", "message": f"{type(e).__name__}: {e}"})
+        conn.send(({"status": "failed", "message": f"{type(e).__name__}: {e}"}, None, None))
     finally:
         conn.close()
 
@@ -139,7 +142,8 @@ def references(cfg: Config, cache_dir: Path, quiet: bool = False) -> dict:
 
 
 def run_sweep(cfg: Config, out_dir: Path, resume: bool = False, quiet: bool = False,
-              cache_dir: Path | None = None, save_profiles: bool = True) -> Path:
+              cache_dir: Path | None = None, save_profiles: bool = True, executor: str = "local",
+              scheduler: str | None = None) -> Path:
     out_dir = Path(out_dir)
     if out_dir.exists() and (out_dir / "results.csv").exists() and not resume:
         raise ValueError(f"{out_dir} already holds results; pass --resume to continue it")
@@ -150,7 +154,8 @@ def run_sweep(cfg: Config, out_dir: Path, resume: bool = False, quiet: bool = Fa
     meta = json.loads(meta_file.read_text()) if resume and meta_file.exists() else {
         "git_commit": _git_commit(), "versions": _versions(), "machine": machine(),
         "config_file": cfg.source, "config": cfg.raw, "jobs": cfg.jobs,
-        "timings_parallel": cfg.jobs > 1, "start": dt.datetime.now().isoformat(timespec="seconds")}
+        "timings_parallel": cfg.jobs > 1 or executor == "dask", "executor": executor,
+        "scheduler": scheduler, "start": dt.datetime.now().isoformat(timespec="seconds")}
     meta.setdefault("resumed", [])
     if resume:
         meta["resumed"].append(dt.datetime.now().isoformat(timespec="seconds"))
@@ -165,54 +170,105 @@ def run_sweep(cfg: Config, out_dir: Path, resume: bool = False, quiet: bool = Fa
     tasks = [t for t in cfg.tasks() if task_key(t) not in done]
     progress = Progress(len(cfg.tasks()), len(cfg.tasks()) - len(tasks), enabled=not quiet)
     new_file = not csv_file.exists()
-    ctx = _context()
+    runs = _dask_rows(cfg, tasks, scheduler) if executor == "dask" else _local_rows(cfg, tasks)
     with open(csv_file, "a", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=COLUMNS, extrasaction="ignore")
         if new_file:
             writer.writeheader()
             f.flush()
-        running: list[tuple] = []
-        queue = list(tasks)
-        while queue or running:
-            while queue and len(running) < cfg.jobs:
-                t = queue.pop(0)
-                rx, tx = ctx.Pipe(duplex=False)
-                prof = str(out_dir / "profiles" / (task_key(t).replace("|", "_") + ".npz")) \
-                    if save_profiles else None
-                p = ctx.Process(target=_child, args=(tx, t, cfg.repeat, prof), daemon=True)
-                p.start()
-                tx.close()
-                running.append((t, p, rx, time.monotonic()))
-                progress.show(_label(t))
-            finished = []
-            for item in running:
-                t, p, rx, t0 = item
-                row = None
-                if rx.poll(0.01):
-                    try:
-                        row = rx.recv()
-                    except EOFError:
-                        row = {"status": "failed", "message": f"worker died (exit {p.exitcode})"}
-                elif not p.is_alive():
-                    row = {"status": "failed", "message": f"worker died (exit {p.exitcode})"}
-                elif time.monotonic() - t0 > cfg.timeout_s:
-                    p.kill()
-                    row = {"status": "timeout", "message": f"no answer within {cfg.timeout_s:g} s"}
-                if row is not None:
-                    p.join(timeout=5)
-                    rx.close()
-                    writer.writerow(_finish(row, t, refs, cfg))
-                    f.flush()
-                    os.fsync(f.fileno())
-                    progress.done += 1
-                    progress.show(_label(t))
-                    finished.append(item)
-            for item in finished:
-                running.remove(item)
+        for t, (row, s, sd) in runs:
+            if t is None:  # a row started: show it
+                progress.show(_label(row))
+                continue
+            if save_profiles and s is not None:
+                np.savez(out_dir / "profiles" / (task_key(t).replace("|", "_") + ".npz"), s=s, sd=sd)
+            writer.writerow(_finish(row, t, refs, cfg))
+            f.flush()
+            os.fsync(f.fileno())
+            progress.done += 1
+            progress.show(_label(t))
     progress.close()
     meta["end"] = dt.datetime.now().isoformat(timespec="seconds")
     meta_file.write_text(json.dumps(meta, indent=1))
     return out_dir
+
+
+def _failed(message: str, status: str = "failed"):
+    return {"status": status, "message": message}, None, None
+
+
+def _local_rows(cfg: Config, tasks: list[dict]):
+    """Yield (task, result) as rows finish; (None, (task, ..)) when a row starts."""
+    ctx = _context()
+    running, queue = [], list(tasks)
+    while queue or running:
+        while queue and len(running) < cfg.jobs:
+            t = queue.pop(0)
+            rx, tx = ctx.Pipe(duplex=False)
+            p = ctx.Process(target=_child, args=(tx, t, cfg.repeat), daemon=True)
+            p.start()
+            tx.close()
+            running.append((t, p, rx, time.monotonic()))
+            yield None, (t, None, None)
+        for item in list(running):
+            t, p, rx, t0 = item
+            res = None
+            if rx.poll(0.01):
+                try:
+                    res = rx.recv()
+                except EOFError:
+                    res = _failed(f"worker died (exit {p.exitcode})")
+            elif not p.is_alive():
+                res = _failed(f"worker died (exit {p.exitcode})")
+            elif time.monotonic() - t0 > cfg.timeout_s:
+                p.kill()
+                res = _failed(f"no answer within {cfg.timeout_s:g} s", "timeout")
+            if res is not None:
+                p.join(timeout=5)
+                rx.close()
+                running.remove(item)
+                yield t, res
+
+
+def _dask_rows(cfg: Config, tasks: list[dict], scheduler: str | None):
+    """The same on a dask.distributed cluster (a local one when no address is given).
+
+    A row past the limit is cancelled and recorded as `timeout`; dask cannot kill a running task,
+    so a truly hung solver keeps that worker busy -- the local executor can, and is the default.
+    """
+    from dask.distributed import Client, LocalCluster, wait
+
+    cluster = None if scheduler else LocalCluster(n_workers=cfg.jobs, threads_per_worker=1,
+                                                  processes=True, dashboard_address=None)
+    client = Client(scheduler or cluster)
+    try:
+        running, queue = {}, list(tasks)
+        while queue or running:
+            while queue and len(running) < cfg.jobs:
+                t = queue.pop(0)
+                running[client.submit(row_task, t, cfg.repeat, pure=False)] = (t, time.monotonic())
+                yield None, (t, None, None)
+            try:
+                wait(list(running), timeout=0.5, return_when="FIRST_COMPLETED")
+            except TimeoutError:  # nothing finished in this half second: check the limits
+                pass
+            for fut, (t, t0) in list(running.items()):
+                if fut.done():
+                    try:
+                        res = fut.result()
+                    except Exception as e:  # noqa: BLE001 -- recorded, the sweep goes on
+                        res = _failed(f"{type(e).__name__}: {e}")
+                elif time.monotonic() - t0 > cfg.timeout_s:
+                    fut.cancel()
+                    res = _failed(f"no answer within {cfg.timeout_s:g} s", "timeout")
+                else:
+                    continue
+                del running[fut]
+                yield t, res
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
 
 
 def _label(t: dict) -> str:

@@ -30,6 +30,9 @@ def add_commands(sub) -> None:
     r.add_argument("--timeout", type=float, help="per-run limit (s)")
     r.add_argument("--out", help="results directory (default results/<timestamp>)")
     r.add_argument("--resume", action="store_true", help="continue the run in --out (or latest)")
+    r.add_argument("--executor", choices=["local", "dask"], default="local",
+                   help="local child processes (default) or a dask.distributed cluster")
+    r.add_argument("--scheduler", help="dask scheduler address (default: a local cluster)")
     r.add_argument("--quiet", action="store_true")
 
     p = sub.add_parser("report", help="rebuild report.md and plots from a results directory")
@@ -40,6 +43,20 @@ def add_commands(sub) -> None:
     c.add_argument("a")
     c.add_argument("b")
     c.add_argument("--tol-gap", type=float, default=0.002)
+
+    k = sub.add_parser("criterion", help="study the joint selection rules on a random path corpus")
+    k.add_argument("--paths", type=int, default=200)
+    k.add_argument("--seed", type=int, default=0)
+    k.add_argument("--grid", default="40,80,160", help="Np values, comma separated")
+    k.add_argument("--nv", default="40,80,320", help="Nv values, paired with --grid")
+    k.add_argument("--kappa", default="1,0.5", help="kappa values, comma separated")
+    k.add_argument("--ref-grid", type=int, default=800, help="reference optimum grid")
+    k.add_argument("--executor", choices=["local", "dask"], default="local")
+    k.add_argument("--scheduler", help="dask scheduler address (default: a local cluster)")
+    k.add_argument("--jobs", type=int, default=2)
+    k.add_argument("--out", help="results directory (default results/criterion-seed<S>-n<N>)")
+    k.add_argument("--save-corpus", metavar="DIR", help="also write the corpus as CSV files")
+    k.add_argument("--quiet", action="store_true")
 
     b = sub.add_parser("baseline", help="run the small baseline sweep; compare or --write it")
     b.add_argument("--write", metavar="CSV", help="store the sweep's rows as the new baseline")
@@ -69,6 +86,8 @@ def dispatch(args) -> int:
         return 0
     if args.cmd == "baseline":
         return cmd_baseline(args)
+    if args.cmd == "criterion":
+        return cmd_criterion(args)
     raise ValueError(f"unknown command {args.cmd}")
 
 
@@ -91,7 +110,8 @@ def cmd_run(args) -> int:
         out = latest.resolve()
     else:
         out = results / dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-    run_sweep(cfg, out, resume=args.resume, quiet=args.quiet)
+    run_sweep(cfg, out, resume=args.resume, quiet=args.quiet, executor=args.executor,
+              scheduler=args.scheduler)
     if out.resolve().parent == results.resolve():
         if latest.is_symlink() or latest.exists():
             latest.unlink()
@@ -123,4 +143,32 @@ def cmd_baseline(args) -> int:
     if worse:
         print("\nworse than the baseline:\n  " + "\n  ".join(worse), file=sys.stderr)
         return 1
+    return 0
+
+
+def cmd_criterion(args) -> int:
+    from bench.criterion import run_study, write_criterion_report
+
+    grids, nvs = _csv_list(args.grid, int), _csv_list(args.nv, int)
+    kappas = _csv_list(args.kappa, float)
+    if not grids or len(grids) != len(nvs):
+        raise ValueError("--grid and --nv must list the same number of values")
+    if any(g < 2 for g in grids + nvs):
+        raise ValueError("grid sizes must be at least 2")
+    if not kappas or any(not 0 <= k <= 1 for k in kappas):
+        raise ValueError("kappa values must lie in [0, 1]")
+    if args.paths < 1 or args.jobs < 1:
+        raise ValueError("--paths and --jobs must be at least 1")
+    name = f"criterion-seed{args.seed}-n{args.paths}"
+    out = Path(args.out) if args.out else ROOT / "results" / name
+    if args.save_corpus:
+        from paths.random_paths import random_corpus, save_corpus
+        from robots import get_robot
+
+        save_corpus(random_corpus(args.paths, args.seed, get_robot("delta")), args.save_corpus)
+    csv_file = run_study(args.paths, args.seed, list(zip(grids, nvs, strict=True)), kappas, out,
+                         executor=args.executor, scheduler=args.scheduler, jobs=args.jobs,
+                         ref_grid=args.ref_grid, progress=not args.quiet)
+    report_dir = ROOT / "reports" / name if not args.out else out / "report"
+    print(f"results: {csv_file}\nreport:  {write_criterion_report(csv_file, report_dir)}")
     return 0

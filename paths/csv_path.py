@@ -90,9 +90,9 @@ def read_path_csv(filename: str | FilePath) -> SplinePath:
     return path
 
 
-def write_path_csv(filename, points: np.ndarray) -> None:
+def write_path_csv(filename, points: np.ndarray, s: np.ndarray | None = None) -> None:
     with open(filename, "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["x", "y", "z"])
-        for p in np.asarray(points):
-            w.writerow([f"{v:.9f}" for v in p])
+        w.writerow(["x", "y", "z"] + (["s"] if s is not None else []))
+        for i, p in enumerate(np.asarray(points)):
+            w.writerow([f"{v:.12f}" for v in p] + ([f"{s[i]:.12f}"] if s is not None else []))

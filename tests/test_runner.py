@@ -113,17 +113,18 @@ def test_a_hanging_run_is_recorded_as_timeout_and_the_sweep_goes_on(tmp_path):
 fixtures = ["arch"]
 kappas = [1.0]
 repeat = 1
-timeout_s = 0.5
+timeout_s = 3
 [reference]
 grid = 400
 second_grid = 400
 [solvers.shin]
-grids = [[1200, 1200], [40, 40]]
+grids = [[2000, 2000], [40, 40]]
 """)
     out = run_sweep(load_config(cfg_file), tmp_path / "run", quiet=True)
     rows = {r["key"]: r for r in read_rows(out / "results.csv")}
-    assert rows["shin|arch|1|1200|1200"]["status"] == "timeout"
-    assert "0.5 s" in rows["shin|arch|1|1200|1200"]["message"]
+    # 2000 x 2000 is ~8e9 transitions (minutes); 40 x 40 takes milliseconds after the child's start
+    assert rows["shin|arch|1|2000|2000"]["status"] == "timeout"
+    assert "within 3 s" in rows["shin|arch|1|2000|2000"]["message"]
     assert rows["shin|arch|1|40|40"]["status"] == "optimal"
 
 
@@ -155,3 +156,15 @@ def test_report_is_rebuilt_from_a_results_directory(baseline_run, tmp_path):
     md = write_report(tmp_path / "r", tmp_path / "rep").read_text()
     assert "## Joint selection" in md and "| singh-all |" in md and "pareto_arch.png" in md
     assert (tmp_path / "rep" / "gap_vs_grid.png").exists()
+
+
+def test_dask_executor_gives_the_same_rows_as_the_local_one(baseline_run, tmp_path):
+    cfg = load_config(ROOT / "bench" / "baseline.toml")
+    cfg.jobs = 2
+    out = run_sweep(cfg, tmp_path / "dask", quiet=True, save_profiles=False, executor="dask")
+    local = {r["key"]: r for r in read_rows(baseline_run / "results.csv")}
+    dask = {r["key"]: r for r in read_rows(out / "results.csv")}
+    assert local.keys() == dask.keys()
+    for k, r in local.items():
+        assert (r["status"], r["cost"], r["gap"]) == (dask[k]["status"], dask[k]["cost"], dask[k]["gap"])
+        assert dask[k]["parallel"] == "True"

@@ -1,0 +1,286 @@
+"""Does the joint selection criterion hold?  The study of issue 5 on a random path corpus.
+
+For each path (and each kappa and DP grid): the modified Singh DP with every joint as reference
+(the `singh-all` set), each answer judged by the referee; a fine-grid reference optimum; and the
+pick of every selection rule.  Rules use only the path geometry, as Criterion 1 does:
+
+- `criterion-1`: the paper's eq. (18), lowest sum among the comparable joints;
+- `largest-sum`: the joint that moves most;
+- `farthest-from-zero`: the joint whose min_s |q'_i(s)| is largest (never turns back);
+- `random`: a joint drawn from the path's own seeded generator;
+- `coverage` (this suite's rule): the joint with the largest mean over s of
+  |q'_i(s)| / max_j |q'_j(s)| -- the share of its velocity levels that stays below the
+  velocity-limit curve, i.e. how finely its grid resolves the path speed.
+
+One task per path; results are appended per path and resumable; executors: a local process pool or
+a dask.distributed cluster (results identical, timing columns aside).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from bench.evaluate import solve_and_judge
+from bench.problem import Problem
+from bench.runner import Progress
+from paths.random_paths import random_path
+from robots import get_robot
+from solvers.singh import abs_diff_sums, criterion_pick
+
+RULES = ["criterion-1", "largest-sum", "farthest-from-zero", "random", "coverage"]
+TIMING_COLUMNS = {"time_pick_s", "time_all_s"}
+COLUMNS = ["path", "kappa", "grid", "nv", "abs_diff_sums_deg", "joint_costs", "joint_times_s",
+           "reference_cost", "best_joint", *[f"pick_{r}" for r in RULES], "time_pick_s",
+           "time_all_s", "length_m", "waypoints"]
+
+
+def rule_picks(dyn, rng: np.random.Generator) -> dict[str, int]:
+    """Every rule's reference joint (1-based) from the path geometry."""
+    sums = abs_diff_sums(dyn.q)
+    aq = np.abs(dyn.dq)
+    coverage = (aq / aq.max(axis=1, keepdims=True)).mean(axis=0)
+    return {"criterion-1": criterion_pick(sums) + 1, "largest-sum": int(np.argmax(sums)) + 1,
+            "farthest-from-zero": int(np.argmax(aq.min(axis=0))) + 1,
+            "random": int(rng.integers(0, dyn.q.shape[1])) + 1,
+            "coverage": int(np.argmax(coverage)) + 1}
+
+
+def _reference(problem: Problem, name: str, ref_grid: int) -> float | None:
+    solver = "copp-ra" if problem.kappa == 1 else "socp-casadi"
+    row, _ = solve_and_judge(problem, solver, name, grid=ref_grid, warmup=False)
+    return row["cost"] if row["status"] == "optimal" else None
+
+
+def study_path(seed: int, index: int, grids: list[tuple[int, int]], kappas: list[float],
+               ref_grid: int = 1600) -> list[dict]:
+    """All rows of one path: picklable arguments only, so any executor can run it."""
+    robot = get_robot("delta")
+    path = random_path(seed, index, robot)
+    rows = []
+    for kappa in kappas:
+        problem = Problem.make(robot, path, kappa=kappa)
+        ref = _reference(problem, path.name, ref_grid)
+        for grid, nv in grids:
+            dyn = problem.grid_dynamics(grid)
+            picks = rule_picks(dyn, np.random.default_rng([seed, index, 7]))
+            costs, times = {}, {}
+            for j in range(1, robot.n_joints + 1):
+                row, _ = solve_and_judge(problem, "singh-modified", path.name, repeat=1,
+                                         grid=grid, nv=nv, ref_joint=j)
+                costs[j] = row["cost"] if row["status"] == "optimal" else None
+                times[j] = row["compute_s"]
+            finite = {j: c for j, c in costs.items() if c is not None}
+            best = min(finite, key=finite.get) if finite else None
+            rows.append({
+                "path": index, "kappa": kappa, "grid": grid, "nv": nv,
+                "abs_diff_sums_deg": json.dumps(np.rad2deg(abs_diff_sums(dyn.q)).round(4).tolist()),
+                "joint_costs": json.dumps(costs), "joint_times_s": json.dumps(times),
+                "reference_cost": ref, "best_joint": best,
+                **{f"pick_{r}": picks[r] for r in RULES},
+                "time_pick_s": times[picks["criterion-1"]], "time_all_s": sum(times.values()),
+                "length_m": round(path.length(), 6), "waypoints": len(path.points),
+            })
+    return rows
+
+
+# --- executors ---------------------------------------------------------------------------------
+def _local_map(fn, args_list, jobs):
+    if jobs <= 1:
+        for a in args_list:
+            yield a, fn(*a)
+        return
+    import concurrent.futures as cf
+    import multiprocessing as mp
+
+    with cf.ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("forkserver")) as ex:
+        futs = {ex.submit(fn, *a): a for a in args_list}
+        for f in cf.as_completed(futs):
+            yield futs[f], f.result()
+
+
+def _dask_map(fn, args_list, jobs, scheduler):
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    cluster = None
+    if scheduler:
+        client = Client(scheduler)
+    else:
+        cluster = LocalCluster(n_workers=max(1, jobs), threads_per_worker=1, processes=True,
+                               dashboard_address=None)
+        client = Client(cluster)
+    try:
+        futs = {client.submit(fn, *a, pure=False): a for a in args_list}
+        for f in as_completed(list(futs)):
+            yield futs[f], f.result()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def run_study(n_paths: int, seed: int, grids, kappas, out_dir: str | Path, executor: str = "local",
+              scheduler: str | None = None, jobs: int = 1, ref_grid: int = 1600,
+              progress: bool = True) -> Path:
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    csv_file = out_dir / "criterion.csv"
+    done = set()
+    if csv_file.exists():
+        with open(csv_file, newline="") as f:
+            done = {int(r["path"]) for r in csv.DictReader(f)}
+    (out_dir / "study.json").write_text(json.dumps({
+        "paths": n_paths, "seed": seed, "grids": grids, "kappas": kappas, "executor": executor,
+        "scheduler": scheduler, "jobs": jobs, "reference_grid": ref_grid}, indent=1))
+    todo = [(seed, i, [tuple(g) for g in grids], list(kappas), ref_grid)
+            for i in range(n_paths) if i not in done]
+    if executor == "dask":
+        results = _dask_map(study_path, todo, jobs, scheduler)
+    elif executor == "local":
+        results = _local_map(study_path, todo, jobs)
+    else:
+        raise ValueError(f"unknown executor {executor!r}; valid: local, dask")
+    new = not csv_file.exists()
+    bar = Progress(n_paths, len(done), enabled=progress)
+    with open(csv_file, "a", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=COLUMNS)
+        if new:
+            w.writeheader()
+        for args, rows in results:
+            w.writerows(rows)
+            f.flush()
+            bar.done += 1
+            bar.show(f"path {args[1]}")
+    bar.close()
+    return csv_file
+
+
+# --- analysis ----------------------------------------------------------------------------------
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """95 % Wilson score interval for a proportion k / n."""
+    if n == 0:
+        return (math.nan, math.nan)
+    p = k / n
+    d = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / d
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return (max(0.0, c - h), min(1.0, c + h))
+
+
+def load_rows(csv_file: str | Path) -> list[dict]:
+    with open(csv_file, newline="") as f:
+        rows = list(csv.DictReader(f))
+    for r in rows:
+        r["joint_costs"] = {int(k): v for k, v in json.loads(r["joint_costs"]).items()}
+        r["joint_times_s"] = {int(k): v for k, v in json.loads(r["joint_times_s"]).items()}
+        r["kappa"] = float(r["kappa"])
+        r["best_joint"] = int(r["best_joint"]) if r["best_joint"] else None
+    return rows
+
+
+def summarise(rows: list[dict]) -> list[dict]:
+    """Per (kappa, grid, rule): hit rate + CI, regret quantiles, gap of the pick."""
+    out = []
+    groups = sorted({(r["kappa"], int(r["grid"]), int(r["nv"])) for r in rows}, key=lambda g: (-g[0], g[1]))
+    for kappa, grid, nv in groups:
+        sub = [r for r in rows if r["kappa"] == kappa and int(r["grid"]) == grid and r["best_joint"]]
+        for rule in RULES:
+            hits, regrets, gaps = 0, [], []
+            for r in sub:
+                pick = int(r[f"pick_{rule}"])
+                best = r["joint_costs"][r["best_joint"]]
+                cost = r["joint_costs"].get(pick)
+                hits += pick == r["best_joint"]
+                regrets.append(math.inf if cost is None else (cost - best) / best)
+                ref = float(r["reference_cost"]) if r["reference_cost"] else None
+                if ref and cost is not None:
+                    gaps.append((cost - ref) / ref)
+            n = len(sub)
+            lo, hi = wilson(hits, n)
+            reg = np.array(regrets)
+            fin = reg[np.isfinite(reg)]
+            out.append({"kappa": kappa, "grid": grid, "nv": nv, "rule": rule, "n": n,
+                        "hit_rate": hits / n if n else math.nan, "ci_lo": lo, "ci_hi": hi,
+                        "regret_median": float(np.median(fin)) if len(fin) else math.nan,
+                        "regret_p90": float(np.percentile(fin, 90)) if len(fin) else math.nan,
+                        "regret_max": float(fin.max()) if len(fin) else math.nan,
+                        "no_profile": int((~np.isfinite(reg)).sum()),
+                        "gap_median": float(np.median(gaps)) if gaps else math.nan,
+                        "regrets": fin.tolist()})
+    return out
+
+
+def write_criterion_report(csv_file: str | Path, report_dir: str | Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = load_rows(csv_file)
+    summary = summarise(rows)
+    report_dir = Path(report_dir)
+    report_dir.mkdir(parents=True, exist_ok=True)
+    npaths = len({r["path"] for r in rows})
+    md = [f"# Joint selection study: {npaths} random paths", "",
+          "Hit = the rule's joint is the best reference joint (lowest verified cost of the modified "
+          "Singh DP); regret = (cost of pick - cost of best joint) / cost of best joint; 95 % Wilson "
+          "intervals.", "",
+          "| kappa | grid | rule | n | hit rate | 95 % CI | median regret | p90 regret | max regret "
+          "| median gap to optimum |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for s in summary:
+        md.append(f"| {s['kappa']:g} | {s['grid']}x{s['nv']} | {s['rule']} | {s['n']} | "
+                  f"{s['hit_rate']:.1%} | {s['ci_lo']:.1%}–{s['ci_hi']:.1%} | "
+                  f"{s['regret_median']:.2%} | {s['regret_p90']:.2%} | {s['regret_max']:.2%} | "
+                  f"{s['gap_median']:.2%} |")
+    # compute saved by solving one joint instead of all
+    tp = np.array([float(r["time_pick_s"]) for r in rows])
+    ta = np.array([float(r["time_all_s"]) for r in rows])
+    md += ["", f"Compute: solving only Criterion 1's joint takes a median {np.median(tp) * 1e3:.2f} ms "
+           f"per (path, kappa, grid) against {np.median(ta) * 1e3:.2f} ms for every joint: "
+           f"ratio {np.median(tp / ta):.2f} (saves {1 - np.median(tp / ta):.0%}).", ""]
+    # plots: regret distributions and hit rate vs grid
+    kappas = sorted({s["kappa"] for s in summary}, reverse=True)
+    grids = sorted({s["grid"] for s in summary})
+    fig, axes = plt.subplots(1, len(kappas), figsize=(6 * len(kappas), 4), squeeze=False)
+    for ax, kappa in zip(axes[0], kappas, strict=True):
+        g = 80 if 80 in grids else grids[-1]
+        for s in summary:
+            if s["kappa"] == kappa and s["grid"] == g and s["regrets"]:
+                x = np.sort(np.maximum(s["regrets"], 1e-6)) * 100
+                ax.step(x, np.arange(1, len(x) + 1) / len(x), where="post", label=s["rule"])
+        ax.set_xscale("log")
+        ax.set_xlabel("regret (%, log; 0 plotted at 1e-4 %)")
+        ax.set_ylabel("fraction of paths")
+        ax.set_title(f"regret CDF, kappa = {kappa:g}, grid {g}")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(report_dir / "regret_cdf.png", dpi=110)
+    plt.close(fig)
+    fig, axes = plt.subplots(1, len(kappas), figsize=(6 * len(kappas), 4), squeeze=False)
+    for ax, kappa in zip(axes[0], kappas, strict=True):
+        for rule in RULES:
+            ss = [s for s in summary if s["kappa"] == kappa and s["rule"] == rule]
+            ax.errorbar([s["grid"] for s in ss], [s["hit_rate"] * 100 for s in ss],
+                        yerr=[[100 * (s["hit_rate"] - s["ci_lo"]) for s in ss],
+                              [100 * (s["ci_hi"] - s["hit_rate"]) for s in ss]],
+                        marker="o", capsize=3, label=rule)
+        ax.set_xscale("log")
+        ax.set_xlabel("Np (grid Np x Nv)")
+        ax.set_ylabel("hit rate (%)")
+        ax.set_ylim(0, 100)
+        ax.set_title(f"hit rate vs grid, kappa = {kappa:g}")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(report_dir / "hit_rate_vs_grid.png", dpi=110)
+    plt.close(fig)
+    md += ["![regret](regret_cdf.png)", "", "![hit rate](hit_rate_vs_grid.png)", ""]
+    (report_dir / "criterion.md").write_text("\n".join(md) + "\n")
+    (report_dir / "criterion_summary.json").write_text(json.dumps(
+        [{k: v for k, v in s.items() if k != "regrets"} for s in summary], indent=1))
+    return report_dir / "criterion.md"

@@ -1,0 +1,108 @@
+"""The random corpus and the joint selection study, through both executors."""
+
+import csv
+
+import numpy as np
+import pytest
+
+from bench.criterion import (
+    RULES,
+    TIMING_COLUMNS,
+    load_rows,
+    rule_picks,
+    run_study,
+    summarise,
+    wilson,
+    write_criterion_report,
+)
+from bench.problem import Problem
+from paths.random_paths import (
+    LENGTH,
+    MIN_DET_D,
+    MIN_DET_S,
+    MIN_JOINT_TRAVEL_DEG,
+    load_corpus,
+    random_corpus,
+    random_path,
+    save_corpus,
+)
+
+SMALL = dict(grids=[(30, 30)], kappas=[1.0], ref_grid=200)
+
+
+def test_corpus_is_seeded_and_meets_its_constraints(robot):
+    a = random_corpus(12, seed=3, robot=robot)
+    b = random_corpus(12, seed=3, robot=robot)
+    assert all(np.array_equal(p.points, q.points) for p, q in zip(a, b, strict=True))
+    assert not np.array_equal(a[0].points, random_corpus(1, seed=4, robot=robot)[0].points)
+    # path i alone is path i of the corpus (a worker rebuilds it from (seed, i))
+    assert np.array_equal(random_path(3, 7, robot).points, a[7].points)
+    s = np.linspace(0, 1, 1001)  # denser than the generator's own check
+    for p in a:
+        assert 3 <= len(p.points) <= 6
+        assert LENGTH[0] <= p.length() <= LENGTH[1]
+        det_d, det_s = robot.singularity_measures(p(s))
+        assert det_d.min() > 0.9 * MIN_DET_D and det_s.min() > 0.9 * MIN_DET_S
+        travel = np.rad2deg(np.abs(np.diff(robot.inverse_kinematics(p(s)), axis=0)).sum(0))
+        assert np.all(travel >= MIN_JOINT_TRAVEL_DEG)
+
+
+def test_corpus_round_trips_through_csv(robot, tmp_path):
+    corpus = random_corpus(5, seed=1, robot=robot)
+    save_corpus(corpus, tmp_path)
+    back = load_corpus(tmp_path)
+    s = np.linspace(0, 1, 333)
+    for p, q in zip(corpus, back, strict=True):
+        np.testing.assert_allclose(q(s), p(s), atol=1e-7)  # spline through 201 samples, s kept
+
+
+def test_rules_on_a_hand_made_geometry(robot):
+    path = random_path(0, 0, robot)
+    dyn = Problem.make(robot, path).grid_dynamics(50)
+    picks = rule_picks(dyn, np.random.default_rng(0))
+    assert set(picks) == set(RULES) and all(1 <= j <= 3 for j in picks.values())
+    sums = np.abs(np.diff(dyn.q, axis=0)).sum(0)
+    assert picks["largest-sum"] == int(np.argmax(sums)) + 1
+
+
+def test_wilson_interval():
+    lo, hi = wilson(8, 10)
+    assert lo == pytest.approx(0.4902, abs=1e-3) and hi == pytest.approx(0.9433, abs=1e-3)
+    assert wilson(0, 20)[0] == 0.0 and wilson(20, 20)[1] == 1.0
+
+
+def _rows(csv_file):
+    with open(csv_file, newline="") as f:
+        return sorted(({k: v for k, v in r.items() if k not in TIMING_COLUMNS and k != "joint_times_s"}
+                       for r in csv.DictReader(f)), key=lambda r: (int(r["path"]), r["kappa"]))
+
+
+def test_local_and_dask_executors_give_the_same_rows(tmp_path):
+    a = run_study(20, 5, out_dir=tmp_path / "local", executor="local", jobs=2, progress=False, **SMALL)
+    b = run_study(20, 5, out_dir=tmp_path / "dask", executor="dask", jobs=2, progress=False, **SMALL)
+    ra, rb = _rows(a), _rows(b)
+    assert len(ra) == 20 and ra == rb
+
+
+def test_study_resumes_and_reports(tmp_path):
+    out = tmp_path / "study"
+    run_study(3, 2, out_dir=out, progress=False, **SMALL)
+    first = (out / "criterion.csv").read_text()
+    f = run_study(5, 2, out_dir=out, progress=False, **SMALL)  # adds paths 3 and 4 only
+    text = f.read_text()
+    assert text.startswith(first) and len(load_rows(f)) == 5
+    summary = summarise(load_rows(f))
+    assert {s["rule"] for s in summary} == set(RULES)
+    for s in summary:
+        assert 0 <= s["ci_lo"] <= s["hit_rate"] <= s["ci_hi"] <= 1
+    md = write_criterion_report(f, tmp_path / "rep").read_text()
+    assert "criterion-1" in md and "Compute:" in md
+    assert (tmp_path / "rep" / "regret_cdf.png").exists()
+
+
+def test_best_joint_is_the_cheapest_verified_joint(tmp_path):
+    rows = load_rows(run_study(4, 9, out_dir=tmp_path / "s", progress=False, **SMALL))
+    for r in rows:
+        costs = {j: c for j, c in r["joint_costs"].items() if c is not None}
+        assert r["best_joint"] == min(costs, key=costs.get)
+        assert float(r["reference_cost"]) <= min(costs.values()) * (1 + 1e-3)
