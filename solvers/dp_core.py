@@ -21,22 +21,38 @@ from bench.problem import Problem
 from robots.base import PathDynamics
 
 
+@numba.njit(cache=True)
+def _windows(m, c, g, tau, b):  # pragma: no cover -- compiled
+    K, nv = b.shape
+    nj = m.shape[1]
+    lo = np.full((K, nv), -np.inf)
+    hi = np.full((K, nv), np.inf)
+    for k in range(K):
+        for j in range(nv):
+            for i in range(nj):
+                rest = c[k, i] * b[k, j] + g[k, i]
+                up, dn = tau[i] - rest, -tau[i] - rest  # m a must lie in [dn, up]
+                mi = m[k, i]
+                if mi > 0.0:
+                    lo[k, j] = max(lo[k, j], dn / mi)
+                    hi[k, j] = min(hi[k, j], up / mi)
+                elif mi < 0.0:
+                    lo[k, j] = max(lo[k, j], up / mi)
+                    hi[k, j] = min(hi[k, j], dn / mi)
+                elif up < 0.0 or dn > 0.0:  # m = 0: the speed alone breaks the limit
+                    hi[k, j] = -np.inf
+    return lo, hi
+
+
 def accel_windows(dyn: PathDynamics, b: np.ndarray, tau: np.ndarray, joints: np.ndarray):
     """Intervals [lo, hi] (each (N+1, Nv)) of path accelerations with |m a + c b + g| <= tau.
 
     b: squared speeds (N+1, Nv).  A joint whose m_i is zero constrains b alone (hi = -inf marks a
     speed that breaks it whatever a is).
     """
-    m, c, g, t = dyn.m[:, joints], dyn.c[:, joints], dyn.g[:, joints], tau[joints]
-    rest = c[:, None, :] * b[:, :, None] + g[:, None, :]  # (N+1, Nv, nj)
-    up, dn = t - rest, -t - rest  # m a must lie in [dn, up]
-    mm = m[:, None, :]
-    pos, neg = mm > 0, mm < 0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        lo = np.where(pos, dn / mm, np.where(neg, up / mm, -np.inf))
-        hi = np.where(pos, up / mm, np.where(neg, dn / mm, np.inf))
-    bad = (~(pos | neg)) & ((up < 0) | (dn > 0))
-    return lo.max(axis=2), np.where(bad.any(axis=2), -np.inf, hi.min(axis=2))
+    pick = np.ascontiguousarray
+    return _windows(pick(dyn.m[:, joints]), pick(dyn.c[:, joints]), pick(dyn.g[:, joints]),
+                    pick(tau[joints], dtype=float), pick(b, dtype=float))
 
 
 def u2_coeffs(dyn: PathDynamics, b: np.ndarray, inv_tau: np.ndarray):
@@ -64,10 +80,10 @@ def _sweep(levels, b, valid, lo, hi, lo_e, hi_e, ds, D, alpha, beta, kappa,
             if valid[k, i]:
                 x, bx = levels[k, i], b[k, i]
                 for j in range(nv):
-                    if V[j] == np.inf:
-                        continue
                     a = (b[k + 1, j] - bx) * inv2ds
-                    if a < lo[k, i] or a > hi[k, i] or a < lo_e[k + 1, j] or a > hi_e[k + 1, j]:
+                    if a > hi[k, i]:
+                        break  # levels ascend, so a only grows with j
+                    if V[j] == np.inf or a < lo[k, i] or a < lo_e[k + 1, j] or a > hi_e[k + 1, j]:
                         continue
                     den = alpha[k] * x + beta[k] * levels[k + 1, j]
                     if den <= 0.0:
@@ -94,6 +110,8 @@ def bellman(problem: Problem, dyn: PathDynamics, levels: np.ndarray, valid: np.n
     D, alpha, beta (N,) the segment-time coefficients, loop_joints the joints checked per step.
     """
     levels = np.ascontiguousarray(levels, dtype=float)
+    if np.any(np.diff(levels, axis=1) < 0):
+        raise ValueError("speed levels must ascend at every node")  # the sweep's early exit
     b = levels**2
     # segment starts see the node dynamics, segment ends their left limits (== at C2 paths)
     lo, hi = accel_windows(dyn, b, problem.tau_max, loop_joints)
