@@ -86,7 +86,8 @@ def cmd_solve(args) -> int:
         params["ref_joint"] = args.ref_joint
     fixture = args.fixture or args.path_csv
     row, sol = solve_and_judge(problem, args.solver, fixture, repeat=args.repeat, **params)
-    row.pop("message", None) if not row.get("message") else None
+    if not row.get("message"):
+        row.pop("message", None)
     if args.json:
         print(json.dumps(row, default=_jsonable))
     else:
@@ -130,7 +131,7 @@ def main(argv=None) -> int:
 
     runner_cli.add_commands(sub)
     args = p.parse_args(argv)
-    if getattr(args, "repeat", 1) is not None and getattr(args, "repeat", 1) < 1:
+    if args.cmd == "solve" and args.repeat < 1:
         p.error("--repeat must be at least 1")
     try:
         if args.cmd == "list":

@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from bench.evaluate import solve_and_judge
+from bench.executors import dask_client
 from bench.problem import Problem
 from bench.runner import Progress
 from paths.random_paths import random_path
@@ -104,23 +105,12 @@ def _local_map(fn, args_list, jobs):
 
 
 def _dask_map(fn, args_list, jobs, scheduler):
-    from dask.distributed import Client, LocalCluster, as_completed
+    from dask.distributed import as_completed
 
-    cluster = None
-    if scheduler:
-        client = Client(scheduler)
-    else:
-        cluster = LocalCluster(n_workers=max(1, jobs), threads_per_worker=1, processes=True,
-                               dashboard_address=None)
-        client = Client(cluster)
-    try:
+    with dask_client(scheduler, jobs) as client:
         futs = {client.submit(fn, *a, pure=False): a for a in args_list}
         for f in as_completed(list(futs)):
             yield futs[f], f.result()
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
 
 
 def run_study(n_paths: int, seed: int, grids, kappas, out_dir: str | Path, executor: str = "local",

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from bench.problem import Problem, Solution
 from bench.referee import judge
 from solvers import get_solver
@@ -54,7 +52,3 @@ def solve_and_judge(problem: Problem, solver_name: str, fixture: str, repeat: in
     solver = get_solver(solver_name)
     sol = solver.solve(problem, repeat=repeat, warmup=warmup, **params)
     return row_from_solution(problem, sol, fixture), sol
-
-
-def profile_arrays(sol: Solution) -> tuple[np.ndarray, np.ndarray] | None:
-    return (sol.s, sol.sd) if sol.has_profile else None

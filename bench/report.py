@@ -14,7 +14,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from bench.referee import dense_profile  # noqa: E402
-from bench.runner import make_problem  # noqa: E402
+from bench.runner import make_problem, profile_file  # noqa: E402
 from solvers import REGISTRY  # noqa: E402
 
 MARKERS = dict(zip(REGISTRY, "os^vDPX*<h", strict=False))
@@ -65,7 +65,7 @@ def plot_pareto(df, fixture, out: Path) -> str:
 
 
 def _profile(results_dir: Path, key: str):
-    f = results_dir / "profiles" / (key.replace("|", "_") + ".npz")
+    f = profile_file(results_dir, key)
     if not f.exists():
         return None
     d = np.load(f)

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from bench.config import Config, task_key
+from bench.executors import dask_client
 from bench.problem import Problem
 from bench.reference import get_reference
 from paths import get_fixture
@@ -35,6 +36,11 @@ COLUMNS = ["key", "solver", "fixture", "grid", "nv", "kappa", "status", "message
            "ref_joint", "criterion_joint", "best_joint", "abs_diff_sums_deg", "joint_costs_verified"]
 JSON_COLUMNS = {"abs_diff_sums_deg", "joint_costs_verified"}
 ROOT = Path(__file__).resolve().parent.parent
+
+
+def profile_file(results_dir: Path, key: str) -> Path:
+    """Where a row's (s, s') profile is kept, for the plots."""
+    return Path(results_dir) / "profiles" / (key.replace("|", "_") + ".npz")
 
 
 def make_problem(fixture: str, kappa: float) -> Problem:
@@ -181,7 +187,7 @@ def run_sweep(cfg: Config, out_dir: Path, resume: bool = False, quiet: bool = Fa
                 progress.show(_label(row))
                 continue
             if save_profiles and s is not None:
-                np.savez(out_dir / "profiles" / (task_key(t).replace("|", "_") + ".npz"), s=s, sd=sd)
+                np.savez(profile_file(out_dir, task_key(t)), s=s, sd=sd)
             writer.writerow(_finish(row, t, refs, cfg))
             f.flush()
             os.fsync(f.fileno())
@@ -236,12 +242,9 @@ def _dask_rows(cfg: Config, tasks: list[dict], scheduler: str | None):
     A row past the limit is cancelled and recorded as `timeout`; dask cannot kill a running task,
     so a truly hung solver keeps that worker busy -- the local executor can, and is the default.
     """
-    from dask.distributed import Client, LocalCluster, wait
+    from dask.distributed import wait
 
-    cluster = None if scheduler else LocalCluster(n_workers=cfg.jobs, threads_per_worker=1,
-                                                  processes=True, dashboard_address=None)
-    client = Client(scheduler or cluster)
-    try:
+    with dask_client(scheduler, cfg.jobs) as client:
         running, queue = {}, list(tasks)
         while queue or running:
             while queue and len(running) < cfg.jobs:
@@ -265,10 +268,6 @@ def _dask_rows(cfg: Config, tasks: list[dict], scheduler: str | None):
                     continue
                 del running[fut]
                 yield t, res
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
 
 
 def _label(t: dict) -> str:

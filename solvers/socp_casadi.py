@@ -16,7 +16,7 @@ import numpy as np
 from bench.problem import Problem, Solution
 from robots.base import PathDynamics
 from solvers.base import Solver, Supports
-from solvers.socp_common import b_upper, cost_from_b, torque_rows
+from solvers.socp_common import OBJECTIVE_SCALE, b_scale, b_upper, cost_from_b, torque_rows
 
 
 class SocpCasadi(Solver):
@@ -31,7 +31,7 @@ class SocpCasadi(Solver):
         ds = np.diff(dyn.s)
         Ms, Cs, Gs, Me, Ce, Ge = torque_rows(problem, dyn)
         ub = b_upper(problem, dyn)
-        scale = float(np.median(ub[1:-1]))
+        scale = b_scale(ub)
         opti = ca.Opti()
         bt = opti.variable(N + 1)  # b / scale
         c = opti.variable(N + 1)  # sqrt(bt)
@@ -46,7 +46,7 @@ class SocpCasadi(Solver):
         if problem.kappa < 1:
             u2 = 0.5 * (ca.sum2(us**2) + ca.sum2(ue**2))
             obj = obj + (1 - problem.kappa) * ca.sum1(w * u2 / sig)
-        opti.minimize(100.0 * obj)  # same objective scaling as socp-cvxpy
+        opti.minimize(OBJECTIVE_SCALE * obj)
         opti.subject_to(opti.bounded(0, bt, ub / scale))
         opti.subject_to(c >= 0)
         opti.subject_to(c[0] == 0)

@@ -23,6 +23,18 @@ def torque_rows(problem: Problem, dyn: PathDynamics):
             e.m[1:] * inv, e.c[1:] * inv, e.g[1:] * inv)
 
 
+# J is O(1e-3..1e-1) s; x100 brings it near 1, which removed most 'optimal_inaccurate' stops of
+# Clarabel on the mixed cost (measured on arch and spring, N = 80 and 400).  Both models use it.
+OBJECTIVE_SCALE = 100.0
+
+
+def b_scale(ub: np.ndarray) -> float:
+    """A typical squared speed: b is modelled in these units (halves Clarabel's iterations on fine
+    grids and avoids most 'optimal_inaccurate' stops, measured on line/arch/adept at N = 2000)."""
+    inner = ub[1:-1]
+    return float(np.median(inner)) if len(inner) else 1.0
+
+
 def b_upper(problem: Problem, dyn: PathDynamics) -> np.ndarray:
     vlc = problem.speed_limit(dyn)
     ub = np.where(np.isfinite(vlc), vlc**2, 1e6)

@@ -15,9 +15,7 @@ import numpy as np
 from bench.problem import Problem, Solution
 from robots.base import PathDynamics
 from solvers.base import Solver, Supports
-from solvers.socp_common import b_upper, cost_from_b, torque_rows
-
-OBJECTIVE_SCALE = 100.0
+from solvers.socp_common import OBJECTIVE_SCALE, b_scale, b_upper, cost_from_b, torque_rows
 
 
 def build(problem: Problem, dyn: PathDynamics):
@@ -26,9 +24,7 @@ def build(problem: Problem, dyn: PathDynamics):
     ds = np.diff(dyn.s)
     Ms, Cs, Gs, Me, Ce, Ge = torque_rows(problem, dyn)
     ub = b_upper(problem, dyn)
-    # b in units of a typical squared speed: halves Clarabel's iterations on fine grids and
-    # avoids most 'optimal_inaccurate' stops (measured on line/arch/adept at N = 2000)
-    scale = float(np.median(ub[1:-1])) if N > 1 else 1.0
+    scale = b_scale(ub)
     bt, a = cp.Variable(N + 1), cp.Variable(N)
     c, d = cp.Variable(N + 1), cp.Variable(N)  # c = sqrt(bt), dt_k = 2 ds_k d_k / sqrt(scale)
     b = scale * bt
@@ -51,8 +47,6 @@ def build(problem: Problem, dyn: PathDynamics):
         obj = obj + (1 - problem.kappa) * (w @ e)
     if problem.tf is not None:
         cons.append(T <= problem.tf)
-    # J is O(1e-3..1e-1) s; x100 brings it near 1, which removed most 'optimal_inaccurate' stops
-    # of the mixed cost (measured on arch and spring, N = 80 and 400)
     return cp.Problem(cp.Minimize(OBJECTIVE_SCALE * obj), cons), bt, scale
 
 
