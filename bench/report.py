@@ -40,22 +40,37 @@ def _best_rows(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def plot_pareto(df, fixture, out: Path) -> str:
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=False)
-    for ax, kappa in zip(axes, sorted(df.kappa.unique(), reverse=True), strict=False):
+    kappas = sorted(df.kappa.unique(), reverse=True)
+    fig, axes = plt.subplots(1, len(kappas), figsize=(5.5 * len(kappas), 4.2), squeeze=False)
+    for ax, kappa in zip(axes[0], kappas, strict=True):
         sub = df[(df.fixture == fixture) & (df.kappa == kappa) & df.cost.notna() & df.compute_s.notna()]
+        ok = sub[sub.status == "optimal"]
+        # the y range follows the solvers that claim optimality; others are drawn hollow and, when
+        # off the scale (Singh's Step 17 failures are 2x the optimum), pinned to the top edge
+        top = float(ok.cost.max()) * 1.01 if len(ok) else None
         for name, g in sub.groupby("solver"):
             g = g.sort_values("compute_s")
-            ax.plot(g.compute_s * 1e3, g.cost, marker=MARKERS.get(name, "o"), color=COLORS.get(name),
-                    ls="-", label=name)
+            style = dict(marker=MARKERS.get(name, "o"), color=COLORS.get(name))
+            good = g[g.status == "optimal"]
+            if len(good):
+                ax.plot(good.compute_s * 1e3, good.cost, ls="-", label=name, **style)
+            for _, r in g[g.status != "optimal"].iterrows():
+                y = r.cost if top is None or r.cost <= top else top
+                ax.plot(r.compute_s * 1e3, y, ls="", mfc="none", ms=9, **style,
+                        label=f"{name} ({r.status})")
+                if top is not None and r.cost > top:
+                    ax.annotate(f"{name} J={r.cost:.3g} (off scale)", (r.compute_s * 1e3, y),
+                                textcoords="offset points", xytext=(4, -10), fontsize=7)
         ref = sub.reference_cost.dropna()
         if len(ref):
             ax.axhline(ref.iloc[0], color="k", lw=0.8, ls="--", label="reference")
+            if top is not None:
+                ax.set_ylim(float(ref.iloc[0]) * 0.999, top)
         ax.set_xscale("log")
         ax.set_xlabel("compute time per solve (ms, log)")
         ax.set_ylabel("verified cost J (s)")
-        ax.set_title(f"{fixture}, kappa = {kappa:g}")
+        ax.set_title(f"{fixture}, kappa = {kappa:g} (hollow: status not optimal)")
         ax.grid(alpha=0.3)
-    for ax in axes:
         ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
     name = f"pareto_{fixture}.png"
