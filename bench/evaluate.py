@@ -23,12 +23,16 @@ def row_from_solution(problem: Problem, sol: Solution, fixture: str) -> dict:
     for k in ("ref_joint", "criterion_joint", "best_joint", "abs_diff_sums_deg", "joint_costs"):
         if k in sol.info:
             row[k] = sol.info[k]
+    verdicts = {}  # by profile identity: singh-all's best profile is judged once, not twice
     if "joint_profiles" in sol.info:  # singh-all: the referee's cost for every reference joint
+        for sd in sol.info["joint_profiles"].values():
+            if sd is not None:
+                verdicts[id(sd)] = judge(problem, sol.s, sd)
         row["joint_costs_verified"] = {
-            j: (_num(judge(problem, sol.s, sd).verified_cost) if sd is not None else None)
+            j: (_num(verdicts[id(sd)].verified_cost) if sd is not None else None)
             for j, sd in sol.info["joint_profiles"].items()}
     if sol.has_profile:
-        v = judge(problem, sol.s, sol.sd)
+        v = verdicts.get(id(sol.sd)) or judge(problem, sol.s, sol.sd)
         row.update(cost=_num(v.verified_cost), travel_time=_num(v.travel_time),
                    feasible=bool(v.feasible), max_torque_ratio=_num(v.max_torque_ratio),
                    max_velocity_ratio=_num(v.max_velocity_ratio),
