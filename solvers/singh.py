@@ -30,6 +30,11 @@ from robots.base import PathDynamics
 from solvers.base import Solver, Supports
 from solvers.dp_core import bellman, check_profile
 
+# Near a turning point of the reference joint |q'_i*| -> 0 and its velocity levels stop resolving
+# the path speed (spacing vmax / ((Nv - 1) |q'|) in s').  Below this fraction of its largest |q'|
+# along the path, |q'_i*| is floored there, and the segment time uses the path-parameter form.
+TURN_FLOOR = 0.1
+
 # A non-stationary joint is "comparable" (usable as i*) when its sum of absolute angle differences
 # is at least this fraction of the largest joint's sum; stationary joints (sum < 1e-9 rad) never are.
 COMPARABLE_FRACTION = 1.0 / 3.0
@@ -46,15 +51,11 @@ def criterion_pick(sums: np.ndarray, fraction: float = COMPARABLE_FRACTION) -> i
     return int(np.flatnonzero(usable)[np.argmin(sums[usable])])
 
 
-# Near a turning point of the reference joint |q'_i*| -> 0 and its velocity levels stop resolving
-# the path speed (spacing vmax / ((Nv - 1) |q'|) in s').  Below this fraction of its largest |q'|
-# along the path, |q'_i*| is floored there, and the segment time uses the path-parameter form.
-TURN_FLOOR = 0.1
-
-
 def singh_dp(problem: Problem, dyn: PathDynamics, ref: int, nv: int, all_joints: bool,
              turn_floor: float = TURN_FLOOR):
     """One DP run with reference joint `ref` (0-based): (cost, sd or None, n degenerate segments)."""
+    if not 0 <= turn_floor < 1:
+        raise ValueError(f"turn_floor must lie in [0, 1), got {turn_floor}")
     n = problem.robot.n_joints
     dq_ref = dyn.dq[:, ref]
     gain = np.abs(dq_ref)
@@ -82,7 +83,7 @@ def singh_dp(problem: Problem, dyn: PathDynamics, ref: int, nv: int, all_joints:
 class _SinghBase(Solver):
     family = "dp"
     supports = Supports(mixed_cost=True, final_time=False)
-    params = {"grid": 80, "nv": 80, "ref_joint": None}
+    params = {"grid": 80, "nv": 80, "ref_joint": None, "turn_floor": TURN_FLOOR}
 
     def _report(self, problem, dyn, info):
         sums = abs_diff_sums(dyn.q)
@@ -94,16 +95,16 @@ class _SinghBase(Solver):
 class SinghOriginal(_SinghBase):
     name = "singh"
     description = "Singh & Leu 1987 DP, reference joint's limits only in the loop (Step 17 check)"
-    params = {"grid": 80, "nv": 80, "ref_joint": 1}
+    params = {"grid": 80, "nv": 80, "ref_joint": 1, "turn_floor": TURN_FLOOR}
 
-    def _solve(self, problem, dyn, grid, nv, ref_joint) -> Solution:
+    def _solve(self, problem, dyn, grid, nv, ref_joint, turn_floor) -> Solution:
         n = problem.robot.n_joints
         if not 1 <= int(ref_joint) <= n:
             raise ValueError(f"ref_joint must be 1..{n}, got {ref_joint}")
         ref = int(ref_joint) - 1
         info = {"ref_joint": ref + 1}
         self._report(problem, dyn, info)
-        cost, sd, turns = singh_dp(problem, dyn, ref, nv, all_joints=False)
+        cost, sd, turns = singh_dp(problem, dyn, ref, nv, False, turn_floor)
         info["reversal_segments"] = turns
         if sd is None:
             return Solution(self.name, "infeasible", message="no admissible path through the grid",
@@ -124,12 +125,12 @@ class SinghModified(_SinghBase):
     name = "singh-modified"
     description = "Shareef & Traechtler 2014: Criterion 1 picks i*, all joints checked in the loop"
 
-    def _solve(self, problem, dyn, grid, nv, ref_joint) -> Solution:
+    def _solve(self, problem, dyn, grid, nv, ref_joint, turn_floor) -> Solution:
         info = {}
         sums = self._report(problem, dyn, info)
         ref = (int(ref_joint) - 1) if ref_joint else criterion_pick(sums)
         info["ref_joint"] = ref + 1
-        cost, sd, turns = singh_dp(problem, dyn, ref, nv, all_joints=True)
+        cost, sd, turns = singh_dp(problem, dyn, ref, nv, True, turn_floor)
         info["reversal_segments"] = turns
         if sd is None:
             return Solution(self.name, "infeasible", message="no admissible path through the grid",
@@ -140,15 +141,15 @@ class SinghModified(_SinghBase):
 class SinghAll(_SinghBase):
     name = "singh-all"
     description = "modified Singh DP with every usable joint as i*, best kept (paper's Tables 2-3)"
-    params = {"grid": 80, "nv": 80}
+    params = {"grid": 80, "nv": 80, "turn_floor": TURN_FLOOR}
 
-    def _solve(self, problem, dyn, grid, nv) -> Solution:
+    def _solve(self, problem, dyn, grid, nv, turn_floor) -> Solution:
         info = {}
         sums = self._report(problem, dyn, info)
         usable = np.flatnonzero(sums > 1e-9)
         per_joint, profiles, best = {}, {}, (np.inf, None, None)
         for ref in usable:
-            cost, sd, _ = singh_dp(problem, dyn, int(ref), nv, all_joints=True)
+            cost, sd, _ = singh_dp(problem, dyn, int(ref), nv, True, turn_floor)
             per_joint[int(ref) + 1] = cost
             profiles[int(ref) + 1] = sd
             if cost < best[0]:

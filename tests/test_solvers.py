@@ -185,3 +185,19 @@ def test_a_solver_that_raises_is_recorded_as_failed(robot, monkeypatch):
 def test_unknown_parameter_is_an_error(robot):
     with pytest.raises(ValueError, match="unknown parameter"):
         get_solver("toppra").solve(Problem.make(robot, get_fixture("arch")), nv=10)
+
+
+def test_turning_reference_joint_needs_the_floor(robot, problems):
+    """Without the floor, a reference joint that turns back leaves only 'stop here' at its turning
+    point: the DP finds no path (line, joints 2 and 3) or a slower one; with it, always a path."""
+    lost = 0
+    for fx, pr in problems.items():
+        for j in (1, 2, 3):
+            floored, _ = solve_and_judge(pr, "singh-modified", fx, warmup=False, ref_joint=j)
+            raw, _ = solve_and_judge(pr, "singh-modified", fx, warmup=False, ref_joint=j, turn_floor=0.0)
+            assert floored["status"] == "optimal"
+            if raw["status"] == "infeasible":
+                lost += 1
+            else:
+                assert raw["cost"] >= floored["cost"] * (1 - 1e-9)
+    assert lost >= 2
