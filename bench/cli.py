@@ -54,6 +54,7 @@ def cmd_list(args) -> int:
     for name, cls in REGISTRY.items():
         s = cls.supports
         caps = ["time"] + (["J(kappa)"] if s.mixed_cost else []) + (["tf"] if s.final_time else [])
+        caps += (["torque"] if s.torque_limits else []) + (["velocity"] if s.velocity_limits else [])
         defaults = ", ".join(f"{k}={v}" for k, v in cls.params.items())
         print(f"  {name:15s} [{'/'.join(caps)}] ({defaults}) {cls.description}")
     return 0

@@ -1,8 +1,9 @@
 """Does the joint selection criterion hold?  The study of issue 5 on a random path corpus.
 
-For each path (and each kappa and DP grid): the modified Singh DP with every joint as reference
-(the `singh-all` set), each answer judged by the referee; a fine-grid reference optimum; and the
-pick of every selection rule.  Rules use only the path geometry, as Criterion 1 does:
+For each path (and each kappa and DP grid): `singh-all` (the modified Singh DP with every joint as
+reference, each answer judged by the referee), `singh-modified` with Criterion 1's joint (timed
+against singh-all: the compute the criterion saves), a fine-grid reference optimum, and the pick of
+every selection rule.  Rules use only the path geometry, as Criterion 1 does:
 
 - `criterion-1`: the paper's eq. (18), lowest sum among the comparable joints;
 - `largest-sum`: the joint that moves most;
@@ -35,8 +36,8 @@ from solvers.singh import abs_diff_sums, criterion_pick
 
 RULES = ["criterion-1", "largest-sum", "farthest-from-zero", "random", "coverage"]
 TIMING_COLUMNS = {"time_pick_s", "time_all_s"}
-COLUMNS = ["path", "kappa", "grid", "nv", "abs_diff_sums_deg", "joint_costs", "joint_times_s",
-           "reference_cost", "best_joint", *[f"pick_{r}" for r in RULES], "time_pick_s",
+COLUMNS = ["path", "kappa", "grid", "nv", "abs_diff_sums_deg", "joint_costs", "reference_cost",
+           "best_joint", *[f"pick_{r}" for r in RULES], "time_pick_s",
            "time_all_s", "length_m", "waypoints"]
 
 
@@ -69,21 +70,19 @@ def study_path(seed: int, index: int, grids: list[tuple[int, int]], kappas: list
         for grid, nv in grids:
             dyn = problem.grid_dynamics(grid)
             picks = rule_picks(dyn, np.random.default_rng([seed, index, 7]))
-            costs, times = {}, {}
-            for j in range(1, robot.n_joints + 1):
-                row, _ = solve_and_judge(problem, "singh-modified", path.name, repeat=1,
-                                         grid=grid, nv=nv, ref_joint=j)
-                costs[j] = row["cost"] if row["status"] == "optimal" else None
-                times[j] = row["compute_s"]
+            # every joint as reference in one call (its verified per-joint costs), then the
+            # criterion's joint alone: the two timings are what the criterion saves
+            every, _ = solve_and_judge(problem, "singh-all", path.name, grid=grid, nv=nv)
+            pick, _ = solve_and_judge(problem, "singh-modified", path.name, grid=grid, nv=nv)
+            costs = every["joint_costs_verified"]
             finite = {j: c for j, c in costs.items() if c is not None}
             best = min(finite, key=finite.get) if finite else None
             rows.append({
                 "path": index, "kappa": kappa, "grid": grid, "nv": nv,
-                "abs_diff_sums_deg": json.dumps(np.rad2deg(abs_diff_sums(dyn.q)).round(4).tolist()),
-                "joint_costs": json.dumps(costs), "joint_times_s": json.dumps(times),
-                "reference_cost": ref, "best_joint": best,
+                "abs_diff_sums_deg": json.dumps(every["abs_diff_sums_deg"]),
+                "joint_costs": json.dumps(costs), "reference_cost": ref, "best_joint": best,
                 **{f"pick_{r}": picks[r] for r in RULES},
-                "time_pick_s": times[picks["criterion-1"]], "time_all_s": sum(times.values()),
+                "time_pick_s": pick["compute_s"], "time_all_s": every["compute_s"],
                 "length_m": round(path.length(), 6), "waypoints": len(path.points),
             })
     return rows
@@ -166,7 +165,6 @@ def load_rows(csv_file: str | Path) -> list[dict]:
         rows = list(csv.DictReader(f))
     for r in rows:
         r["joint_costs"] = {int(k): v for k, v in json.loads(r["joint_costs"]).items()}
-        r["joint_times_s"] = {int(k): v for k, v in json.loads(r["joint_times_s"]).items()}
         r["kappa"] = float(r["kappa"])
         r["best_joint"] = int(r["best_joint"]) if r["best_joint"] else None
     return rows

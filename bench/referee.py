@@ -13,7 +13,7 @@ their minimum, computed in closed form (the bisection of the issue, done exactly
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -38,11 +38,6 @@ class Verdict:
     @property
     def verified_cost(self) -> float:
         return self.cost if self.feasible else self.repaired_cost
-
-    def as_dict(self) -> dict:
-        d = asdict(self)
-        d["verified_cost"] = self.verified_cost
-        return d
 
 
 @dataclass

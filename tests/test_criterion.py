@@ -73,7 +73,7 @@ def test_wilson_interval():
 
 def _rows(csv_file):
     with open(csv_file, newline="") as f:
-        return sorted(({k: v for k, v in r.items() if k not in TIMING_COLUMNS and k != "joint_times_s"}
+        return sorted(({k: v for k, v in r.items() if k not in TIMING_COLUMNS }
                        for r in csv.DictReader(f)), key=lambda r: (int(r["path"]), r["kappa"]))
 
 
