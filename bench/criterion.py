@@ -29,7 +29,7 @@ import numpy as np
 from bench.evaluate import solve_and_judge
 from bench.executors import dask_client
 from bench.problem import Problem
-from bench.runner import Progress
+from bench.runner import Progress, drop_partial_line
 from paths.random_paths import random_path
 from robots import get_robot
 from solvers.singh import abs_diff_sums, criterion_pick
@@ -118,6 +118,7 @@ def run_study(n_paths: int, seed: int, grids, kappas, out_dir: str | Path, execu
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     csv_file = out_dir / "criterion.csv"
+    drop_partial_line(csv_file)
     done = set()
     if csv_file.exists():
         with open(csv_file, newline="") as f:

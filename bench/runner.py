@@ -74,6 +74,15 @@ def _context():
     return ctx
 
 
+def drop_partial_line(csv_file: Path) -> None:
+    """A run killed in the middle of a write leaves a line without its newline: cut it, so the
+    resumed run recomputes that row and appends cleanly."""
+    if csv_file.exists():
+        data = csv_file.read_bytes()
+        if data and not data.endswith(b"\n"):
+            csv_file.write_bytes(data[: data.rfind(b"\n") + 1])
+
+
 def read_rows(csv_file: Path) -> list[dict]:
     if not csv_file.exists():
         return []
@@ -172,6 +181,7 @@ def run_sweep(cfg: Config, out_dir: Path, resume: bool = False, quiet: bool = Fa
         [{**v, "fixture": k[0], "kappa": k[1]} for k, v in refs.items()], indent=1))
 
     csv_file = out_dir / "results.csv"
+    drop_partial_line(csv_file)
     done = {r["key"] for r in read_rows(csv_file)}
     tasks = [t for t in cfg.tasks() if task_key(t) not in done]
     progress = Progress(len(cfg.tasks()), len(cfg.tasks()) - len(tasks), enabled=not quiet)

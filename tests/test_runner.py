@@ -98,6 +98,8 @@ def test_interrupted_sweep_resumes_without_losing_rows(tmp_path):
     before = read_rows(out / "results.csv")
     total = len(load_config(cfg_file).tasks())
     assert 3 <= len(before) < total, "the kill came too late to test resuming"
+    with open(out / "results.csv", "a") as f:  # as if the kill had come in the middle of a write
+        f.write("copp-ra|line|1|100|,copp-ra,li")
     res = subprocess.run(cmd + ["--resume"], cwd=ROOT, capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
     after = read_rows(out / "results.csv")
