@@ -74,6 +74,8 @@ def study_path(seed: int, index: int, grids: list[tuple[int, int]], kappas: list
             # criterion's joint alone: the two timings are what the criterion saves
             every, _ = solve_and_judge(problem, "singh-all", path.name, grid=grid, nv=nv)
             pick, _ = solve_and_judge(problem, "singh-modified", path.name, grid=grid, nv=nv)
+            if not picks["criterion-1"] == every["criterion_joint"] == pick["ref_joint"]:
+                raise RuntimeError(f"path {index}: the study's Criterion 1 disagrees with the solvers'")
             costs = every["joint_costs_verified"]
             finite = {j: c for j, c in costs.items() if c is not None}
             best = min(finite, key=finite.get) if finite else None

@@ -5,7 +5,8 @@ every machine and any single path can be rebuilt alone (a worker needs only (S, 
 natural C2 cubic spline (`SplinePath`, chord-length parameter) through 3-6 random waypoints in a box
 inside the workspace, kept only if along 401 samples it is reachable, a margin away from both kinds
 of singularity, 0.1-0.5 m long, and moves every joint (each joint's sum of absolute angle differences
-at least MIN_JOINT_TRAVEL_DEG).  Saved as CSV of its waypoints, it reads back as the same user path.
+at least MIN_JOINT_TRAVEL_DEG).  Saved as CSV (201 samples with their s), it reads back as a user
+path with the same curve and parametrisation.
 """
 
 from __future__ import annotations

@@ -62,7 +62,7 @@ def singh_dp(problem: Problem, dyn: PathDynamics, ref: int, nv: int, all_joints:
     floored = gain < turn_floor * gain.max()
     gain = np.where(floored, turn_floor * gain.max(), gain)
     qd_levels = np.linspace(0.0, problem.vmax[ref], nv)
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore"):  # gain 0 only with turn_floor = 0
         levels = qd_levels[None, :] / gain[:, None]  # s' at each node and level
     finite = np.isfinite(levels)
     levels = np.where(finite, levels, 0.0)

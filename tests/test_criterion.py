@@ -56,7 +56,7 @@ def test_corpus_round_trips_through_csv(robot, tmp_path):
         np.testing.assert_allclose(q(s), p(s), atol=1e-7)  # spline through 201 samples, s kept
 
 
-def test_rules_on_a_hand_made_geometry(robot):
+def test_rules_pick_valid_joints(robot):
     path = random_path(0, 0, robot)
     dyn = Problem.make(robot, path).grid_dynamics(50)
     picks = rule_picks(dyn, np.random.default_rng(0))

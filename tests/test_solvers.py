@@ -96,8 +96,9 @@ def test_singh_all_reproduces_the_paper_table_shape(robot, problems):
         row, _ = solve_and_judge(problems[fx], "singh-all", fx, grid=80, nv=80)
         assert set(row["joint_costs"]) == {1, 2, 3}
         assert len(row["abs_diff_sums_deg"]) == 3
-        costs = row["joint_costs_verified"]
-        assert row["best_joint"] == min(costs, key=lambda j: row["joint_costs"][j])
+        assert set(row["joint_costs_verified"]) == {1, 2, 3}
+        claimed = row["joint_costs"]  # singh-all keeps the best joint by the DP's own cost
+        assert row["best_joint"] == min(claimed, key=claimed.get)
         assert 1 <= row["criterion_joint"] <= 3  # agreement with best_joint is a finding
 
 
