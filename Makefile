@@ -1,15 +1,19 @@
 # trajbench — every set-up step lives here, so a fresh clone needs only `make bench` / `make test`.
+# Dependencies come from requirements.lock (every package pinned with its hashes, transitive ones
+# and the build backend included); `make lock` refreshes it from pyproject.toml.
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
+LOCK   := requirements.lock
 
-.PHONY: bench test lint baseline bench-speed clean
+.PHONY: bench test lint baseline bench-speed lock clean
 
-$(STAMP): pyproject.toml
+$(STAMP): $(LOCK) pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e ".[dev,dask]"
+	$(PY) -m pip install --quiet --require-hashes --no-deps -r $(LOCK)
+	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
+	$(PY) -m pip check
 	touch $(STAMP)
 
 bench: $(STAMP)
@@ -28,6 +32,13 @@ bench-speed: $(STAMP)
 # Refresh the committed optimality-gap baseline deliberately.
 baseline: $(STAMP)
 	$(PY) -m bench baseline --write results/baseline.csv
+
+# Re-resolve every pin from pyproject.toml (needs the network); commit the new lock with the change.
+# One universal lock: the same pins on every OS, per Python minor version.  The build backend
+# (hatchling, editables) is locked too, because the project installs without build isolation.
+lock: $(STAMP)
+	printf "hatchling\neditables\n" | $(VENV)/bin/uv pip compile pyproject.toml - --extra dev --extra dask \
+	    --universal --python-version 3.11 --generate-hashes --no-header --quiet -o $(LOCK)
 
 clean:
 	rm -rf $(VENV) .pytest_cache

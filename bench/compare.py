@@ -7,7 +7,7 @@ from pathlib import Path
 
 from bench.runner import read_rows
 
-BAD = {"failed", "timeout", "infeasible"}
+BAD = {"failed", "timeout", "infeasible", "inaccurate"}  # anything but optimal or unsupported
 
 
 def _f(x):

@@ -29,7 +29,7 @@ import numpy as np
 from bench.evaluate import solve_and_judge
 from bench.executors import dask_client
 from bench.problem import Problem
-from bench.runner import Progress, drop_partial_line
+from bench.runner import Progress, drop_partial_line, forkserver_context
 from paths.random_paths import random_path
 from robots import get_robot
 from solvers.singh import abs_diff_sums, criterion_pick
@@ -97,9 +97,9 @@ def _local_map(fn, args_list, jobs):
             yield a, fn(*a)
         return
     import concurrent.futures as cf
-    import multiprocessing as mp
 
-    with cf.ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("forkserver")) as ex:
+    # the runner's forkserver context: one server per process, so every user must preload alike
+    with cf.ProcessPoolExecutor(max_workers=jobs, mp_context=forkserver_context()) as ex:
         futs = {ex.submit(fn, *a): a for a in args_list}
         for f in cf.as_completed(futs):
             yield futs[f], f.result()

@@ -12,7 +12,8 @@ from paths.base import Path
 from robots.base import PathDynamics, Robot
 
 BREAK_EPS = 1e-11  # one-sided evaluation offset at path breakpoints
-STATUSES = ("optimal", "infeasible", "failed", "unsupported", "timeout")
+# `inaccurate`: the solver met only its reduced tolerances; its profile is judged, never optimal
+STATUSES = ("optimal", "inaccurate", "infeasible", "failed", "unsupported", "timeout")
 
 
 @dataclass(frozen=True, eq=False)

@@ -1,6 +1,6 @@
 """The reference optimum a gap is measured against, cached on disk.
 
-For each (fixture, kappa, limits): the fine-grid SOCP (socp-cvxpy: torque rows scaled by tau_max,
+For each (fixture, kappa, limits): the fine-grid SOCP (socp-clarabel: torque rows scaled by tau_max,
 each segment's s'' imposed at both ends, so the referee finds it feasible) is the reference; it is
 cross-checked by a second method (TOPP-RA on a finer grid for kappa = 1, the casadi/IPOPT model of
 the same problem otherwise) and by a Richardson estimate from grids N/4, N/2, N.  A reference whose
@@ -20,7 +20,7 @@ from bench.problem import Problem
 
 AGREEMENT = 1e-3
 _SOURCES = ["robots/delta.py", "robots/base.py", "paths/fixtures.py", "paths/base.py",
-            "bench/referee.py", "bench/problem.py", "solvers/socp_cvxpy.py", "solvers/socp_common.py",
+            "bench/referee.py", "bench/problem.py", "solvers/socp_clarabel.py", "solvers/socp_common.py",
             "solvers/socp_casadi.py", "solvers/topp_ra.py"]
 
 
@@ -51,7 +51,7 @@ def richardson(c1: float, c2: float, c3: float) -> tuple[float, float | None]:
 def compute_reference(problem: Problem, fixture: str, grid: int, second_grid: int) -> dict:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # cvxpy's "may be inaccurate": the status is recorded
-        fine = [solve_and_judge(problem, "socp-cvxpy", fixture, grid=g, warmup=False)[0]
+        fine = [solve_and_judge(problem, "socp-clarabel", fixture, grid=g, warmup=False)[0]
                 for g in (grid // 4, grid // 2, grid)]
         if problem.kappa == 1:
             second_name, second = "toppra", solve_and_judge(problem, "toppra", fixture,
@@ -74,7 +74,7 @@ def compute_reference(problem: Problem, fixture: str, grid: int, second_grid: in
     values = [v for v in (cost, sc, rich) if v is not None]
     return {
         "fixture": fixture, "kappa": problem.kappa, "cost": cost if ok else None,
-        "method": f"socp-cvxpy N={grid}", "status": main["status"], "feasible": main["feasible"],
+        "method": f"socp-clarabel N={grid}", "status": main["status"], "feasible": main["feasible"],
         "second_method": f"{second_name} N={second_grid if problem.kappa == 1 else grid}",
         "second_cost": sc, "disagreement": disagreement, "richardson": rich,
         "richardson_order": order, "ladder": [r["cost"] for r in fine],

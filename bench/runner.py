@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import datetime as dt
+import hashlib
 import json
 import multiprocessing as mp
 import os
@@ -68,9 +69,11 @@ def _child(conn, task: dict, repeat: int) -> None:  # pragma: no cover -- runs i
         conn.close()
 
 
-def _context():
+def forkserver_context():
+    """The forkserver context with the preload.  A process has one forkserver, started by its
+    first user with that user's preload list, so every user in the suite goes through here."""
     ctx = mp.get_context("forkserver")
-    ctx.set_forkserver_preload(["bench.evaluate", "solvers"])
+    ctx.set_forkserver_preload(["bench.preload"])
     return ctx
 
 
@@ -133,16 +136,29 @@ def _git_commit() -> str | None:
         return None
 
 
+SIMD_FLAGS = ("sse4_2", "avx", "avx2", "fma", "avx512f", "avx512dq", "avx512bw", "avx512vl",
+              "avx512_vnni", "amx_tile", "asimd", "sve")  # what BLAS and the solvers dispatch on
+
+
 def machine() -> dict:
-    cpu = platform.processor() or ""
+    cpu, flags = "", set()
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
+            key, _, value = (x.strip() for x in line.partition(":"))
+            if key == "model name" and not cpu:
+                cpu = value
+            elif key in ("flags", "Features") and not flags:
+                flags = set(value.split())
     except OSError:
         pass
-    return {"cpu": cpu, "cores": os.cpu_count(), "system": platform.platform()}
+    return {"cpu": cpu or platform.processor(), "cores": os.cpu_count(), "system": platform.platform(),
+            "simd": [f for f in SIMD_FLAGS if f in flags]}
+
+
+def lock_hash() -> str | None:
+    """sha256 of the lock file the environment was installed from (None outside a checkout)."""
+    f = ROOT / "requirements.lock"
+    return hashlib.sha256(f.read_bytes()).hexdigest() if f.exists() else None
 
 
 def references(cfg: Config, cache_dir: Path, quiet: bool = False) -> dict:
@@ -167,7 +183,8 @@ def run_sweep(cfg: Config, out_dir: Path, resume: bool = False, quiet: bool = Fa
     cache_dir = Path(cache_dir) if cache_dir else ROOT / "results" / ".cache" / "reference"
     meta_file = out_dir / "meta.json"
     meta = json.loads(meta_file.read_text()) if resume and meta_file.exists() else {
-        "git_commit": _git_commit(), "versions": _versions(), "machine": machine(),
+        "git_commit": _git_commit(), "lock_sha256": lock_hash(), "versions": _versions(),
+        "machine": machine(),
         "config_file": cfg.source, "config": cfg.raw, "jobs": cfg.jobs,
         "timings_parallel": cfg.jobs > 1 or executor == "dask", "executor": executor,
         "scheduler": scheduler, "start": dt.datetime.now().isoformat(timespec="seconds")}
@@ -215,7 +232,7 @@ def _failed(message: str, status: str = "failed"):
 
 def _local_rows(cfg: Config, tasks: list[dict]):
     """Yield (task, result) as rows finish; (None, (task, ..)) when a row starts."""
-    ctx = _context()
+    ctx = forkserver_context()
     running, queue = [], list(tasks)
     while queue or running:
         while queue and len(running) < cfg.jobs:

@@ -7,13 +7,14 @@ from solvers.copp import CoppRA, CoppSOCP
 from solvers.shin import ShinDP
 from solvers.singh import SinghAll, SinghModified, SinghOriginal
 from solvers.socp_casadi import SocpCasadi
+from solvers.socp_clarabel import SocpClarabel
 from solvers.socp_cvxpy import SocpCvxpy
 from solvers.topp_ra import ToppraSolver
 
 REGISTRY: dict[str, type[Solver]] = {
     cls.name: cls
     for cls in (SinghOriginal, SinghAll, SinghModified, ShinDP, ToppraSolver, SocpCvxpy,
-                SocpCasadi, CoppRA, CoppSOCP)
+                SocpClarabel, SocpCasadi, CoppRA, CoppSOCP)
 }
 
 

@@ -38,15 +38,33 @@ def _robot(problem: Problem, dyn: PathDynamics, callback=None):
 
 
 class _PathInverseDynamics:
-    """tau(q, dq, ddq) restricted to the path, answered from grid path dynamics."""
+    """tau(q, dq, ddq) restricted to the path, answered from grid path dynamics.
+
+    copp asks at every station for the four states of its tangent structure; their torques are
+    computed here once, vectorised over the grid (g, m + g, 2c + g, c + g), and a call is one
+    dictionary look-up on the exact bytes copp passes.  Any other state falls back to projecting
+    (dq, ddq) on the path's tangent."""
 
     def __init__(self, problem: Problem, dyn: PathDynamics):
         self.problem, self.dyn = problem, dyn
-        self.index = {np.round(q, 12).tobytes(): k for k, q in enumerate(dyn.q)}
+        d = dyn
+        zero = np.zeros_like(d.dq)
+        states = [(zero, zero, d.g), (zero, d.dq, d.m + d.g),
+                  (np.sqrt(2.0) * d.dq, 2.0 * d.ddq, 2.0 * d.c + d.g), (d.dq, d.ddq, d.c + d.g)]
+        self.known = {}
+        for dq, ddq, tau in states:
+            for k in range(len(d.s)):
+                self.known[d.q[k].tobytes() + dq[k].tobytes() + ddq[k].tobytes()] = tau[k]
+        self.index = {q.tobytes(): k for k, q in enumerate(d.q)}
+        self.misses = 0
 
     def __call__(self, q, dq, ddq):
-        q, dq, ddq = (np.asarray(x, float) for x in (q, dq, ddq))
-        k = self.index.get(np.round(q, 12).tobytes())
+        q, dq, ddq = (np.ascontiguousarray(x, dtype=float) for x in (q, dq, ddq))
+        tau = self.known.get(q.tobytes() + dq.tobytes() + ddq.tobytes())
+        if tau is not None:
+            return tau
+        self.misses += 1
+        k = self.index.get(q.tobytes())
         if k is None:  # not a grid station: the full model (never seen in practice)
             return self.problem.robot.inverse_dynamics(q[None], dq[None], ddq[None])[0]
         d = self.dyn

@@ -146,3 +146,14 @@ def check_profile(problem: Problem, dyn: PathDynamics, sd: np.ndarray):
     t1 = e.m[1:] * a[:, None] + e.c[1:] * b[1:, None] + e.g[1:]
     tr = np.maximum(np.abs(t0), np.abs(t1)) / problem.tau_max
     return tr, np.abs(dyn.dq * sd[:, None]) / problem.vmax
+
+
+def warm_up() -> None:
+    """Load (or compile) the sweep's machine code now, on a 3-node toy problem with the argument
+    types of every real call: the runner's forkserver calls this once, so no row pays numba's
+    cache load (90-230 ms) inside its timing or its time limit."""
+    b = np.ascontiguousarray(np.tile([0.0, 1.0], (3, 1)))
+    z1, z2 = np.zeros(3), np.zeros_like(b)
+    lo, hi = _windows(np.ones((3, 1)), np.zeros((3, 1)), np.zeros((3, 1)), np.ones(1), b)
+    _sweep(np.sqrt(b), b, np.ones_like(b, dtype=np.bool_), lo, hi, lo, hi, np.full(2, 0.5),
+           np.full(2, 0.5), np.ones(2), np.ones(2), 1.0, z1, z2, z2, z1, z2, z2)

@@ -4,8 +4,9 @@ casadi's conic interface has no Clarabel plugin here (`casadi.has_conic('clarabe
 the convex problem is handed to IPOPT in smooth form: variables b and c = sqrt(b) relaxed to
 c^2 <= b (tight at the optimum because the cost falls as c grows), segment time
 2 ds / (c_k + c_k+1), energy 2 ds |u_k|^2 / 2 / (c_k + c_k+1), the same scaled torque rows at both
-ends of every segment and the same velocity bounds as `socp-cvxpy`.  Convex, so IPOPT's local
-optimum is the global one.
+ends of every segment, the same velocity bounds and the same scaling of b and time as the conic
+adapters (`socp_common`).  Convex, so IPOPT's local optimum is the global one.  IPOPT's
+"Solved_To_Acceptable_Level" is reported as `inaccurate`.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import numpy as np
 from bench.problem import Problem, Solution
 from robots.base import PathDynamics
 from solvers.base import Solver, Supports
-from solvers.socp_common import OBJECTIVE_SCALE, b_scale, b_upper, cost_from_b, torque_rows
+from solvers.socp_common import b_upper, cost_from_b, speed_guess, torque_rows
 
 
 class SocpCasadi(Solver):
@@ -31,14 +32,14 @@ class SocpCasadi(Solver):
         ds = np.diff(dyn.s)
         Ms, Cs, Gs, Me, Ce, Ge = torque_rows(problem, dyn)
         ub = b_upper(problem, dyn)
-        scale = b_scale(ub)
+        scale = float(np.median(speed_guess(problem, dyn, ub)[1:-1]))
         opti = ca.Opti()
         bt = opti.variable(N + 1)  # b / scale
         c = opti.variable(N + 1)  # sqrt(bt)
         b = scale * bt
         a = (b[1:] - b[:-1]) / (2 * ds)
         sig = c[:-1] + c[1:]
-        w = 2 * ds / np.sqrt(scale)
+        w = 2 * ds  # time in units of 1 / sqrt(scale): every term O(1)
         T = ca.sum1(w / sig)
         obj = problem.kappa * T
         us = ca.repmat(a, 1, Ms.shape[1]) * Ms + ca.repmat(b[:-1], 1, Ms.shape[1]) * Cs + Gs
@@ -46,7 +47,7 @@ class SocpCasadi(Solver):
         if problem.kappa < 1:
             u2 = 0.5 * (ca.sum2(us**2) + ca.sum2(ue**2))
             obj = obj + (1 - problem.kappa) * ca.sum1(w * u2 / sig)
-        opti.minimize(OBJECTIVE_SCALE * obj)
+        opti.minimize(obj)
         opti.subject_to(opti.bounded(0, bt, ub / scale))
         opti.subject_to(c >= 0)
         opti.subject_to(c[0] == 0)
@@ -55,9 +56,9 @@ class SocpCasadi(Solver):
         opti.subject_to(opti.bounded(-1, ca.vec(us), 1))
         opti.subject_to(opti.bounded(-1, ca.vec(ue), 1))
         if problem.tf is not None:
-            opti.subject_to(T <= problem.tf)
+            opti.subject_to(T / (problem.tf * np.sqrt(scale)) <= 1)
         # start inside: a slow, feasible-looking profile, 10 % of the velocity-limit curve
-        guess = 0.01 * np.minimum(ub / scale, 1.0)
+        guess = 0.01 * np.minimum(ub / scale, 1.0)  # ub = inf where no joint moves
         opti.set_initial(bt, guess)
         opti.set_initial(c, np.sqrt(guess))
         opti.solver("ipopt", {"print_time": False},
@@ -65,13 +66,16 @@ class SocpCasadi(Solver):
         try:
             sol = opti.solve()
         except RuntimeError as e:
-            stats = opti.stats()
-            status = stats.get("return_status", str(e))
+            status = opti.stats().get("return_status", str(e))
             kind = "infeasible" if "Infeasible" in status else "failed"
             return Solution(self.name, kind, message=f"ipopt: {status}")
+        status = opti.stats().get("return_status", "")
         bv = np.maximum(np.asarray(sol.value(bt)).ravel() * scale, 0.0)
         bv[0] = bv[-1] = 0.0
         J, Tc = cost_from_b(problem, dyn, bv)
-        return Solution(self.name, "optimal", s=dyn.s, sd=np.sqrt(bv), claimed_cost=J,
-                        info={"solver_objective": float(sol.value(obj)), "claimed_time": Tc,
+        exact = status == "Solve_Succeeded"
+        return Solution(self.name, "optimal" if exact else "inaccurate", s=dyn.s, sd=np.sqrt(bv),
+                        claimed_cost=J, message="" if exact else f"ipopt: {status}",
+                        info={"solver_objective": float(sol.value(obj)) / np.sqrt(scale),
+                              "claimed_time": Tc,
                               "iterations": int(opti.stats().get("iter_count", -1))})

@@ -1,18 +1,59 @@
-"""Verscheure et al. 2009: the convex problem in b = s'^2, a = s'' shared by both SOCP adapters.
+"""Verscheure et al. 2009: the convex problem in b = s'^2, a = s'', one formulation for every SOCP.
 
-Discretisation (the one the referee is strict about): b on the nodes, a constant per segment,
-b_k+1 - b_k = 2 a_k ds_k, each segment's a imposed at *both* of its ends, torque rows divided by
-tau_max (unscaled rows made solvers stop 0.4-1 % short on fine grids, REFERENCE.md section 3),
-joint velocities at the nodes as an upper bound on b.  The segment time is exact for constant a:
-dt_k = 2 ds_k / (sqrt b_k + sqrt b_k+1).  Cost and time are always recomputed from b.
+Discretisation (the one the referee is strict about): b on the nodes, a constant per segment
+(a_k = (b_k+1 - b_k) / (2 ds_k), eliminated), each segment's a imposed at *both* of its ends, torque
+rows divided by tau_max (unscaled rows made solvers stop 0.4-1 % short on fine grids, REFERENCE.md
+section 3), joint velocities at the nodes as an upper bound on b.  The segment time is exact for
+constant a: dt_k = 2 ds_k / (sqrt b_k + sqrt b_k+1).  Cost and time are always recomputed from b.
+
+Conditioning -- an interior-point solver's outcome must not hang on rounding (issue 8):
+- b is modelled as bt = b / B and time as t sqrt(B), B a typical squared speed of *this* problem
+  (`speed_guess`), and the cost rate in units J0 (`cost_scale`), so variables, objective and the
+  deadline row are O(1) whatever the path's length, the limits and kappa;
+- every cone is balanced for a guessed profile, its two legs of one size (the rest segments' long
+  times otherwise put a leg of 1e2 beside one of 1e-1);
+- rest to rest is not a constraint: b_0 = b_N = 0 are constants, so no cone is pinned to its
+  boundary (a cone c_0^2 <= b_0 = 0 has no interior);
+- time and energy share one cone per segment, so no variable is without cost;
+- the torque rows are two-sided linear bounds -1 <= u <= 1 (the abs() form adds 6N variables).
+`solve_socp` adds the two re-solves that the a-priori guesses cannot replace.
+
+`build_conic` writes the problem in Clarabel's standard form  min q'x  s.t.  b - A x in K, with K a
+product of one nonnegative cone and blocks of equal second-order cones.  The Clarabel adapter hands
+it over as it is; the cvxpy adapter states the very same rows through cvxpy.
 """
 
 from __future__ import annotations
 
-import numpy as np
+from dataclasses import dataclass, replace
 
-from bench.problem import Problem
+import numpy as np
+import scipy.sparse as sp
+
+from bench.problem import Problem, Solution
 from robots.base import PathDynamics
+
+# Clarabel's settings that matter, in one place (both the direct and the cvxpy adapter use them).
+# The duality-gap tolerances are 1e-6, not Clarabel's 1e-8.  The gap is the sum of s_i z_i over a
+# barrier of degree ~1e4 at N = 800 (two per cone, one per linear row), so a relative gap of 1e-8
+# needs every complementarity product near 1e-12 of the objective -- where the primal residual
+# of these problems jumps from 1e-10 to 1e-7 within one iteration.  At 1e-8, 11 of 48 fixture x
+# kappa x N problems ended "AlmostSolved" or not depending on rounding; at 1e-6 they stop two
+# iterations before that edge.  1e-6 of the cost is far below the 1e-4 that any gap in this suite
+# is read at; tests/test_robustness.py perturbs every problem by 1e-9 to show the margin.  An
+# answer that meets only Clarabel's reduced tolerances ("AlmostSolved") is `inaccurate`, never
+# `optimal`.
+CLARABEL_SETTINGS = {
+    "tol_gap_abs": 1e-6,  # duality gap, absolute (the objective is O(1) by construction) ...
+    "tol_gap_rel": 1e-6,  # ... and relative
+    "tol_feas": 1e-8,  # primal / dual residuals (relative): the default
+    "max_iter": 200,  # converged problems take 15-40 iterations; a stall ends as `failed`
+    "equilibrate_enable": True,  # Ruiz scaling of A on top of ours: rows mix 1/ds and O(1) entries
+    # The KKT system's static regularisation, 1e-8 by default: near the optimum some scaled cone
+    # entries fall below it and iterative refinement no longer recovers the step, which is where
+    # the residual jumped; 1e-10 moved that edge out of reach (deadline set: 92 -> 94 of 94).
+    "static_regularization_constant": 1e-10,
+}
 
 
 def torque_rows(problem: Problem, dyn: PathDynamics):
@@ -23,23 +64,199 @@ def torque_rows(problem: Problem, dyn: PathDynamics):
             e.m[1:] * inv, e.c[1:] * inv, e.g[1:] * inv)
 
 
-# J is O(1e-3..1e-1) s; x100 brings it near 1, which removed most 'optimal_inaccurate' stops of
-# Clarabel on the mixed cost (measured on arch and spring, N = 80 and 400).  Both models use it.
-OBJECTIVE_SCALE = 100.0
-
-
-def b_scale(ub: np.ndarray) -> float:
-    """A typical squared speed: b is modelled in these units (halves Clarabel's iterations on fine
-    grids and avoids most 'optimal_inaccurate' stops, measured on line/arch/adept at N = 2000)."""
-    inner = ub[1:-1]
-    return float(np.median(inner)) if len(inner) else 1.0
-
-
 def b_upper(problem: Problem, dyn: PathDynamics) -> np.ndarray:
+    """The velocity-limit curve squared (inf where no joint moves), zero at both ends."""
     vlc = problem.speed_limit(dyn)
-    ub = np.where(np.isfinite(vlc), vlc**2, 1e6)
+    ub = vlc**2
     ub[0] = ub[-1] = 0.0  # rest to rest
     return ub
+
+
+def speed_guess(problem: Problem, dyn: PathDynamics, ub: np.ndarray) -> np.ndarray:
+    """A rough b(s) known before solving, for scaling only: the lower of the velocity-limit curve,
+    the speed the torque limits allow at zero path acceleration (|c b + g| <= tau_max), and the
+    ramps 2 a s, 2 a (1 - s) that the torque limits allow leaving and reaching rest."""
+    tau = problem.tau_max
+
+    def bound(coef, g):  # the largest x >= 0 with |coef x + g| <= tau for every joint
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x = (tau - np.abs(g)) / np.abs(coef)
+        return np.where((coef != 0) & (x > 0), x, np.inf).min(axis=-1)
+
+    s = dyn.s
+    ramp = 2 * np.minimum(bound(dyn.m[0], dyn.g[0]) * s, bound(dyn.m[-1], dyn.g[-1]) * (1 - s))
+    guess = np.minimum(np.minimum(ub, bound(dyn.c, dyn.g)), ramp)
+    inner = guess[1:-1]
+    fallback = np.median(inner[np.isfinite(inner) & (inner > 0)]) if np.any(
+        np.isfinite(inner) & (inner > 0)) else 1.0
+    guess = np.where(np.isfinite(guess) & (guess > 0), guess, fallback)
+    guess[0] = guess[-1] = 0.0
+    return guess
+
+
+@dataclass
+class Conic:
+    """min q'x  s.t.  b - A x in K;  K = zero(n_zero) x nonneg(n_nonneg) x blocks of SOC(dim)
+    (count cones each), rows in that order."""
+
+    q: np.ndarray
+    A: sp.csc_matrix
+    b: np.ndarray
+    n_zero: int
+    n_nonneg: int
+    soc_blocks: list[tuple[int, int]]  # (dim, count), rows cone after cone
+    B: float  # b = B * bt
+    J0: float  # the cost rate f is measured in: the objective is J sqrt(B) / J0
+    guess: np.ndarray  # the b(s) the cones were balanced for
+    n_inner: int  # bt and c at the N - 1 interior nodes come first
+
+    def squared_speeds(self, x: np.ndarray) -> np.ndarray:
+        """b at every node (rest at both ends) from a solution vector."""
+        return np.concatenate([[0.0], np.maximum(x[: self.n_inner], 0.0) * self.B, [0.0]])
+
+    def objective_to_cost(self, value: float) -> float:
+        """The solver's objective in the units of J (seconds)."""
+        return value * self.J0 / np.sqrt(self.B)
+
+
+def _rows(entries, shape):
+    """A sparse matrix from (rows, cols, values) array triples (duplicates are summed)."""
+    r, c, v = (np.concatenate(x) for x in zip(*entries, strict=True))
+    return sp.csr_matrix((v, (r, c)), shape=shape)
+
+
+def cost_scale(problem: Problem, dyn: PathDynamics, B: float) -> float:
+    """A typical cost rate of this problem in the scaled units (J sqrt(B) per unit of scaled time):
+    kappa + (1 - kappa) E0, E0 the sum of u_i^2 that holding the path against gravity costs (what a
+    slow, energy-optimal motion pays), or where gravity is absent the sum at the typical speed.
+    Clarabel stops on an *absolute* or relative gap, so an objective of 1e-3 (kappa = 0) was
+    otherwise solved to 1e-4 relative."""
+    E0 = float(((dyn.g / problem.tau_max) ** 2).sum(1).mean())
+    if not E0 > 0:
+        E0 = float(((dyn.c * B / problem.tau_max) ** 2).sum(1).mean()) or 1.0
+    return problem.kappa + (1 - problem.kappa) * E0
+
+
+def build_conic(problem: Problem, dyn: PathDynamics, deadline: str = "le",
+                scale: tuple[np.ndarray, float] | None = None) -> Conic:
+    """The problem's rows.  `deadline`: "le" T <= tf, "eq" T = tf (where it is known to bind),
+    "none" no final time; `scale` = (b guess, J0) replaces the a-priori guesses (`solve_socp`)."""
+    N = len(dyn.s) - 1
+    if N < 2:
+        raise ValueError("an SOCP needs at least 2 segments")
+    n = problem.robot.n_joints
+    ds = np.diff(dyn.s)
+    ub = b_upper(problem, dyn)
+    guess, J0 = scale or (speed_guess(problem, dyn, ub), None)
+    B = float(np.median(guess[1:-1]))
+    # every cone is balanced for the guess: its two legs of one size (a leg 1e-3 beside one of
+    # 1e2 -- the rest segments' long times -- made residuals jump near the optimum)
+    mu = np.maximum(guess / B, 1e-6)  # ~ bt at the nodes
+    mu[0] = mu[-1] = 0.0
+    lam = np.sqrt(mu[:-1]) + np.sqrt(mu[1:])  # ~ sigma per segment
+    kappa = problem.kappa
+    tf = problem.tf if deadline != "none" else None
+    # a separate time variable only where a deadline must see time apart from the cost
+    timed = tf is not None and kappa < 1
+    # columns: bt_1..bt_N-1 | c_1..c_N-1 | f_0..f_N-1 | d_0..d_N-1 if timed (node k -> column k-1)
+    ni = N - 1
+    col_bt = lambda k: k - 1  # noqa: E731
+    col_c = lambda k: ni + k - 1  # noqa: E731
+    col_f, col_d = 2 * ni + np.arange(N), 2 * ni + N + np.arange(N)
+    nx = 2 * ni + N * (2 if timed else 1)
+    k = np.arange(N)
+    inner_start, inner_end = k >= 1, k + 1 <= N - 1  # segment k starts / ends at an interior node
+
+    # torques u = U x + u0, rows (segment k, end e in {start, end}, joint i): (N, 2, n) flattened
+    Ms, Cs, Gs, Me, Ce, Ge = torque_rows(problem, dyn)
+    alpha = np.stack([Ms, Me], 1) * (B / (2 * ds))[:, None, None]  # times (bt_k+1 - bt_k)
+    beta = np.stack([Cs, Ce], 1) * B  # times bt_k (start) or bt_k+1 (end)
+    u0 = np.stack([Gs, Ge], 1).ravel()
+    row = np.arange(N * 2 * n).reshape(N, 2, n)
+    ent = []
+    for kk, sign in ((k, -1.0), (k + 1, 1.0)):  # the two nodes of each segment carry alpha
+        inner = (kk >= 1) & (kk <= N - 1)
+        ent.append((row[inner].ravel(), np.repeat(col_bt(kk[inner]), 2 * n),
+                    sign * alpha[inner].ravel()))
+    ent.append((row[inner_start, 0].ravel(), np.repeat(col_bt(k[inner_start]), n),
+                beta[inner_start, 0].ravel()))
+    ent.append((row[inner_end, 1].ravel(), np.repeat(col_bt(k[inner_end] + 1), n),
+                beta[inner_end, 1].ravel()))
+    U = _rows(ent, (N * 2 * n, nx))
+
+    # nonnegative block: -1 <= u <= 1, bt <= ub / B where finite, c >= 0, deadline
+    nn_A, nn_b = [U, -U], [1.0 - u0, 1.0 + u0]
+    fin = np.flatnonzero(np.isfinite(ub[1:-1]))
+    nn_A.append(sp.csr_matrix((np.ones(len(fin)), (np.arange(len(fin)), fin)), shape=(len(fin), nx)))
+    nn_b.append(ub[1:-1][fin] / B)
+    nn_A.append(sp.csr_matrix((-np.ones(ni), (np.arange(ni), ni + np.arange(ni))), shape=(ni, nx)))
+    nn_b.append(np.zeros(ni))
+    zero_A, zero_b = sp.csr_matrix((0, nx)), np.zeros(0)
+    if tf is not None:  # sum 2 ds dt_k <= tf sqrt(B), divided through by its right-hand side
+        w = 2 * ds / (tf * np.sqrt(B))
+        row_tf = sp.csr_matrix((w, (np.zeros(N, int), col_d if timed else col_f)), shape=(1, nx))
+        if deadline == "eq":
+            zero_A, zero_b = row_tf, np.ones(1)
+        else:
+            nn_A.append(row_tf)
+            nn_b.append(np.ones(1))
+
+    # second-order cones, each written s = b - A x with s_0 >= |s_1:|
+    # (1) c_k^2 <= bt_k:  (bt + 1, 2 c, bt - 1), interior nodes
+    kn = np.arange(1, N)
+    r3 = 3 * np.arange(ni)
+    # c^2 <= (bt / mu) mu:  (bt / mu + mu, 2 c, bt / mu - mu)
+    m_in = mu[1:-1]
+    sq_A = _rows([(r3, col_bt(kn), -1 / m_in), (r3 + 1, col_c(kn), -2 * np.ones(ni)),
+                  (r3 + 2, col_bt(kn), -1 / m_in)], (3 * ni, nx))
+    sq_b = np.stack([m_in, np.zeros(ni), -m_in], 1).ravel()
+    blocks_A, blocks_b, soc = [sq_A], [sq_b], [(3, ni)]
+
+    def sigma(rows, w):  # entries of -w_k sigma_k, sigma_k = c_k + c_k+1 (c_0 = c_N = 0)
+        return [(rows[inner_start], col_c(k[inner_start]), -w[inner_start]),
+                (rows[inner_end], col_c(k[inner_end] + 1), -w[inner_end])]
+
+    def rotated(col, vec_A, vec_b, dim):
+        """x_k sigma_k >= |v_k|^2 per segment, balanced as (lam x) (sigma / lam):
+        (lam x + sigma / lam, 2 v, lam x - sigma / lam), v = vec_b - vec_A x."""
+        base = dim * k
+        A_ = _rows([(base, col, -lam), *sigma(base, 1 / lam), *vec_A(base),
+                    (base + dim - 1, col, -lam), *sigma(base + dim - 1, -1 / lam)], (dim * N, nx))
+        b_ = np.zeros((N, dim))
+        b_[:, 1:-1] = vec_b
+        blocks_A.append(A_)
+        blocks_b.append(b_.ravel())
+        soc.append((dim, N))
+
+    # (2) the cost of segment k is 2 ds_k J0 f_k / sqrt(B) with J0 f_k sigma_k >= kappa +
+    # (1 - kappa) |w_k|^2 / 2, w_k its 2n scaled torques: time and energy in ONE cone, so no
+    # variable is without cost (a costless time variable leaves a face of optimal solutions at
+    # kappa = 0), and J0, the typical cost rate, keeps f O(1): an energy-only f of 1e-3 beside
+    # sigma ~ 1 makes a thin cone whose residuals blew up near the optimum.
+    J0 = J0 or cost_scale(problem, dyn, B)
+    cols = 1 + (2 * n if kappa < 1 else 0)
+    Ur = U.tocoo()
+    wscale = np.sqrt(2 * (1 - kappa) / J0)  # 2 * sqrt((1 - kappa) / (2 J0))
+    vec_b = np.zeros((N, cols))
+    vec_b[:, 0] = 2 * np.sqrt(kappa / J0)
+    if kappa < 1:
+        vec_b[:, 1:] = wscale * u0.reshape(N, 2 * n)
+
+    def torques_in(base):
+        if kappa == 1:
+            return []
+        return [(base[Ur.row // (2 * n)] + 2 + Ur.row % (2 * n), Ur.col, -wscale * Ur.data)]
+
+    rotated(col_f, torques_in, vec_b, cols + 2)
+    if timed:  # (3) d_k sigma_k >= 1: the segment times, for the deadline alone
+        rotated(col_d, lambda base: [], np.full((N, 1), 2.0), 3)
+    q = np.zeros(nx)
+    q[col_f] = 2 * ds
+    nn_A = sp.vstack(nn_A)
+    A = sp.vstack([zero_A, nn_A, *blocks_A]).tocsc()
+    b = np.concatenate([zero_b, *nn_b, *blocks_b])
+    return Conic(q=q, A=A, b=b, n_zero=zero_A.shape[0], n_nonneg=nn_A.shape[0], soc_blocks=soc,
+                 B=B, n_inner=ni, J0=J0, guess=guess)
 
 
 def cost_from_b(problem: Problem, dyn: PathDynamics, b: np.ndarray) -> tuple[float, float]:
@@ -58,3 +275,83 @@ def cost_from_b(problem: Problem, dyn: PathDynamics, b: np.ndarray) -> tuple[flo
     ue = Me * a[:, None] + Ce * b[1:, None] + Ge
     E = float((dt * 0.5 * ((us**2).sum(1) + (ue**2).sum(1))).sum())
     return problem.kappa * T + (1 - problem.kappa) * E, T
+
+
+def clarabel_status(raw: str) -> str:
+    """The suite's status for a Clarabel (or cvxpy-on-Clarabel) outcome."""
+    raw = raw.lower().replace("_", "")
+    if raw in ("solved", "optimal"):
+        return "optimal"
+    if raw in ("almostsolved", "optimalinaccurate"):
+        return "inaccurate"  # only the reduced tolerances were met: judged, never counted optimal
+    if "infeasible" in raw and "dual" not in raw:
+        return "infeasible"
+    return "failed"  # stalls (InsufficientProgress), iteration or time caps, numerical errors
+
+
+def solve_socp(name: str, problem: Problem, dyn: PathDynamics, run) -> Solution:
+    """Build, solve with `run(conic) -> (raw status, x, objective)`, and read the answer.
+
+    Two things the a-priori scales cannot know, each settled by one more solve:
+    - the speed of a kappa < 1 optimum: an energy-optimal motion is 3-6x slower than the
+      time-optimal one, so B can be off 10-60x.  An answer that is not `optimal` is solved once
+      more, scaled from its own iterate (that re-solve converged on every problem tried).
+    - whether a deadline binds.  With kappa < 1 a deadline needs segment times apart from the
+      cost: variables that cost nothing and so, where it does not bind, leave a whole face of
+      optimal solutions (Clarabel then ended "AlmostSolved" on 20 of 94 deadline problems).  So
+      the free problem is solved first: if it meets tf it is the answer (convexity); otherwise the
+      deadline binds, prices every segment time, and is solved with it, scaled from the free
+      answer sped up to tf.  Should that end short of `optimal`, the deadline is stated once more
+      as an equality T = tf (it binds): the two forms stall on different problems (measured on
+      the kappa = 0, N = 800 deadline set under 8 perturbations: 2 and 5 of 96, never both).
+    """
+    two_phase = problem.tf is not None and problem.kappa < 1
+    sol = _solve_rescaled(name, problem, dyn, run, "none" if two_phase else "le", None)
+    if two_phase and sol.has_profile and sol.info["claimed_time"] > problem.tf:
+        fastest = _solve_rescaled(name, replace(problem, kappa=1.0, tf=None), dyn, run, "none",
+                                  None)
+        if fastest.status != "optimal":
+            return fastest
+        t_min = fastest.info["claimed_time"]
+        if t_min > problem.tf:  # exact on this grid: the time optimum itself is too slow
+            return Solution(name, "infeasible", message=f"deadline tf = {problem.tf:.6g} s is below "
+                            f"the time optimum {t_min:.6g} s on this grid")
+        speedup = (sol.info["claimed_time"] / problem.tf) ** 2
+        free = sol
+        sol = _solve_rescaled(name, problem, dyn, run, "le", _scale_of(free, speedup))
+        if sol.status != "optimal":
+            sol = _solve_rescaled(name, problem, dyn, run, "eq", _scale_of(free, speedup))
+            sol.info["deadline_as_equality"] = True
+        sol.info["deadline_binds"] = True
+    return sol
+
+
+def _scale_of(sol: Solution, speedup: float = 1.0) -> tuple[np.ndarray, float]:
+    """(b guess, J0) read off an answer: its own squared speeds, and its cost per second."""
+    guess = sol.sd**2 * speedup
+    return guess, max(sol.claimed_cost, 1e-300) / max(sol.info["claimed_time"], 1e-300)
+
+
+def _solve_rescaled(name, problem, dyn, run, deadline, scale) -> Solution:
+    conic = build_conic(problem, dyn, deadline, scale)
+    raw, x, obj = run(conic)
+    sol = socp_solution(name, problem, dyn, conic, clarabel_status(raw), raw, x, obj)
+    if sol.status != "optimal" and x is not None and np.all(np.isfinite(x)):
+        iterate = socp_solution(name, problem, dyn, conic, "inaccurate", raw, x, obj)
+        conic = build_conic(problem, dyn, deadline, _scale_of(iterate))
+        raw, x, obj = run(conic)
+        sol = socp_solution(name, problem, dyn, conic, clarabel_status(raw), raw, x, obj)
+        sol.info["rescaled"] = True
+    return sol
+
+
+def socp_solution(name: str, problem: Problem, dyn: PathDynamics, conic: Conic, status: str,
+                  raw: str, x, objective: float) -> Solution:
+    """A Solution from a solver's vector x (b rebuilt, cost recomputed from b, never trusted)."""
+    if status not in ("optimal", "inaccurate") or x is None:
+        return Solution(name, status, message=f"clarabel: {raw}")
+    b = conic.squared_speeds(np.asarray(x, float))
+    J, T = cost_from_b(problem, dyn, b)
+    return Solution(name, status, s=dyn.s, sd=np.sqrt(b), claimed_cost=J,
+                    message="" if status == "optimal" else f"clarabel: {raw}",
+                    info={"solver_objective": conic.objective_to_cost(objective), "claimed_time": T})

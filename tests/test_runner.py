@@ -167,6 +167,29 @@ def test_dask_executor_gives_the_same_rows_as_the_local_one(baseline_run, tmp_pa
     local = {r["key"]: r for r in read_rows(baseline_run / "results.csv")}
     dask = {r["key"]: r for r in read_rows(out / "results.csv")}
     assert local.keys() == dask.keys()
-    for k, r in local.items():
-        assert (r["status"], r["cost"], r["gap"]) == (dask[k]["status"], dask[k]["cost"], dask[k]["gap"])
+    for k, r in local.items():  # the two run in processes with other BLAS threads: rounding apart
+        assert r["status"] == dask[k]["status"] and r["feasible"] == dask[k]["feasible"], k
+        for col in ("cost", "gap"):
+            if r[col]:
+                assert float(dask[k][col]) == pytest.approx(float(r[col]), rel=1e-9, abs=1e-12), k
         assert dask[k]["parallel"] == "True"
+
+
+def _compiled_sweeps(conn):  # runs in a row's child process
+    from solvers import dp_core
+
+    conn.send(len(dp_core._sweep.signatures))
+    conn.close()
+
+
+def test_row_children_start_with_the_dp_already_compiled():
+    """The forkserver preloads the DP's machine code, so no row pays numba's cache load."""
+    from bench.runner import forkserver_context
+
+    ctx = forkserver_context()
+    rx, tx = ctx.Pipe(duplex=False)
+    p = ctx.Process(target=_compiled_sweeps, args=(tx,))
+    p.start()
+    tx.close()
+    assert rx.recv() >= 1
+    p.join()

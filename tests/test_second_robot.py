@@ -39,7 +39,8 @@ def horizontal_line():
                         lambda s: np.tile(b - a, (len(s), 1)), lambda s: np.zeros((len(s), 3)))
 
 
-@pytest.mark.parametrize("solver", ["toppra", "socp-cvxpy", "socp-casadi", "copp-ra"])
+@pytest.mark.parametrize("solver", ["toppra", "socp-clarabel", "socp-cvxpy", "socp-casadi",
+                                    "copp-ra"])
 def test_gantry_bang_bang_time(solver):
     pr = Problem.make(Gantry(), horizontal_line())
     row, _ = solve_and_judge(pr, solver, "hline", warmup=False, grid=400)

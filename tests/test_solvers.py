@@ -42,7 +42,8 @@ def gap(row, ref):
 
 
 @pytest.mark.parametrize("fixture", FIXTURES)
-@pytest.mark.parametrize("solver", ["toppra", "socp-cvxpy", "socp-casadi", "copp-ra", "copp-socp"])
+@pytest.mark.parametrize("solver", ["toppra", "socp-clarabel", "socp-cvxpy", "socp-casadi", "copp-ra",
+                                    "copp-socp"])
 def test_convex_and_phase_plane_within_half_a_percent(robot, reference, fixture, solver):
     pr = Problem.make(robot, get_fixture(fixture))
     row, _ = solve_and_judge(pr, solver, fixture, grid=400)
@@ -154,7 +155,7 @@ def test_socp_meets_a_fixed_final_time(robot, reference):
     free = Problem.make(robot, get_fixture("arch"), kappa=0.0)
     T_free = solve_and_judge(free, "socp-cvxpy", "arch", grid=200)[0]["travel_time"]
     tf = 0.6 * T_free
-    for solver in ("socp-cvxpy", "socp-casadi"):
+    for solver in ("socp-clarabel", "socp-cvxpy", "socp-casadi"):
         pr = Problem.make(robot, get_fixture("arch"), kappa=0.0, tf=tf)
         row, _ = solve_and_judge(pr, solver, "arch", grid=200)
         assert row["status"] == "optimal" and row["feasible"]

@@ -1,0 +1,42 @@
+"""Verscheure's SOCP written straight to Clarabel's Python API: no modelling layer.
+
+The rows and cones are `socp_common.build_conic`'s, handed over as they are; `socp-cvxpy` states
+the same rows through cvxpy, so the two differ only in the modelling layer's cost.
+"""
+
+from __future__ import annotations
+
+import clarabel
+import scipy.sparse as sp
+
+from bench.problem import Problem, Solution
+from robots.base import PathDynamics
+from solvers.base import Solver, Supports
+from solvers.socp_common import CLARABEL_SETTINGS, solve_socp
+
+
+def solve_conic(conic):
+    """(raw status, x, objective) of Clarabel on a `Conic`."""
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    for k, v in CLARABEL_SETTINGS.items():
+        setattr(settings, k, v)
+    cones = [clarabel.ZeroConeT(conic.n_zero)] if conic.n_zero else []
+    cones.append(clarabel.NonnegativeConeT(conic.n_nonneg))
+    for dim, count in conic.soc_blocks:
+        cones += [clarabel.SecondOrderConeT(dim)] * count
+    n = len(conic.q)
+    P = sp.csc_matrix((n, n))
+    sol = clarabel.DefaultSolver(P, conic.q, conic.A, conic.b, cones, settings).solve()
+    return str(sol.status), sol.x, sol.obj_val
+
+
+class SocpClarabel(Solver):
+    name = "socp-clarabel"
+    family = "socp"
+    description = "Verscheure 2009 SOCP in (a, b), written directly to Clarabel's API"
+    supports = Supports(mixed_cost=True, final_time=True)
+    params = {"grid": 400}
+
+    def _solve(self, problem: Problem, dyn: PathDynamics, grid) -> Solution:
+        return solve_socp(self.name, problem, dyn, solve_conic)
