@@ -107,7 +107,6 @@ class Conic:
     soc_blocks: list[tuple[int, int]]  # (dim, count), rows cone after cone
     B: float  # b = B * bt
     J0: float  # the cost rate f is measured in: the objective is J sqrt(B) / J0
-    guess: np.ndarray  # the b(s) the cones were balanced for
     n_inner: int  # bt and c at the N - 1 interior nodes come first
 
     def squared_speeds(self, x: np.ndarray) -> np.ndarray:
@@ -256,7 +255,7 @@ def build_conic(problem: Problem, dyn: PathDynamics, deadline: str = "le",
     A = sp.vstack([zero_A, nn_A, *blocks_A]).tocsc()
     b = np.concatenate([zero_b, *nn_b, *blocks_b])
     return Conic(q=q, A=A, b=b, n_zero=zero_A.shape[0], n_nonneg=nn_A.shape[0], soc_blocks=soc,
-                 B=B, n_inner=ni, J0=J0, guess=guess)
+                 B=B, n_inner=ni, J0=J0)
 
 
 def cost_from_b(problem: Problem, dyn: PathDynamics, b: np.ndarray) -> tuple[float, float]:
