@@ -62,7 +62,8 @@ def cmd_list(args) -> int:
 
 def build_problem(args) -> Problem:
     robot = get_robot(args.robot)
-    path = load_path(fixture=args.fixture, csv=args.path_csv, robot=robot)
+    path = load_path(fixture=args.fixture, csv=args.path_csv, robot=robot,
+                     allow_near_singular=args.allow_near_singular)
     return Problem.make(robot, path, tau_max=args.tau_max, vmax=args.vmax, kappa=args.kappa,
                         tf=args.tf)
 
@@ -127,6 +128,8 @@ def main(argv=None) -> int:
     s.add_argument("--ref-joint", type=int, default=None, help="1-based reference joint (Singh)")
     s.add_argument("--repeat", type=int, default=1, help="timed solves (median reported)")
     s.add_argument("--json", action="store_true")
+    s.add_argument("--allow-near-singular", action="store_true",
+                   help="accept a --path-csv that comes closer to a singularity than the margins")
 
     from bench import runner_cli
 
@@ -143,6 +146,9 @@ def main(argv=None) -> int:
     except (PathError, ValueError) as e:
         print(f"trajbench: error: {e}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # every row written so far is whole; --resume continues the run
+        print("trajbench: interrupted; the rows finished so far are kept", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -5,7 +5,8 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from bench.runner import read_rows
+from bench.runner import RESULTS
+from bench.store import ResultsError, read_table_with_header
 
 BAD = {"failed", "timeout", "infeasible", "inaccurate"}  # anything but optimal or unsupported
 
@@ -18,17 +19,34 @@ def _f(x):
     return None if math.isnan(v) else v
 
 
-def _load(p: str | Path) -> dict:
+NEEDED = ("key", "status", "gap", "cost", "feasible", "compute_s")
+
+
+def _load(p: str | Path, which: str) -> dict:
+    """The rows of a results table, every one valid: a gate must not pass on a damaged file."""
     p = Path(p)
     f = p / "results.csv" if p.is_dir() else p
     if not f.exists():
-        raise ValueError(f"{f}: no such results file")
-    return {r["key"]: r for r in read_rows(f)}
+        raise ResultsError(f"{f}: no such results file")
+    rows, header = read_table_with_header(f, RESULTS, strict=True)
+    lacking = [c for c in NEEDED if c not in (header or [])]
+    if lacking:
+        raise ResultsError(f"{f}: no column {lacking[0]!r}; not a results table")
+    if which == "A" and not rows:
+        raise ResultsError(f"{f}: no result rows; an empty A would let any B pass")
+    return {r["key"]: r for r in rows}
+
+
+def check_tolerance(tol: float, option: str = "--tol-gap") -> float:
+    if not math.isfinite(tol) or tol < 0:
+        raise ValueError(f"{option} must be a finite number >= 0, got {tol}")
+    return tol
 
 
 def compare(a: str | Path, b: str | Path, tol_gap: float = 0.002) -> tuple[list[dict], list[str]]:
     """Rows present in both; a list of regressions (gap grew by > tol, lost feasibility, failed)."""
-    A, B = _load(a), _load(b)
+    check_tolerance(tol_gap)
+    A, B = _load(a, "A"), _load(b, "B")
     rows, worse = [], []
     for key in A.keys() & B.keys():
         ra, rb = A[key], B[key]

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from bench.evaluate import check_memory
 from paths import FIXTURES
+from paths.textfile import InputFileError, read_text
 from solvers import REGISTRY
 
 
@@ -44,15 +47,69 @@ def task_key(t: dict) -> str:
     return f"{t['solver']}|{t['fixture']}|{float(t['kappa']):g}|{int(float(t['grid']))}|{nv}"
 
 
+TOP_KEYS = {"fixtures", "kappas", "repeat", "timeout_s", "jobs", "reference", "solvers"}
+REFERENCE_KEYS = {"grid", "second_grid"}
+SOLVER_KEYS = {"grids"}
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
+
+
+def _unknown(path, keys, allowed, where="") -> None:
+    extra = sorted(set(keys) - allowed)
+    if extra:
+        raise ConfigError(f"{path}: unknown key {where + extra[0]!r}; valid: {', '.join(sorted(allowed))}")
+
+
+def _no_repeats(label: str, values: list, norm=lambda v: v) -> None:
+    seen = set()
+    for v in values:
+        if norm(v) in seen:
+            raise ConfigError(f"{label}: {v!r} is listed twice")
+        seen.add(norm(v))
+
+
+def _list_of(label: str, value, ok, want: str) -> list:
+    if not isinstance(value, list) or not value:
+        raise ConfigError(f"{label} must be a non-empty list of {want}, got {value!r}")
+    for v in value:
+        if not ok(v):
+            raise ConfigError(f"{label}: {v!r} is not {want}")
+    return value
+
+
+def _grid(g) -> bool:
+    return _is_int(g) and g >= 2
+
+
+def _dp_grid(g) -> bool:
+    return isinstance(g, list) and len(g) == 2 and all(_grid(x) for x in g)
+
+
+def timeout_value(v, where: str) -> float:
+    """A per-row limit in seconds: a finite positive number."""
+    if not _is_number(v) or not math.isfinite(v) or v <= 0:
+        raise ConfigError(f"{where} must be a finite number of seconds > 0, got {v!r}")
+    return float(v)
+
+
 def load_config(path: str | Path, overrides: dict | None = None) -> Config:
+    """The sweep of a TOML file, with command-line overrides; any unknown key, wrong type,
+    repeated entry or grid too large for this machine is refused, naming it."""
     path = Path(path)
     try:
-        raw = tomllib.loads(path.read_text())
-    except OSError as e:
-        raise ConfigError(f"{path}: cannot read ({e.strerror})") from None
+        raw = tomllib.loads(read_text(path))
+    except InputFileError as e:
+        raise ConfigError(str(e)) from None
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{path}: {e}") from None
-    overrides = overrides or {}
+    overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
+    _unknown(path, raw, TOP_KEYS)
     solvers_raw = raw.get("solvers", {})
     if not isinstance(solvers_raw, dict) or not solvers_raw:
         raise ConfigError(f"{path}: no [solvers.NAME] tables")
@@ -60,47 +117,65 @@ def load_config(path: str | Path, overrides: dict | None = None) -> Config:
     for name, tbl in solvers_raw.items():
         if name not in REGISTRY:
             raise ConfigError(f"{path}: unknown solver {name!r}; valid: {', '.join(REGISTRY)}")
-        grids = tbl.get("grids") if isinstance(tbl, dict) else None
-        if not grids:
-            raise ConfigError(f"{path}: solvers.{name}: 'grids' must be a non-empty list")
+        if not isinstance(tbl, dict):
+            raise ConfigError(f"{path}: solvers.{name} must be a table with 'grids'")
+        _unknown(path, tbl, SOLVER_KEYS, f"solvers.{name}.")
         dp = "nv" in REGISTRY[name].params
+        want = "[Np, Nv] with integers >= 2" if dp else "an integer >= 2"
+        grids = _list_of(f"{path}: solvers.{name}.grids", tbl.get("grids"),
+                         _dp_grid if dp else _grid, want)
+        _no_repeats(f"{path}: solvers.{name}.grids", grids, lambda g: str(g))
         for g in grids:
-            ok = (isinstance(g, list) and len(g) == 2 and all(isinstance(x, int) and x >= 2 for x in g)
-                  if dp else isinstance(g, int) and g >= 2)
-            if not ok:
-                want = "[Np, Nv] with integers >= 2" if dp else "an integer >= 2"
-                raise ConfigError(f"{path}: solvers.{name}: grid {g!r} must be {want}")
+            grid, nv = (g[0], g[1]) if dp else (g, None)
+            check_memory(name, grid, nv, where=f"{path}: solvers.{name}.grids: ")
         solvers[name] = grids
-    if overrides.get("solvers"):
+    if "solvers" in overrides:
         unknown = [s for s in overrides["solvers"] if s not in REGISTRY]
         if unknown:
-            raise ConfigError(f"unknown solver(s) {unknown}; valid: {', '.join(REGISTRY)}")
+            raise ConfigError(f"--solvers: unknown solver(s) {unknown}; valid: {', '.join(REGISTRY)}")
         missing = [s for s in overrides["solvers"] if s not in solvers]
         if missing:
-            raise ConfigError(f"solver(s) {missing} have no grids in {path}")
+            raise ConfigError(f"--solvers: {missing} have no grids in {path}")
+        _no_repeats("--solvers", overrides["solvers"])
         solvers = {s: solvers[s] for s in overrides["solvers"]}
-    if overrides.get("grids"):
+    if "grids" in overrides:
         solvers = {s: [g for g in gs if (g[0] if isinstance(g, list) else g) in overrides["grids"]]
                    for s, gs in solvers.items()}
         solvers = {s: gs for s, gs in solvers.items() if gs}
-    fixtures = overrides.get("fixtures") or raw.get("fixtures", list(FIXTURES))
+        if not solvers:
+            raise ConfigError(f"--grids: no solver in {path} has grid(s) {overrides['grids']}")
+    where = "--fixtures" if "fixtures" in overrides else f"{path}: fixtures"
+    fixtures = _list_of(where, overrides.get("fixtures", raw.get("fixtures", list(FIXTURES))),
+                        lambda f: isinstance(f, str), "a fixture name")
     for f in fixtures:
         if f not in FIXTURES:
-            raise ConfigError(f"{path}: unknown fixture {f!r}; valid: {', '.join(FIXTURES)}")
-    kappas = overrides.get("kappas") or raw.get("kappas", [1.0])
-    for k in kappas:
-        if not isinstance(k, int | float) or not 0 <= k <= 1:
-            raise ConfigError(f"{path}: kappa {k!r} must be a number in [0, 1]")
+            raise ConfigError(f"{where}: unknown fixture {f!r}; valid: {', '.join(FIXTURES)}")
+    _no_repeats(where, fixtures)
+    where = "--kappas" if "kappas" in overrides else f"{path}: kappas"
+    kappas = _list_of(where, overrides.get("kappas", raw.get("kappas", [1.0])),
+                      lambda k: _is_number(k) and 0 <= k <= 1, "a number in [0, 1]")
+    _no_repeats(where, kappas, float)
+    scalars = {}
+    for key, default in (("repeat", 3), ("jobs", 1)):
+        v = overrides.get(key, raw.get(key, default))
+        if not _is_int(v) or v < 1:
+            src = f"--{key}" if key in overrides else f"{path}: {key}"
+            raise ConfigError(f"{src} must be a whole number >= 1, got {v!r}")
+        scalars[key] = v
+    timeout = timeout_value(overrides.get("timeout_s", raw.get("timeout_s", 60)),
+                            "--timeout" if "timeout_s" in overrides else f"{path}: timeout_s")
     ref = raw.get("reference", {})
-    cfg = Config(fixtures=list(fixtures), kappas=[float(k) for k in kappas], solvers=solvers,
-                 repeat=int(overrides.get("repeat") or raw.get("repeat", 3)),
-                 timeout_s=float(overrides.get("timeout_s") or raw.get("timeout_s", 60)),
-                 jobs=int(overrides.get("jobs") or raw.get("jobs", 1)),
-                 reference_grid=int(ref.get("grid", 1600)),
-                 second_grid=int(ref.get("second_grid", 3200)), source=str(path), raw=raw)
-    for name, v in (("repeat", cfg.repeat), ("jobs", cfg.jobs), ("reference.grid", cfg.reference_grid)):
-        if v < 1:
-            raise ConfigError(f"{path}: {name} must be at least 1, got {v}")
-    if cfg.timeout_s <= 0:
-        raise ConfigError(f"{path}: timeout_s must be positive")
-    return cfg
+    if not isinstance(ref, dict):
+        raise ConfigError(f"{path}: reference must be a table")
+    _unknown(path, ref, REFERENCE_KEYS, "reference.")
+    ref_grid, second = ref.get("grid", 1600), ref.get("second_grid", 3200)
+    # the reference ladder solves grid/4, grid/2 and grid, and the second method second_grid
+    if not _is_int(ref_grid) or ref_grid < 8:
+        raise ConfigError(f"{path}: reference.grid must be a whole number >= 8, got {ref_grid!r}")
+    if not _is_int(second) or second < 2:
+        raise ConfigError(f"{path}: reference.second_grid must be a whole number >= 2, got {second!r}")
+    for name, g in (("socp-clarabel", ref_grid), ("socp-casadi", ref_grid), ("toppra", second)):
+        check_memory(name, g, where=f"{path}: reference: ")
+    return Config(fixtures=list(fixtures), kappas=[float(k) for k in kappas], solvers=solvers,
+                  repeat=scalars["repeat"], timeout_s=timeout, jobs=scalars["jobs"],
+                  reference_grid=ref_grid, second_grid=second, source=str(path), raw=raw)

@@ -19,18 +19,33 @@ a dask.distributed cluster (results identical, timing columns aside).
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import math
+import os
 from pathlib import Path
 
 import numpy as np
 
 from bench.evaluate import solve_and_judge
 from bench.executors import dask_client
+from bench.lifeline import die_with_parent
 from bench.problem import Problem
-from bench.runner import Progress, drop_partial_line, forkserver_context
+from bench.runner import Progress, forkserver_context
+from bench.store import (
+    ResultsError,
+    Table,
+    check_kappa,
+    exclusive,
+    need,
+    read_table,
+    repair_table,
+    warn,
+    write_table,
+)
 from paths.random_paths import random_path
+from paths.textfile import InputFileError, read_text
 from robots import get_robot
 from solvers.singh import abs_diff_sums, criterion_pick
 
@@ -99,55 +114,115 @@ def _local_map(fn, args_list, jobs):
     import concurrent.futures as cf
 
     # the runner's forkserver context: one server per process, so every user must preload alike
-    with cf.ProcessPoolExecutor(max_workers=jobs, mp_context=forkserver_context()) as ex:
+    ex = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=forkserver_context(),
+                                initializer=die_with_parent)
+    try:
         futs = {ex.submit(fn, *a): a for a in args_list}
         for f in cf.as_completed(futs):
             yield futs[f], f.result()
+    except BaseException:  # Ctrl-C or a failed path: no worker is left computing
+        for proc in list((ex._processes or {}).values()):
+            proc.kill()
+        raise
+    finally:
+        ex.shutdown(wait=True, cancel_futures=True)
 
 
-def _dask_map(fn, args_list, jobs, scheduler):
+def _dask_map(fn, args_list, client):
     from dask.distributed import as_completed
 
-    with dask_client(scheduler, jobs) as client:
-        futs = {client.submit(fn, *a, pure=False): a for a in args_list}
-        for f in as_completed(list(futs)):
-            yield futs[f], f.result()
+    futs = {client.submit(fn, *a, pure=False): a for a in args_list}
+    for f in as_completed(list(futs)):
+        yield futs[f], f.result()
+
+
+def _check_row(row: dict) -> str | None:
+    for col in ("path", "grid", "nv", "waypoints", *[f"pick_{r}" for r in RULES]):
+        need(row, col, int)
+    need(row, "best_joint", int, optional=True)
+    for col in ("time_pick_s", "time_all_s", "length_m"):
+        need(row, col, float)
+    need(row, "reference_cost", float, optional=True)
+    if not isinstance(need(row, "joint_costs", json), dict):
+        return "column joint_costs is not a JSON object"
+    if not isinstance(need(row, "abs_diff_sums_deg", json), list):
+        return "column abs_diff_sums_deg is not a JSON list"
+    return check_kappa(row)
+
+
+def _row_key(row: dict) -> str:
+    return f"{int(row['path'])}|{float(row['kappa']):g}|{int(row['grid'])}|{int(row['nv'])}"
+
+
+CRITERION = Table(COLUMNS, _row_key, _check_row)
+STUDY_KEYS = ("seed", "grids", "kappas", "reference_grid")  # what a resumed study must share
+
+
+def _resume(out_dir: Path, study: dict) -> set[int]:
+    """The paths already done in out_dir: its table repaired, a path counted only with all its
+    (kappa, grid) rows; a study with other parameters is refused, not mixed in."""
+    csv_file, study_file = out_dir / "criterion.csv", out_dir / "study.json"
+    if csv_file.exists() and study_file.exists():
+        try:
+            old = json.loads(read_text(study_file))
+        except (InputFileError, ValueError) as e:
+            raise ResultsError(f"{study_file}: unreadable ({e}); remove {out_dir} or choose "
+                               "another --out") from None
+        diff = [k for k in STUDY_KEYS if json.loads(json.dumps(old.get(k))) !=
+                json.loads(json.dumps(study[k]))]
+        if diff:
+            raise ResultsError(f"{out_dir}: holds a study with another {diff[0]} "
+                               f"({old.get(diff[0])!r}); choose another --out")
+    rows = repair_table(csv_file, CRITERION)
+    want = {(float(k), int(g), int(nv)) for k in study["kappas"] for g, nv in study["grids"]}
+    have: dict[int, set] = {}
+    for r in rows:
+        have.setdefault(int(r["path"]), set()).add((float(r["kappa"]), int(r["grid"]), int(r["nv"])))
+    partial = sorted(p for p, s in have.items() if s != want)
+    if partial:
+        warn(f"{csv_file}: path(s) {', '.join(map(str, partial))} lack some of their rows; "
+             "recomputed")
+        write_table(csv_file, CRITERION, [r for r in rows if int(r["path"]) not in partial])
+    return set(have) - set(partial)
 
 
 def run_study(n_paths: int, seed: int, grids, kappas, out_dir: str | Path, executor: str = "local",
               scheduler: str | None = None, jobs: int = 1, ref_grid: int = 1600,
               progress: bool = True) -> Path:
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    csv_file = out_dir / "criterion.csv"
-    drop_partial_line(csv_file)
-    done = set()
-    if csv_file.exists():
-        with open(csv_file, newline="") as f:
-            done = {int(r["path"]) for r in csv.DictReader(f)}
-    (out_dir / "study.json").write_text(json.dumps({
-        "paths": n_paths, "seed": seed, "grids": grids, "kappas": kappas, "executor": executor,
-        "scheduler": scheduler, "jobs": jobs, "reference_grid": ref_grid}, indent=1))
-    todo = [(seed, i, [tuple(g) for g in grids], list(kappas), ref_grid)
-            for i in range(n_paths) if i not in done]
-    if executor == "dask":
-        results = _dask_map(study_path, todo, jobs, scheduler)
-    elif executor == "local":
-        results = _local_map(study_path, todo, jobs)
-    else:
+    """Study n_paths paths into out_dir (held locked), resuming what it holds; the table's path."""
+    if executor not in ("local", "dask"):
         raise ValueError(f"unknown executor {executor!r}; valid: local, dask")
-    new = not csv_file.exists()
-    bar = Progress(n_paths, len(done), enabled=progress)
-    with open(csv_file, "a", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=COLUMNS)
-        if new:
-            w.writeheader()
-        for args, rows in results:
-            w.writerows(rows)
-            f.flush()
-            bar.done += 1
-            bar.show(f"path {args[1]}")
-    bar.close()
+    out_dir = Path(out_dir)
+    csv_file = out_dir / "criterion.csv"
+    study = {"paths": n_paths, "seed": seed, "grids": [list(g) for g in grids],
+             "kappas": list(kappas), "executor": executor, "scheduler": scheduler, "jobs": jobs,
+             "reference_grid": ref_grid}
+    with contextlib.ExitStack() as stack:
+        # the cluster first: a scheduler that cannot be reached must leave no file behind
+        client = stack.enter_context(dask_client(scheduler, jobs)) if executor == "dask" else None
+        stack.enter_context(exclusive(out_dir))
+        done = _resume(out_dir, study)
+        (out_dir / "study.json").write_text(json.dumps(study, indent=1))
+        todo = [(seed, i, [tuple(g) for g in grids], list(kappas), ref_grid)
+                for i in range(n_paths) if i not in done]
+        results = (_dask_map(study_path, todo, client) if client is not None
+                   else _local_map(study_path, todo, jobs))
+        new = not csv_file.exists()
+        bar = Progress(n_paths, n_paths - len(todo), enabled=progress)
+        try:
+            with open(csv_file, "a", newline="", encoding="utf-8") as f:
+                w = csv.DictWriter(f, fieldnames=COLUMNS)
+                if new:
+                    w.writeheader()
+                for args, rows in results:
+                    w.writerows(rows)
+                    f.flush()
+                    os.fsync(f.fileno())
+                    bar.done += 1
+                    bar.show(f"path {args[1]}")
+        finally:
+            results.close()
+            bar.close()
     return csv_file
 
 
@@ -164,8 +239,10 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
 
 
 def load_rows(csv_file: str | Path) -> list[dict]:
-    with open(csv_file, newline="") as f:
-        rows = list(csv.DictReader(f))
+    """The study's valid rows, parsed; a bad row is named on stderr and left out."""
+    if not Path(csv_file).is_file():
+        raise ResultsError(f"{csv_file}: no such study table")
+    rows = read_table(csv_file, CRITERION)
     for r in rows:
         r["joint_costs"] = {int(k): v for k, v in json.loads(r["joint_costs"]).items()}
         r["kappa"] = float(r["kappa"])

@@ -3,10 +3,37 @@
 from __future__ import annotations
 
 import math
+import os
 
 from bench.problem import Problem, Solution
-from bench.referee import judge
-from solvers import get_solver
+from bench.referee import BYTES_PER_NODE, judge
+from solvers import REGISTRY, get_solver
+
+MEMORY_SHARE = 0.25  # a row may use at most this share of the machine's memory
+
+
+class MemoryLimitError(ValueError):
+    pass
+
+
+def machine_memory() -> int:
+    return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+
+
+def check_memory(solver_name: str, grid: int | None, nv: int | None = None, n_joints: int = 3,
+                 where: str = "") -> None:
+    """Refuse, before anything is allocated, a solve (and its judging) whose estimated peak memory
+    exceeds MEMORY_SHARE of this machine's."""
+    cls = REGISTRY[solver_name]
+    grid = grid or cls.params.get("grid", 100)
+    nv = nv or cls.params.get("nv")
+    need = cls.memory_estimate(grid, nv, n_joints) + BYTES_PER_NODE * (grid + 1) * max(1, n_joints / 3)
+    have = machine_memory()
+    if need > MEMORY_SHARE * have:
+        size = f"grid {grid}" + (f" x nv {nv}" if nv else "")
+        raise MemoryLimitError(f"{where}{solver_name} at {size} needs about {need / 2**30:.1f} GB "
+                               f"(estimate), over {MEMORY_SHARE:.0%} of this machine's "
+                               f"{have / 2**30:.1f} GB; choose a smaller grid")
 
 
 def row_from_solution(problem: Problem, sol: Solution, fixture: str) -> dict:
@@ -54,5 +81,7 @@ def _num(x):
 def solve_and_judge(problem: Problem, solver_name: str, fixture: str, repeat: int = 1,
                     warmup: bool = True, **params) -> tuple[dict, Solution]:
     solver = get_solver(solver_name)
+    full = solver.check_params(params)
+    check_memory(solver_name, full.get("grid"), full.get("nv"), problem.robot.n_joints)
     sol = solver.solve(problem, repeat=repeat, warmup=warmup, **params)
     return row_from_solution(problem, sol, fixture), sol

@@ -1,7 +1,10 @@
 """Imported once by the runner's forkserver: everything a row would otherwise load inside its own
-timing -- the solver modules and peers, and the DP's compiled sweep (numba's cache)."""
+timing -- the solver modules and peers, and the DP's compiled sweep (numba's cache) -- and the
+request to die with the runner (bench.lifeline)."""
 
 import bench.evaluate  # noqa: F401 -- the import is the point
+from bench.lifeline import die_with_parent
 from solvers import dp_core
 
+die_with_parent()
 dp_core.warm_up()

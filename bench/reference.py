@@ -12,11 +12,14 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
 import warnings
 from pathlib import Path
 
 from bench.evaluate import solve_and_judge
 from bench.problem import Problem
+from bench.store import warn
+from paths.textfile import InputFileError, read_text
 
 AGREEMENT = 1e-3
 _SOURCES = ["robots/delta.py", "robots/base.py", "paths/fixtures.py", "paths/base.py",
@@ -83,18 +86,41 @@ def compute_reference(problem: Problem, fixture: str, grid: int, second_grid: in
     }
 
 
+def _digest(ref: dict) -> str:
+    return hashlib.sha256(json.dumps(ref, sort_keys=True).encode()).hexdigest()
+
+
+def _cached(f: Path, key: str) -> dict | None:
+    """The reference stored in `f` if it is whole, carries `key` and matches its checksum; else a
+    warning naming the file, and None (the reference is recomputed, never used)."""
+    try:
+        entry = json.loads(read_text(f))
+        if not isinstance(entry, dict) or not isinstance(entry.get("reference"), dict):
+            raise ValueError("not a reference entry")
+        if entry.get("key") != key or entry["reference"].get("key") != key:
+            raise ValueError(f"holds key {entry.get('key')!r}, not {key!r}")
+        if entry.get("sha256") != _digest(entry["reference"]):
+            raise ValueError("checksum mismatch (edited or damaged)")
+    except (InputFileError, ValueError) as e:  # JSONDecodeError is a ValueError
+        warn(f"{f}: unusable cached reference ({e}); recomputed")
+        return None
+    return entry["reference"]
+
+
 def get_reference(problem: Problem, fixture: str, grid: int, second_grid: int,
                   cache_dir: str | Path | None) -> dict:
     key = reference_key(problem, grid, second_grid)
-    if cache_dir is not None:
-        f = Path(cache_dir) / f"{key}.json"
-        if f.exists():
-            return {**json.loads(f.read_text()), "cached": True}
+    f = Path(cache_dir) / f"{key}.json" if cache_dir is not None else None
+    if f is not None and f.exists():
+        ref = _cached(f, key)
+        if ref is not None:
+            return {**ref, "cached": True}
     ref = compute_reference(problem, fixture, grid, second_grid)
     ref["key"] = key
-    if cache_dir is not None:
-        Path(cache_dir).mkdir(parents=True, exist_ok=True)
-        tmp = f.with_suffix(".tmp")
-        tmp.write_text(json.dumps(ref, indent=1))
+    if f is not None:
+        f.parent.mkdir(parents=True, exist_ok=True)
+        # one writer per entry name at a time (the pid), and a whole file or none (the rename)
+        tmp = f.with_name(f"{f.name}.{os.getpid()}.tmp")
+        tmp.write_text(json.dumps({"key": key, "sha256": _digest(ref), "reference": ref}, indent=1))
         tmp.replace(f)
     return {**ref, "cached": False}

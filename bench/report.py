@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 import math
 from pathlib import Path
@@ -14,7 +16,9 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from bench.referee import dense_profile  # noqa: E402
-from bench.runner import make_problem, profile_file  # noqa: E402
+from bench.runner import COLUMNS, make_problem, profile_file, read_rows  # noqa: E402
+from bench.store import ResultsError, warn  # noqa: E402
+from paths.textfile import InputFileError, read_text  # noqa: E402
 from solvers import REGISTRY  # noqa: E402
 
 MARKERS = dict(zip(REGISTRY, "os^vDPX*<h", strict=False))
@@ -22,11 +26,34 @@ COLORS = dict(zip(REGISTRY, plt.get_cmap("tab10").colors, strict=False))  # one 
 
 
 def _load(results_dir: Path) -> pd.DataFrame:
-    df = pd.read_csv(results_dir / "results.csv")
+    rows = read_rows(results_dir / "results.csv")  # validated: a bad row is named and left out
+    if not rows:
+        raise ResultsError(f"{results_dir / 'results.csv'}: no valid result rows to report")
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=COLUMNS)
+    w.writeheader()
+    w.writerows(rows)
+    buf.seek(0)
+    df = pd.read_csv(buf)  # read back as pandas types it (numbers, booleans, empty = NaN)
     df["nv"] = df["nv"].astype("Int64")
     df["grid_label"] = [f"{g}x{n}" if pd.notna(n) else f"{g}" for g, n in zip(df.grid, df.nv,
                                                                               strict=True)]
     return df
+
+
+def _json(f: Path, default):
+    """A side file of the run (meta, references); one that cannot be read is named, not fatal."""
+    if not f.exists():
+        return default
+    try:
+        value = json.loads(read_text(f))
+    except (InputFileError, ValueError) as e:
+        warn(f"{f}: unreadable ({e}); the report goes without it")
+        return default
+    if not isinstance(value, type(default)):
+        warn(f"{f}: not a JSON {type(default).__name__}; the report goes without it")
+        return default
+    return value
 
 
 def _fmt(x, spec=".5f"):
@@ -158,14 +185,14 @@ def plot_gap_vs_grid(df, out: Path) -> str:
 
 def write_report(results_dir: str | Path, reports_dir: str | Path | None = None) -> Path:
     results_dir = Path(results_dir)
-    if not (results_dir / "results.csv").exists():
-        raise ValueError(f"{results_dir}: no results.csv")
+    if not (results_dir / "results.csv").is_file():
+        raise ResultsError(f"{results_dir}: no results.csv")
     out = Path(reports_dir) if reports_dir else results_dir.parent.parent / "reports" / results_dir.name
-    out.mkdir(parents=True, exist_ok=True)
+    if out.exists() and not out.is_dir():
+        raise ResultsError(f"--out {out}: exists and is not a directory")
     df = _load(results_dir)
-    meta = json.loads((results_dir / "meta.json").read_text()) if (results_dir / "meta.json").exists() else {}
-    refs = json.loads((results_dir / "references.json").read_text()) \
-        if (results_dir / "references.json").exists() else []
+    meta, refs = _json(results_dir / "meta.json", {}), _json(results_dir / "references.json", [])
+    out.mkdir(parents=True, exist_ok=True)
     md = [f"# trajbench report: {results_dir.name}", ""]
     m = meta.get("machine", {})
     md += [f"Machine: {m.get('cpu', '?')}, {m.get('cores', '?')} cores; commit "

@@ -2,18 +2,21 @@
 
 Each row runs in its own child process (forkserver, modules preloaded) so a solver that hangs past
 the per-run limit is killed and recorded as `timeout`, and one that crashes as `failed`; the sweep
-goes on.  Rows are appended to results.csv and flushed as they finish; `resume` skips rows already
-there.  Timing: a warm-up call, then `repeat` timed calls in the child, median reported; the problem
-set-up (path dynamics) is timed apart from the solve.
+goes on.  Rows are appended to results.csv and flushed as they finish, under an exclusive lock on
+the directory; `resume` validates the table (bench.store) and skips the rows it holds.  Timing: a
+warm-up call, then `repeat` timed calls in the child, median reported; the problem set-up (path
+dynamics) is timed apart from the solve.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import datetime as dt
 import hashlib
 import json
 import multiprocessing as mp
+import multiprocessing.connection as mp_connection
 import os
 import platform
 import subprocess
@@ -26,9 +29,22 @@ import numpy as np
 
 from bench.config import Config, task_key
 from bench.executors import dask_client
+from bench.lifeline import die_with_parent
 from bench.problem import Problem
 from bench.reference import get_reference
+from bench.store import (
+    ResultsError,
+    Table,
+    check_kappa,
+    check_status,
+    exclusive,
+    need,
+    read_table,
+    repair_table,
+    warn,
+)
 from paths import get_fixture
+from paths.textfile import InputFileError, read_text
 from robots import get_robot
 
 COLUMNS = ["key", "solver", "fixture", "grid", "nv", "kappa", "status", "message", "claimed_cost",
@@ -60,11 +76,15 @@ def row_task(task: dict, repeat: int):
     return row, (sol.s if sol.has_profile else None), (sol.sd if sol.has_profile else None)
 
 
-def _child(conn, task: dict, repeat: int) -> None:  # pragma: no cover -- runs in the child
+def _child(conn, task: dict, repeat: int, work=None) -> None:  # pragma: no cover -- in the child
+    """Send (result, the monotonic clock when it was ready): the parent enforces the limit on it."""
+    die_with_parent()
     try:
-        conn.send(row_task(task, repeat))
+        res = (work or row_task)(task, repeat)
     except BaseException as e:  # noqa: BLE001 -- reported as a failed row by the parent
-        conn.send(({"status": "failed", "message": f"{type(e).__name__}: {e}"}, None, None))
+        res = ({"status": "failed", "message": f"{type(e).__name__}: {e}"}, None, None)
+    try:
+        conn.send((res, time.monotonic()))
     finally:
         conn.close()
 
@@ -77,20 +97,32 @@ def forkserver_context():
     return ctx
 
 
-def drop_partial_line(csv_file: Path) -> None:
-    """A run killed in the middle of a write leaves a line without its newline: cut it, so the
-    resumed run recomputes that row and appends cleanly."""
-    if csv_file.exists():
-        data = csv_file.read_bytes()
-        if data and not data.endswith(b"\n"):
-            csv_file.write_bytes(data[: data.rfind(b"\n") + 1])
+def _check_row(row: dict) -> str | None:
+    why = check_status(row) or check_kappa(row)
+    if why is None and not (row["solver"] and row["fixture"]):
+        why = "solver or fixture is empty"
+    need(row, "grid", int)
+    need(row, "nv", int, optional=True)
+    for col in FLOAT_COLUMNS:
+        need(row, col, float, optional=True)
+    for col in INT_COLUMNS:
+        need(row, col, int, optional=True)
+    for col in ("feasible", "parallel"):
+        need(row, col, bool, optional=True)
+    for col in JSON_COLUMNS:
+        need(row, col, json, optional=True)
+    return why
+
+
+FLOAT_COLUMNS = ["claimed_cost", "cost", "reference_cost", "gap", "travel_time", "max_torque_ratio",
+                 "max_velocity_ratio", "repair_scale", "compute_s", "setup_s"]
+INT_COLUMNS = ["repeats", "ref_joint", "criterion_joint", "best_joint"]
+RESULTS = Table(COLUMNS, task_key, _check_row)
 
 
 def read_rows(csv_file: Path) -> list[dict]:
-    if not csv_file.exists():
-        return []
-    with open(csv_file, newline="") as f:
-        return list(csv.DictReader(f))
+    """The valid rows of a results table; a bad row is named on stderr and left out."""
+    return read_table(csv_file, RESULTS)
 
 
 class Progress:
@@ -175,14 +207,26 @@ def references(cfg: Config, cache_dir: Path, quiet: bool = False) -> dict:
 def run_sweep(cfg: Config, out_dir: Path, resume: bool = False, quiet: bool = False,
               cache_dir: Path | None = None, save_profiles: bool = True, executor: str = "local",
               scheduler: str | None = None) -> Path:
+    """Run (or resume) the sweep into out_dir, which it holds locked; returns out_dir."""
     out_dir = Path(out_dir)
-    if out_dir.exists() and (out_dir / "results.csv").exists() and not resume:
-        raise ValueError(f"{out_dir} already holds results; pass --resume to continue it")
-    out_dir.mkdir(parents=True, exist_ok=True)
+    if (out_dir / "results.csv").exists() and not resume:
+        raise ResultsError(f"{out_dir} already holds results; pass --resume to continue it")
+    # the cluster first: a scheduler that cannot be reached must leave no file behind
+    with contextlib.ExitStack() as stack:
+        client = stack.enter_context(dask_client(scheduler, cfg.jobs)) if executor == "dask" else None
+        stack.enter_context(exclusive(out_dir))
+        if (out_dir / "results.csv").exists() and not resume:  # written while we waited
+            raise ResultsError(f"{out_dir} already holds results; pass --resume to continue it")
+        _sweep(cfg, out_dir, resume, quiet, cache_dir, save_profiles, executor, scheduler, client)
+    return out_dir
+
+
+def _sweep(cfg, out_dir, resume, quiet, cache_dir, save_profiles, executor, scheduler, client):
     (out_dir / "profiles").mkdir(exist_ok=True)
     cache_dir = Path(cache_dir) if cache_dir else ROOT / "results" / ".cache" / "reference"
     meta_file = out_dir / "meta.json"
-    meta = json.loads(meta_file.read_text()) if resume and meta_file.exists() else {
+    meta = _read_meta(meta_file) if resume else None
+    meta = meta or {
         "git_commit": _git_commit(), "lock_sha256": lock_hash(), "versions": _versions(),
         "machine": machine(),
         "config_file": cfg.source, "config": cfg.raw, "jobs": cfg.jobs,
@@ -198,72 +242,101 @@ def run_sweep(cfg: Config, out_dir: Path, resume: bool = False, quiet: bool = Fa
         [{**v, "fixture": k[0], "kappa": k[1]} for k, v in refs.items()], indent=1))
 
     csv_file = out_dir / "results.csv"
-    drop_partial_line(csv_file)
-    done = {r["key"] for r in read_rows(csv_file)}
+    done = {r["key"] for r in repair_table(csv_file, RESULTS)}
     tasks = [t for t in cfg.tasks() if task_key(t) not in done]
     progress = Progress(len(cfg.tasks()), len(cfg.tasks()) - len(tasks), enabled=not quiet)
     new_file = not csv_file.exists()
-    runs = _dask_rows(cfg, tasks, scheduler) if executor == "dask" else _local_rows(cfg, tasks)
-    with open(csv_file, "a", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=COLUMNS, extrasaction="ignore")
-        if new_file:
-            writer.writeheader()
-            f.flush()
-        for t, (row, s, sd) in runs:
-            if t is None:  # a row started: show it
-                progress.show(_label(row))
-                continue
-            if save_profiles and s is not None:
-                np.savez(profile_file(out_dir, task_key(t)), s=s, sd=sd)
-            writer.writerow(_finish(row, t, refs, cfg))
-            f.flush()
-            os.fsync(f.fileno())
-            progress.done += 1
-            progress.show(_label(t))
-    progress.close()
+    runs = _dask_rows(cfg, tasks, client) if client is not None else _local_rows(cfg, tasks)
+    try:
+        with open(csv_file, "a", newline="", encoding="utf-8") as f:
+            writer = csv.DictWriter(f, fieldnames=COLUMNS, extrasaction="ignore")
+            if new_file:
+                writer.writeheader()
+                f.flush()
+            for t, (row, s, sd) in runs:
+                if t is None:  # a row started: show it
+                    progress.show(_label(row))
+                    continue
+                if save_profiles and s is not None:
+                    np.savez(profile_file(out_dir, task_key(t)), s=s, sd=sd)
+                writer.writerow(_finish(row, t, refs, cfg))
+                f.flush()
+                os.fsync(f.fileno())
+                progress.done += 1
+                progress.show(_label(t))
+    finally:
+        runs.close()  # on Ctrl-C too: the running children are killed, not left behind
+        progress.close()
     meta["end"] = dt.datetime.now().isoformat(timespec="seconds")
     meta_file.write_text(json.dumps(meta, indent=1))
-    return out_dir
+
+
+def _read_meta(meta_file: Path) -> dict | None:
+    if not meta_file.exists():
+        return None
+    try:
+        meta = json.loads(read_text(meta_file))
+        if not isinstance(meta, dict):
+            raise ValueError("not a JSON object")
+        return meta
+    except (InputFileError, ValueError) as e:
+        warn(f"{meta_file}: unreadable ({e}); written anew")
+        return None
 
 
 def _failed(message: str, status: str = "failed"):
     return {"status": status, "message": message}, None, None
 
 
-def _local_rows(cfg: Config, tasks: list[dict]):
-    """Yield (task, result) as rows finish; (None, (task, ..)) when a row starts."""
+def _local_rows(cfg: Config, tasks: list[dict], work=None):
+    """Yield (task, result) as rows finish; (None, (task, ..)) when a row starts.
+
+    A row's limit runs from its start; the parent sleeps until the next answer or the nearest
+    limit, whichever comes first, and an answer the child finished after its limit is a timeout
+    as well, so the limit holds to the scheduler's latency, not to a polling period."""
     ctx = forkserver_context()
-    running, queue = [], list(tasks)
-    while queue or running:
-        while queue and len(running) < cfg.jobs:
-            t = queue.pop(0)
-            rx, tx = ctx.Pipe(duplex=False)
-            p = ctx.Process(target=_child, args=(tx, t, cfg.repeat), daemon=True)
-            p.start()
-            tx.close()
-            running.append((t, p, rx, time.monotonic()))
-            yield None, (t, None, None)
-        for item in list(running):
-            t, p, rx, t0 = item
-            res = None
-            if rx.poll(0.01):
-                try:
-                    res = rx.recv()
-                except EOFError:
-                    res = _failed(f"worker died (exit {p.exitcode})")
-            elif not p.is_alive():
-                res = _failed(f"worker died (exit {p.exitcode})")
-            elif time.monotonic() - t0 > cfg.timeout_s:
-                p.kill()
-                res = _failed(f"no answer within {cfg.timeout_s:g} s", "timeout")
-            if res is not None:
-                p.join(timeout=5)
-                rx.close()
-                running.remove(item)
-                yield t, res
+    running, queue = {}, list(tasks)  # pipe -> (task, process, start)
+    try:
+        while queue or running:
+            while queue and len(running) < cfg.jobs:
+                t = queue.pop(0)
+                rx, tx = ctx.Pipe(duplex=False)
+                p = ctx.Process(target=_child, args=(tx, t, cfg.repeat, work), daemon=True)
+                p.start()
+                t0 = time.monotonic()
+                tx.close()
+                running[rx] = (t, p, t0)
+                yield None, (t, None, None)
+            nearest = min(t0 for _, _, t0 in running.values()) + cfg.timeout_s
+            ready = mp_connection.wait(list(running) + [p.sentinel for _, p, _ in running.values()],
+                                       timeout=max(0.0, nearest - time.monotonic()))
+            now = time.monotonic()
+            for rx, (t, p, t0) in list(running.items()):
+                res = None
+                if rx in ready or p.sentinel in ready:
+                    try:
+                        res, at = rx.recv()
+                        if at - t0 > cfg.timeout_s:
+                            res = _failed(f"answered after {at - t0:.3g} s, over the "
+                                          f"{cfg.timeout_s:g} s limit", "timeout")
+                    except (EOFError, OSError):
+                        res = _failed(f"worker died (exit {p.exitcode})")
+                elif now - t0 >= cfg.timeout_s:
+                    p.kill()
+                    res = _failed(f"no answer within {cfg.timeout_s:g} s", "timeout")
+                if res is not None:
+                    p.join(timeout=5)
+                    rx.close()
+                    del running[rx]
+                    yield t, res
+    finally:
+        for rx, (_, p, _) in running.items():
+            p.kill()
+            p.join(timeout=5)
+            rx.close()
 
 
-def _dask_rows(cfg: Config, tasks: list[dict], scheduler: str | None):
+def _dask_rows(cfg: Config, tasks: list[dict], client):
     """The same on a dask.distributed cluster (a local one when no address is given).
 
     A row past the limit is cancelled and recorded as `timeout`; dask cannot kill a running task,
@@ -271,8 +344,8 @@ def _dask_rows(cfg: Config, tasks: list[dict], scheduler: str | None):
     """
     from dask.distributed import wait
 
-    with dask_client(scheduler, cfg.jobs) as client:
-        running, queue = {}, list(tasks)
+    running, queue = {}, list(tasks)
+    try:
         while queue or running:
             while queue and len(running) < cfg.jobs:
                 t = queue.pop(0)
@@ -295,6 +368,9 @@ def _dask_rows(cfg: Config, tasks: list[dict], scheduler: str | None):
                     continue
                 del running[fut]
                 yield t, res
+    finally:
+        for fut in running:
+            fut.cancel()
 
 
 def _label(t: dict) -> str:
@@ -311,6 +387,8 @@ def _finish(row: dict, task: dict, refs: dict, cfg: Config) -> dict:
     cost = row.get("cost")
     row["gap"] = (cost - rc) / rc if (cost is not None and rc) else None
     row["parallel"] = cfg.jobs > 1
+    if row.get("message"):  # one line per row: a traceback's newlines would split it
+        row["message"] = " ".join(str(row["message"]).split())
     for k in JSON_COLUMNS:
         if k in row and row[k] is not None:
             row[k] = json.dumps(row[k])

@@ -14,8 +14,14 @@ DEFAULT_CONFIG = ROOT / "bench" / "default.toml"
 BASELINE_CONFIG = ROOT / "bench" / "baseline.toml"
 
 
-def _csv_list(text, conv=str):
-    return [conv(x) for x in text.split(",") if x.strip()] if text else None
+def _csv_list(text, conv=str, option=""):
+    """A comma-separated option value as a list (None when not given)."""
+    if text is None:
+        return None
+    try:
+        return [conv(x.strip()) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise ValueError(f"{option}: expected comma-separated {conv.__name__} values, got {text!r}") from None
 
 
 def add_commands(sub) -> None:
@@ -95,12 +101,11 @@ def cmd_run(args) -> int:
     from bench.report import write_report
     from bench.runner import run_sweep
 
-    overrides = {"fixtures": _csv_list(args.fixtures), "solvers": _csv_list(args.solvers),
-                 "grids": _csv_list(args.grids, int), "kappas": _csv_list(args.kappas, float),
+    overrides = {"fixtures": _csv_list(args.fixtures, option="--fixtures"),
+                 "solvers": _csv_list(args.solvers, option="--solvers"),
+                 "grids": _csv_list(args.grids, int, "--grids"),
+                 "kappas": _csv_list(args.kappas, float, "--kappas"),
                  "repeat": args.repeat, "jobs": args.jobs, "timeout_s": args.timeout}
-    for k in ("repeat", "jobs"):
-        if overrides[k] is not None and overrides[k] < 1:
-            raise ValueError(f"--{k} must be at least 1")
     cfg = load_config(args.config, overrides)  # rejected here, before anything runs
     results = ROOT / "results"
     latest = results / "latest"
@@ -128,9 +133,10 @@ def cmd_baseline(args) -> int:
     import shutil
     import tempfile
 
-    from bench.compare import compare, format_table
+    from bench.compare import check_tolerance, compare, format_table
     from bench.runner import run_sweep
 
+    check_tolerance(args.tol_gap)
     cfg = load_config(BASELINE_CONFIG)
     with tempfile.TemporaryDirectory() as tmp:
         out = run_sweep(cfg, Path(tmp) / "baseline", quiet=True, save_profiles=False)
@@ -149,8 +155,8 @@ def cmd_baseline(args) -> int:
 def cmd_criterion(args) -> int:
     from bench.criterion import run_study, write_criterion_report
 
-    grids, nvs = _csv_list(args.grid, int), _csv_list(args.nv, int)
-    kappas = _csv_list(args.kappa, float)
+    grids, nvs = _csv_list(args.grid, int, "--grid"), _csv_list(args.nv, int, "--nv")
+    kappas = _csv_list(args.kappa, float, "--kappa")
     if not grids or len(grids) != len(nvs):
         raise ValueError("--grid and --nv must list the same number of values")
     if any(g < 2 for g in grids + nvs):

@@ -34,6 +34,23 @@ def check_reachable(path: Path, robot: Robot, n: int = 1001) -> None:
                         f"is unreachable for {robot.name}") from None
 
 
+def check_singularities(path: Path, robot: Robot, n: int = 1001) -> None:
+    """Raise PathError at the first of n samples where a singularity measure of `robot` drops below
+    its floor (the same floors the random corpus keeps): near a singularity the path dynamics
+    blow up, and a solver's answer there means nothing."""
+    s = np.linspace(0, 1, n)
+    p = path(s)
+    for measure, (values, floor) in robot.singularity_margins(p).items():
+        bad = np.flatnonzero(~(values >= floor))
+        if bad.size:
+            i = bad[0]
+            x, y, z = p[i]
+            where = getattr(path, "source", None) or f"fixture {path.name!r}"
+            raise PathError(f"{where}: point at s = {s[i]:.4f}, ({x:.4f}, {y:.4f}, {z:.4f}) m, is "
+                            f"near a singularity of {robot.name}: {measure} = {values[i]:.4g} < "
+                            f"{floor:g} (--allow-near-singular accepts it)")
+
+
 def get_fixture(name: str) -> Path:
     try:
         return FIXTURES[name]()
@@ -41,19 +58,22 @@ def get_fixture(name: str) -> Path:
         raise PathError(f"unknown fixture {name!r}; valid: {', '.join(FIXTURES)}") from None
 
 
-def load_path(fixture: str | None = None, csv: str | None = None,
-              robot: Robot | None = None) -> Path:
-    """A fixture by name or a CSV file, checked for reachability when a robot is given."""
+def load_path(fixture: str | None = None, csv: str | None = None, robot: Robot | None = None,
+              allow_near_singular: bool = False) -> Path:
+    """A fixture by name or a CSV file, checked for reachability (and a user file for its distance
+    to singularities) when a robot is given."""
     if (fixture is None) == (csv is None):
         raise PathError("give exactly one of a fixture name or a CSV file")
     try:
-        path = get_fixture(fixture) if fixture else read_path_csv(csv)
+        path = get_fixture(fixture) if fixture is not None else read_path_csv(csv)
     except PathFileError as e:
         raise PathError(str(e)) from None
     if robot is not None:
         check_reachable(path, robot)
+        if not allow_near_singular:
+            check_singularities(path, robot)
     return path
 
 
 __all__ = ["FIXTURES", "FunctionPath", "Path", "PathError", "SplinePath", "check_reachable",
-           "get_fixture", "load_path", "read_path_csv", "write_path_csv"]
+           "check_singularities", "get_fixture", "load_path", "read_path_csv", "write_path_csv"]

@@ -10,9 +10,12 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from paths.base import Path
+from paths.textfile import InputFileError, read_text
+
+MAX_COORD = 1e3  # metres: any robot cell; larger values only overflow the kinematics
 
 
-class PathFileError(ValueError):
+class PathFileError(InputFileError):
     pass
 
 
@@ -38,9 +41,9 @@ class SplinePath(Path):
 def read_path_csv(filename: str | FilePath) -> SplinePath:
     filename = FilePath(filename)
     try:
-        text = filename.read_text()
-    except OSError as e:
-        raise PathFileError(f"{filename}: cannot read ({e.strerror})") from None
+        text = read_text(filename)
+    except InputFileError as e:
+        raise PathFileError(str(e)) from None
     rows = list(csv.reader(text.splitlines()))
     if not rows:
         raise PathFileError(f"{filename}: line 1: empty file, expected a header x,y,z[,s]")
@@ -67,6 +70,9 @@ def read_path_csv(filename: str | FilePath) -> SplinePath:
                     f"{filename}: line {lineno}: column {c} is not a number: {row[i]!r}") from None
             if not math.isfinite(v):
                 raise PathFileError(f"{filename}: line {lineno}: column {c} is {row[i].strip()}")
+            if c != "s" and abs(v) > MAX_COORD:
+                raise PathFileError(f"{filename}: line {lineno}: column {c} = {row[i].strip()} m "
+                                    f"is out of range (|{c}| <= {MAX_COORD:g} m)")
             vals.append(v)
         data.append(vals)
         lines.append(lineno)
@@ -81,6 +87,8 @@ def read_path_csv(filename: str | FilePath) -> SplinePath:
     s = None
     if "s" in cols:
         s = arr[:, 3]
+        if not math.isfinite(s[-1] - s[0]):
+            raise PathFileError(f"{filename}: column s spans more than a float can hold")
         for k in range(1, len(s)):
             if not s[k] > s[k - 1]:
                 raise PathFileError(f"{filename}: line {lines[k]}: s must increase strictly")

@@ -20,8 +20,6 @@ from robots.base import Robot, UnreachableError
 
 BOX_LO = np.array([-0.15, -0.15, -0.46])
 BOX_HI = np.array([0.15, 0.15, -0.28])
-MIN_DET_D = 0.15  # normalised |det D| (arm/forearm alignment: workspace boundary)
-MIN_DET_S = 0.20  # normalised |det S| (coplanar forearms)
 LENGTH = (0.1, 0.5)
 MIN_JOINT_TRAVEL_DEG = 3.0
 MAX_TRIES = 1000
@@ -32,10 +30,10 @@ def path_ok(path: SplinePath, robot: Robot, n: int = 401) -> bool:
     p = path(s)
     try:
         q = robot.inverse_kinematics(p)
-        det_d, det_s = robot.singularity_measures(p)
+        margins = robot.singularity_margins(p)
     except UnreachableError:
         return False
-    if det_d.min() < MIN_DET_D or det_s.min() < MIN_DET_S:
+    if any(values.min() < floor for values, floor in margins.values()):
         return False
     length = float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
     if not LENGTH[0] <= length <= LENGTH[1]:

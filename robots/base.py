@@ -61,5 +61,12 @@ class Robot(ABC):
                       s: np.ndarray | None = None) -> PathDynamics:
         """m, c, g and q, q', q'' from the path's p(s), p'(s), p''(s), each (N, 3)."""
 
+    def singularity_margins(self, p: np.ndarray) -> dict[str, tuple[np.ndarray, float]]:
+        """{measure name: (its values at the points p (N, 3), the smallest value allowed)}.
+
+        A path whose measure drops below its floor is too close to a singularity for the path
+        dynamics to mean anything; a robot without singularities returns {}."""
+        return {}
+
     def describe(self) -> str:
         return f"{self.name}: {self.n_joints} joints"

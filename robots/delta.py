@@ -199,6 +199,15 @@ class Delta(Robot):
             s = np.full(len(p), np.nan)
         return PathDynamics(s=np.asarray(s, float), q=q, dq=dq, ddq=ddq, m=m, c=c, g=g)
 
+    # floors of the normalised measures below: the random corpus keeps them, user paths must too
+    MIN_DET_D = 0.15  # |det D|: an arm and its forearm aligned (the workspace boundary)
+    MIN_DET_S = 0.20  # |det S|: coplanar forearms
+
+    def singularity_margins(self, p: np.ndarray) -> dict[str, tuple[np.ndarray, float]]:
+        det_d, det_s = self.singularity_measures(p)
+        return {"|det D| (arm and forearm aligned)": (det_d, self.MIN_DET_D),
+                "|det S| (forearms coplanar)": (det_s, self.MIN_DET_S)}
+
     def singularity_measures(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Normalised |det D| and |det S| (1 = far from singular), each (N,)."""
         P = self.params

@@ -34,6 +34,16 @@ class Solver(ABC):
     description: str = ""
     supports: Supports = Supports()
     params: dict = {"grid": 100}  # defaults; "grid" is the number of path segments
+    # peak memory of one solve, for a refusal before anything is allocated (bench.evaluate):
+    # bytes per grid node, and for a DP per (node, speed level); measured on the 3-joint DELTA
+    # with 25 % added, and scaled by the joint count
+    bytes_per_node: float = 2e3
+    bytes_per_cell: float = 0.0
+
+    @classmethod
+    def memory_estimate(cls, grid: int, nv: int | None = None, n_joints: int = 3) -> float:
+        cells = (grid + 1) * (nv or 0)
+        return (cls.bytes_per_node * (grid + 1) + cls.bytes_per_cell * cells) * max(1.0, n_joints / 3)
 
     def grid_nodes(self, problem: Problem, grid: int, **_) -> np.ndarray:
         return problem.grid(grid)

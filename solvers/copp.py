@@ -89,6 +89,7 @@ class CoppRA(Solver):
     description = "copp-py TOPP2-RA (reachability analysis, Rust core)"
     supports = Supports(mixed_cost=False, final_time=False)
     params = {"grid": 400}
+    bytes_per_node = 2e3
 
     def _solve(self, problem: Problem, dyn: PathDynamics, grid) -> Solution:
         robot = _robot(problem, dyn)
@@ -109,6 +110,7 @@ class CoppSOCP(Solver):
     description = "copp-py COPP2-SOCP, Time + ThermalEnergy objectives (Clarabel)"
     supports = Supports(mixed_cost=True, final_time=False)
     params = {"grid": 400}
+    bytes_per_node = 2.6e4
 
     def _solve(self, problem: Problem, dyn: PathDynamics, grid) -> Solution:
         kappa = problem.kappa

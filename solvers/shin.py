@@ -22,6 +22,7 @@ class ShinDP(Solver):
     description = "Shin & McKay 1986 DP over (s, s'), constant s'' per segment"
     supports = Supports(mixed_cost=True, final_time=False)
     params = {"grid": 80, "nv": 80}
+    bytes_per_cell = 120
 
     def _solve(self, problem: Problem, dyn: PathDynamics, grid: int, nv: int) -> Solution:
         vlc = problem.speed_limit(dyn)

@@ -84,6 +84,7 @@ class _SinghBase(Solver):
     family = "dp"
     supports = Supports(mixed_cost=True, final_time=False)
     params = {"grid": 80, "nv": 80, "ref_joint": None, "turn_floor": TURN_FLOOR}
+    bytes_per_cell = 70
 
     def _report(self, problem, dyn, info):
         sums = abs_diff_sums(dyn.q)
@@ -142,6 +143,7 @@ class SinghAll(_SinghBase):
     name = "singh-all"
     description = "modified Singh DP with every usable joint as i*, best kept (paper's Tables 2-3)"
     params = {"grid": 80, "nv": 80, "turn_floor": TURN_FLOOR}
+    bytes_per_cell = 120  # every joint's tables in turn, plus their profiles
 
     def _solve(self, problem, dyn, grid, nv, turn_floor) -> Solution:
         info = {}

@@ -26,6 +26,7 @@ class SocpCasadi(Solver):
     description = "Verscheure 2009 problem modelled in casadi, solved by IPOPT"
     supports = Supports(mixed_cost=True, final_time=True)
     params = {"grid": 400}
+    bytes_per_node = 2.1e4
 
     def _solve(self, problem: Problem, dyn: PathDynamics, grid) -> Solution:
         N = len(dyn.s) - 1

@@ -37,6 +37,7 @@ class SocpClarabel(Solver):
     description = "Verscheure 2009 SOCP in (a, b), written directly to Clarabel's API"
     supports = Supports(mixed_cost=True, final_time=True)
     params = {"grid": 400}
+    bytes_per_node = 2.3e4
 
     def _solve(self, problem: Problem, dyn: PathDynamics, grid) -> Solution:
         return solve_socp(self.name, problem, dyn, solve_conic)

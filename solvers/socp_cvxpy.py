@@ -37,6 +37,7 @@ class SocpCvxpy(Solver):
     description = "Verscheure 2009 SOCP in (a, b), modelled in cvxpy, solved by Clarabel"
     supports = Supports(mixed_cost=True, final_time=True)
     params = {"grid": 400}
+    bytes_per_node = 3e4
 
     def _solve(self, problem: Problem, dyn: PathDynamics, grid) -> Solution:
         return solve_socp(self.name, problem, dyn, run)

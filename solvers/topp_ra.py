@@ -70,6 +70,7 @@ class ToppraSolver(Solver):
     description = "TOPP-RA (toppra 0.6, seidel backend), exact path dynamics as constraints"
     supports = Supports(mixed_cost=False, final_time=False)
     params = {"grid": 400, "discretization": "interpolation"}
+    bytes_per_node = 1.5e3
 
     def _solve(self, problem: Problem, dyn: PathDynamics, grid, discretization) -> Solution:
         kinds = {"collocation": tc.DiscretizationType.Collocation,

@@ -18,8 +18,6 @@ from bench.criterion import (
 from bench.problem import Problem
 from paths.random_paths import (
     LENGTH,
-    MIN_DET_D,
-    MIN_DET_S,
     MIN_JOINT_TRAVEL_DEG,
     load_corpus,
     random_corpus,
@@ -42,7 +40,7 @@ def test_corpus_is_seeded_and_meets_its_constraints(robot):
         assert 3 <= len(p.points) <= 6
         assert LENGTH[0] <= p.length() <= LENGTH[1]
         det_d, det_s = robot.singularity_measures(p(s))
-        assert det_d.min() > 0.9 * MIN_DET_D and det_s.min() > 0.9 * MIN_DET_S
+        assert det_d.min() > 0.9 * robot.MIN_DET_D and det_s.min() > 0.9 * robot.MIN_DET_S
         travel = np.rad2deg(np.abs(np.diff(robot.inverse_kinematics(p(s)), axis=0)).sum(0))
         assert np.all(travel >= MIN_JOINT_TRAVEL_DEG)
 

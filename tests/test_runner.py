@@ -133,9 +133,9 @@ grids = [[2000, 2000], [40, 40]]
 @pytest.mark.parametrize("text, needle", [
     ('[solvers.simplex]\ngrids = [10]', "unknown solver 'simplex'"),
     ('fixtures = ["moon"]\n[solvers.shin]\ngrids = [[40, 40]]', "unknown fixture 'moon'"),
-    ('kappas = [2.0]\n[solvers.shin]\ngrids = [[40, 40]]', "kappa 2.0"),
-    ('[solvers.shin]\ngrids = [40]', "solvers.shin: grid 40 must be [Np, Nv]"),
-    ('[solvers.toppra]\ngrids = [0]', "solvers.toppra: grid 0"),
+    ('kappas = [2.0]\n[solvers.shin]\ngrids = [[40, 40]]', "kappas: 2.0 is not a number in [0, 1]"),
+    ('[solvers.shin]\ngrids = [40]', "solvers.shin.grids: 40 is not [Np, Nv]"),
+    ('[solvers.toppra]\ngrids = [0]', "solvers.toppra.grids: 0 is not an integer"),
     ('[solvers.shin\ngrids = 1', "bad.toml"),
 ])
 def test_bad_config_is_rejected_naming_the_entry(tmp_path, text, needle):

@@ -1,0 +1,236 @@
+"""Result tables that cannot be silently corrupted.
+
+- `exclusive(dir)`: an `fcntl.flock` on `dir/.lock`, so two processes never append to one table.
+- `read_table(file, table)`: every row is checked (all fields present, a known status, numbers that
+  parse, a key that matches its fields, no repeated key); a bad row is left out with a warning
+  naming its line, never carried into a report or counted as done.
+- `repair_table(file, table)`, on resume: the same, and the file is rewritten (atomically) with a
+  valid header and only the valid rows, so the resumed run recomputes what was lost.
+"""
+
+from __future__ import annotations
+
+import csv
+import fcntl
+import io
+import json
+import os
+import sys
+from collections.abc import Callable
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+
+from bench.problem import STATUSES
+from paths.textfile import InputFileError, read_bytes
+
+MAX_TABLE_BYTES = 1024**3  # a results table is read whole; 1 GB is some 2 million rows
+
+
+class ResultsError(ValueError):
+    """A results directory or table that cannot be used; the message names it."""
+
+
+@contextmanager
+def exclusive(out_dir: str | Path):
+    """Hold an exclusive lock on `out_dir` (created if need be) for the duration."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    f = open(out_dir / ".lock", "a+")  # noqa: SIM115 -- held open for the lock's lifetime
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        f.seek(0)
+        holder = f.read().strip() or "unknown"
+        f.close()
+        raise ResultsError(f"{out_dir}: in use by another trajbench process (PID {holder}); "
+                           "wait for it to finish or choose another --out") from None
+    try:
+        f.seek(0)
+        f.truncate()
+        f.write(f"{os.getpid()}\n")
+        f.flush()
+        yield
+    finally:
+        f.close()  # releases the lock; the file stays (unlinking it would race with a newcomer)
+
+
+@dataclass(frozen=True)
+class Table:
+    """A table's layout: its columns, how a row is keyed, and what makes a row invalid."""
+
+    columns: list[str]
+    key: Callable[[dict], str]
+    check: Callable[[dict], str | None]  # why the row is invalid, or None
+
+
+def warn(message: str) -> None:
+    print(f"trajbench: warning: {message}", file=sys.stderr, flush=True)
+
+
+def _parse(file: Path, table: Table, repair: bool, strict: bool = False
+           ) -> tuple[list[dict], bool, list[str] | None]:
+    """(valid rows, whether the file needs rewriting to hold exactly them, its header)."""
+    try:
+        data = read_bytes(file, MAX_TABLE_BYTES)
+    except InputFileError as e:
+        raise ResultsError(str(e)) from None
+    dropped = "dropped, to be recomputed" if repair else "left out"
+    fixed = "rewritten" if repair else "read by the expected columns"
+    dirty = False
+
+    def note(message):  # a problem: named on stderr, or with `strict` refused
+        if strict:
+            raise ResultsError(message)
+        warn(message)
+
+    if data and not data.endswith(b"\n"):  # a write cut off by a kill
+        n_lines = data.count(b"\n") + 1
+        note(f"{file}: line {n_lines}: cut off mid-write; {dropped}")
+        data, dirty = data[: data.rfind(b"\n") + 1], True
+    # undecodable bytes survive as surrogates, so the row holding them is named and dropped
+    text = data.decode("utf-8", errors="surrogateescape").removeprefix("\ufeff")
+    reader = csv.reader(io.StringIO(text, newline=""))
+    header, rows, seen, found = None, [], {}, None
+    start = 1
+    while True:
+        try:
+            fields = next(reader)
+        except StopIteration:
+            break
+        except csv.Error as e:  # a NUL byte, say: that record is lost, the reader goes on
+            line, start = start, reader.line_num + 1
+            if header is None:
+                header = table.columns
+            note(f"{file}: line {line}: not CSV ({e}); {dropped}")
+            dirty = True
+            continue
+        line, start = start, reader.line_num + 1
+        if header is None:
+            if fields == table.columns:
+                header = found = fields
+                continue
+            if len(fields) > 1 and len(set(fields)) == len(fields) and set(fields) <= set(table.columns):
+                header, dirty = fields, True  # another layout of the same columns: read by it
+                found = fields
+                continue
+            header, dirty = table.columns, True
+            if _row_problem(fields, header, table) is not None:
+                note(f"{file}: line {line}: not a valid header; {fixed}")
+                continue
+            note(f"{file}: line {line}: the header is missing; {fixed}")
+        why = _row_problem(fields, header, table)
+        row = dict(zip(header, fields, strict=False)) if why is None else None
+        if row is not None:
+            row = {c: row.get(c, "") for c in table.columns}
+            k = table.key(row)
+            if k in seen:
+                why = f"repeats the row of line {seen[k]}"
+            else:
+                seen[k] = line
+        if why is not None:
+            note(f"{file}: line {line}: {why}; {dropped}")
+            dirty = True
+            continue
+        rows.append(row)
+    if header is None:  # empty file
+        if strict:
+            raise ResultsError(f"{file}: empty, not even a header")
+        dirty = True
+    return rows, dirty, found
+
+
+def _row_problem(fields: list[str], header: list[str], table: Table) -> str | None:
+    if not fields or all(not f.strip() for f in fields):
+        return "an empty row"
+    if any("\udc80" <= ch <= "\udcff" for f in fields for ch in f):
+        return "not UTF-8 text"
+    if len(fields) != len(header):
+        return f"{len(fields)} fields where the header has {len(header)}"
+    row = {c: "" for c in table.columns} | dict(zip(header, fields, strict=True))
+    try:
+        why = table.check(row)
+    except ValueError as e:  # from need(): names the column
+        why = str(e)
+    except (KeyError, TypeError) as e:
+        why = f"unreadable ({type(e).__name__}: {e})"
+    if why is None and row.get("key", None) not in (None, "") and "key" in header:
+        if row["key"] != table.key(row):
+            why = f"key {row['key']!r} does not match its fields"
+    return why
+
+
+def read_table(file: str | Path, table: Table, strict: bool = False) -> list[dict]:
+    """The valid rows of `file` ([] when it does not exist); bad rows are named and left out, or
+    with `strict` the first problem is a ResultsError."""
+    return read_table_with_header(file, table, strict)[0]
+
+
+def read_table_with_header(file: str | Path, table: Table, strict: bool = False
+                           ) -> tuple[list[dict], list[str] | None]:
+    """(valid rows, the file's own header or None when it has none)."""
+    file = Path(file)
+    if not file.exists():
+        return [], None
+    rows, _, header = _parse(file, table, repair=False, strict=strict)
+    return rows, header
+
+
+def repair_table(file: str | Path, table: Table) -> list[dict]:
+    """The valid rows of `file`, which is rewritten to hold exactly them under a valid header."""
+    file = Path(file)
+    if not file.exists():
+        return []
+    rows, dirty, _ = _parse(file, table, repair=True)
+    if dirty:
+        write_table(file, table, rows)
+    return rows
+
+
+def write_table(file: Path, table: Table, rows: list[dict]) -> None:
+    """Replace `file` by header + rows, atomically: a crash leaves the old or the new file."""
+    tmp = file.with_name(file.name + ".tmp")
+    with open(tmp, "w", newline="", encoding="utf-8") as f:
+        w = csv.DictWriter(f, fieldnames=table.columns, extrasaction="ignore")
+        w.writeheader()
+        w.writerows(rows)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, file)
+    fd = os.open(file.parent, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+# --- checks shared by the tables --------------------------------------------------------------
+def need(row: dict, col: str, kind: type, optional: bool = False):
+    """Parse row[col] as `kind` (int, float, bool, json); raise ValueError naming the column."""
+    text = row.get(col, "")
+    if text == "":
+        if optional:
+            return None
+        raise ValueError(f"column {col} is empty")
+    try:
+        if kind is bool:
+            if text not in ("True", "False"):
+                raise ValueError
+            return text == "True"
+        if kind is json:
+            return json.loads(text)
+        return int(text) if kind is int else float(text)
+    except ValueError:
+        raise ValueError(f"column {col} = {text[:40]!r} is not {kind.__name__}") from None
+
+
+def check_status(row: dict) -> str | None:
+    if row.get("status") not in STATUSES:
+        return f"status {row.get('status', '')!r} is not one of {', '.join(STATUSES)}"
+    return None
+
+
+def check_kappa(row: dict) -> str | None:
+    k = need(row, "kappa", float)
+    return None if 0 <= k <= 1 else f"kappa {k} is outside [0, 1]"
+
