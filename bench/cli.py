@@ -55,6 +55,7 @@ def cmd_list(args) -> int:
         s = cls.supports
         caps = ["time"] + (["J(kappa)"] if s.mixed_cost else []) + (["tf"] if s.final_time else [])
         caps += (["torque"] if s.torque_limits else []) + (["velocity"] if s.velocity_limits else [])
+        caps += ["acceleration"] if s.accel_limits else []
         defaults = ", ".join(f"{k}={v}" for k, v in cls.params.items())
         print(f"  {name:15s} [{'/'.join(caps)}] ({defaults}) {cls.description}")
     return 0

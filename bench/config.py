@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from bench.evaluate import check_memory
-from paths import FIXTURES
+from paths import FIXTURES, copp_spline
 from paths.textfile import InputFileError, read_text
 from solvers import REGISTRY
 
@@ -29,9 +29,21 @@ class Config:
     second_grid: int = 3200
     source: str = ""
     raw: dict = field(default_factory=dict)
+    suite: str | None = None  # a generated benchmark (copp-spline) in place of the fixtures
+    instances: int = 0
+    seed: int = 0
 
     def tasks(self) -> list[dict]:
         out = []
+        if self.suite:
+            for i in range(self.instances):
+                for name, grids in self.solvers.items():
+                    for g in grids:
+                        grid, nv = (g[0], g[1]) if isinstance(g, list) else (g, None)
+                        out.append({"solver": name, "fixture": copp_spline.fixture_name(self.seed, i),
+                                    "kappa": 1.0, "grid": grid, "nv": nv, "suite": self.suite,
+                                    "instance": i, "seed": self.seed})
+            return out
         for fx in self.fixtures:
             for kappa in self.kappas:
                 for name, grids in self.solvers.items():
@@ -48,6 +60,8 @@ def task_key(t: dict) -> str:
 
 
 TOP_KEYS = {"fixtures", "kappas", "repeat", "timeout_s", "jobs", "reference", "solvers"}
+SUITE_KEYS = {"suite", "instances", "seed", "repeat", "timeout_s", "jobs", "solvers"}
+SUITES = {copp_spline.NAME: copp_spline.JOINTS}  # name -> joints
 REFERENCE_KEYS = {"grid", "second_grid"}
 SOLVER_KEYS = {"grids"}
 
@@ -109,7 +123,18 @@ def load_config(path: str | Path, overrides: dict | None = None) -> Config:
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{path}: {e}") from None
     overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
-    _unknown(path, raw, TOP_KEYS)
+    suite = overrides.get("suite", raw.get("suite"))
+    _unknown(path, raw, SUITE_KEYS if suite is not None else TOP_KEYS)
+    joints = 3  # the DELTA's
+    if suite is not None:
+        if suite not in SUITES:
+            src = "--suite" if "suite" in overrides else f"{path}: suite"
+            raise ConfigError(f"{src}: unknown suite {suite!r}; valid: {', '.join(SUITES)}")
+        joints = SUITES[suite]
+        for key in ("fixtures", "kappas"):
+            if key in overrides:
+                raise ConfigError(f"--{key} does not apply to a suite (its instances are generated, "
+                                  "kappa = 1)")
     solvers_raw = raw.get("solvers", {})
     if not isinstance(solvers_raw, dict) or not solvers_raw:
         raise ConfigError(f"{path}: no [solvers.NAME] tables")
@@ -127,7 +152,7 @@ def load_config(path: str | Path, overrides: dict | None = None) -> Config:
         _no_repeats(f"{path}: solvers.{name}.grids", grids, lambda g: str(g))
         for g in grids:
             grid, nv = (g[0], g[1]) if dp else (g, None)
-            check_memory(name, grid, nv, where=f"{path}: solvers.{name}.grids: ")
+            check_memory(name, grid, nv, joints, where=f"{path}: solvers.{name}.grids: ")
         solvers[name] = grids
     if "solvers" in overrides:
         unknown = [s for s in overrides["solvers"] if s not in REGISTRY]
@@ -144,6 +169,22 @@ def load_config(path: str | Path, overrides: dict | None = None) -> Config:
         solvers = {s: gs for s, gs in solvers.items() if gs}
         if not solvers:
             raise ConfigError(f"--grids: no solver in {path} has grid(s) {overrides['grids']}")
+    if suite is not None:
+        counts = {}
+        for key, default, low in (("instances", 100, 1), ("seed", 0, 0), ("repeat", 1, 1), ("jobs", 1, 1)):
+            v = overrides.get(key, raw.get(key, default))
+            if not _is_int(v) or v < low:
+                src = f"--{key}" if key in overrides else f"{path}: {key}"
+                raise ConfigError(f"{src} must be a whole number >= {low}, got {v!r}")
+            counts[key] = v
+        timeout = timeout_value(overrides.get("timeout_s", raw.get("timeout_s", 60)),
+                                "--timeout" if "timeout_s" in overrides else f"{path}: timeout_s")
+        return Config(fixtures=[], kappas=[1.0], solvers=solvers, repeat=counts["repeat"],
+                      timeout_s=timeout, jobs=counts["jobs"], source=str(path), raw=raw,
+                      suite=suite, instances=counts["instances"], seed=counts["seed"])
+    for key in ("instances", "seed"):
+        if key in overrides:
+            raise ConfigError(f"--{key} applies to a suite only (--suite)")
     where = "--fixtures" if "fixtures" in overrides else f"{path}: fixtures"
     fixtures = _list_of(where, overrides.get("fixtures", raw.get("fixtures", list(FIXTURES))),
                         lambda f: isinstance(f, str), "a fixture name")

@@ -16,41 +16,135 @@ BREAK_EPS = 1e-11  # one-sided evaluation offset at path breakpoints
 STATUSES = ("optimal", "inaccurate", "infeasible", "failed", "unsupported", "timeout")
 
 
+def _limits(name: str, n: int, hi, lo, default_hi=None):
+    """(lo, hi) per joint from one number or n numbers each; lo defaults to -hi."""
+    hi = default_hi if hi is None else hi
+    if hi is None:
+        return None, None
+    hi = np.broadcast_to(np.asarray(hi, float), (n,)).copy()
+    lo = -hi if lo is None else np.broadcast_to(np.asarray(lo, float), (n,)).copy()
+    if not (np.all(np.isfinite(hi)) and np.all(np.isfinite(lo))) or np.any(hi <= 0) or np.any(lo >= 0):
+        raise ValueError(f"{name} limits must be finite with lower < 0 < upper, got lower "
+                         f"{lo.tolist()}, upper {hi.tolist()}")
+    lo.flags.writeable = hi.flags.writeable = False
+    return lo, hi
+
+
+def velocity_bound(dq: np.ndarray, v_lo: np.ndarray, v_hi: np.ndarray) -> np.ndarray:
+    """Per sample and joint, the largest s' >= 0 with v_lo <= q' s' <= v_hi (inf where q' = 0)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(dq > 0, v_hi / dq, np.where(dq < 0, v_lo / dq, np.inf))
+
+
+@dataclass(frozen=True)
+class LimitRows:
+    """Limits as centred rows |a s'' + b s'^2 + c| <= h at the samples `s`: a, b, c (N, r), h (r,);
+    kind[i] ("torque" or "acceleration") and joint[i] (0-based) name row i.  `left` holds the left
+    limits at path breakpoints, as PathDynamics does."""
+
+    s: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+    h: np.ndarray
+    kind: tuple[str, ...]
+    joint: tuple[int, ...]
+    left: LimitRows | None = None
+
+    @property
+    def end(self) -> LimitRows:
+        return self if self.left is None else self.left
+
+    def of(self, kind: str) -> np.ndarray:
+        """Indices of the rows of one kind."""
+        return np.array([i for i, k in enumerate(self.kind) if k == kind], dtype=int)
+
+
 @dataclass(frozen=True, eq=False)
 class Problem:
     """robot + path + per-joint limits + cost weight kappa (+ optional final time).
 
-    J = integral of (kappa + (1 - kappa) sum_i (tau_i / tau_max_i)^2) dt, rest to rest.
+    Limits per joint, each possibly asymmetric (lower < 0 < upper): torques (when the robot has
+    dynamics), joint velocities, and optionally joint accelerations.  Every limit but the velocity
+    is a row lo <= a s'' + b s'^2 + c <= hi (`limit_rows`).
+    J = integral of (kappa + (1 - kappa) sum_i (tau_i / tau_max_i)^2) dt, rest to rest, with
+    tau_max_i = max(|lower_i|, upper_i); kappa < 1 needs dynamics.
     `tf`, when given, is a deadline: the motion must end by tf (T <= tf); for kappa < 1 a deadline
     shorter than the free optimum's time is met with equality.
     """
 
     robot: Robot
     path: Path
-    tau_max: np.ndarray
-    vmax: np.ndarray
+    tau_lo: np.ndarray | None
+    tau_hi: np.ndarray | None
+    v_lo: np.ndarray
+    v_hi: np.ndarray
+    a_lo: np.ndarray | None = None
+    a_hi: np.ndarray | None = None
     kappa: float = 1.0
     tf: float | None = None
     name: str = field(default="")
 
     @classmethod
     def make(cls, robot: Robot, path: Path, tau_max=None, vmax=None, kappa: float = 1.0,
-             tf: float | None = None, name: str | None = None) -> Problem:
+             tf: float | None = None, name: str | None = None, tau_min=None, vmin=None,
+             amax=None, amin=None) -> Problem:
+        """Limits given as one number or one per joint; a lower limit defaults to minus the upper."""
         n = robot.n_joints
-        tau = np.broadcast_to(np.asarray(robot.default_tau_max if tau_max is None else tau_max,
-                                         float), (n,)).copy()
-        vel = np.broadcast_to(np.asarray(robot.default_vmax if vmax is None else vmax, float),
-                              (n,)).copy()
-        if not np.all(np.isfinite(tau)) or np.any(tau <= 0):
-            raise ValueError(f"torque limits must be positive, got {tau.tolist()}")
-        if not np.all(np.isfinite(vel)) or np.any(vel <= 0):
-            raise ValueError(f"velocity limits must be positive, got {vel.tolist()}")
+        if getattr(path, "space", "cartesian") != robot.space:
+            raise ValueError(f"a {getattr(path, 'space', 'cartesian')}-space path needs a robot "
+                             f"that takes one; {robot.name} takes {robot.space}-space paths")
+        if robot.has_dynamics:
+            tau_lo, tau_hi = _limits("torque", n, tau_max, tau_min, robot.default_tau_max)
+        elif tau_max is not None or tau_min is not None:
+            raise ValueError(f"{robot.name} has no dynamics: torque limits do not apply")
+        else:
+            tau_lo = tau_hi = None
+        v_lo, v_hi = _limits("velocity", n, vmax, vmin, robot.default_vmax)
+        a_lo, a_hi = _limits("acceleration", n, amax, amin, getattr(robot, "default_amax", None))
         if not 0.0 <= float(kappa) <= 1.0:
             raise ValueError(f"kappa must lie in [0, 1], got {kappa}")
         if tf is not None and not (np.isfinite(tf) and tf > 0):
             raise ValueError(f"final time must be positive, got {tf}")
-        tau.flags.writeable = vel.flags.writeable = False
-        return cls(robot, path, tau, vel, float(kappa), tf, name or path.name)
+        return cls(robot, path, tau_lo, tau_hi, v_lo, v_hi, a_lo, a_hi, float(kappa), tf,
+                   name or path.name)
+
+    @property
+    def has_dynamics(self) -> bool:
+        return self.tau_hi is not None
+
+    @property
+    def tau_max(self) -> np.ndarray:
+        """The torque scale of the energy term (the limit itself when it is symmetric)."""
+        return np.maximum(-self.tau_lo, self.tau_hi) if self.has_dynamics else None
+
+    @property
+    def vmax(self) -> np.ndarray:
+        return np.maximum(-self.v_lo, self.v_hi)
+
+    def limit_rows(self, dyn: PathDynamics) -> LimitRows:
+        """Every torque and acceleration limit at the samples of `dyn` as a centred row
+        |a s'' + b s'^2 + c| <= h (from lo <= A s'' + B s'^2 + C <= hi: c = C - (lo + hi) / 2,
+        h = (hi - lo) / 2), the one form every solver and the referee read; the rows of a joint's
+        torque come first, then those of its acceleration (a = q', b = q'', C = 0)."""
+        parts = []
+        if self.has_dynamics:
+            parts.append(("torque", dyn.m, dyn.c, dyn.g, self.tau_lo, self.tau_hi))
+        if self.a_hi is not None:
+            parts.append(("acceleration", dyn.dq, dyn.ddq, np.zeros_like(dyn.dq), self.a_lo, self.a_hi))
+        N = len(dyn.s)
+        if not parts:
+            empty = np.zeros((N, 0))
+            return LimitRows(dyn.s, empty, empty, empty, np.zeros(0), (), (),
+                             None if dyn.left is None else self.limit_rows(dyn.left))
+        lo = np.concatenate([p[4] for p in parts])
+        hi = np.concatenate([p[5] for p in parts])
+        mid, h = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        return LimitRows(dyn.s, np.hstack([p[1] for p in parts]), np.hstack([p[2] for p in parts]),
+                         np.hstack([p[3] for p in parts]) - mid, h,
+                         tuple(p[0] for p in parts for _ in range(len(p[4]))),
+                         tuple(j for p in parts for j in range(len(p[4]))),
+                         None if dyn.left is None else self.limit_rows(dyn.left))
 
     def dynamics(self, s: np.ndarray) -> PathDynamics:
         """Exact path dynamics at path parameters s (vectorised)."""
@@ -79,17 +173,25 @@ class Problem:
         return self.node_dynamics(self.grid(n_segments))
 
     def speed_limit(self, dyn: PathDynamics) -> np.ndarray:
-        """Largest s' allowed by the joint velocity limits at each sample (inf where q' = 0)."""
-        with np.errstate(divide="ignore"):
-            return np.min(self.vmax / np.abs(dyn.dq), axis=1)
+        """Largest s' >= 0 with v_lo <= q' s' <= v_hi at each sample (inf where q' = 0)."""
+        return np.min(velocity_bound(dyn.dq, self.v_lo, self.v_hi), axis=1)
+
+    def velocity_ratio(self, qd: np.ndarray) -> np.ndarray:
+        """Joint velocities (N, n) as fractions of the limit they move towards."""
+        return np.where(qd > 0, qd / self.v_hi, np.where(qd < 0, qd / self.v_lo, 0.0))
 
     def key(self) -> dict:
         """Everything a cached result depends on (besides the grid and code version)."""
+        lim = {k: (None if v is None else v.tolist()) for k, v in (
+            ("tau_lo", self.tau_lo), ("tau_hi", self.tau_hi), ("v_lo", self.v_lo),
+            ("v_hi", self.v_hi), ("a_lo", self.a_lo), ("a_hi", self.a_hi))}
+        if self.a_hi is None and self.has_dynamics and np.array_equal(-self.tau_lo, self.tau_hi) \
+                and np.array_equal(-self.v_lo, self.v_hi):  # symmetric: the key of before
+            lim = {"tau_max": self.tau_hi.tolist(), "vmax": self.v_hi.tolist()}
         return {"robot": self.robot.name, "params": repr(getattr(self.robot, "params", None)),
                 "path": self.path.name,
                 "geometry": hashlib.sha1(self.path.fingerprint()).hexdigest(),
-                "tau_max": self.tau_max.tolist(), "vmax": self.vmax.tolist(),
-                "kappa": self.kappa, "tf": self.tf}
+                **lim, "kappa": self.kappa, "tf": self.tf}
 
 
 @dataclass

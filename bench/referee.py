@@ -35,6 +35,7 @@ class Verdict:
     repaired_time: float
     rest_to_rest: bool
     message: str = ""
+    max_accel_ratio: float = float("nan")  # nan: the problem has no acceleration limits
 
     @property
     def verified_cost(self) -> float:
@@ -49,11 +50,13 @@ class Samples:
     s: np.ndarray
     sd: np.ndarray
     sdd: np.ndarray
-    tau: np.ndarray  # (N_samples, n)
+    tau: np.ndarray  # (N_samples, n); zeros for a robot without dynamics
     qd: np.ndarray  # joint velocities (N_samples, n)
     weights: np.ndarray  # quadrature weights in time (zero at segment ends)
-    x: np.ndarray  # tau - g: the part that scales with lam^2
-    g: np.ndarray
+    x: np.ndarray  # every limit row's a s'' + b s'^2: the part that scales with lam^2 (N_s, r)
+    c: np.ndarray  # its constant part, centred: |x + c| <= h
+    h: np.ndarray  # (r,)
+    kind: tuple[str, ...]  # of each row
 
 
 def _segment_times(s, sd):
@@ -86,29 +89,44 @@ def reconstruct(problem: Problem, s: np.ndarray, sd: np.ndarray, points: int = 8
         s_eval[:, 0] += BREAK_EPS
         s_eval[:, -1] -= BREAK_EPS
     dyn = problem.dynamics(np.clip(s_eval.ravel(), s[0], s[-1]))
+    rows = problem.limit_rows(dyn)
     sdd = np.repeat(a, len(tau_loc))
     sdf = np.maximum(sdk.ravel(), 0.0)
-    x = dyn.m * sdd[:, None] + dyn.c * (sdf**2)[:, None]
-    return Samples(t=(t0[:, None] + T).ravel(), s=flat_s, sd=sdf, sdd=sdd, tau=x + dyn.g,
+    return Samples(t=(t0[:, None] + T).ravel(), s=flat_s, sd=sdf, sdd=sdd,
+                   tau=dyn.m * sdd[:, None] + dyn.c * (sdf**2)[:, None] + dyn.g,
                    qd=dyn.dq * sdf[:, None], weights=(dt[:, None] * w_loc[None]).ravel(),
-                   x=x, g=dyn.g)
+                   x=rows.a * sdd[:, None] + rows.b * (sdf**2)[:, None], c=rows.c, h=rows.h,
+                   kind=rows.kind)
+
+
+def row_ratios(smp: Samples, kind: str) -> float:
+    """The worst |row| / h over the rows of one kind (nan when there are none)."""
+    sel = [i for i, k in enumerate(smp.kind) if k == kind]
+    if not sel:
+        return float("nan")
+    return float(np.max(np.abs(smp.x[:, sel] + smp.c[:, sel]) / smp.h[sel]))
 
 
 def _cost(problem: Problem, smp: Samples, travel_time: float) -> float:
+    if problem.kappa == 1:
+        return travel_time
+    if not problem.has_dynamics:
+        return float("nan")  # no energy term without torques (solvers call it unsupported)
     u2 = ((smp.tau / problem.tau_max) ** 2).sum(1)
     return problem.kappa * travel_time + (1 - problem.kappa) * float(smp.weights @ u2)
 
 
 def repair_scale(problem: Problem, smp: Samples) -> float:
-    """Largest lam in [0, 1] with the lam-scaled profile within limits (exact, per sample)."""
-    tau = problem.tau_max
-    if np.any(np.abs(smp.g) > tau * (1 + 1e-12)):
+    """Largest lam in [0, 1] with the lam-scaled profile within limits (exact, per sample): every
+    row is lam^2 x + c with |.| <= h, and every joint velocity scales with lam."""
+    h, c, x = smp.h, smp.c, smp.x
+    if np.any(np.abs(c) > h * (1 + 1e-12)):
         return 0.0  # gravity alone breaks a limit somewhere: no speed scale helps
-    x = smp.x
     with np.errstate(divide="ignore", invalid="ignore"):
-        lam2 = np.where(x > 0, (tau - smp.g) / x, np.where(x < 0, (tau + smp.g) / -x, np.inf))
-        lam_v = np.where(smp.qd != 0, problem.vmax / np.abs(smp.qd), np.inf)
-    lam = min(1.0, float(np.sqrt(np.min(lam2))), float(np.min(lam_v)))
+        lam2 = np.where(x > 0, (h - c) / x, np.where(x < 0, (h + c) / -x, np.inf))
+        ratio = problem.velocity_ratio(smp.qd)
+        lam_v = np.where(ratio > 0, 1.0 / ratio, np.inf)
+    lam = min(1.0, float(np.sqrt(np.min(lam2, initial=np.inf))), float(np.min(lam_v)))
     return max(lam, 0.0)
 
 
@@ -128,9 +146,10 @@ def judge(problem: Problem, s: np.ndarray, sd: np.ndarray, points: int = 8) -> V
         return Verdict(float("inf"), float("inf"), nan, nan, False, 0.0, float("inf"),
                        float("inf"), rest, str(e))
     T = float(smp.t[-1])
-    tr = float(np.max(np.abs(smp.tau) / problem.tau_max))
-    vr = float(np.max(np.abs(smp.qd) / problem.vmax))
-    feasible = tr <= 1 + TOL and vr <= 1 + TOL and rest
+    tr, ar = row_ratios(smp, "torque"), row_ratios(smp, "acceleration")
+    vr = float(np.max(problem.velocity_ratio(smp.qd)))
+    worst_row = float(np.max(np.abs(smp.x + smp.c) / smp.h, initial=0.0))
+    feasible = worst_row <= 1 + TOL and vr <= 1 + TOL and rest
     cost = _cost(problem, smp, T)
     msg = "" if rest else "profile does not start and end at rest"
     if problem.tf is not None and T > problem.tf * (1 + TOL):
@@ -138,15 +157,17 @@ def judge(problem: Problem, s: np.ndarray, sd: np.ndarray, points: int = 8) -> V
         feasible = False
     if feasible or not rest:
         return Verdict(T, cost, tr, vr, feasible, 1.0 if feasible else 0.0,
-                       cost if feasible else float("inf"), T if feasible else float("inf"), rest, msg)
+                       cost if feasible else float("inf"), T if feasible else float("inf"), rest, msg,
+                       max_accel_ratio=ar)
     lam = repair_scale(problem, smp)
     if lam <= 0:
         return Verdict(T, cost, tr, vr, False, 0.0, float("inf"), float("inf"), rest,
-                       msg or "gravity alone exceeds a torque limit: no speed scale repairs it")
+                       msg or "gravity alone exceeds a torque limit: no speed scale repairs it",
+                       max_accel_ratio=ar)
     fixed = reconstruct(problem, s, sd * lam, points)
     Tr = float(fixed.t[-1])
     return Verdict(T, cost, tr, vr, False, lam, _cost(problem, fixed, Tr), Tr, rest,
-                   msg or f"repaired by speed scale {lam:.6f}")
+                   msg or f"repaired by speed scale {lam:.6f}", max_accel_ratio=ar)
 
 
 def dense_profile(problem: Problem, s, sd, points: int = 8) -> Samples:

@@ -193,6 +193,10 @@ def write_report(results_dir: str | Path, reports_dir: str | Path | None = None)
     df = _load(results_dir)
     meta, refs = _json(results_dir / "meta.json", {}), _json(results_dir / "references.json", [])
     out.mkdir(parents=True, exist_ok=True)
+    if df.suite.notna().any():  # a generated suite has a report of its own
+        from bench.suite_report import write_suite_report
+
+        return write_suite_report(df[df.suite.notna()], out, results_dir.name)
     md = [f"# trajbench report: {results_dir.name}", ""]
     m = meta.get("machine", {})
     md += [f"Machine: {m.get('cpu', '?')}, {m.get('cores', '?')} cores; commit "

@@ -43,14 +43,15 @@ from bench.store import (
     repair_table,
     warn,
 )
-from paths import get_fixture
+from paths import copp_spline, get_fixture
 from paths.textfile import InputFileError, read_text
-from robots import get_robot
+from robots import Kinematic, get_robot
 
 COLUMNS = ["key", "solver", "fixture", "grid", "nv", "kappa", "status", "message", "claimed_cost",
            "cost", "reference_cost", "gap", "travel_time", "feasible", "max_torque_ratio",
-           "max_velocity_ratio", "repair_scale", "compute_s", "setup_s", "repeats", "parallel",
-           "ref_joint", "criterion_joint", "best_joint", "abs_diff_sums_deg", "joint_costs_verified"]
+           "max_velocity_ratio", "max_accel_ratio", "repair_scale", "compute_s", "setup_s",
+           "repeats", "parallel", "ref_joint", "criterion_joint", "best_joint", "abs_diff_sums_deg",
+           "joint_costs_verified", "suite", "instance", "seed"]
 JSON_COLUMNS = {"abs_diff_sums_deg", "joint_costs_verified"}
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -61,6 +62,11 @@ def profile_file(results_dir: Path, key: str) -> Path:
 
 
 def make_problem(fixture: str, kappa: float) -> Problem:
+    """A DELTA fixture, or an instance of a generated suite by its fixture name."""
+    inst = copp_spline.parse_fixture(fixture)
+    if inst is not None:
+        path, limits = copp_spline.instance(*inst)
+        return Problem.make(Kinematic(copp_spline.JOINTS), path, kappa=kappa, **limits)
     return Problem.make(get_robot("delta"), get_fixture(fixture), kappa=kappa)
 
 
@@ -115,8 +121,8 @@ def _check_row(row: dict) -> str | None:
 
 
 FLOAT_COLUMNS = ["claimed_cost", "cost", "reference_cost", "gap", "travel_time", "max_torque_ratio",
-                 "max_velocity_ratio", "repair_scale", "compute_s", "setup_s"]
-INT_COLUMNS = ["repeats", "ref_joint", "criterion_joint", "best_joint"]
+                 "max_velocity_ratio", "max_accel_ratio", "repair_scale", "compute_s", "setup_s"]
+INT_COLUMNS = ["repeats", "ref_joint", "criterion_joint", "best_joint", "instance", "seed"]
 RESULTS = Table(COLUMNS, task_key, _check_row)
 
 
@@ -194,7 +200,11 @@ def lock_hash() -> str | None:
 
 
 def references(cfg: Config, cache_dir: Path, quiet: bool = False) -> dict:
+    """The reference optimum per (fixture, kappa); none for a suite, whose gaps are to the best
+    verified answer per instance (bench.suite_report)."""
     refs = {}
+    if cfg.suite:
+        return refs
     for fx in cfg.fixtures:
         for kappa in cfg.kappas:
             if not quiet:

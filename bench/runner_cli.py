@@ -12,6 +12,7 @@ from bench.config import load_config
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_CONFIG = ROOT / "bench" / "default.toml"
 BASELINE_CONFIG = ROOT / "bench" / "baseline.toml"
+SUITE_CONFIGS = {"copp-spline": ROOT / "bench" / "copp_spline.toml"}
 
 
 def _csv_list(text, conv=str, option=""):
@@ -26,7 +27,7 @@ def _csv_list(text, conv=str, option=""):
 
 def add_commands(sub) -> None:
     r = sub.add_parser("run", help="run a sweep, write results/<run-id>/ and reports/<run-id>/")
-    r.add_argument("--config", default=str(DEFAULT_CONFIG))
+    r.add_argument("--config", help="sweep TOML (default bench/default.toml)")
     r.add_argument("--fixtures")
     r.add_argument("--solvers")
     r.add_argument("--grids", help="keep only these grid sizes (N, or Np for a DP), comma separated")
@@ -39,6 +40,11 @@ def add_commands(sub) -> None:
     r.add_argument("--executor", choices=["local", "dask"], default="local",
                    help="local child processes (default) or a dask.distributed cluster")
     r.add_argument("--scheduler", help="dask scheduler address (default: a local cluster)")
+    r.add_argument("--suite", choices=["copp-spline"],
+                   help="a generated benchmark in place of the fixtures (default config "
+                        "bench/copp_spline.toml)")
+    r.add_argument("--instances", type=int, help="suite instances (default 100)")
+    r.add_argument("--seed", type=int, help="suite seed (default 0)")
     r.add_argument("--quiet", action="store_true")
 
     p = sub.add_parser("report", help="rebuild report.md and plots from a results directory")
@@ -105,8 +111,10 @@ def cmd_run(args) -> int:
                  "solvers": _csv_list(args.solvers, option="--solvers"),
                  "grids": _csv_list(args.grids, int, "--grids"),
                  "kappas": _csv_list(args.kappas, float, "--kappas"),
-                 "repeat": args.repeat, "jobs": args.jobs, "timeout_s": args.timeout}
-    cfg = load_config(args.config, overrides)  # rejected here, before anything runs
+                 "repeat": args.repeat, "jobs": args.jobs, "timeout_s": args.timeout,
+                 "suite": args.suite, "instances": args.instances, "seed": args.seed}
+    config = args.config or (SUITE_CONFIGS[args.suite] if args.suite else DEFAULT_CONFIG)
+    cfg = load_config(config, overrides)  # rejected here, before anything runs
     results = ROOT / "results"
     latest = results / "latest"
     if args.out:

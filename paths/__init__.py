@@ -14,23 +14,31 @@ class PathError(ValueError):
     """Bad path input: the message names the fixture or file and the offending point."""
 
 
+def _point(p: np.ndarray, space: str) -> str:
+    return "(" + ", ".join(f"{v:.4f}" for v in p) + (") m" if space == "cartesian" else ") rad")
+
+
 def check_reachable(path: Path, robot: Robot, n: int = 1001) -> None:
     """Raise PathError naming the first unreachable point (CSV row, or s value) of `path`."""
+    space = getattr(path, "space", "cartesian")
+    if space != robot.space:
+        raise PathError(f"{getattr(path, 'source', None) or path.name}: a {space}-space path, but "
+                        f"{robot.name} takes {robot.space}-space paths")
     lines = getattr(path, "source_lines", None)
     if lines is not None:  # user file: check each given row first, naming its line
         try:
-            robot.inverse_kinematics(path.points)
+            with np.errstate(all="ignore"):
+                robot.inverse_kinematics(path.points)
         except UnreachableError as e:
-            x, y, z = e.point
-            raise PathError(f"{path.source}: line {lines[e.index]}: point ({x:.4f}, {y:.4f}, "
-                            f"{z:.4f}) m is unreachable for {robot.name}") from None
+            raise PathError(f"{path.source}: line {lines[e.index]}: point {_point(e.point, space)} "
+                            f"is unreachable for {robot.name}") from None
     s = np.linspace(0, 1, n)
     try:
-        robot.inverse_kinematics(path(s))
+        with np.errstate(all="ignore"):
+            robot.inverse_kinematics(path(s))
     except UnreachableError as e:
-        x, y, z = e.point
         where = getattr(path, "source", None) or f"fixture {path.name!r}"
-        raise PathError(f"{where}: point at s = {s[e.index]:.4f}, ({x:.4f}, {y:.4f}, {z:.4f}) m, "
+        raise PathError(f"{where}: point at s = {s[e.index]:.4f}, {_point(e.point, space)}, "
                         f"is unreachable for {robot.name}") from None
 
 
@@ -44,9 +52,8 @@ def check_singularities(path: Path, robot: Robot, n: int = 1001) -> None:
         bad = np.flatnonzero(~(values >= floor))
         if bad.size:
             i = bad[0]
-            x, y, z = p[i]
             where = getattr(path, "source", None) or f"fixture {path.name!r}"
-            raise PathError(f"{where}: point at s = {s[i]:.4f}, ({x:.4f}, {y:.4f}, {z:.4f}) m, is "
+            raise PathError(f"{where}: point at s = {s[i]:.4f}, {_point(p[i], path.space)}, is "
                             f"near a singularity of {robot.name}: {measure} = {values[i]:.4g} < "
                             f"{floor:g} (--allow-near-singular accepts it)")
 

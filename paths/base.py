@@ -9,12 +9,15 @@ import numpy as np
 
 class Path(ABC):
     name: str = "path"
+    # "cartesian": p(s) is the plate position (N, 3), through the robot's inverse kinematics;
+    # "joint": p(s) is q(s) itself (N, n), for a robot that takes joint-space paths
+    space: str = "cartesian"
     # interior s values where p'' jumps (C1 joins); solvers put grid nodes there
     breakpoints: tuple[float, ...] = ()
 
     @abstractmethod
     def evaluate(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """p(s), p'(s), p''(s), each (N, 3), for s (N,) in [0, 1]."""
+        """p(s), p'(s), p''(s), each (N, 3) -- or (N, n) in joint space -- for s (N,) in [0, 1]."""
 
     def __call__(self, s) -> np.ndarray:
         return self.evaluate(np.atleast_1d(np.asarray(s, float)))[0]

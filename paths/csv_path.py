@@ -1,4 +1,8 @@
-"""User paths from CSV: header x,y,z (metres), optionally s; a C^2 cubic spline through the rows."""
+"""User paths from CSV: a C^2 cubic spline through the rows.
+
+Header x,y,z (metres) for a Cartesian path, or q1,...,qn (rad) for a joint-space one; either may
+add an s column (the parameter of each row; chord length when absent).
+"""
 
 from __future__ import annotations
 
@@ -20,9 +24,12 @@ class PathFileError(InputFileError):
 
 
 class SplinePath(Path):
-    """Natural cubic spline through points, parameter normalised to [0, 1]."""
+    """Natural cubic spline through points (Cartesian, or joint vectors with space="joint"),
+    parameter normalised to [0, 1]."""
 
-    def __init__(self, name: str, points: np.ndarray, s: np.ndarray | None = None):
+    def __init__(self, name: str, points: np.ndarray, s: np.ndarray | None = None,
+                 space: str = "cartesian"):
+        self.space = space
         points = np.asarray(points, float)
         if s is None:
             chord = np.linalg.norm(np.diff(points, axis=0), axis=1)
@@ -46,14 +53,28 @@ def read_path_csv(filename: str | FilePath) -> SplinePath:
         raise PathFileError(str(e)) from None
     rows = list(csv.reader(text.splitlines()))
     if not rows:
-        raise PathFileError(f"{filename}: line 1: empty file, expected a header x,y,z[,s]")
+        raise PathFileError(f"{filename}: line 1: empty file, expected a header x,y,z[,s] or q1,...,qn[,s]")
     header = [h.strip().lower() for h in rows[0]]
-    missing = [c for c in ("x", "y", "z") if c not in header]
-    if missing:
-        raise PathFileError(
-            f"{filename}: line 1: header {','.join(rows[0])!r} lacks column(s) {', '.join(missing)}"
-            " (expected x,y,z and optionally s)")
-    cols = ["x", "y", "z"] + (["s"] if "s" in header else [])
+    joint = [h for h in header if h.startswith("q")]
+    if joint and not {"x", "y", "z"} & set(header):
+        n = len(joint)
+        names = [f"q{i}" for i in range(1, n + 1)]
+        if sorted(joint, key=lambda h: (len(h), h)) != names:
+            raise PathFileError(f"{filename}: line 1: joint columns {','.join(joint)} must be "
+                                f"q1..q{n}, each once")
+        space, unit = "joint", "rad"
+    else:
+        names, space, unit = ["x", "y", "z"], "cartesian", "m"
+        missing = [c for c in names if c not in header]
+        if missing:
+            raise PathFileError(
+                f"{filename}: line 1: header {','.join(rows[0])!r} lacks column(s) {', '.join(missing)}"
+                " (expected x,y,z or q1,...,qn, and optionally s)")
+    unknown = [h for h in header if h not in names and h != "s"]
+    if unknown or len(set(header)) != len(header):
+        raise PathFileError(f"{filename}: line 1: unexpected or repeated column(s) "
+                            f"{', '.join(unknown) or 'in ' + ','.join(rows[0])}")
+    cols = names + (["s"] if "s" in header else [])
     idx = [header.index(c) for c in cols]
     data, lines = [], []
     for lineno, row in enumerate(rows[1:], start=2):
@@ -71,36 +92,39 @@ def read_path_csv(filename: str | FilePath) -> SplinePath:
             if not math.isfinite(v):
                 raise PathFileError(f"{filename}: line {lineno}: column {c} is {row[i].strip()}")
             if c != "s" and abs(v) > MAX_COORD:
-                raise PathFileError(f"{filename}: line {lineno}: column {c} = {row[i].strip()} m "
-                                    f"is out of range (|{c}| <= {MAX_COORD:g} m)")
+                raise PathFileError(f"{filename}: line {lineno}: column {c} = {row[i].strip()} {unit} "
+                                    f"is out of range (|{c}| <= {MAX_COORD:g} {unit})")
             vals.append(v)
         data.append(vals)
         lines.append(lineno)
     if len(data) < 4:
         raise PathFileError(f"{filename}: {len(data)} data row(s); a path needs at least 4")
     arr = np.array(data)
-    pts = arr[:, :3]
+    pts = arr[:, : len(names)]
     for k in range(1, len(pts)):
         if np.allclose(pts[k], pts[k - 1], rtol=0, atol=1e-12):
             raise PathFileError(
                 f"{filename}: line {lines[k]}: point repeats the previous row (line {lines[k - 1]})")
     s = None
     if "s" in cols:
-        s = arr[:, 3]
+        s = arr[:, -1]
         if not math.isfinite(s[-1] - s[0]):
             raise PathFileError(f"{filename}: column s spans more than a float can hold")
         for k in range(1, len(s)):
             if not s[k] > s[k - 1]:
                 raise PathFileError(f"{filename}: line {lines[k]}: s must increase strictly")
-    path = SplinePath(filename.stem, pts, s)
+    path = SplinePath(filename.stem, pts, s, space=space)
     path.source_lines = lines
     path.source = str(filename)
     return path
 
 
-def write_path_csv(filename, points: np.ndarray, s: np.ndarray | None = None) -> None:
+def write_path_csv(filename, points: np.ndarray, s: np.ndarray | None = None,
+                   space: str = "cartesian") -> None:
+    points = np.asarray(points)
+    names = ["x", "y", "z"] if space == "cartesian" else [f"q{i + 1}" for i in range(points.shape[1])]
     with open(filename, "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["x", "y", "z"] + (["s"] if s is not None else []))
+        w.writerow(names + (["s"] if s is not None else []))
         for i, p in enumerate(np.asarray(points)):
             w.writerow([f"{v:.12f}" for v in p] + ([f"{s[i]:.12f}"] if s is not None else []))

@@ -2,16 +2,19 @@
 
 from robots.base import PathDynamics, Robot, UnreachableError
 from robots.delta import Delta, DeltaParams
+from robots.kinematic import Kinematic
 
-ROBOTS = {"delta": Delta}
+ROBOTS = {"delta": Delta, "kinematic": Kinematic}
 
 
-def get_robot(name: str = "delta") -> Robot:
+def get_robot(name: str = "delta", n_joints: int | None = None) -> Robot:
+    """A robot by name; `n_joints` sizes the kinematic one (default 7)."""
     try:
-        return ROBOTS[name]()
+        cls = ROBOTS[name]
     except KeyError:
         raise ValueError(f"unknown robot {name!r}; valid: {', '.join(ROBOTS)}") from None
+    return cls(n_joints) if (cls is Kinematic and n_joints is not None) else cls()
 
 
-__all__ = ["ROBOTS", "Delta", "DeltaParams", "PathDynamics", "Robot", "UnreachableError",
+__all__ = ["ROBOTS", "Delta", "DeltaParams", "Kinematic", "PathDynamics", "Robot", "UnreachableError",
            "get_robot"]

@@ -49,17 +49,20 @@ class PathDynamics:
 class Robot(ABC):
     name: str
     n_joints: int
-    default_tau_max: float
+    default_tau_max: float | None
     default_vmax: float
+    space: str = "cartesian"  # the paths it takes: "cartesian" (plate positions) or "joint" (q)
+    has_dynamics: bool = True  # False: m, c, g are zero and no torque limit or energy applies
 
     @abstractmethod
     def inverse_kinematics(self, p: np.ndarray) -> np.ndarray:
-        """Joint angles (N, n) for Cartesian points p (N, 3); raises UnreachableError."""
+        """Joint angles (N, n) for path points p (N, 3 Cartesian, or N, n for a joint-space robot);
+        raises UnreachableError."""
 
     @abstractmethod
     def path_dynamics(self, p: np.ndarray, dp: np.ndarray, ddp: np.ndarray,
                       s: np.ndarray | None = None) -> PathDynamics:
-        """m, c, g and q, q', q'' from the path's p(s), p'(s), p''(s), each (N, 3)."""
+        """m, c, g and q, q', q'' from the path's p(s), p'(s), p''(s), each (N, 3) or (N, n)."""
 
     def singularity_margins(self, p: np.ndarray) -> dict[str, tuple[np.ndarray, float]]:
         """{measure name: (its values at the points p (N, 3), the smallest value allowed)}.

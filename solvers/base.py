@@ -24,8 +24,9 @@ from robots.base import PathDynamics
 class Supports:
     mixed_cost: bool = True  # kappa < 1
     final_time: bool = False  # a deadline tf
-    velocity_limits: bool = True
-    torque_limits: bool = True
+    velocity_limits: bool = True  # v_lo <= q' s' <= v_hi
+    torque_limits: bool = True  # rows lo <= m s'' + c s'^2 + g <= hi
+    accel_limits: bool = True  # rows lo <= q' s'' + q'' s'^2 <= hi
 
 
 class Solver(ABC):
@@ -62,6 +63,10 @@ class Solver(ABC):
     def unsupported_reason(self, problem: Problem) -> str | None:
         if problem.kappa < 1 and not self.supports.mixed_cost:
             return f"{self.name} is time-optimal only (kappa = 1)"
+        if problem.kappa < 1 and not problem.has_dynamics:
+            return "kappa < 1 needs torques: this problem has no dynamics (kinematic limits only)"
+        if problem.a_hi is not None and not self.supports.accel_limits:
+            return f"{self.name} does not take joint acceleration limits"
         if problem.tf is not None and not self.supports.final_time:
             return f"{self.name} does not take a final time"
         return None

@@ -1,9 +1,9 @@
 """copp-py 0.2.3 (Rust core, Clarabel): the fastest open peer, as two adapters.
 
 copp's naming is swapped against ours: its `a` is s'^2 and its `b` is s'', so a raw second-order
-row acc_a * a + acc_b * b <= acc_max takes c(s) first and m(s) second.  Torque rows are scaled by
-tau_max (|tau / tau_max| <= 1) as in the suite's own SOCP.  COPP checks each interval's constant s''
-at both of its end stations, like the suite's SOCP and DPs.
+row acc_a * a + acc_b * b <= acc_max takes b(s) first and a(s) second.  Every limit row (torques,
+joint accelerations: `Problem.limit_rows`) is scaled to |row / h| <= 1 as in the suite's own
+SOCP.  COPP checks each interval's constant s'' at both of its end stations, like the suite's SOCP and DPs.
 
 COPP2-SOCP's ThermalEnergy objective asks the robot's inverse dynamics at each station for four
 (q, dq, ddq) combinations on the path's tangent structure.  The callback answers from the path
@@ -28,12 +28,14 @@ def _robot(problem: Problem, dyn: PathDynamics, callback=None):
         if callback is not None else copp.Robot(problem.robot.n_joints, capacity=n)
     robot.append_s(dyn.s)
     robot.set_q(dyn.q, dyn.dq, dyn.ddq, 0)
-    robot.add_velocity_limits(np.tile(problem.vmax, (n, 1)), np.tile(-problem.vmax, (n, 1)),
+    robot.add_velocity_limits(np.tile(problem.v_hi, (n, 1)), np.tile(problem.v_lo, (n, 1)),
                               start_idx_s=0, length=n)
-    tau = problem.tau_max
-    robot.constraints.add_constraint_2nd(dyn.c / tau, dyn.m / tau, 1 - dyn.g / tau, 0)
-    robot.constraints.add_constraint_2nd(dyn.c / tau, dyn.m / tau, -1 - dyn.g / tau, 0,
-                                         is_negative=True)
+    rows = problem.limit_rows(dyn)  # torques and joint accelerations, |a s'' + b s'^2 + c| <= h
+    if len(rows.h):
+        h = rows.h
+        a, b, c = (np.ascontiguousarray(x / h) for x in (rows.a, rows.b, rows.c))
+        robot.constraints.add_constraint_2nd(b, a, 1 - c, 0)
+        robot.constraints.add_constraint_2nd(b, a, -1 - c, 0, is_negative=True)
     return robot
 
 

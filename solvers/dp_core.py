@@ -17,7 +17,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from bench.problem import Problem
+from bench.problem import LimitRows, Problem
 from robots.base import PathDynamics
 
 
@@ -44,15 +44,16 @@ def _windows(m, c, g, tau, b):  # pragma: no cover -- compiled
     return lo, hi
 
 
-def accel_windows(dyn: PathDynamics, b: np.ndarray, tau: np.ndarray, joints: np.ndarray):
-    """Intervals [lo, hi] (each (N+1, Nv)) of path accelerations with |m a + c b + g| <= tau.
+def accel_windows(rows: LimitRows, b: np.ndarray, sel: np.ndarray):
+    """Intervals [lo, hi] (each (N+1, Nv)) of path accelerations with |a s'' + b_row s'^2 + c| <= h
+    for the limit rows `sel`.
 
-    b: squared speeds (N+1, Nv).  A joint whose m_i is zero constrains b alone (hi = -inf marks a
-    speed that breaks it whatever a is).
+    b: squared speeds (N+1, Nv).  A row whose a is zero constrains b alone (hi = -inf marks a
+    speed that breaks it whatever s'' is).
     """
     pick = np.ascontiguousarray
-    return _windows(pick(dyn.m[:, joints]), pick(dyn.c[:, joints]), pick(dyn.g[:, joints]),
-                    pick(tau[joints], dtype=float), pick(b, dtype=float))
+    return _windows(pick(rows.a[:, sel]), pick(rows.b[:, sel]), pick(rows.c[:, sel]),
+                    pick(rows.h[sel], dtype=float), pick(b, dtype=float))
 
 
 def u2_coeffs(dyn: PathDynamics, b: np.ndarray, inv_tau: np.ndarray):
@@ -107,16 +108,18 @@ def bellman(problem: Problem, dyn: PathDynamics, levels: np.ndarray, valid: np.n
     """Backward DP; returns (cost, node speeds sd (N+1,)) or (inf, None).
 
     levels (N+1, Nv) candidate speeds, valid (N+1, Nv) mask (velocity limits already applied),
-    D, alpha, beta (N,) the segment-time coefficients, loop_joints the joints checked per step.
+    D, alpha, beta (N,) the segment-time coefficients, loop_joints the joints whose limit rows
+    (torque, acceleration) are checked per step.
     """
     levels = np.ascontiguousarray(levels, dtype=float)
     if np.any(np.diff(levels, axis=1) < 0):
         raise ValueError("speed levels must ascend at every node")  # the sweep's early exit
     b = levels**2
+    rows = problem.limit_rows(dyn)
+    sel = np.flatnonzero(np.isin(np.asarray(rows.joint, dtype=int), loop_joints))
     # segment starts see the node dynamics, segment ends their left limits (== at C2 paths)
-    lo, hi = accel_windows(dyn, b, problem.tau_max, loop_joints)
-    lo_e, hi_e = (lo, hi) if dyn.left is None else accel_windows(dyn.end, b, problem.tau_max,
-                                                                  loop_joints)
+    lo, hi = accel_windows(rows, b, sel)
+    lo_e, hi_e = (lo, hi) if rows.left is None else accel_windows(rows.end, b, sel)
     if problem.kappa < 1:
         cs = u2_coeffs(dyn, b, 1.0 / problem.tau_max)
         ce = cs if dyn.left is None else u2_coeffs(dyn.end, b, 1.0 / problem.tau_max)
@@ -135,17 +138,20 @@ def bellman(problem: Problem, dyn: PathDynamics, levels: np.ndarray, valid: np.n
 
 
 def check_profile(problem: Problem, dyn: PathDynamics, sd: np.ndarray):
-    """The DP's own node check of a finished profile (Singh's Step 17): ratios per joint.
+    """The DP's own node check of a finished profile (Singh's Step 17): ratios per limit row and
+    per joint velocity.
 
-    Returns torque ratios (N, n) (worst of each segment's two ends) and velocity ratios (N+1, n).
+    Returns the rows (LimitRows), their ratios |row| / h (N, r) (worst of each segment's two ends),
+    and velocity ratios (N+1, n).
     """
+    rows = problem.limit_rows(dyn)
     b = sd**2
     a = np.diff(b) / (2 * np.diff(dyn.s))
-    t0 = dyn.m[:-1] * a[:, None] + dyn.c[:-1] * b[:-1, None] + dyn.g[:-1]
-    e = dyn.end
-    t1 = e.m[1:] * a[:, None] + e.c[1:] * b[1:, None] + e.g[1:]
-    tr = np.maximum(np.abs(t0), np.abs(t1)) / problem.tau_max
-    return tr, np.abs(dyn.dq * sd[:, None]) / problem.vmax
+    t0 = rows.a[:-1] * a[:, None] + rows.b[:-1] * b[:-1, None] + rows.c[:-1]
+    e = rows.end
+    t1 = e.a[1:] * a[:, None] + e.b[1:] * b[1:, None] + e.c[1:]
+    tr = np.maximum(np.abs(t0), np.abs(t1)) / rows.h
+    return rows, tr, problem.velocity_ratio(dyn.dq * sd[:, None])
 
 
 def warm_up() -> None:

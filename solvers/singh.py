@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from bench.problem import Problem, Solution
+from bench.problem import Problem, Solution, velocity_bound
 from robots.base import PathDynamics
 from solvers.base import Solver, Supports
 from solvers.dp_core import bellman, check_profile
@@ -61,7 +61,10 @@ def singh_dp(problem: Problem, dyn: PathDynamics, ref: int, nv: int, all_joints:
     gain = np.abs(dq_ref)
     floored = gain < turn_floor * gain.max()
     gain = np.where(floored, turn_floor * gain.max(), gain)
-    qd_levels = np.linspace(0.0, problem.vmax[ref], nv)
+    # the levels span the joint's limit in the direction it moves (the larger one where it turns)
+    top = problem.v_hi[ref] if dq_ref.min() >= 0 else (-problem.v_lo[ref] if dq_ref.max() <= 0
+                                                       else problem.vmax[ref])
+    qd_levels = np.linspace(0.0, top, nv)
     with np.errstate(divide="ignore", invalid="ignore"):  # gain 0 only with turn_floor = 0
         levels = qd_levels[None, :] / gain[:, None]  # s' at each node and level
     finite = np.isfinite(levels)
@@ -69,6 +72,9 @@ def singh_dp(problem: Problem, dyn: PathDynamics, ref: int, nv: int, all_joints:
     valid = finite | (np.arange(nv) == 0)[None, :]
     if all_joints:  # the paper's modification: every joint's velocity limit in the loop
         valid &= levels <= problem.speed_limit(dyn)[:, None] * (1 + 1e-12)
+    elif problem.v_hi[ref] != -problem.v_lo[ref]:  # asymmetric: the levels span the larger side
+        own = velocity_bound(dyn.dq[:, [ref]], problem.v_lo[[ref]], problem.v_hi[[ref]])[:, 0]
+        valid &= levels <= own[:, None] * (1 + 1e-12)
     dqr = np.diff(dyn.q[:, ref])
     monotone = (np.sign(dq_ref[:-1]) == np.sign(dqr)) & (np.sign(dq_ref[1:]) == np.sign(dqr))
     monotone &= (np.abs(dqr) > 0) & ~floored[:-1] & ~floored[1:]
@@ -110,10 +116,10 @@ class SinghOriginal(_SinghBase):
         if sd is None:
             return Solution(self.name, "infeasible", message="no admissible path through the grid",
                             info=info)
-        tr, vr = check_profile(problem, dyn, sd)  # Step 17: the other joints, at the end
-        worst_t, worst_v = tr.max(axis=0), vr.max(axis=0)
-        broken = [f"joint {i + 1} torque x{worst_t[i]:.3f} at segment {int(tr[:, i].argmax())}"
-                  for i in range(n) if worst_t[i] > 1 + 1e-9]
+        rows, tr, vr = check_profile(problem, dyn, sd)  # Step 17: the other joints, at the end
+        worst_t, worst_v = tr.max(axis=0, initial=0.0), vr.max(axis=0)
+        broken = [f"joint {rows.joint[i] + 1} {rows.kind[i]} x{worst_t[i]:.3f} at segment "
+                  f"{int(tr[:, i].argmax())}" for i in range(tr.shape[1]) if worst_t[i] > 1 + 1e-9]
         broken += [f"joint {i + 1} velocity x{worst_v[i]:.3f} at node {int(vr[:, i].argmax())}"
                    for i in range(n) if worst_v[i] > 1 + 1e-9]
         if broken:

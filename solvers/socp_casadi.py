@@ -17,7 +17,7 @@ import numpy as np
 from bench.problem import Problem, Solution
 from robots.base import PathDynamics
 from solvers.base import Solver, Supports
-from solvers.socp_common import b_upper, cost_from_b, speed_guess, torque_rows
+from solvers.socp_common import b_upper, cost_from_b, limit_rows, speed_guess, torque_rows
 
 
 class SocpCasadi(Solver):
@@ -31,7 +31,6 @@ class SocpCasadi(Solver):
     def _solve(self, problem: Problem, dyn: PathDynamics, grid) -> Solution:
         N = len(dyn.s) - 1
         ds = np.diff(dyn.s)
-        Ms, Cs, Gs, Me, Ce, Ge = torque_rows(problem, dyn)
         ub = b_upper(problem, dyn)
         scale = float(np.median(speed_guess(problem, dyn, ub)[1:-1]))
         opti = ca.Opti()
@@ -43,9 +42,15 @@ class SocpCasadi(Solver):
         w = 2 * ds  # time in units of 1 / sqrt(scale): every term O(1)
         T = ca.sum1(w / sig)
         obj = problem.kappa * T
-        us = ca.repmat(a, 1, Ms.shape[1]) * Ms + ca.repmat(b[:-1], 1, Ms.shape[1]) * Cs + Gs
-        ue = ca.repmat(a, 1, Me.shape[1]) * Me + ca.repmat(b[1:], 1, Me.shape[1]) * Ce + Ge
+
+        def rows(Ms, Cs, Gs, Me, Ce, Ge):  # the rows at each segment's start and end
+            r = Ms.shape[1]
+            return (ca.repmat(a, 1, r) * Ms + ca.repmat(b[:-1], 1, r) * Cs + Gs,
+                    ca.repmat(a, 1, r) * Me + ca.repmat(b[1:], 1, r) * Ce + Ge)
+
+        ws, we = rows(*limit_rows(problem, dyn))  # every limit, scaled to |w| <= 1
         if problem.kappa < 1:
+            us, ue = rows(*torque_rows(problem, dyn))  # the energy's u = tau / tau_max
             u2 = 0.5 * (ca.sum2(us**2) + ca.sum2(ue**2))
             obj = obj + (1 - problem.kappa) * ca.sum1(w * u2 / sig)
         opti.minimize(obj)
@@ -54,8 +59,9 @@ class SocpCasadi(Solver):
         opti.subject_to(c[0] == 0)
         opti.subject_to(c[N] == 0)
         opti.subject_to(c**2 <= bt)
-        opti.subject_to(opti.bounded(-1, ca.vec(us), 1))
-        opti.subject_to(opti.bounded(-1, ca.vec(ue), 1))
+        if ws.numel():
+            opti.subject_to(opti.bounded(-1, ca.vec(ws), 1))
+            opti.subject_to(opti.bounded(-1, ca.vec(we), 1))
         if problem.tf is not None:
             opti.subject_to(T / (problem.tf * np.sqrt(scale)) <= 1)
         # start inside: a slow, feasible-looking profile, 10 % of the velocity-limit curve

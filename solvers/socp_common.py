@@ -57,11 +57,22 @@ CLARABEL_SETTINGS = {
 
 
 def torque_rows(problem: Problem, dyn: PathDynamics):
-    """Scaled rows: u_start = Ms a + Cs b_k + Gs, u_end = Me a + Ce b_k+1 + Ge, each (N, n)."""
+    """The energy's scaled torques: u_start = Ms a + Cs b_k + Gs, u_end = Me a + Ce b_k+1 + Ge,
+    each (N, n), u = tau / tau_max."""
     inv = 1.0 / problem.tau_max
     e = dyn.end
     return (dyn.m[:-1] * inv, dyn.c[:-1] * inv, dyn.g[:-1] * inv,
             e.m[1:] * inv, e.c[1:] * inv, e.g[1:] * inv)
+
+
+def limit_rows(problem: Problem, dyn: PathDynamics):
+    """Every limit row scaled to |w| <= 1 (w = row / h), in the layout of `torque_rows`, (N, r)
+    each.  With symmetric torque limits alone these are the energy's torques themselves."""
+    rows = problem.limit_rows(dyn)
+    inv = 1.0 / rows.h
+    e = rows.end
+    return (rows.a[:-1] * inv, rows.b[:-1] * inv, rows.c[:-1] * inv,
+            e.a[1:] * inv, e.b[1:] * inv, e.c[1:] * inv)
 
 
 def b_upper(problem: Problem, dyn: PathDynamics) -> np.ndarray:
@@ -76,16 +87,18 @@ def speed_guess(problem: Problem, dyn: PathDynamics, ub: np.ndarray) -> np.ndarr
     """A rough b(s) known before solving, for scaling only: the lower of the velocity-limit curve,
     the speed the torque limits allow at zero path acceleration (|c b + g| <= tau_max), and the
     ramps 2 a s, 2 a (1 - s) that the torque limits allow leaving and reaching rest."""
-    tau = problem.tau_max
+    rows = problem.limit_rows(dyn)
+    tau = rows.h
 
-    def bound(coef, g):  # the largest x >= 0 with |coef x + g| <= tau for every joint
+    def bound(coef, g):  # the largest x >= 0 with |coef x + g| <= h for every row
         with np.errstate(divide="ignore", invalid="ignore"):
             x = (tau - np.abs(g)) / np.abs(coef)
-        return np.where((coef != 0) & (x > 0), x, np.inf).min(axis=-1)
+        return np.where((coef != 0) & (x > 0), x, np.inf).min(axis=-1, initial=np.inf)
 
     s = dyn.s
-    ramp = 2 * np.minimum(bound(dyn.m[0], dyn.g[0]) * s, bound(dyn.m[-1], dyn.g[-1]) * (1 - s))
-    guess = np.minimum(np.minimum(ub, bound(dyn.c, dyn.g)), ramp)
+    with np.errstate(invalid="ignore"):  # inf * 0 at an end where no row holds s'' (q' = 0)
+        ramp = 2 * np.fmin(bound(rows.a[0], rows.c[0]) * s, bound(rows.a[-1], rows.c[-1]) * (1 - s))
+    guess = np.fmin(np.minimum(ub, bound(rows.b, rows.c)), ramp)
     inner = guess[1:-1]
     fallback = np.median(inner[np.isfinite(inner) & (inner > 0)]) if np.any(
         np.isfinite(inner) & (inner > 0)) else 1.0
@@ -130,6 +143,8 @@ def cost_scale(problem: Problem, dyn: PathDynamics, B: float) -> float:
     slow, energy-optimal motion pays), or where gravity is absent the sum at the typical speed.
     Clarabel stops on an *absolute* or relative gap, so an objective of 1e-3 (kappa = 0) was
     otherwise solved to 1e-4 relative."""
+    if problem.kappa == 1:
+        return 1.0
     E0 = float(((dyn.g / problem.tau_max) ** 2).sum(1).mean())
     if not E0 > 0:
         E0 = float(((dyn.c * B / problem.tau_max) ** 2).sum(1).mean()) or 1.0
@@ -166,25 +181,36 @@ def build_conic(problem: Problem, dyn: PathDynamics, deadline: str = "le",
     k = np.arange(N)
     inner_start, inner_end = k >= 1, k + 1 <= N - 1  # segment k starts / ends at an interior node
 
-    # torques u = U x + u0, rows (segment k, end e in {start, end}, joint i): (N, 2, n) flattened
-    Ms, Cs, Gs, Me, Ce, Ge = torque_rows(problem, dyn)
-    alpha = np.stack([Ms, Me], 1) * (B / (2 * ds))[:, None, None]  # times (bt_k+1 - bt_k)
-    beta = np.stack([Cs, Ce], 1) * B  # times bt_k (start) or bt_k+1 (end)
-    u0 = np.stack([Gs, Ge], 1).ravel()
-    row = np.arange(N * 2 * n).reshape(N, 2, n)
-    ent = []
-    for kk, sign in ((k, -1.0), (k + 1, 1.0)):  # the two nodes of each segment carry alpha
-        inner = (kk >= 1) & (kk <= N - 1)
-        ent.append((row[inner].ravel(), np.repeat(col_bt(kk[inner]), 2 * n),
-                    sign * alpha[inner].ravel()))
-    ent.append((row[inner_start, 0].ravel(), np.repeat(col_bt(k[inner_start]), n),
-                beta[inner_start, 0].ravel()))
-    ent.append((row[inner_end, 1].ravel(), np.repeat(col_bt(k[inner_end] + 1), n),
-                beta[inner_end, 1].ravel()))
-    U = _rows(ent, (N * 2 * n, nx))
+    def affine(Ms, Cs, Gs, Me, Ce, Ge):
+        """Rows w = W x + w0 (segment k, end e in {start, end}, row i): (N, 2, r) flattened."""
+        r = Ms.shape[1]
+        alpha = np.stack([Ms, Me], 1) * (B / (2 * ds))[:, None, None]  # times (bt_k+1 - bt_k)
+        beta = np.stack([Cs, Ce], 1) * B  # times bt_k (start) or bt_k+1 (end)
+        w0 = np.stack([Gs, Ge], 1).ravel()
+        row = np.arange(N * 2 * r).reshape(N, 2, r)
+        ent = [(np.zeros(0, int), np.zeros(0, int), np.zeros(0))]
+        for kk, sign in ((k, -1.0), (k + 1, 1.0)):  # the two nodes of each segment carry alpha
+            inner = (kk >= 1) & (kk <= N - 1)
+            ent.append((row[inner].ravel(), np.repeat(col_bt(kk[inner]), 2 * r),
+                        sign * alpha[inner].ravel()))
+        ent.append((row[inner_start, 0].ravel(), np.repeat(col_bt(k[inner_start]), r),
+                    beta[inner_start, 0].ravel()))
+        ent.append((row[inner_end, 1].ravel(), np.repeat(col_bt(k[inner_end] + 1), r),
+                    beta[inner_end, 1].ravel()))
+        return _rows(ent, (N * 2 * r, nx)), w0
 
-    # nonnegative block: -1 <= u <= 1, bt <= ub / B where finite, c >= 0, deadline
-    nn_A, nn_b = [U, -U], [1.0 - u0, 1.0 + u0]
+    # the limit rows, scaled to -1 <= w <= 1; with symmetric torque limits alone the energy's
+    # torques u are the same rows, built once
+    limits = limit_rows(problem, dyn)
+    W, w0 = affine(*limits)
+    if kappa < 1:
+        energy = torque_rows(problem, dyn)
+        same = all(x.shape == y.shape and np.array_equal(x, y) for x, y in zip(limits, energy,
+                                                                               strict=True))
+        U, u0 = (W, w0) if same else affine(*energy)
+
+    # nonnegative block: -1 <= w <= 1, bt <= ub / B where finite, c >= 0, deadline
+    nn_A, nn_b = [W, -W], [1.0 - w0, 1.0 + w0]
     fin = np.flatnonzero(np.isfinite(ub[1:-1]))
     nn_A.append(sp.csr_matrix((np.ones(len(fin)), (np.arange(len(fin)), fin)), shape=(len(fin), nx)))
     nn_b.append(ub[1:-1][fin] / B)
@@ -234,7 +260,6 @@ def build_conic(problem: Problem, dyn: PathDynamics, deadline: str = "le",
     # sigma ~ 1 makes a thin cone whose residuals blew up near the optimum.
     J0 = J0 or cost_scale(problem, dyn, B)
     cols = 1 + (2 * n if kappa < 1 else 0)
-    Ur = U.tocoo()
     wscale = np.sqrt(2 * (1 - kappa) / J0)  # 2 * sqrt((1 - kappa) / (2 J0))
     vec_b = np.zeros((N, cols))
     vec_b[:, 0] = 2 * np.sqrt(kappa / J0)
@@ -244,6 +269,7 @@ def build_conic(problem: Problem, dyn: PathDynamics, deadline: str = "le",
     def torques_in(base):
         if kappa == 1:
             return []
+        Ur = U.tocoo()
         return [(base[Ur.row // (2 * n)] + 2 + Ur.row % (2 * n), Ur.col, -wscale * Ur.data)]
 
     rotated(col_f, torques_in, vec_b, cols + 2)

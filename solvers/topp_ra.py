@@ -43,21 +43,24 @@ class _ExactJointPath(AbstractGeometricPath):
         return np.array([0.0, 1.0])
 
 
-class _PathTorqueConstraint(tc.LinearConstraint):
-    """|m(s) s'' + c(s) s'^2 + g(s)| <= tau_max with the exact path dynamics at the gridpoints."""
+class _PathLimitConstraint(tc.LinearConstraint):
+    """Every limit row |a(s) s'' + b(s) s'^2 + c(s)| <= h (torques, joint accelerations) with the
+    exact path dynamics at the gridpoints: toppra's canonical linear form, F (a u + b x + c) <= g."""
 
     def __init__(self, problem: Problem, dyn: PathDynamics, discretization):
         super().__init__()
         self.problem, self.dyn = problem, dyn
-        n = problem.robot.n_joints
-        self.F = np.vstack([np.eye(n), -np.eye(n)])
-        self.h = np.concatenate([problem.tau_max, problem.tau_max])
+        h = problem.limit_rows(dyn).h
+        r = len(h)
+        self.F = np.vstack([np.eye(r), -np.eye(r)])
+        self.h = np.concatenate([h, h])
         self.identical = True
         self.set_discretization_type(discretization)
 
     def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
         d = path.dyn if np.array_equal(gridpoints, path.dyn.s) else self.problem.dynamics(gridpoints)
-        a, b, c = d.m, d.c, d.g
+        rows = self.problem.limit_rows(d)
+        a, b, c = rows.a, rows.b, rows.c
         if self.discretization_type == tc.DiscretizationType.Interpolation:
             return tc.canlinear_colloc_to_interpolate(a, b, c, self.F, self.h, None, None,
                                                       gridpoints, identical=True)
@@ -79,10 +82,12 @@ class ToppraSolver(Solver):
             raise ValueError(f"discretization must be one of {sorted(kinds)}")
         kind = kinds[discretization]
         path = _ExactJointPath(problem, dyn)
-        vel = tc.JointVelocityConstraint(np.stack([-problem.vmax, problem.vmax], axis=1))
+        vel = tc.JointVelocityConstraint(np.stack([problem.v_lo, problem.v_hi], axis=1))
         vel.set_discretization_type(kind)
-        torque = _PathTorqueConstraint(problem, dyn, kind)
-        algo = talgo.TOPPRA([vel, torque], path, gridpoints=dyn.s, solver_wrapper="seidel",
+        constraints = [vel]
+        if len(problem.limit_rows(dyn).h):
+            constraints.append(_PathLimitConstraint(problem, dyn, kind))
+        algo = talgo.TOPPRA(constraints, path, gridpoints=dyn.s, solver_wrapper="seidel",
                             parametrizer="ParametrizeConstAccel")
         sdd, sd, _ = algo.compute_parameterization(0.0, 0.0)
         if sd is None or np.any(~np.isfinite(sd)):

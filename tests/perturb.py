@@ -11,6 +11,10 @@ class PerturbedRobot:
         self.base, self.rel, self.seed = base, rel, seed
         self.name, self.n_joints = f"{base.name}~{rel:g}", base.n_joints
         self.default_tau_max, self.default_vmax = base.default_tau_max, base.default_vmax
+        self.space, self.has_dynamics = base.space, base.has_dynamics
+
+    def singularity_margins(self, p):
+        return self.base.singularity_margins(p)
 
     def inverse_kinematics(self, p):
         return self.base.inverse_kinematics(p)

@@ -1,0 +1,113 @@
+"""The report of a generated suite (copp-spline): per solver, success with its 95 % interval,
+travel times over the instances, compute times against copp-ra's, and the gap of every instance to
+the best verified answer of that instance -- beside the rows copp's README publishes.
+
+A row is *solved* when its status is `optimal` and the referee finds it feasible.  Tf is the
+referee's time of the profile as the solver gave it (what copp publishes); the verified Tf is
+after the referee's repair where the profile broke a limit between stations.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from bench.criterion import wilson  # noqa: E402
+from paths import copp_spline  # noqa: E402
+
+
+def _ms(x) -> str:
+    return "" if x is None or not math.isfinite(x) else f"{1000 * x:.3g}"
+
+
+def suite_table(df: pd.DataFrame) -> pd.DataFrame:
+    """One row per (solver, grid) with the suite's statistics."""
+    df = df.copy()
+    has = df.status.isin(["optimal", "inaccurate"]) & df.cost.notna()
+    best = df[has].groupby("instance").cost.min()
+    df["gap_best"] = df.cost / df.instance.map(best) - 1
+    ref_t = df[df.solver.eq("copp-ra") & has].groupby("grid_label").compute_s.median()
+    ref_t = float(ref_t.iloc[0]) if len(ref_t) else math.nan
+    out = []
+    for (solver, grid), g in df.groupby(["solver", "grid_label"], sort=False):
+        n = len(g)
+        solved = g.status.eq("optimal") & g.feasible.astype(bool)
+        opt = g[g.status.eq("optimal") & g.travel_time.notna()]
+        lo, hi = wilson(int(solved.sum()), n)
+        t = g.compute_s.dropna()
+        gaps = g.gap_best.dropna()
+        out.append({
+            "solver": solver, "grid": grid, "instances": n, "optimal": int(g.status.eq("optimal").sum()),
+            "solved": int(solved.sum()), "rate": solved.mean(), "rate_lo": lo, "rate_hi": hi,
+            "tf_mean": opt.travel_time.mean(), "tf_std": opt.travel_time.std(),
+            "tf_verified_mean": opt.cost.mean(),
+            "repair_median": opt.repair_scale.median(),
+            "t_median": t.median() if len(t) else math.nan,
+            "t_p90": t.quantile(0.9) if len(t) else math.nan,
+            "t_ratio": (t.median() / ref_t) if len(t) and ref_t > 0 else math.nan,
+            "gap_median": gaps.median() if len(gaps) else math.nan,
+            "gap_p90": gaps.quantile(0.9) if len(gaps) else math.nan,
+            "gap_max": gaps.max() if len(gaps) else math.nan,
+            "failures": "; ".join(sorted({f"{s}: {m[:60]}" for s, m in zip(
+                g.status, g.message.fillna(""), strict=True) if s != "optimal"}))[:200],
+        })
+    return pd.DataFrame(out), df
+
+
+def write_suite_report(df: pd.DataFrame, out: Path, title: str) -> Path:
+    table, df = suite_table(df)
+    seed = int(df.seed.dropna().iloc[0]) if df.seed.notna().any() else None
+    md = [f"# trajbench suite report: {title}", "",
+          f"Suite `{df.suite.dropna().iloc[0]}`, seed {seed}, {df.instance.nunique()} instances, "
+          "7 joints, kinematic limits only, 1001 stations.  *Solved* = status `optimal` and the "
+          "referee finds the profile feasible between stations as well (limits within 0.1 %).  "
+          "Tf is the referee's time of the profile as given; verified Tf is after its repair.  "
+          "Gap: to the best verified answer of the same instance.", "",
+          "| solver | grid | solved | 95 % CI | optimal | Tf mean ± std (s) | verified Tf (s) | "
+          "median repair | t median (ms) | t p90 (ms) | t / copp-ra | gap median | gap p90 | "
+          "gap max |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in table.itertuples():
+        md.append(f"| {r.solver} | {r.grid} | {r.solved}/{r.instances} ({r.rate:.0%}) | "
+                  f"{r.rate_lo:.0%}–{r.rate_hi:.0%} | {r.optimal} | {r.tf_mean:.4f} ± {r.tf_std:.4f} | "
+                  f"{r.tf_verified_mean:.4f} | {r.repair_median:.4f} | {_ms(r.t_median)} | "
+                  f"{_ms(r.t_p90)} | {r.t_ratio:.3g} | {r.gap_median:+.3%} | {r.gap_p90:+.3%} | "
+                  f"{r.gap_max:+.3%} |")
+    md += ["", "Published by copp's README (Intel Ultra 9 285K, 100 instances of copp's own "
+           "generator; compare travel times as distributions and compute times as a ratio):", "",
+           "| copp solver | as here | time (ms) | Tf (s) | time / TOPP2-RA |", "|---|---|---|---|---|"]
+    ra = copp_spline.PUBLISHED[0]["time_ms"]
+    for p in copp_spline.PUBLISHED:
+        sd = f" ± {p['time_ms_std']}" if p["time_ms_std"] else ""
+        tsd = f" ± {p['tf_std']}" if p["tf_std"] else ""
+        md.append(f"| {p['as']} | {p['solver']} | {p['time_ms']}{sd} | {p['tf_mean']}{tsd} | "
+                  f"{p['time_ms'] / ra:.3g} |")
+    bad = table[table.failures != ""]
+    if len(bad):
+        md += ["", "Not optimal (status: first words of the message):", ""]
+        md += [f"- {r.solver} {r.grid}: {r.failures}" for r in bad.itertuples()]
+    labels = [f"{r.solver}\n{r.grid}" for r in table.itertuples()]
+    groups = list(df.groupby(["solver", "grid_label"], sort=False))
+    for name, col, ylabel, log in (("suite_gaps.png", "gap_best", "gap to the best verified answer",
+                                    False),
+                                   ("suite_times.png", "compute_s", "compute time (s)", True)):
+        fig, ax = plt.subplots(figsize=(max(6, 1.1 * len(labels)), 4))
+        data = [g[col].dropna().to_numpy() for _, g in groups]
+        ax.boxplot([d if len(d) else np.array([np.nan]) for d in data], tick_labels=labels)
+        if log:
+            ax.set_yscale("log")
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(out / name, dpi=110)
+        plt.close(fig)
+        md += ["", f"![{ylabel}]({name})"]
+    f = out / "report.md"
+    f.write_text("\n".join(md) + "\n")
+    return f
