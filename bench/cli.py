@@ -6,6 +6,8 @@ import argparse
 import json
 import sys
 
+import numpy as np
+
 from bench.problem import Problem
 from paths import FIXTURES, PathError, load_path
 from robots import ROBOTS, get_robot
@@ -41,12 +43,32 @@ def _kappa(text: str) -> float:
     return v
 
 
+def _limits(sign: float):
+    """An argparse type: one number (every joint) or a comma-separated list (one per joint), each
+    finite and of the given sign (upper limits > 0, lower limits < 0)."""
+
+    def parse(text: str) -> list[float] | float:
+        try:
+            vals = [float(x) for x in text.split(",")]
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"expected a number or comma-separated numbers, got {text!r}") from None
+        if not all(np.isfinite(v) and v * sign > 0 for v in vals):
+            raise argparse.ArgumentTypeError(
+                f"must be finite and {'positive' if sign > 0 else 'negative'}, got {text!r}")
+        return vals[0] if len(vals) == 1 else vals
+
+    return parse
+
+
 def cmd_list(args) -> int:
     from solvers import REGISTRY
 
     print("robots:")
     for cls in ROBOTS.values():
-        print(f"  {cls().describe()}")
+        r = cls()
+        lim = f"default limits: tau {r.default_tau_max} Nm, " if r.has_dynamics else ""
+        print(f"  {r.describe()}; {lim}velocity {r.default_vmax} rad/s")
     print("fixtures:")
     for name, f in FIXTURES.items():
         print(f"  {name:8s} length {f().length() * 1000:.1f} mm")
@@ -62,11 +84,26 @@ def cmd_list(args) -> int:
 
 
 def build_problem(args) -> Problem:
-    robot = get_robot(args.robot)
+    if args.robot == "kinematic":  # sized by the path: one joint per q column
+        if args.path_csv is None:
+            raise ValueError("--robot kinematic takes a joint-space --path-csv (header q1,...,qn)")
+        path = load_path(csv=args.path_csv)
+        if path.space != "joint":
+            raise ValueError(f"{args.path_csv}: --robot kinematic needs a joint-space path "
+                             "(header q1,...,qn)")
+        robot = get_robot("kinematic", n_joints=path.points.shape[1])
+    else:
+        robot = get_robot(args.robot)
     path = load_path(fixture=args.fixture, csv=args.path_csv, robot=robot,
                      allow_near_singular=args.allow_near_singular)
+    n = robot.n_joints
+    for opt in ("tau_max", "tau_min", "vmax", "vmin", "amax", "amin"):
+        v = getattr(args, opt)
+        if isinstance(v, list) and len(v) != n:
+            raise ValueError(f"--{opt.replace('_', '-')}: {len(v)} values for {n} joints")
     return Problem.make(robot, path, tau_max=args.tau_max, vmax=args.vmax, kappa=args.kappa,
-                        tf=args.tf)
+                        tf=args.tf, tau_min=args.tau_min, vmin=args.vmin, amax=args.amax,
+                        amin=args.amin)
 
 
 def cmd_solve(args) -> int:
@@ -124,8 +161,14 @@ def main(argv=None) -> int:
     s.add_argument("--nv", type=_positive_int, default=None, help="DP velocity levels")
     s.add_argument("--kappa", type=_kappa, default=1.0)
     s.add_argument("--tf", type=_positive_float, default=None, help="deadline (s)")
-    s.add_argument("--vmax", type=_positive_float, default=None, help="rad/s, every joint")
-    s.add_argument("--tau-max", type=_positive_float, default=None, help="Nm, every joint")
+    lim = "one number for every joint, or a comma-separated list, one per joint"
+    s.add_argument("--vmax", type=_limits(1), default=None, help=f"rad/s upper velocity limit: {lim}")
+    s.add_argument("--vmin", type=_limits(-1), default=None, help="rad/s lower limit (default -vmax)")
+    s.add_argument("--tau-max", type=_limits(1), default=None, help=f"Nm upper torque limit: {lim}")
+    s.add_argument("--tau-min", type=_limits(-1), default=None, help="Nm lower limit (default -tau-max)")
+    s.add_argument("--amax", type=_limits(1), default=None,
+                   help=f"rad/s^2 joint acceleration limit (default: none): {lim}")
+    s.add_argument("--amin", type=_limits(-1), default=None, help="rad/s^2 lower limit (default -amax)")
     s.add_argument("--ref-joint", type=int, default=None, help="1-based reference joint (Singh)")
     s.add_argument("--repeat", type=int, default=1, help="timed solves (median reported)")
     s.add_argument("--json", action="store_true")

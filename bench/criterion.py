@@ -208,7 +208,7 @@ def run_study(n_paths: int, seed: int, grids, kappas, out_dir: str | Path, execu
         results = (_dask_map(study_path, todo, client) if client is not None
                    else _local_map(study_path, todo, jobs))
         new = not csv_file.exists()
-        bar = Progress(n_paths, n_paths - len(todo), enabled=progress)
+        bar = Progress(n_paths, n_paths - len(todo), enabled=progress, unit="path")
         try:
             with open(csv_file, "a", newline="", encoding="utf-8") as f:
                 w = csv.DictWriter(f, fieldnames=COLUMNS)

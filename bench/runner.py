@@ -132,28 +132,28 @@ def read_rows(csv_file: Path) -> list[dict]:
 
 
 class Progress:
-    """rows done / left and the current row, on one refreshed line (a line per row when piped)."""
+    """Rows done / left, rate and ETA, and the current row: a tqdm bar on stderr."""
 
-    def __init__(self, total: int, done: int, stream=sys.stderr, enabled: bool = True):
-        self.total, self.done, self.stream, self.enabled = total, done, stream, enabled
-        self.tty = hasattr(stream, "isatty") and stream.isatty()
+    def __init__(self, total: int, done: int, stream=sys.stderr, enabled: bool = True,
+                 unit: str = "row"):
+        from tqdm import tqdm
+
+        self._bar = tqdm(total=total, initial=done, file=stream, disable=not enabled,
+                         unit=unit, dynamic_ncols=True, smoothing=0.1)
+
+    @property
+    def done(self) -> int:
+        return self._bar.n
+
+    @done.setter
+    def done(self, value: int) -> None:
+        self._bar.update(value - self._bar.n)
 
     def show(self, current: str) -> None:
-        if not self.enabled:
-            return
-        width = 30
-        frac = self.done / self.total if self.total else 1.0
-        bar = "#" * int(width * frac) + "." * (width - int(width * frac))
-        line = f"[{bar}] {self.done}/{self.total} done, {self.total - self.done} left | {current}"
-        if self.tty:
-            self.stream.write("\r" + line[:150].ljust(150))
-        else:
-            self.stream.write(line + "\n")
-        self.stream.flush()
+        self._bar.set_postfix_str(current, refresh=True)
 
     def close(self) -> None:
-        if self.enabled and self.tty:
-            self.stream.write("\n")
+        self._bar.close()
 
 
 def _versions() -> dict:
