@@ -9,7 +9,7 @@ import sys
 import numpy as np
 
 from bench.problem import Problem
-from paths import FIXTURES, PathError, load_path
+from paths import ALL_FIXTURES, PathError, fixture_robot, load_path
 from robots import ROBOTS, get_robot
 
 
@@ -64,14 +64,20 @@ def _limits(sign: float):
 def cmd_list(args) -> int:
     from solvers import REGISTRY
 
+    def fmt(v):
+        return ", ".join(f"{x:g}" for x in np.broadcast_to(v, (r.n_joints,)))
+
     print("robots:")
     for cls in ROBOTS.values():
         r = cls()
-        lim = f"default limits: tau {r.default_tau_max} Nm, " if r.has_dynamics else ""
-        print(f"  {r.describe()}; {lim}velocity {r.default_vmax} rad/s")
+        lim = f"torque limits [{fmt(r.default_tau_max)}] Nm, " if r.has_dynamics else ""
+        print(f"  {r.describe()}\n      {lim}velocity limits [{fmt(r.default_vmax)}] rad/s")
     print("fixtures:")
-    for name, f in FIXTURES.items():
-        print(f"  {name:8s} length {f().length() * 1000:.1f} mm")
+    for name, f in ALL_FIXTURES.items():
+        path = f()
+        size = (f"length {path.length() * 1000:.1f} mm" if path.space == "cartesian"
+                else f"joint-space length {path.length():.2f} rad")
+        print(f"  {name:12s} {fixture_robot(name):6s} {size}")
     print("solvers:")
     for name, cls in REGISTRY.items():
         s = cls.supports
@@ -93,7 +99,7 @@ def build_problem(args) -> Problem:
                              "(header q1,...,qn)")
         robot = get_robot("kinematic", n_joints=path.points.shape[1])
     else:
-        robot = get_robot(args.robot)
+        robot = get_robot(args.robot or (fixture_robot(args.fixture) if args.fixture else "delta"))
     path = load_path(fixture=args.fixture, csv=args.path_csv, robot=robot,
                      allow_near_singular=args.allow_near_singular)
     n = robot.n_joints
@@ -156,7 +162,8 @@ def main(argv=None) -> int:
     src.add_argument("--fixture")
     src.add_argument("--path-csv")
     s.add_argument("--solver", required=True)
-    s.add_argument("--robot", default="delta")
+    s.add_argument("--robot", choices=list(ROBOTS),
+                   help="default: the fixture's robot, else delta; kinematic sizes itself by the CSV")
     s.add_argument("--grid", type=_positive_int, default=None, help="path segments")
     s.add_argument("--nv", type=_positive_int, default=None, help="DP velocity levels")
     s.add_argument("--kappa", type=_kappa, default=1.0)

@@ -8,8 +8,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from bench.evaluate import check_memory
-from paths import FIXTURES, copp_spline
+from paths import ALL_FIXTURES, FIXTURE_ROBOT, FIXTURES, copp_spline, fixture_robot
 from paths.textfile import InputFileError, read_text
+from robots import get_robot
 from solvers import REGISTRY
 
 
@@ -59,7 +60,7 @@ def task_key(t: dict) -> str:
     return f"{t['solver']}|{t['fixture']}|{float(t['kappa']):g}|{int(float(t['grid']))}|{nv}"
 
 
-TOP_KEYS = {"fixtures", "kappas", "repeat", "timeout_s", "jobs", "reference", "solvers"}
+TOP_KEYS = {"fixtures", "kappas", "repeat", "timeout_s", "jobs", "reference", "solvers", "robot"}
 SUITE_KEYS = {"suite", "instances", "seed", "repeat", "timeout_s", "jobs", "solvers"}
 SUITES = {copp_spline.NAME: copp_spline.JOINTS}  # name -> joints
 REFERENCE_KEYS = {"grid", "second_grid"}
@@ -185,12 +186,32 @@ def load_config(path: str | Path, overrides: dict | None = None) -> Config:
     for key in ("instances", "seed"):
         if key in overrides:
             raise ConfigError(f"--{key} applies to a suite only (--suite)")
+    robot = overrides.get("robot", raw.get("robot"))
+    rsrc = "--robot" if "robot" in overrides else f"{path}: robot"
+    robots = sorted(set(FIXTURE_ROBOT.values()) | {"delta"})
+    if robot is not None and robot not in robots:
+        raise ConfigError(f"{rsrc}: {robot!r} has no fixtures; valid: {', '.join(robots)}")
     where = "--fixtures" if "fixtures" in overrides else f"{path}: fixtures"
-    fixtures = _list_of(where, overrides.get("fixtures", raw.get("fixtures", list(FIXTURES))),
-                        lambda f: isinstance(f, str), "a fixture name")
+    if robot is None:
+        listed = overrides.get("fixtures", raw.get("fixtures", list(FIXTURES)))
+    else:  # a robot picks its own fixtures, from the config's list or all it has
+        mine = [f for f in ALL_FIXTURES if fixture_robot(f) == robot]
+        listed = overrides.get("fixtures", raw.get("fixtures", mine))
+        if "robot" in overrides and "fixtures" not in overrides and "fixtures" in raw:
+            listed = [f for f in listed if f in mine] or mine if isinstance(listed, list) else listed
+    fixtures = _list_of(where, listed, lambda f: isinstance(f, str), "a fixture name")
     for f in fixtures:
-        if f not in FIXTURES:
-            raise ConfigError(f"{where}: unknown fixture {f!r}; valid: {', '.join(FIXTURES)}")
+        if f not in ALL_FIXTURES:
+            raise ConfigError(f"{where}: unknown fixture {f!r}; valid: {', '.join(ALL_FIXTURES)}")
+        if robot is not None and fixture_robot(f) != robot:
+            raise ConfigError(f"{where}: fixture {f!r} is for {fixture_robot(f)}, not {rsrc} {robot}")
+    most = max(get_robot(fixture_robot(f)).n_joints for f in fixtures)
+    if most > joints:  # the memory estimates scale with the joints
+        for name, grids in solvers.items():
+            dp = "nv" in REGISTRY[name].params
+            for g in grids:
+                check_memory(name, g[0] if dp else g, g[1] if dp else None, most,
+                             where=f"{path}: solvers.{name}.grids: ")
     _no_repeats(where, fixtures)
     where = "--kappas" if "kappas" in overrides else f"{path}: kappas"
     kappas = _list_of(where, overrides.get("kappas", raw.get("kappas", [1.0])),

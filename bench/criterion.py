@@ -44,7 +44,7 @@ from bench.store import (
     warn,
     write_table,
 )
-from paths.random_paths import random_path
+from paths.random_paths import corpus_path
 from paths.textfile import InputFileError, read_text
 from robots import get_robot
 from solvers.singh import abs_diff_sums, criterion_pick
@@ -74,10 +74,10 @@ def _reference(problem: Problem, name: str, ref_grid: int) -> float | None:
 
 
 def study_path(seed: int, index: int, grids: list[tuple[int, int]], kappas: list[float],
-               ref_grid: int = 1600) -> list[dict]:
+               ref_grid: int = 1600, robot: str = "delta") -> list[dict]:
     """All rows of one path: picklable arguments only, so any executor can run it."""
-    robot = get_robot("delta")
-    path = random_path(seed, index, robot)
+    robot = get_robot(robot)
+    path = corpus_path(seed, index, robot)
     rows = []
     for kappa in kappas:
         problem = Problem.make(robot, path, kappa=kappa)
@@ -155,7 +155,7 @@ def _row_key(row: dict) -> str:
 
 
 CRITERION = Table(COLUMNS, _row_key, _check_row)
-STUDY_KEYS = ("seed", "grids", "kappas", "reference_grid")  # what a resumed study must share
+STUDY_KEYS = ("seed", "grids", "kappas", "reference_grid", "robot")  # what a resumed study must share
 
 
 def _resume(out_dir: Path, study: dict) -> set[int]:
@@ -168,6 +168,7 @@ def _resume(out_dir: Path, study: dict) -> set[int]:
         except (InputFileError, ValueError) as e:
             raise ResultsError(f"{study_file}: unreadable ({e}); remove {out_dir} or choose "
                                "another --out") from None
+        old.setdefault("robot", "delta")  # studies from before the serial arms
         diff = [k for k in STUDY_KEYS if json.loads(json.dumps(old.get(k))) !=
                 json.loads(json.dumps(study[k]))]
         if diff:
@@ -188,7 +189,7 @@ def _resume(out_dir: Path, study: dict) -> set[int]:
 
 def run_study(n_paths: int, seed: int, grids, kappas, out_dir: str | Path, executor: str = "local",
               scheduler: str | None = None, jobs: int = 1, ref_grid: int = 1600,
-              progress: bool = True) -> Path:
+              progress: bool = True, robot: str = "delta") -> Path:
     """Study n_paths paths into out_dir (held locked), resuming what it holds; the table's path."""
     if executor not in ("local", "dask"):
         raise ValueError(f"unknown executor {executor!r}; valid: local, dask")
@@ -196,14 +197,14 @@ def run_study(n_paths: int, seed: int, grids, kappas, out_dir: str | Path, execu
     csv_file = out_dir / "criterion.csv"
     study = {"paths": n_paths, "seed": seed, "grids": [list(g) for g in grids],
              "kappas": list(kappas), "executor": executor, "scheduler": scheduler, "jobs": jobs,
-             "reference_grid": ref_grid}
+             "reference_grid": ref_grid, "robot": robot}
     with contextlib.ExitStack() as stack:
         # the cluster first: a scheduler that cannot be reached must leave no file behind
         client = stack.enter_context(dask_client(scheduler, jobs)) if executor == "dask" else None
         stack.enter_context(exclusive(out_dir))
         done = _resume(out_dir, study)
         (out_dir / "study.json").write_text(json.dumps(study, indent=1))
-        todo = [(seed, i, [tuple(g) for g in grids], list(kappas), ref_grid)
+        todo = [(seed, i, [tuple(g) for g in grids], list(kappas), ref_grid, robot)
                 for i in range(n_paths) if i not in done]
         results = (_dask_map(study_path, todo, client) if client is not None
                    else _local_map(study_path, todo, jobs))
@@ -293,7 +294,11 @@ def write_criterion_report(csv_file: str | Path, report_dir: str | Path) -> Path
     report_dir = Path(report_dir)
     report_dir.mkdir(parents=True, exist_ok=True)
     npaths = len({r["path"] for r in rows})
-    md = [f"# Joint selection study: {npaths} random paths", "",
+    study_file = Path(csv_file).parent / "study.json"
+    study = json.loads(study_file.read_text()) if study_file.exists() else {}
+    robot = study.get("robot", "delta")
+    joints = len(json.loads(rows[0]["abs_diff_sums_deg"])) if rows else 0
+    md = [f"# Joint selection study: {npaths} random paths, {robot} ({joints} joints)", "",
           "Hit = the rule's joint is the best reference joint (lowest verified cost of the modified "
           "Singh DP); regret = (cost of pick - cost of best joint) / cost of best joint; 95 % Wilson "
           "intervals.", "",

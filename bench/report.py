@@ -137,8 +137,8 @@ def plot_torques_and_phase(df, results_dir, fixture, kappa, out: Path) -> list[s
             axes[i].plot(smp.t, smp.tau[:, i], lw=1, label=lab)
         ax2.plot(prof[0], prof[1], lw=1, label=lab)
     for i in range(n):
-        for sgn in (1, -1):
-            axes[i].axhline(sgn * pr.tau_max[i], color="r", lw=0.8, ls="--")
+        for lim in (pr.tau_lo[i], pr.tau_hi[i]):
+            axes[i].axhline(lim, color="r", lw=0.8, ls="--")
         axes[i].set_ylabel(f"tau_{i + 1} (Nm)")
         axes[i].grid(alpha=0.3)
     axes[0].legend(fontsize=7, loc="upper right")

@@ -43,7 +43,7 @@ from bench.store import (
     repair_table,
     warn,
 )
-from paths import copp_spline, get_fixture
+from paths import copp_spline, fixture_robot, get_fixture
 from paths.textfile import InputFileError, read_text
 from robots import Kinematic, get_robot
 
@@ -62,12 +62,13 @@ def profile_file(results_dir: Path, key: str) -> Path:
 
 
 def make_problem(fixture: str, kappa: float) -> Problem:
-    """A DELTA fixture, or an instance of a generated suite by its fixture name."""
+    """A named fixture on its robot (the DELTA's, a serial arm's), or an instance of a generated
+    suite by its fixture name."""
     inst = copp_spline.parse_fixture(fixture)
     if inst is not None:
         path, limits = copp_spline.instance(*inst)
         return Problem.make(Kinematic(copp_spline.JOINTS), path, kappa=kappa, **limits)
-    return Problem.make(get_robot("delta"), get_fixture(fixture), kappa=kappa)
+    return Problem.make(get_robot(fixture_robot(fixture)), get_fixture(fixture), kappa=kappa)
 
 
 def row_task(task: dict, repeat: int):

@@ -45,6 +45,8 @@ def add_commands(sub) -> None:
                         "bench/copp_spline.toml)")
     r.add_argument("--instances", type=int, help="suite instances (default 100)")
     r.add_argument("--seed", type=int, help="suite seed (default 0)")
+    r.add_argument("--robot", choices=["delta", "ur5", "panda"],
+                   help="run that robot's fixtures (of the config's list, or all it has)")
     r.add_argument("--quiet", action="store_true")
 
     p = sub.add_parser("report", help="rebuild report.md and plots from a results directory")
@@ -68,6 +70,8 @@ def add_commands(sub) -> None:
     k.add_argument("--jobs", type=int, default=2)
     k.add_argument("--out", help="results directory (default results/criterion-seed<S>-n<N>)")
     k.add_argument("--save-corpus", metavar="DIR", help="also write the corpus as CSV files")
+    k.add_argument("--robot", default="delta", choices=["delta", "ur5", "panda"],
+                   help="the corpus is Cartesian for the DELTA, joint-space for an arm")
     k.add_argument("--quiet", action="store_true")
 
     b = sub.add_parser("baseline", help="run the small baseline sweep; compare or --write it")
@@ -112,7 +116,8 @@ def cmd_run(args) -> int:
                  "grids": _csv_list(args.grids, int, "--grids"),
                  "kappas": _csv_list(args.kappas, float, "--kappas"),
                  "repeat": args.repeat, "jobs": args.jobs, "timeout_s": args.timeout,
-                 "suite": args.suite, "instances": args.instances, "seed": args.seed}
+                 "suite": args.suite, "instances": args.instances, "seed": args.seed,
+                 "robot": args.robot}
     config = args.config or (SUITE_CONFIGS[args.suite] if args.suite else DEFAULT_CONFIG)
     cfg = load_config(config, overrides)  # rejected here, before anything runs
     results = ROOT / "results"
@@ -173,16 +178,18 @@ def cmd_criterion(args) -> int:
         raise ValueError("kappa values must lie in [0, 1]")
     if args.paths < 1 or args.jobs < 1:
         raise ValueError("--paths and --jobs must be at least 1")
-    name = f"criterion-seed{args.seed}-n{args.paths}"
+    name = f"criterion-seed{args.seed}-n{args.paths}" + ("" if args.robot == "delta" else f"-{args.robot}")
     out = Path(args.out) if args.out else ROOT / "results" / name
     if args.save_corpus:
         from paths.random_paths import random_corpus, save_corpus
         from robots import get_robot
 
+        if args.robot != "delta":
+            raise ValueError("--save-corpus writes the DELTA's Cartesian corpus only")
         save_corpus(random_corpus(args.paths, args.seed, get_robot("delta")), args.save_corpus)
     csv_file = run_study(args.paths, args.seed, list(zip(grids, nvs, strict=True)), kappas, out,
                          executor=args.executor, scheduler=args.scheduler, jobs=args.jobs,
-                         ref_grid=args.ref_grid, progress=not args.quiet)
+                         ref_grid=args.ref_grid, progress=not args.quiet, robot=args.robot)
     report_dir = ROOT / "reports" / name if not args.out else out / "report"
     print(f"results: {csv_file}\nreport:  {write_criterion_report(csv_file, report_dir)}")
     return 0

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from paths.arm_fixtures import ARM_FIXTURES, FIXTURE_ROBOT
 from paths.base import FunctionPath, Path
 from paths.csv_path import PathFileError, SplinePath, read_path_csv, write_path_csv
 from paths.fixtures import FIXTURES
@@ -16,6 +17,11 @@ class PathError(ValueError):
 
 def _point(p: np.ndarray, space: str) -> str:
     return "(" + ", ".join(f"{v:.4f}" for v in p) + (") m" if space == "cartesian" else ") rad")
+
+
+def _why(e: UnreachableError, space: str) -> str:
+    """A joint-space robot says which joint leaves its limits."""
+    return f": {e}" if space == "joint" else ""
 
 
 def check_reachable(path: Path, robot: Robot, n: int = 1001) -> None:
@@ -31,7 +37,7 @@ def check_reachable(path: Path, robot: Robot, n: int = 1001) -> None:
                 robot.inverse_kinematics(path.points)
         except UnreachableError as e:
             raise PathError(f"{path.source}: line {lines[e.index]}: point {_point(e.point, space)} "
-                            f"is unreachable for {robot.name}") from None
+                            f"is unreachable for {robot.name}{_why(e, space)}") from None
     s = np.linspace(0, 1, n)
     try:
         with np.errstate(all="ignore"):
@@ -39,7 +45,7 @@ def check_reachable(path: Path, robot: Robot, n: int = 1001) -> None:
     except UnreachableError as e:
         where = getattr(path, "source", None) or f"fixture {path.name!r}"
         raise PathError(f"{where}: point at s = {s[e.index]:.4f}, {_point(e.point, space)}, "
-                        f"is unreachable for {robot.name}") from None
+                        f"is unreachable for {robot.name}{_why(e, space)}") from None
 
 
 def check_singularities(path: Path, robot: Robot, n: int = 1001) -> None:
@@ -58,11 +64,19 @@ def check_singularities(path: Path, robot: Robot, n: int = 1001) -> None:
                             f"{floor:g} (--allow-near-singular accepts it)")
 
 
+ALL_FIXTURES = {**FIXTURES, **ARM_FIXTURES}
+
+
+def fixture_robot(name: str) -> str:
+    """The robot a named fixture is for: a serial arm's, else the DELTA."""
+    return FIXTURE_ROBOT.get(name, "delta")
+
+
 def get_fixture(name: str) -> Path:
     try:
-        return FIXTURES[name]()
+        return ALL_FIXTURES[name]()
     except KeyError:
-        raise PathError(f"unknown fixture {name!r}; valid: {', '.join(FIXTURES)}") from None
+        raise PathError(f"unknown fixture {name!r}; valid: {', '.join(ALL_FIXTURES)}") from None
 
 
 def load_path(fixture: str | None = None, csv: str | None = None, robot: Robot | None = None,
@@ -82,5 +96,6 @@ def load_path(fixture: str | None = None, csv: str | None = None, robot: Robot |
     return path
 
 
-__all__ = ["FIXTURES", "FunctionPath", "Path", "PathError", "SplinePath", "check_reachable",
-           "check_singularities", "get_fixture", "load_path", "read_path_csv", "write_path_csv"]
+__all__ = ["ALL_FIXTURES", "ARM_FIXTURES", "FIXTURES", "FunctionPath", "Path", "PathError",
+           "SplinePath", "check_reachable", "check_singularities", "fixture_robot", "get_fixture",
+           "load_path", "read_path_csv", "write_path_csv"]

@@ -75,3 +75,39 @@ def save_corpus(paths: list[SplinePath], folder: str | FilePath, samples: int = 
 
 def load_corpus(folder: str | FilePath) -> list[SplinePath]:
     return [read_path_csv(f) for f in sorted(FilePath(folder).glob("*.csv"))]
+
+
+JOINT_MARGIN = 0.25  # joint-space waypoints stay this share of each joint's range inside its limits
+
+
+def joint_path_ok(path: SplinePath, robot: Robot, n: int = 401) -> bool:
+    """Inside the joint limits all along (a spline overshoots its waypoints) and moving every
+    joint by at least MIN_JOINT_TRAVEL_DEG."""
+    q = path(np.linspace(0, 1, n))
+    try:
+        robot.inverse_kinematics(q)
+    except UnreachableError:
+        return False
+    travel = np.rad2deg(np.abs(np.diff(q, axis=0)).sum(axis=0))
+    return bool(np.all(travel >= MIN_JOINT_TRAVEL_DEG))
+
+
+def random_joint_path(seed: int, index: int, robot: Robot) -> SplinePath:
+    """Path i of seed S for a serial arm: 3-6 waypoints uniform inside its joint limits shrunk by
+    JOINT_MARGIN of each range, from `default_rng([S, i])` like the DELTA corpus."""
+    rng = np.random.default_rng([seed, index])
+    span = robot.q_hi - robot.q_lo
+    lo, hi = robot.q_lo + JOINT_MARGIN * span, robot.q_hi - JOINT_MARGIN * span
+    for _ in range(MAX_TRIES):
+        k = int(rng.integers(3, 7))
+        pts = lo + rng.random((k, robot.n_joints)) * (hi - lo)
+        path = SplinePath(f"rand-{robot.name}-{seed}-{index:04d}", pts, space="joint")
+        if joint_path_ok(path, robot):
+            return path
+    raise RuntimeError(f"no admissible random {robot.name} path for seed {seed}, index {index}")
+
+
+def corpus_path(seed: int, index: int, robot: Robot) -> SplinePath:
+    """Path i of seed S of the corpus for this robot: Cartesian for the DELTA, else joint space."""
+    return random_path(seed, index, robot) if robot.space == "cartesian" else \
+        random_joint_path(seed, index, robot)

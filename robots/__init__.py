@@ -1,10 +1,13 @@
 """Robot models.  Register a new robot in ROBOTS; solvers only use the `Robot` interface."""
 
+from functools import partial
+
 from robots.base import PathDynamics, Robot, UnreachableError
 from robots.delta import Delta, DeltaParams
 from robots.kinematic import Kinematic
+from robots.serial import ARMS, SerialArm
 
-ROBOTS = {"delta": Delta, "kinematic": Kinematic}
+ROBOTS = {"delta": Delta, "kinematic": Kinematic, **{a: partial(SerialArm, a) for a in ARMS}}
 
 
 def get_robot(name: str = "delta", n_joints: int | None = None) -> Robot:
@@ -16,5 +19,5 @@ def get_robot(name: str = "delta", n_joints: int | None = None) -> Robot:
     return cls(n_joints) if (cls is Kinematic and n_joints is not None) else cls()
 
 
-__all__ = ["ROBOTS", "Delta", "DeltaParams", "Kinematic", "PathDynamics", "Robot", "UnreachableError",
-           "get_robot"]
+__all__ = ["ROBOTS", "Delta", "DeltaParams", "Kinematic", "PathDynamics", "Robot", "SerialArm",
+           "UnreachableError", "get_robot"]

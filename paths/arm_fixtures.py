@@ -1,0 +1,30 @@
+"""Named joint-space fixtures for the serial arms (issue 11): rest-to-rest natural cubic splines
+through waypoints (rad) inside each arm's joint limits, chord-length parametrised like a user's
+joint-space CSV path."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from paths.csv_path import SplinePath
+
+WAYPOINTS = {
+    # a reach across the table: shoulder pan 1.6 rad, elbow and wrists folding and unfolding
+    "ur5-reach": ("ur5", [[0.0, -1.2, 1.0, -1.4, -1.57, 0.0],
+                          [0.6, -1.0, 0.8, -1.2, -1.3, 0.4],
+                          [1.2, -0.8, 0.4, -1.0, -1.0, 0.8],
+                          [1.6, -1.1, 0.9, -1.3, -1.5, 1.2]]),
+    # the same kind of reach inside the Panda's tighter limits (q4 < -0.07, q6 > -0.02)
+    "panda-reach": ("panda", [[0.0, -0.6, 0.0, -2.2, 0.0, 1.6, 0.8],
+                              [0.5, -0.3, 0.3, -1.9, 0.3, 1.9, 1.0],
+                              [1.0, 0.0, 0.5, -1.6, 0.5, 2.1, 1.3],
+                              [1.4, -0.4, 0.2, -2.0, 0.2, 1.7, 1.6]]),
+}
+
+
+def arm_fixture(name: str) -> SplinePath:
+    return SplinePath(name, np.array(WAYPOINTS[name][1], float), space="joint")
+
+
+ARM_FIXTURES = {name: (lambda n=name: arm_fixture(n)) for name in WAYPOINTS}
+FIXTURE_ROBOT = {name: robot for name, (robot, _) in WAYPOINTS.items()}
