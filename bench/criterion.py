@@ -304,6 +304,18 @@ def write_criterion_report(csv_file: str | Path, report_dir: str | Path) -> Path
           "intervals.", "",
           "| kappa | grid | rule | n | hit rate | 95 % CI | median regret | p90 regret | max regret "
           "| median gap to optimum |", "|---|---|---|---|---|---|---|---|---|---|"]
+    head = [s for s in summary if s["kappa"] == max(x["kappa"] for x in summary)]
+    if head:
+        g = min({s["grid"] for s in head}, key=lambda x: abs(x - 80))
+        by = {s["rule"]: s for s in head if s["grid"] == g}
+        c1, ls = by.get("criterion-1"), by.get("largest-sum")
+        if c1 and ls:
+            md[2:2] = [f"**Headline** ({robot}, {joints} candidate reference joints, grid {g}x"
+                       f"{c1['nv']}, kappa = {c1['kappa']:g}, {c1['n']} paths): Criterion 1 picks the "
+                       f"best joint on {c1['hit_rate']:.1%} ({c1['ci_lo']:.1%}–{c1['ci_hi']:.1%}) of "
+                       f"the paths, the largest-sum rule on {ls['hit_rate']:.1%} ({ls['ci_lo']:.1%}–"
+                       f"{ls['ci_hi']:.1%}); a uniform random pick would hit 1/{joints} = "
+                       f"{1 / joints:.1%} where every joint is usable.", ""]
     for s in summary:
         md.append(f"| {s['kappa']:g} | {s['grid']}x{s['nv']} | {s['rule']} | {s['n']} | "
                   f"{s['hit_rate']:.1%} | {s['ci_lo']:.1%}–{s['ci_hi']:.1%} | "
