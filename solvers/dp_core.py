@@ -2,8 +2,9 @@
 
 Both walk the path nodes k = N-1 .. 0 with a set of candidate path speeds at each node (levels,
 shape (N+1, Nv)); a transition (k, j) -> (k+1, j') has constant path acceleration
-a = (sd'^2 - sd^2) / (2 ds), its torques are checked at both ends of the segment (the discretisation
-the referee is strict about), and it costs dt * (kappa + (1 - kappa) mean(u^2 at both ends)).
+a = (sd'^2 - sd^2) / (2 ds), its limit rows are checked at both ends of the segment and (by default,
+`check="interior"`) at 8 points inside it, where the referee also looks, and it costs
+dt * (kappa + (1 - kappa) mean(u^2 at both ends)).
 The families differ only in their levels, in the segment-time formula
 dt = 2 D_k / (alpha_k sd + beta_k sd') and in which joints are checked inside the loop.
 
@@ -17,7 +18,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from bench.problem import LimitRows, Problem
+from bench.problem import LimitRows, Problem, velocity_bound
 from robots.base import PathDynamics
 
 
@@ -64,8 +65,23 @@ def u2_coeffs(dyn: PathDynamics, b: np.ndarray, inv_tau: np.ndarray):
 
 
 @numba.njit(cache=True)
+def _holds_inside(k, a, b0, b1, theta, Ai, Bi, Ci, h, vb):  # pragma: no cover -- compiled
+    """Whether the transition with path acceleration a from b0 to b1 keeps every checked row and
+    joint velocity at segment k's interior points theta (b is linear in s on a segment)."""
+    for m in range(theta.shape[0]):
+        bm = b0 + theta[m] * (b1 - b0)
+        if bm > vb[k, m]:
+            return False
+        for r in range(h.shape[0]):
+            val = Ai[k, m, r] * a + Bi[k, m, r] * bm + Ci[k, m, r]
+            if val > h[r] or val < -h[r]:
+                return False
+    return True
+
+
+@numba.njit(cache=True)
 def _sweep(levels, b, valid, lo, hi, lo_e, hi_e, ds, D, alpha, beta, kappa,
-           A, B, C, Ae, Be, Ce):  # pragma: no cover -- compiled
+           A, B, C, Ae, Be, Ce, theta, Ai, Bi, Ci, h, vb):  # pragma: no cover -- compiled
     N1, nv = levels.shape
     N = N1 - 1
     V = np.full(nv, np.inf)
@@ -86,6 +102,9 @@ def _sweep(levels, b, valid, lo, hi, lo_e, hi_e, ds, D, alpha, beta, kappa,
                         break  # levels ascend, so a only grows with j
                     if V[j] == np.inf or a < lo[k, i] or a < lo_e[k + 1, j] or a > hi_e[k + 1, j]:
                         continue
+                    if theta.shape[0] and not _holds_inside(k, a, bx, b[k + 1, j], theta, Ai, Bi,
+                                                            Ci, h, vb):
+                        continue
                     den = alpha[k] * x + beta[k] * levels[k + 1, j]
                     if den <= 0.0:
                         continue
@@ -103,14 +122,55 @@ def _sweep(levels, b, valid, lo, hi, lo_e, hi_e, ds, D, alpha, beta, kappa,
     return V, ptr
 
 
+INTERIOR_POINTS = 8  # per segment, uniform in s, besides its two ends
+CHECKS = ("interior", "nodes")
+
+
+def interior_rows(problem: Problem, s: np.ndarray, loop_joints: np.ndarray, velocity: bool,
+                  points: int = INTERIOR_POINTS):
+    """What a transition must also hold inside its segment: the limit rows of the loop joints and
+    (with `velocity`) their joint velocities, at `points` interior s of every segment.
+
+    Returns (theta (M,), a, b, c (N, M, r), h (r,), vb (N, M)): the row a s'' + b s'^2 + c within
+    +-h and s'^2 <= vb, with s'^2 linear in s on the segment (constant s'') -- so the DP's answer
+    holds between nodes as well, where the referee looks, and needs no repair."""
+    theta = (np.arange(points) + 0.5) / points
+    ds = np.diff(s)
+    si = s[:-1, None] + theta[None, :] * ds[:, None]
+    d = problem.dynamics(si.ravel())
+    rows = problem.limit_rows(d)
+    sel = np.flatnonzero(np.isin(np.asarray(rows.joint, dtype=int), loop_joints))
+    N, M = len(ds), points
+    shape = (N, M, len(sel))
+    a, b, c = (np.ascontiguousarray(x[:, sel]).reshape(shape) for x in (rows.a, rows.b, rows.c))
+    if velocity:
+        lim = velocity_bound(d.dq[:, loop_joints], problem.v_lo[loop_joints],
+                             problem.v_hi[loop_joints]).min(axis=1)
+        vb = np.ascontiguousarray((lim**2).reshape(N, M) * (1 + 1e-12))
+    else:
+        vb = np.full((N, M), np.inf)
+    return theta, a, b, c, np.ascontiguousarray(rows.h[sel], dtype=float), vb
+
+
+def no_interior(N: int):
+    """The node-only check: empty interior arrays (the sweep skips them)."""
+    z = np.zeros((N, 0, 0))
+    return np.zeros(0), z, z, z, np.zeros(0), np.zeros((N, 0))
+
+
 def bellman(problem: Problem, dyn: PathDynamics, levels: np.ndarray, valid: np.ndarray,
-            D: np.ndarray, alpha: np.ndarray, beta: np.ndarray, loop_joints: np.ndarray):
+            D: np.ndarray, alpha: np.ndarray, beta: np.ndarray, loop_joints: np.ndarray,
+            check: str = "interior", interior_velocity: bool = True):
     """Backward DP; returns (cost, node speeds sd (N+1,)) or (inf, None).
 
     levels (N+1, Nv) candidate speeds, valid (N+1, Nv) mask (velocity limits already applied),
     D, alpha, beta (N,) the segment-time coefficients, loop_joints the joints whose limit rows
-    (torque, acceleration) are checked per step.
+    (torque, acceleration) are checked per step.  check = "interior": every transition also holds
+    at INTERIOR_POINTS inside its segment (rows of the loop joints and, with interior_velocity,
+    their velocities); "nodes": at the segment's two end nodes only (the papers' DP).
     """
+    if check not in CHECKS:
+        raise ValueError(f"check must be one of {', '.join(CHECKS)}, got {check!r}")
     levels = np.ascontiguousarray(levels, dtype=float)
     if np.any(np.diff(levels, axis=1) < 0):
         raise ValueError("speed levels must ascend at every node")  # the sweep's early exit
@@ -125,9 +185,11 @@ def bellman(problem: Problem, dyn: PathDynamics, levels: np.ndarray, valid: np.n
         ce = cs if dyn.left is None else u2_coeffs(dyn.end, b, 1.0 / problem.tau_max)
     else:
         cs = ce = (np.zeros(len(b)), np.zeros_like(b), np.zeros_like(b))
+    inside = (interior_rows(problem, dyn.s, loop_joints, interior_velocity) if check == "interior"
+              else no_interior(len(dyn.s) - 1))
     V, ptr = _sweep(levels, b, np.ascontiguousarray(valid), lo, hi, lo_e, hi_e, np.diff(dyn.s),
                     np.asarray(D, float), np.asarray(alpha, float), np.asarray(beta, float),
-                    float(problem.kappa), *cs, *ce)
+                    float(problem.kappa), *cs, *ce, *inside)
     start = np.flatnonzero(valid[0] & (levels[0] == 0))
     if len(start) == 0 or not np.isfinite(V[start[0]]):
         return np.inf, None
@@ -161,5 +223,7 @@ def warm_up() -> None:
     b = np.ascontiguousarray(np.tile([0.0, 1.0], (3, 1)))
     z1, z2 = np.zeros(3), np.zeros_like(b)
     lo, hi = _windows(np.ones((3, 1)), np.zeros((3, 1)), np.zeros((3, 1)), np.ones(1), b)
-    _sweep(np.sqrt(b), b, np.ones_like(b, dtype=np.bool_), lo, hi, lo, hi, np.full(2, 0.5),
-           np.full(2, 0.5), np.ones(2), np.ones(2), 1.0, z1, z2, z2, z1, z2, z2)
+    for inside in (no_interior(2), (np.full(1, 0.5), np.zeros((2, 1, 1)), np.zeros((2, 1, 1)),
+                                    np.zeros((2, 1, 1)), np.ones(1), np.full((2, 1), np.inf))):
+        _sweep(np.sqrt(b), b, np.ones_like(b, dtype=np.bool_), lo, hi, lo, hi, np.full(2, 0.5),
+               np.full(2, 0.5), np.ones(2), np.ones(2), 1.0, z1, z2, z2, z1, z2, z2, *inside)

@@ -21,10 +21,11 @@ class ShinDP(Solver):
     family = "dp"
     description = "Shin & McKay 1986 DP over (s, s'), constant s'' per segment"
     supports = Supports(mixed_cost=True, final_time=False)
-    params = {"grid": 80, "nv": 80}
+    params = {"grid": 80, "nv": 80, "check": "interior"}
     bytes_per_cell = 120
 
-    def _solve(self, problem: Problem, dyn: PathDynamics, grid: int, nv: int) -> Solution:
+    def _solve(self, problem: Problem, dyn: PathDynamics, grid: int, nv: int,
+               check: str = "interior") -> Solution:
         vlc = problem.speed_limit(dyn)
         top = float(np.max(vlc[np.isfinite(vlc)])) if np.isfinite(vlc).any() else 10.0
         lv = np.linspace(0.0, top, nv)
@@ -33,7 +34,7 @@ class ShinDP(Solver):
         ds = np.diff(dyn.s)
         ones = np.ones(grid)
         cost, sd = bellman(problem, dyn, levels, valid, ds, ones, ones,
-                              np.arange(problem.robot.n_joints))
+                           np.arange(problem.robot.n_joints), check)
         if sd is None:
             return Solution(self.name, "infeasible", message="no admissible path through the grid")
         return Solution(self.name, "optimal", s=dyn.s, sd=sd, claimed_cost=cost,

@@ -52,7 +52,7 @@ def criterion_pick(sums: np.ndarray, fraction: float = COMPARABLE_FRACTION) -> i
 
 
 def singh_dp(problem: Problem, dyn: PathDynamics, ref: int, nv: int, all_joints: bool,
-             turn_floor: float = TURN_FLOOR):
+             turn_floor: float = TURN_FLOOR, check: str = "interior"):
     """One DP run with reference joint `ref` (0-based): (cost, sd or None, n degenerate segments)."""
     if not 0 <= turn_floor < 1:
         raise ValueError(f"turn_floor must lie in [0, 1), got {turn_floor}")
@@ -82,14 +82,14 @@ def singh_dp(problem: Problem, dyn: PathDynamics, ref: int, nv: int, all_joints:
     alpha = np.where(monotone, np.abs(dq_ref[:-1]), 1.0)
     beta = np.where(monotone, np.abs(dq_ref[1:]), 1.0)
     joints = np.arange(n) if all_joints else np.array([ref])
-    cost, sd = bellman(problem, dyn, levels, valid, D, alpha, beta, joints)
+    cost, sd = bellman(problem, dyn, levels, valid, D, alpha, beta, joints, check)
     return cost, sd, int((~monotone).sum())
 
 
 class _SinghBase(Solver):
     family = "dp"
     supports = Supports(mixed_cost=True, final_time=False)
-    params = {"grid": 80, "nv": 80, "ref_joint": None, "turn_floor": TURN_FLOOR}
+    params = {"grid": 80, "nv": 80, "ref_joint": None, "turn_floor": TURN_FLOOR, "check": "interior"}
     bytes_per_cell = 70
 
     def _report(self, problem, dyn, info):
@@ -102,16 +102,16 @@ class _SinghBase(Solver):
 class SinghOriginal(_SinghBase):
     name = "singh"
     description = "Singh & Leu 1987 DP, reference joint's limits only in the loop (Step 17 check)"
-    params = {"grid": 80, "nv": 80, "ref_joint": 1, "turn_floor": TURN_FLOOR}
+    params = {"grid": 80, "nv": 80, "ref_joint": 1, "turn_floor": TURN_FLOOR, "check": "interior"}
 
-    def _solve(self, problem, dyn, grid, nv, ref_joint, turn_floor) -> Solution:
+    def _solve(self, problem, dyn, grid, nv, ref_joint, turn_floor, check) -> Solution:
         n = problem.robot.n_joints
         if not 1 <= int(ref_joint) <= n:
             raise ValueError(f"ref_joint must be 1..{n}, got {ref_joint}")
         ref = int(ref_joint) - 1
         info = {"ref_joint": ref + 1}
         self._report(problem, dyn, info)
-        cost, sd, turns = singh_dp(problem, dyn, ref, nv, False, turn_floor)
+        cost, sd, turns = singh_dp(problem, dyn, ref, nv, False, turn_floor, check)
         info["reversal_segments"] = turns
         if sd is None:
             return Solution(self.name, "infeasible", message="no admissible path through the grid",
@@ -132,12 +132,12 @@ class SinghModified(_SinghBase):
     name = "singh-modified"
     description = "Shareef & Traechtler 2014: Criterion 1 picks i*, all joints checked in the loop"
 
-    def _solve(self, problem, dyn, grid, nv, ref_joint, turn_floor) -> Solution:
+    def _solve(self, problem, dyn, grid, nv, ref_joint, turn_floor, check) -> Solution:
         info = {}
         sums = self._report(problem, dyn, info)
         ref = (int(ref_joint) - 1) if ref_joint else criterion_pick(sums)
         info["ref_joint"] = ref + 1
-        cost, sd, turns = singh_dp(problem, dyn, ref, nv, True, turn_floor)
+        cost, sd, turns = singh_dp(problem, dyn, ref, nv, True, turn_floor, check)
         info["reversal_segments"] = turns
         if sd is None:
             return Solution(self.name, "infeasible", message="no admissible path through the grid",
@@ -148,16 +148,16 @@ class SinghModified(_SinghBase):
 class SinghAll(_SinghBase):
     name = "singh-all"
     description = "modified Singh DP with every usable joint as i*, best kept (paper's Tables 2-3)"
-    params = {"grid": 80, "nv": 80, "turn_floor": TURN_FLOOR}
+    params = {"grid": 80, "nv": 80, "turn_floor": TURN_FLOOR, "check": "interior"}
     bytes_per_cell = 120  # every joint's tables in turn, plus their profiles
 
-    def _solve(self, problem, dyn, grid, nv, turn_floor) -> Solution:
+    def _solve(self, problem, dyn, grid, nv, turn_floor, check) -> Solution:
         info = {}
         sums = self._report(problem, dyn, info)
         usable = np.flatnonzero(sums > 1e-9)
         per_joint, profiles, best = {}, {}, (np.inf, None, None)
         for ref in usable:
-            cost, sd, _ = singh_dp(problem, dyn, int(ref), nv, True, turn_floor)
+            cost, sd, _ = singh_dp(problem, dyn, int(ref), nv, True, turn_floor, check)
             per_joint[int(ref) + 1] = cost
             profiles[int(ref) + 1] = sd
             if cost < best[0]:

@@ -203,3 +203,25 @@ def test_turning_reference_joint_needs_the_floor(robot, problems):
             else:
                 assert raw["cost"] >= floored["cost"] * (1 - 1e-9)
     assert lost >= 2
+
+
+def test_dp_answers_hold_between_nodes_and_need_no_repair(robot):
+    """Issue 12: with the interior check (the default) the modified Singh DPs and Shin's give
+    profiles that the referee finds feasible without repair, on every fixture and on random paths
+    at vmax = 5 rad/s; the papers' node-only check (check="nodes") needs repair on most of those."""
+    from paths.random_paths import random_path
+
+    cases = [Problem.make(robot, get_fixture(fx), kappa=k) for fx in FIXTURES for k in (1.0, 0.5)]
+    cases += [Problem.make(robot, random_path(0, i, robot), vmax=5.0) for i in range(15)]
+    counts = {"interior": 0, "nodes": 0}
+    total = 0
+    for pr in cases:
+        for solver in ("singh-modified", "singh-all", "shin"):
+            for check in counts:
+                row, _ = solve_and_judge(pr, solver, pr.name, grid=80, nv=80, warmup=False,
+                                         check=check)
+                assert row["status"] == "optimal", (pr.name, solver, check)
+                counts[check] += row["repair_scale"] < 1
+            total += 1
+    assert counts["interior"] <= 0.01 * total, counts
+    assert counts["nodes"] >= 0.3 * total, counts  # the check is what removes the repairs
