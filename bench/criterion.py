@@ -32,6 +32,7 @@ from bench.evaluate import solve_and_judge
 from bench.executors import dask_client
 from bench.lifeline import die_with_parent
 from bench.problem import Problem
+from bench.referee import judge
 from bench.runner import Progress, forkserver_context
 from bench.store import (
     ResultsError,
@@ -47,24 +48,44 @@ from bench.store import (
 from paths.random_paths import corpus_path
 from paths.textfile import InputFileError, read_text
 from robots import get_robot
-from solvers.singh import abs_diff_sums, criterion_pick
+from solvers.singh import abs_diff_sums, criterion_pick, level_share
 
-RULES = ["criterion-1", "largest-sum", "farthest-from-zero", "random", "coverage"]
+# rules that pick one joint from the geometry; "random" is one seeded draw per path, and the
+# summary adds "random (exact)", the expectation over a uniform pick among the usable joints
+RULES = ["criterion-1", "criterion-1-strict", "largest-sum", "farthest-from-zero", "share", "random"]
+RANKINGS = ("verified", "claimed")  # best joint by the referee's cost, or by the DP's own
 TIMING_COLUMNS = {"time_pick_s", "time_all_s"}
-COLUMNS = ["path", "kappa", "grid", "nv", "abs_diff_sums_deg", "joint_costs", "reference_cost",
-           "best_joint", *[f"pick_{r}" for r in RULES], "time_pick_s",
-           "time_all_s", "length_m", "waypoints"]
+COLUMNS = ["path", "kappa", "grid", "nv", "abs_diff_sums_deg", "joint_costs", "joint_costs_claimed",
+           "reference_cost", "best_joint", "best_joint_claimed", *[f"pick_{r}" for r in RULES],
+           "repaired", "time_pick_s", "time_all_s", "length_m", "waypoints"]
+STUDY_FORMAT = 2  # bumped when the table's meaning changes: a resumed study must match
 
 
-def rule_picks(dyn, rng: np.random.Generator) -> dict[str, int]:
-    """Every rule's reference joint (1-based) from the path geometry."""
+def rule_picks(problem: Problem, dyn, nv: int, rng: np.random.Generator) -> dict[str, int]:
+    """Every rule's reference joint (1-based) from the path geometry (and, for `share`, the
+    velocity-limit curve the DP's levels are checked against):
+
+    - criterion-1: eq. 18, the lowest sum among the comparable joints (sum >= 1/3 of the largest);
+    - criterion-1-strict: eq. 18 read strictly, the lowest sum among all joints that move;
+    - largest-sum: the joint that moves most;  farthest-from-zero: the largest min_s |q'_i|;
+    - share: the joint with the largest share of its velocity levels at or below the
+      velocity-limit curve, counted exactly on this grid (the levels the modified DP can use);
+    - random: one draw from the path's own seeded generator."""
     sums = abs_diff_sums(dyn.q)
     aq = np.abs(dyn.dq)
-    coverage = (aq / aq.max(axis=1, keepdims=True)).mean(axis=0)
-    return {"criterion-1": criterion_pick(sums) + 1, "largest-sum": int(np.argmax(sums)) + 1,
+    moving = np.flatnonzero(sums > 1e-9)
+    shares = {int(i): level_share(problem, dyn, int(i), nv) for i in moving}
+    return {"criterion-1": criterion_pick(sums) + 1,
+            "criterion-1-strict": criterion_pick(sums, fraction=0.0) + 1,
+            "largest-sum": int(np.argmax(sums)) + 1,
             "farthest-from-zero": int(np.argmax(aq.min(axis=0))) + 1,
-            "random": int(rng.integers(0, dyn.q.shape[1])) + 1,
-            "coverage": int(np.argmax(coverage)) + 1}
+            "share": max(shares, key=shares.get) + 1,
+            "random": int(rng.integers(0, dyn.q.shape[1])) + 1}
+
+
+def _cheapest(costs: dict) -> int | None:
+    finite = {j: c for j, c in costs.items() if c is not None}
+    return min(finite, key=finite.get) if finite else None
 
 
 def _reference(problem: Problem, name: str, ref_grid: int) -> float | None:
@@ -74,7 +95,7 @@ def _reference(problem: Problem, name: str, ref_grid: int) -> float | None:
 
 
 def study_path(seed: int, index: int, grids: list[tuple[int, int]], kappas: list[float],
-               ref_grid: int = 1600, robot: str = "delta") -> list[dict]:
+               ref_grid: int = 1600, robot: str = "delta", segment_time: str = "path") -> list[dict]:
     """All rows of one path: picklable arguments only, so any executor can run it."""
     robot = get_robot(robot)
     path = corpus_path(seed, index, robot)
@@ -84,20 +105,26 @@ def study_path(seed: int, index: int, grids: list[tuple[int, int]], kappas: list
         ref = _reference(problem, path.name, ref_grid)
         for grid, nv in grids:
             dyn = problem.grid_dynamics(grid)
-            picks = rule_picks(dyn, np.random.default_rng([seed, index, 7]))
+            picks = rule_picks(problem, dyn, nv, np.random.default_rng([seed, index, 7]))
             # every joint as reference in one call (its verified per-joint costs), then the
             # criterion's joint alone: the two timings are what the criterion saves
-            every, _ = solve_and_judge(problem, "singh-all", path.name, grid=grid, nv=nv)
-            pick, _ = solve_and_judge(problem, "singh-modified", path.name, grid=grid, nv=nv)
+            kw = {"grid": grid, "nv": nv, "segment_time": segment_time}
+            every, sol = solve_and_judge(problem, "singh-all", path.name, **kw)
+            pick, _ = solve_and_judge(problem, "singh-modified", path.name, **kw)
             if not picks["criterion-1"] == every["criterion_joint"] == pick["ref_joint"]:
                 raise RuntimeError(f"path {index}: the study's Criterion 1 disagrees with the solvers'")
             costs = every["joint_costs_verified"]
-            finite = {j: c for j, c in costs.items() if c is not None}
-            best = min(finite, key=finite.get) if finite else None
+            claimed = {j: (c if np.isfinite(c) else None) for j, c in every["joint_costs"].items()}
+            best = _cheapest(costs)
+            # how many joints' profiles the referee had to slow down (between-node violations)
+            repaired = sum(1 for sd in sol.info.get("joint_profiles", {}).values()
+                           if sd is not None and judge(problem, sol.s, sd).repair_scale < 1)
             rows.append({
                 "path": index, "kappa": kappa, "grid": grid, "nv": nv,
                 "abs_diff_sums_deg": json.dumps(every["abs_diff_sums_deg"]),
-                "joint_costs": json.dumps(costs), "reference_cost": ref, "best_joint": best,
+                "joint_costs": json.dumps(costs), "joint_costs_claimed": json.dumps(claimed),
+                "reference_cost": ref, "best_joint": best, "best_joint_claimed": _cheapest(claimed),
+                "repaired": repaired,
                 **{f"pick_{r}": picks[r] for r in RULES},
                 "time_pick_s": pick["compute_s"], "time_all_s": every["compute_s"],
                 "length_m": round(path.length(), 6), "waypoints": len(path.points),
@@ -140,6 +167,10 @@ def _check_row(row: dict) -> str | None:
     for col in ("path", "grid", "nv", "waypoints", *[f"pick_{r}" for r in RULES]):
         need(row, col, int)
     need(row, "best_joint", int, optional=True)
+    need(row, "best_joint_claimed", int, optional=True)
+    need(row, "repaired", int)
+    if not isinstance(need(row, "joint_costs_claimed", json), dict):
+        return "column joint_costs_claimed is not a JSON object"
     for col in ("time_pick_s", "time_all_s", "length_m"):
         need(row, col, float)
     need(row, "reference_cost", float, optional=True)
@@ -155,7 +186,7 @@ def _row_key(row: dict) -> str:
 
 
 CRITERION = Table(COLUMNS, _row_key, _check_row)
-STUDY_KEYS = ("seed", "grids", "kappas", "reference_grid", "robot")  # what a resumed study must share
+STUDY_KEYS = ("format", "seed", "grids", "kappas", "reference_grid", "robot", "segment_time")  # what a resumed study must share
 
 
 def _resume(out_dir: Path, study: dict) -> set[int]:
@@ -169,6 +200,7 @@ def _resume(out_dir: Path, study: dict) -> set[int]:
             raise ResultsError(f"{study_file}: unreadable ({e}); remove {out_dir} or choose "
                                "another --out") from None
         old.setdefault("robot", "delta")  # studies from before the serial arms
+        old.setdefault("format", 1)
         diff = [k for k in STUDY_KEYS if json.loads(json.dumps(old.get(k))) !=
                 json.loads(json.dumps(study[k]))]
         if diff:
@@ -189,7 +221,7 @@ def _resume(out_dir: Path, study: dict) -> set[int]:
 
 def run_study(n_paths: int, seed: int, grids, kappas, out_dir: str | Path, executor: str = "local",
               scheduler: str | None = None, jobs: int = 1, ref_grid: int = 1600,
-              progress: bool = True, robot: str = "delta") -> Path:
+              progress: bool = True, robot: str = "delta", segment_time: str = "path") -> Path:
     """Study n_paths paths into out_dir (held locked), resuming what it holds; the table's path."""
     if executor not in ("local", "dask"):
         raise ValueError(f"unknown executor {executor!r}; valid: local, dask")
@@ -197,14 +229,15 @@ def run_study(n_paths: int, seed: int, grids, kappas, out_dir: str | Path, execu
     csv_file = out_dir / "criterion.csv"
     study = {"paths": n_paths, "seed": seed, "grids": [list(g) for g in grids],
              "kappas": list(kappas), "executor": executor, "scheduler": scheduler, "jobs": jobs,
-             "reference_grid": ref_grid, "robot": robot}
+             "reference_grid": ref_grid, "robot": robot, "segment_time": segment_time,
+             "format": STUDY_FORMAT}
     with contextlib.ExitStack() as stack:
         # the cluster first: a scheduler that cannot be reached must leave no file behind
         client = stack.enter_context(dask_client(scheduler, jobs)) if executor == "dask" else None
         stack.enter_context(exclusive(out_dir))
         done = _resume(out_dir, study)
         (out_dir / "study.json").write_text(json.dumps(study, indent=1))
-        todo = [(seed, i, [tuple(g) for g in grids], list(kappas), ref_grid, robot)
+        todo = [(seed, i, [tuple(g) for g in grids], list(kappas), ref_grid, robot, segment_time)
                 for i in range(n_paths) if i not in done]
         results = (_dask_map(study_path, todo, client) if client is not None
                    else _local_map(study_path, todo, jobs))
@@ -245,41 +278,56 @@ def load_rows(csv_file: str | Path) -> list[dict]:
         raise ResultsError(f"{csv_file}: no such study table")
     rows = read_table(csv_file, CRITERION)
     for r in rows:
-        r["joint_costs"] = {int(k): v for k, v in json.loads(r["joint_costs"]).items()}
+        for col in ("joint_costs", "joint_costs_claimed"):
+            r[col] = {int(k): v for k, v in json.loads(r[col]).items()}
         r["kappa"] = float(r["kappa"])
-        r["best_joint"] = int(r["best_joint"]) if r["best_joint"] else None
+        for col in ("best_joint", "best_joint_claimed"):
+            r[col] = int(r[col]) if r[col] else None
     return rows
 
 
+EXACT_RANDOM = "random (exact)"
+
+
 def summarise(rows: list[dict]) -> list[dict]:
-    """Per (kappa, grid, rule): hit rate + CI, regret quantiles, gap of the pick."""
+    """Per (kappa, grid, ranking, rule): hit rate + CI, regret quantiles, gap of the pick.
+
+    ranking "verified": the best joint and the regrets by the referee's costs; "claimed": by the
+    DP's own.  EXACT_RANDOM is the expectation of a uniform pick among the joints singh-all tried
+    (those that move): hit 1/k where the best is among them, regret the mean over them."""
     out = []
     groups = sorted({(r["kappa"], int(r["grid"]), int(r["nv"])) for r in rows}, key=lambda g: (-g[0], g[1]))
     for kappa, grid, nv in groups:
-        sub = [r for r in rows if r["kappa"] == kappa and int(r["grid"]) == grid and r["best_joint"]]
-        for rule in RULES:
-            hits, regrets, gaps = 0, [], []
-            for r in sub:
-                pick = int(r[f"pick_{rule}"])
-                best = r["joint_costs"][r["best_joint"]]
-                cost = r["joint_costs"].get(pick)
-                hits += pick == r["best_joint"]
-                regrets.append(math.inf if cost is None else (cost - best) / best)
-                ref = float(r["reference_cost"]) if r["reference_cost"] else None
-                if ref and cost is not None:
-                    gaps.append((cost - ref) / ref)
-            n = len(sub)
-            lo, hi = wilson(hits, n)
-            reg = np.array(regrets)
-            fin = reg[np.isfinite(reg)]
-            out.append({"kappa": kappa, "grid": grid, "nv": nv, "rule": rule, "n": n,
-                        "hit_rate": hits / n if n else math.nan, "ci_lo": lo, "ci_hi": hi,
-                        "regret_median": float(np.median(fin)) if len(fin) else math.nan,
-                        "regret_p90": float(np.percentile(fin, 90)) if len(fin) else math.nan,
-                        "regret_max": float(fin.max()) if len(fin) else math.nan,
-                        "no_profile": int((~np.isfinite(reg)).sum()),
-                        "gap_median": float(np.median(gaps)) if gaps else math.nan,
-                        "regrets": fin.tolist()})
+        for ranking in RANKINGS:
+            ckey, bkey = ("joint_costs", "best_joint") if ranking == "verified" else \
+                ("joint_costs_claimed", "best_joint_claimed")
+            sub = [r for r in rows if r["kappa"] == kappa and int(r["grid"]) == grid and r[bkey]]
+            for rule in [*RULES, EXACT_RANDOM]:
+                hits, regrets, gaps = 0.0, [], []
+                for r in sub:
+                    costs, best_j = r[ckey], r[bkey]
+                    best = costs[best_j]
+                    picks = list(costs) if rule == EXACT_RANDOM else [int(r[f"pick_{rule}"])]
+                    ref = float(r["reference_cost"]) if r["reference_cost"] else None
+                    hits += sum(j == best_j for j in picks) / len(picks)
+                    reg = [math.inf if costs.get(j) is None else (costs[j] - best) / best for j in picks]
+                    regrets.append(float(np.mean(reg)))
+                    if ref:
+                        g = [(costs[j] - ref) / ref for j in picks if costs.get(j) is not None]
+                        if g:
+                            gaps.append(float(np.mean(g)))
+                n = len(sub)
+                lo, hi = wilson(hits, n)
+                reg = np.array(regrets)
+                fin = reg[np.isfinite(reg)]
+                out.append({"kappa": kappa, "grid": grid, "nv": nv, "ranking": ranking, "rule": rule,
+                            "n": n, "hit_rate": hits / n if n else math.nan, "ci_lo": lo, "ci_hi": hi,
+                            "regret_median": float(np.median(fin)) if len(fin) else math.nan,
+                            "regret_p90": float(np.percentile(fin, 90)) if len(fin) else math.nan,
+                            "regret_max": float(fin.max()) if len(fin) else math.nan,
+                            "no_profile": int((~np.isfinite(reg)).sum()),
+                            "gap_median": float(np.median(gaps)) if gaps else math.nan,
+                            "regrets": fin.tolist()})
     return out
 
 
@@ -302,9 +350,10 @@ def write_criterion_report(csv_file: str | Path, report_dir: str | Path) -> Path
           "Hit = the rule's joint is the best reference joint (lowest verified cost of the modified "
           "Singh DP); regret = (cost of pick - cost of best joint) / cost of best joint; 95 % Wilson "
           "intervals.", "",
-          "| kappa | grid | rule | n | hit rate | 95 % CI | median regret | p90 regret | max regret "
-          "| median gap to optimum |", "|---|---|---|---|---|---|---|---|---|---|"]
-    head = [s for s in summary if s["kappa"] == max(x["kappa"] for x in summary)]
+          "| kappa | grid | ranking | rule | n | hit rate | 95 % CI | median regret | p90 regret | "
+          "max regret | median gap to optimum |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    head = [s for s in summary if s["kappa"] == max(x["kappa"] for x in summary)
+            and s["ranking"] == "verified"]
     if head:
         g = min({s["grid"] for s in head}, key=lambda x: abs(x - 80))
         by = {s["rule"]: s for s in head if s["grid"] == g}
@@ -317,10 +366,17 @@ def write_criterion_report(csv_file: str | Path, report_dir: str | Path) -> Path
                        f"{ls['ci_hi']:.1%}); a uniform random pick would hit 1/{joints} = "
                        f"{1 / joints:.1%} where every joint is usable.", ""]
     for s in summary:
-        md.append(f"| {s['kappa']:g} | {s['grid']}x{s['nv']} | {s['rule']} | {s['n']} | "
+        md.append(f"| {s['kappa']:g} | {s['grid']}x{s['nv']} | {s['ranking']} | {s['rule']} | {s['n']} | "
                   f"{s['hit_rate']:.1%} | {s['ci_lo']:.1%}–{s['ci_hi']:.1%} | "
                   f"{s['regret_median']:.2%} | {s['regret_p90']:.2%} | {s['regret_max']:.2%} | "
                   f"{s['gap_median']:.2%} |")
+    profiles = sum(len(r["joint_costs"]) for r in rows)
+    repaired = sum(int(r["repaired"]) for r in rows)
+    md += ["", f"DP profiles the referee had to repair (limits broken between nodes): {repaired} of "
+           f"{profiles} ({repaired / max(profiles, 1):.1%}); segment time: "
+           f"{study.get('segment_time', 'eq15')} form (`path`: 2 ds / (s'_k + s'_k+1), what the "
+           "referee judges; `eq15`: the paper's joint form).  Ranking `verified`: by the referee's "
+           "costs; `claimed`: by the DP's own.", ""]
     # compute saved by solving one joint instead of all
     tp = np.array([float(r["time_pick_s"]) for r in rows])
     ta = np.array([float(r["time_all_s"]) for r in rows])
@@ -334,7 +390,7 @@ def write_criterion_report(csv_file: str | Path, report_dir: str | Path) -> Path
     for ax, kappa in zip(axes[0], kappas, strict=True):
         g = 80 if 80 in grids else grids[-1]
         for s in summary:
-            if s["kappa"] == kappa and s["grid"] == g and s["regrets"]:
+            if s["kappa"] == kappa and s["grid"] == g and s["regrets"] and s["ranking"] == "verified":
                 x = np.sort(np.maximum(s["regrets"], 1e-6)) * 100
                 ax.step(x, np.arange(1, len(x) + 1) / len(x), where="post", label=s["rule"])
         ax.set_xscale("log")
@@ -348,8 +404,9 @@ def write_criterion_report(csv_file: str | Path, report_dir: str | Path) -> Path
     plt.close(fig)
     fig, axes = plt.subplots(1, len(kappas), figsize=(6 * len(kappas), 4), squeeze=False)
     for ax, kappa in zip(axes[0], kappas, strict=True):
-        for rule in RULES:
-            ss = [s for s in summary if s["kappa"] == kappa and s["rule"] == rule]
+        for rule in [*RULES, EXACT_RANDOM]:
+            ss = [s for s in summary if s["kappa"] == kappa and s["rule"] == rule
+                  and s["ranking"] == "verified"]
             ax.errorbar([s["grid"] for s in ss], [s["hit_rate"] * 100 for s in ss],
                         yerr=[[100 * (s["hit_rate"] - s["ci_lo"]) for s in ss],
                               [100 * (s["ci_hi"] - s["hit_rate"]) for s in ss]],

@@ -70,6 +70,8 @@ def add_commands(sub) -> None:
     k.add_argument("--jobs", type=int, default=2)
     k.add_argument("--out", help="results directory (default results/criterion-seed<S>-n<N>)")
     k.add_argument("--save-corpus", metavar="DIR", help="also write the corpus as CSV files")
+    k.add_argument("--segment-time", default="path", choices=["path", "eq15"],
+                   help="the DPs' segment time: path form (what the referee judges) or eq. (15)")
     k.add_argument("--robot", default="delta", choices=["delta", "ur5", "panda"],
                    help="the corpus is Cartesian for the DELTA, joint-space for an arm")
     k.add_argument("--quiet", action="store_true")
@@ -189,7 +191,8 @@ def cmd_criterion(args) -> int:
         save_corpus(random_corpus(args.paths, args.seed, get_robot("delta")), args.save_corpus)
     csv_file = run_study(args.paths, args.seed, list(zip(grids, nvs, strict=True)), kappas, out,
                          executor=args.executor, scheduler=args.scheduler, jobs=args.jobs,
-                         ref_grid=args.ref_grid, progress=not args.quiet, robot=args.robot)
+                         ref_grid=args.ref_grid, progress=not args.quiet, robot=args.robot,
+                         segment_time=args.segment_time)
     report_dir = ROOT / "reports" / name if not args.out else out / "report"
     print(f"results: {csv_file}\nreport:  {write_criterion_report(csv_file, report_dir)}")
     return 0

@@ -51,12 +51,13 @@ def criterion_pick(sums: np.ndarray, fraction: float = COMPARABLE_FRACTION) -> i
     return int(np.flatnonzero(usable)[np.argmin(sums[usable])])
 
 
-def singh_dp(problem: Problem, dyn: PathDynamics, ref: int, nv: int, all_joints: bool,
-             turn_floor: float = TURN_FLOOR, check: str = "interior"):
-    """One DP run with reference joint `ref` (0-based): (cost, sd or None, n degenerate segments)."""
-    if not 0 <= turn_floor < 1:
-        raise ValueError(f"turn_floor must lie in [0, 1), got {turn_floor}")
-    n = problem.robot.n_joints
+SEGMENT_TIMES = ("eq15", "path")
+
+
+def reference_levels(problem: Problem, dyn: PathDynamics, ref: int, nv: int,
+                     turn_floor: float = TURN_FLOOR):
+    """The path speeds (N+1, Nv) of reference joint `ref`'s velocity levels, q_dot uniform on
+    [0, its limit] divided by |q'_ref| (floored near turning points); (levels, finite, floored)."""
     dq_ref = dyn.dq[:, ref]
     gain = np.abs(dq_ref)
     floored = gain < turn_floor * gain.max()
@@ -68,7 +69,32 @@ def singh_dp(problem: Problem, dyn: PathDynamics, ref: int, nv: int, all_joints:
     with np.errstate(divide="ignore", invalid="ignore"):  # gain 0 only with turn_floor = 0
         levels = qd_levels[None, :] / gain[:, None]  # s' at each node and level
     finite = np.isfinite(levels)
-    levels = np.where(finite, levels, 0.0)
+    return np.where(finite, levels, 0.0), finite, floored
+
+
+def level_share(problem: Problem, dyn: PathDynamics, ref: int, nv: int,
+                turn_floor: float = TURN_FLOOR) -> float:
+    """The share of reference joint `ref`'s levels, over all nodes, that lie at or below the
+    velocity-limit curve -- the levels the modified DP can use -- counted exactly."""
+    levels, finite, _ = reference_levels(problem, dyn, ref, nv, turn_floor)
+    usable = finite & (levels <= problem.speed_limit(dyn)[:, None] * (1 + 1e-12))
+    return float(usable.mean())
+
+
+def singh_dp(problem: Problem, dyn: PathDynamics, ref: int, nv: int, all_joints: bool,
+             turn_floor: float = TURN_FLOOR, check: str = "interior", segment_time: str = "eq15"):
+    """One DP run with reference joint `ref` (0-based): (cost, sd or None, n degenerate segments).
+
+    segment_time "eq15": the paper's joint-form time 2 |dq_ref| / (|q'_k| sd_k + |q'_k+1| sd_k+1)
+    where the reference joint moves monotonically (the path form elsewhere); "path": the path
+    form 2 ds / (sd_k + sd_k+1) everywhere, the time the referee judges."""
+    if not 0 <= turn_floor < 1:
+        raise ValueError(f"turn_floor must lie in [0, 1), got {turn_floor}")
+    if segment_time not in SEGMENT_TIMES:
+        raise ValueError(f"segment_time must be one of {', '.join(SEGMENT_TIMES)}, got {segment_time!r}")
+    n = problem.robot.n_joints
+    dq_ref = dyn.dq[:, ref]
+    levels, finite, floored = reference_levels(problem, dyn, ref, nv, turn_floor)
     valid = finite | (np.arange(nv) == 0)[None, :]
     if all_joints:  # the paper's modification: every joint's velocity limit in the loop
         valid &= levels <= problem.speed_limit(dyn)[:, None] * (1 + 1e-12)
@@ -78,18 +104,22 @@ def singh_dp(problem: Problem, dyn: PathDynamics, ref: int, nv: int, all_joints:
     dqr = np.diff(dyn.q[:, ref])
     monotone = (np.sign(dq_ref[:-1]) == np.sign(dqr)) & (np.sign(dq_ref[1:]) == np.sign(dqr))
     monotone &= (np.abs(dqr) > 0) & ~floored[:-1] & ~floored[1:]
+    reversals = int((~monotone).sum())  # segments where eq. (15) does not apply
+    if segment_time == "path":
+        monotone[:] = False
     D = np.where(monotone, np.abs(dqr), np.diff(dyn.s))  # eq. (15), or its path-parameter form
     alpha = np.where(monotone, np.abs(dq_ref[:-1]), 1.0)
     beta = np.where(monotone, np.abs(dq_ref[1:]), 1.0)
     joints = np.arange(n) if all_joints else np.array([ref])
     cost, sd = bellman(problem, dyn, levels, valid, D, alpha, beta, joints, check)
-    return cost, sd, int((~monotone).sum())
+    return cost, sd, reversals
 
 
 class _SinghBase(Solver):
     family = "dp"
     supports = Supports(mixed_cost=True, final_time=False)
-    params = {"grid": 80, "nv": 80, "ref_joint": None, "turn_floor": TURN_FLOOR, "check": "interior"}
+    params = {"grid": 80, "nv": 80, "ref_joint": None, "turn_floor": TURN_FLOOR, "check": "interior",
+              "segment_time": "eq15"}
     bytes_per_cell = 70
 
     def _report(self, problem, dyn, info):
@@ -102,16 +132,17 @@ class _SinghBase(Solver):
 class SinghOriginal(_SinghBase):
     name = "singh"
     description = "Singh & Leu 1987 DP, reference joint's limits only in the loop (Step 17 check)"
-    params = {"grid": 80, "nv": 80, "ref_joint": 1, "turn_floor": TURN_FLOOR, "check": "interior"}
+    params = {"grid": 80, "nv": 80, "ref_joint": 1, "turn_floor": TURN_FLOOR, "check": "interior",
+              "segment_time": "eq15"}
 
-    def _solve(self, problem, dyn, grid, nv, ref_joint, turn_floor, check) -> Solution:
+    def _solve(self, problem, dyn, grid, nv, ref_joint, turn_floor, check, segment_time) -> Solution:
         n = problem.robot.n_joints
         if not 1 <= int(ref_joint) <= n:
             raise ValueError(f"ref_joint must be 1..{n}, got {ref_joint}")
         ref = int(ref_joint) - 1
         info = {"ref_joint": ref + 1}
         self._report(problem, dyn, info)
-        cost, sd, turns = singh_dp(problem, dyn, ref, nv, False, turn_floor, check)
+        cost, sd, turns = singh_dp(problem, dyn, ref, nv, False, turn_floor, check, segment_time)
         info["reversal_segments"] = turns
         if sd is None:
             return Solution(self.name, "infeasible", message="no admissible path through the grid",
@@ -132,12 +163,12 @@ class SinghModified(_SinghBase):
     name = "singh-modified"
     description = "Shareef & Traechtler 2014: Criterion 1 picks i*, all joints checked in the loop"
 
-    def _solve(self, problem, dyn, grid, nv, ref_joint, turn_floor, check) -> Solution:
+    def _solve(self, problem, dyn, grid, nv, ref_joint, turn_floor, check, segment_time) -> Solution:
         info = {}
         sums = self._report(problem, dyn, info)
         ref = (int(ref_joint) - 1) if ref_joint else criterion_pick(sums)
         info["ref_joint"] = ref + 1
-        cost, sd, turns = singh_dp(problem, dyn, ref, nv, True, turn_floor, check)
+        cost, sd, turns = singh_dp(problem, dyn, ref, nv, True, turn_floor, check, segment_time)
         info["reversal_segments"] = turns
         if sd is None:
             return Solution(self.name, "infeasible", message="no admissible path through the grid",
@@ -148,16 +179,17 @@ class SinghModified(_SinghBase):
 class SinghAll(_SinghBase):
     name = "singh-all"
     description = "modified Singh DP with every usable joint as i*, best kept (paper's Tables 2-3)"
-    params = {"grid": 80, "nv": 80, "turn_floor": TURN_FLOOR, "check": "interior"}
+    params = {"grid": 80, "nv": 80, "turn_floor": TURN_FLOOR, "check": "interior",
+              "segment_time": "eq15"}
     bytes_per_cell = 120  # every joint's tables in turn, plus their profiles
 
-    def _solve(self, problem, dyn, grid, nv, turn_floor, check) -> Solution:
+    def _solve(self, problem, dyn, grid, nv, turn_floor, check, segment_time) -> Solution:
         info = {}
         sums = self._report(problem, dyn, info)
         usable = np.flatnonzero(sums > 1e-9)
         per_joint, profiles, best = {}, {}, (np.inf, None, None)
         for ref in usable:
-            cost, sd, _ = singh_dp(problem, dyn, int(ref), nv, True, turn_floor, check)
+            cost, sd, _ = singh_dp(problem, dyn, int(ref), nv, True, turn_floor, check, segment_time)
             per_joint[int(ref) + 1] = cost
             profiles[int(ref) + 1] = sd
             if cost < best[0]:

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from bench.criterion import (
+    EXACT_RANDOM,
     RULES,
     TIMING_COLUMNS,
     load_rows,
@@ -57,10 +58,20 @@ def test_corpus_round_trips_through_csv(robot, tmp_path):
 def test_rules_pick_valid_joints(robot):
     path = random_path(0, 0, robot)
     dyn = Problem.make(robot, path).grid_dynamics(50)
-    picks = rule_picks(dyn, np.random.default_rng(0))
+    pr = Problem.make(robot, path)
+    picks = rule_picks(pr, dyn, 40, np.random.default_rng(0))
     assert set(picks) == set(RULES) and all(1 <= j <= 3 for j in picks.values())
     sums = np.abs(np.diff(dyn.q, axis=0)).sum(0)
     assert picks["largest-sum"] == int(np.argmax(sums)) + 1
+    assert picks["criterion-1-strict"] == int(np.argmin(sums)) + 1  # every joint moves here
+    # share: counted level by level against the velocity-limit curve
+    shares = []
+    vlc = pr.speed_limit(dyn)
+    for i in range(3):
+        gain = np.maximum(np.abs(dyn.dq[:, i]), 0.1 * np.abs(dyn.dq[:, i]).max())
+        lv = np.linspace(0, pr.vmax[i], 40)[None, :] / gain[:, None]
+        shares.append(float((lv <= vlc[:, None] * (1 + 1e-12)).mean()))
+    assert picks["share"] == int(np.argmax(shares)) + 1
 
 
 def test_wilson_interval():
@@ -90,7 +101,8 @@ def test_study_resumes_and_reports(tmp_path):
     text = f.read_text()
     assert text.startswith(first) and len(load_rows(f)) == 5
     summary = summarise(load_rows(f))
-    assert {s["rule"] for s in summary} == set(RULES)
+    assert {s["rule"] for s in summary} == set(RULES) | {EXACT_RANDOM}
+    assert {s["ranking"] for s in summary} == {"verified", "claimed"}
     for s in summary:
         assert 0 <= s["ci_lo"] <= s["hit_rate"] <= s["ci_hi"] <= 1
     md = write_criterion_report(f, tmp_path / "rep").read_text()
@@ -104,3 +116,22 @@ def test_best_joint_is_the_cheapest_verified_joint(tmp_path):
         costs = {j: c for j, c in r["joint_costs"].items() if c is not None}
         assert r["best_joint"] == min(costs, key=costs.get)
         assert float(r["reference_cost"]) <= min(costs.values()) * (1 + 1e-3)
+
+
+def test_the_exact_random_baseline_and_both_rankings_on_known_costs():
+    """Two paths: by verified costs joint 2 is best on the first (of 3 joints) and joint 1 on the
+    second (of 2); the DP's own claimed costs rank joint 3 first on path 0."""
+    base = {"kappa": 1.0, "grid": 40, "nv": 40, "reference_cost": "1.0",
+            **{f"pick_{r}": 1 for r in RULES}}
+    rows = [{**base, "path": 0, "joint_costs": {1: 1.2, 2: 1.0, 3: 1.1}, "best_joint": 2,
+             "joint_costs_claimed": {1: 1.2, 2: 1.05, 3: 1.0}, "best_joint_claimed": 3},
+            {**base, "path": 1, "joint_costs": {1: 2.0, 2: 3.0}, "best_joint": 1,
+             "joint_costs_claimed": {1: 2.0, 2: 3.0}, "best_joint_claimed": 1}]
+    s = {(x["ranking"], x["rule"]): x for x in summarise(rows)}
+    exact = s["verified", EXACT_RANDOM]
+    assert exact["hit_rate"] == pytest.approx((1 / 3 + 1 / 2) / 2)
+    # regrets: path 0 mean(0.2, 0, 0.1) = 0.1; path 1 mean(0, 0.5) = 0.25
+    assert sorted(exact["regrets"]) == pytest.approx([0.1, 0.25])
+    assert s["verified", "criterion-1"]["hit_rate"] == 0.5  # joint 1: wrong, then right
+    assert s["claimed", "criterion-1"]["hit_rate"] == 0.5
+    assert sorted(s["claimed", "criterion-1"]["regrets"]) == pytest.approx([0.0, 0.2])
