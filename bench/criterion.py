@@ -53,15 +53,17 @@ from solvers.singh import abs_diff_sums, criterion_pick, level_share
 # rules that pick one joint from the geometry; "random" is one seeded draw per path, and the
 # summary adds "random (exact)", the expectation over a uniform pick among the usable joints
 RULES = ["criterion-1", "criterion-1-strict", "largest-sum", "farthest-from-zero", "share", "random"]
-RANKINGS = ("verified", "claimed")  # best joint by the referee's cost, or by the DP's own
+RANKINGS = ("verified", "claimed")
+EXACT_RANDOM = "random (exact)"  # best joint by the referee's cost, or by the DP's own
 TIMING_COLUMNS = {"time_pick_s", "time_all_s"}
 COLUMNS = ["path", "kappa", "grid", "nv", "abs_diff_sums_deg", "joint_costs", "joint_costs_claimed",
            "reference_cost", "best_joint", "best_joint_claimed", *[f"pick_{r}" for r in RULES],
-           "repaired", "time_pick_s", "time_all_s", "length_m", "waypoints"]
+           "repaired", "shares", "time_pick_s", "time_all_s", "length_m", "waypoints"]
 STUDY_FORMAT = 2  # bumped when the table's meaning changes: a resumed study must match
 
 
-def rule_picks(problem: Problem, dyn, nv: int, rng: np.random.Generator) -> dict[str, int]:
+def rule_picks(problem: Problem, dyn, nv: int, rng: np.random.Generator,
+               level_top=None) -> dict[str, int]:
     """Every rule's reference joint (1-based) from the path geometry (and, for `share`, the
     velocity-limit curve the DP's levels are checked against):
 
@@ -73,14 +75,34 @@ def rule_picks(problem: Problem, dyn, nv: int, rng: np.random.Generator) -> dict
     - random: one draw from the path's own seeded generator."""
     sums = abs_diff_sums(dyn.q)
     aq = np.abs(dyn.dq)
-    moving = np.flatnonzero(sums > 1e-9)
-    shares = {int(i): level_share(problem, dyn, int(i), nv) for i in moving}
+    shares = joint_shares(problem, dyn, nv, level_top)
     return {"criterion-1": criterion_pick(sums) + 1,
             "criterion-1-strict": criterion_pick(sums, fraction=0.0) + 1,
             "largest-sum": int(np.argmax(sums)) + 1,
             "farthest-from-zero": int(np.argmax(aq.min(axis=0))) + 1,
-            "share": max(shares, key=shares.get) + 1,
+            "share": max(shares, key=shares.get),
             "random": int(rng.integers(0, dyn.q.shape[1])) + 1}
+
+
+def joint_shares(problem: Problem, dyn, nv: int, level_top=None) -> dict[int, float]:
+    """Each moving joint's (1-based) share of levels at or below the velocity-limit curve."""
+    sums = abs_diff_sums(dyn.q)
+    return {int(i) + 1: level_share(problem, dyn, int(i), nv, level_top=level_top)
+            for i in np.flatnonzero(sums > 1e-9)}
+
+
+def reachable_top(problem: Problem, grid: int) -> tuple[float, ...]:
+    """Per joint, the largest |q'_i| s' on the time-optimal profile (copp-ra on this grid): no
+    feasible profile moves the joint faster, so levels above it are never usable."""
+    from dataclasses import replace
+
+    fastest = replace(problem, kappa=1.0, tf=None)
+    row, sol = solve_and_judge(fastest, "copp-ra", problem.name, grid=grid, warmup=False)
+    if not sol.has_profile:
+        raise RuntimeError(f"{problem.name}: no time-optimal profile for the reachable top "
+                           f"({row['status']})")
+    dq = fastest.node_dynamics(sol.s).dq
+    return tuple(float(v) for v in (np.abs(dq) * sol.sd[:, None]).max(axis=0))
 
 
 def _cheapest(costs: dict) -> int | None:
@@ -95,20 +117,28 @@ def _reference(problem: Problem, name: str, ref_grid: int) -> float | None:
 
 
 def study_path(seed: int, index: int, grids: list[tuple[int, int]], kappas: list[float],
-               ref_grid: int = 1600, robot: str = "delta", segment_time: str = "path") -> list[dict]:
-    """All rows of one path: picklable arguments only, so any executor can run it."""
+               ref_grid: int = 1600, robot: str = "delta", segment_time: str = "path",
+               vmax: float | None = None, level_range: str = "vmax") -> list[dict]:
+    """All rows of one path: picklable arguments only, so any executor can run it.
+
+    vmax: the joint velocity limit (None: the robot's); level_range "vmax": the DP's levels span
+    [0, vmax], "reachable": [0, the reachable top] (`reachable_top`)."""
+    if level_range not in ("vmax", "reachable"):
+        raise ValueError(f"level_range must be vmax or reachable, got {level_range!r}")
     robot = get_robot(robot)
     path = corpus_path(seed, index, robot)
     rows = []
     for kappa in kappas:
-        problem = Problem.make(robot, path, kappa=kappa)
+        problem = Problem.make(robot, path, kappa=kappa, vmax=vmax)
         ref = _reference(problem, path.name, ref_grid)
         for grid, nv in grids:
             dyn = problem.grid_dynamics(grid)
-            picks = rule_picks(problem, dyn, nv, np.random.default_rng([seed, index, 7]))
+            top = reachable_top(problem, grid) if level_range == "reachable" else None
+            picks = rule_picks(problem, dyn, nv, np.random.default_rng([seed, index, 7]), top)
+            shares = joint_shares(problem, dyn, nv, top)
             # every joint as reference in one call (its verified per-joint costs), then the
             # criterion's joint alone: the two timings are what the criterion saves
-            kw = {"grid": grid, "nv": nv, "segment_time": segment_time}
+            kw = {"grid": grid, "nv": nv, "segment_time": segment_time, "level_top": top}
             every, sol = solve_and_judge(problem, "singh-all", path.name, **kw)
             pick, _ = solve_and_judge(problem, "singh-modified", path.name, **kw)
             if not picks["criterion-1"] == every["criterion_joint"] == pick["ref_joint"]:
@@ -124,7 +154,7 @@ def study_path(seed: int, index: int, grids: list[tuple[int, int]], kappas: list
                 "abs_diff_sums_deg": json.dumps(every["abs_diff_sums_deg"]),
                 "joint_costs": json.dumps(costs), "joint_costs_claimed": json.dumps(claimed),
                 "reference_cost": ref, "best_joint": best, "best_joint_claimed": _cheapest(claimed),
-                "repaired": repaired,
+                "repaired": repaired, "shares": json.dumps(shares),
                 **{f"pick_{r}": picks[r] for r in RULES},
                 "time_pick_s": pick["compute_s"], "time_all_s": every["compute_s"],
                 "length_m": round(path.length(), 6), "waypoints": len(path.points),
@@ -169,6 +199,8 @@ def _check_row(row: dict) -> str | None:
     need(row, "best_joint", int, optional=True)
     need(row, "best_joint_claimed", int, optional=True)
     need(row, "repaired", int)
+    if not isinstance(need(row, "shares", json), dict):
+        return "column shares is not a JSON object"
     if not isinstance(need(row, "joint_costs_claimed", json), dict):
         return "column joint_costs_claimed is not a JSON object"
     for col in ("time_pick_s", "time_all_s", "length_m"):
@@ -186,7 +218,9 @@ def _row_key(row: dict) -> str:
 
 
 CRITERION = Table(COLUMNS, _row_key, _check_row)
-STUDY_KEYS = ("format", "seed", "grids", "kappas", "reference_grid", "robot", "segment_time")  # what a resumed study must share
+# what a resumed study must share
+STUDY_KEYS = ("format", "seed", "grids", "kappas", "reference_grid", "robot", "segment_time", "vmax",
+              "level_range")
 
 
 def _resume(out_dir: Path, study: dict) -> set[int]:
@@ -201,6 +235,8 @@ def _resume(out_dir: Path, study: dict) -> set[int]:
                                "another --out") from None
         old.setdefault("robot", "delta")  # studies from before the serial arms
         old.setdefault("format", 1)
+        old.setdefault("vmax", None)
+        old.setdefault("level_range", "vmax")
         diff = [k for k in STUDY_KEYS if json.loads(json.dumps(old.get(k))) !=
                 json.loads(json.dumps(study[k]))]
         if diff:
@@ -221,7 +257,8 @@ def _resume(out_dir: Path, study: dict) -> set[int]:
 
 def run_study(n_paths: int, seed: int, grids, kappas, out_dir: str | Path, executor: str = "local",
               scheduler: str | None = None, jobs: int = 1, ref_grid: int = 1600,
-              progress: bool = True, robot: str = "delta", segment_time: str = "path") -> Path:
+              progress: bool = True, robot: str = "delta", segment_time: str = "path",
+              vmax: float | None = None, level_range: str = "vmax") -> Path:
     """Study n_paths paths into out_dir (held locked), resuming what it holds; the table's path."""
     if executor not in ("local", "dask"):
         raise ValueError(f"unknown executor {executor!r}; valid: local, dask")
@@ -230,14 +267,15 @@ def run_study(n_paths: int, seed: int, grids, kappas, out_dir: str | Path, execu
     study = {"paths": n_paths, "seed": seed, "grids": [list(g) for g in grids],
              "kappas": list(kappas), "executor": executor, "scheduler": scheduler, "jobs": jobs,
              "reference_grid": ref_grid, "robot": robot, "segment_time": segment_time,
-             "format": STUDY_FORMAT}
+             "vmax": vmax, "level_range": level_range, "format": STUDY_FORMAT}
     with contextlib.ExitStack() as stack:
         # the cluster first: a scheduler that cannot be reached must leave no file behind
         client = stack.enter_context(dask_client(scheduler, jobs)) if executor == "dask" else None
         stack.enter_context(exclusive(out_dir))
         done = _resume(out_dir, study)
         (out_dir / "study.json").write_text(json.dumps(study, indent=1))
-        todo = [(seed, i, [tuple(g) for g in grids], list(kappas), ref_grid, robot, segment_time)
+        todo = [(seed, i, [tuple(g) for g in grids], list(kappas), ref_grid, robot, segment_time,
+                 vmax, level_range)
                 for i in range(n_paths) if i not in done]
         results = (_dask_map(study_path, todo, client) if client is not None
                    else _local_map(study_path, todo, jobs))
@@ -258,6 +296,129 @@ def run_study(n_paths: int, seed: int, grids, kappas, out_dir: str | Path, execu
             results.close()
             bar.close()
     return csv_file
+
+
+# --- sensitivity ---------------------------------------------------------------------------------
+# one-at-a-time variations of the study's base case (the DELTA corpus, its vmax of 20 rad/s, levels
+# on [0, vmax], grid 80 x 80, kappa = 1): the vmax, level-range and corpus variants are studies of
+# their own (out_dir/variants/NAME), the grid and kappa ones are read from the main study
+VARIANTS = {"vmax 5 rad/s": {"vmax": 5.0}, "vmax 8 rad/s": {"vmax": 8.0},
+            "levels on [0, reachable top]": {"level_range": "reachable"},
+            "UR5 corpus (6 joints)": {"robot": "ur5"}}
+SENSITIVITY_RULES = ["criterion-1", "criterion-1-strict", "largest-sum", "share", EXACT_RANDOM]
+BASE_GRID = (80, 80)
+
+
+def run_sensitivity(n_paths: int, seed: int, out_dir: str | Path, ref_grid: int = 800,
+                    executor: str = "local", scheduler: str | None = None, jobs: int = 1,
+                    progress: bool = True, segment_time: str = "path") -> dict[str, Path]:
+    """The variant studies (resumable, each in its own locked directory): name -> its table."""
+    out = {}
+    for name, kw in VARIANTS.items():
+        sub = Path(out_dir) / "variants" / name.split(" (")[0].replace(" ", "-").replace("/", "")
+        out[name] = run_study(n_paths, seed, [BASE_GRID], [1.0], sub, executor=executor,
+                              scheduler=scheduler, jobs=jobs, ref_grid=ref_grid, progress=progress,
+                              segment_time=segment_time, **kw)
+    return out
+
+
+def sensitivity_table(main_rows: list[dict], variants: dict[str, Path]) -> list[dict]:
+    """Rows (variant, n, repaired share, {rule: (hit, lo, hi)}) on the verified ranking."""
+    def line(name, rows, kappa=1.0, grid=BASE_GRID[0]):
+        summ = {s["rule"]: s for s in summarise(rows) if s["kappa"] == kappa and s["grid"] == grid
+                and s["ranking"] == "verified"}
+        sub = [r for r in rows if r["kappa"] == kappa and int(r["grid"]) == grid]
+        prof = sum(len(r["joint_costs"]) for r in sub)
+        return {"variant": name, "n": len(sub),
+                "repaired": sum(int(r["repaired"]) for r in sub) / max(prof, 1),
+                **{rule: (summ[rule]["hit_rate"], summ[rule]["ci_lo"], summ[rule]["ci_hi"])
+                   for rule in SENSITIVITY_RULES if rule in summ}}
+
+    grids = sorted({int(r["grid"]) for r in main_rows})
+    kappas = sorted({r["kappa"] for r in main_rows}, reverse=True)
+    base_grid = BASE_GRID[0] if BASE_GRID[0] in grids else grids[len(grids) // 2]
+    out = [line("base: DELTA, vmax 20 rad/s, levels on [0, vmax], 80 x 80, kappa 1", main_rows,
+                grid=base_grid)]
+    out += [line(f"grid {g}", main_rows, grid=g) for g in grids if g != base_grid]
+    out += [line(f"kappa {k:g}", main_rows, kappa=k, grid=base_grid) for k in kappas if k != 1.0]
+    out += [line(name, load_rows(f)) for name, f in variants.items()]
+    return out
+
+
+def mechanism_plot(rows: list[dict], file: Path, grid: int = BASE_GRID[0]) -> float:
+    """Per path and joint, the share of its levels under the velocity-limit curve against its
+    regret (base case); returns how often the largest-share joint is the best one."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    sub = [r for r in rows if r["kappa"] == 1.0 and int(r["grid"]) == grid and r["best_joint"]]
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    xs, ys, best = [], [], []
+    wins = 0
+    for r in sub:
+        shares = {int(k): v for k, v in json.loads(r["shares"]).items()}
+        costs, b = r["joint_costs"], r["best_joint"]
+        for j, c in costs.items():
+            if c is not None and j in shares:
+                xs.append(shares[j])
+                ys.append(max((c - costs[b]) / costs[b], 1e-5) * 100)
+                best.append(j == b)
+        wins += max(shares, key=shares.get) == b
+    xs, ys, best = np.array(xs), np.array(ys), np.array(best, bool)
+    ax.scatter(xs[~best], ys[~best], s=9, alpha=0.5, label="other joints")
+    ax.scatter(xs[best], ys[best], s=9, alpha=0.7, color="C3", label="best joint (plotted at 1e-3 %)")
+    ax.set_yscale("log")
+    ax.set_xlabel("share of the joint's velocity levels at or below the velocity-limit curve")
+    ax.set_ylabel("regret of the joint as reference (%)")
+    rate = wins / len(sub) if sub else math.nan
+    ax.set_title(f"the mechanism: largest share is best on {rate:.0%} of {len(sub)} paths")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(file, dpi=110)
+    plt.close(fig)
+    return rate
+
+
+# The source paper's two examples (Tables 2-3, 80 x 80 and 50 x 50, time-optimal): per joint as
+# i*, (sum of absolute angle differences in degrees, modified Singh cost in s)
+PAPER_EXAMPLES = {1: {1: (15.2207, 0.2580), 2: (28.8829, 0.3997), 3: (19.0677, 0.2971)},
+                  2: {1: (11.7408, 0.4300), 2: (11.0382, 0.3996), 3: (11.9253, 0.4367)}}
+
+
+def paper_beside_us(rows: list[dict], summary: list[dict]) -> list[str]:
+    """The report's section "What the source paper shows and what we find"."""
+    md = ["## What the source paper shows and what we find", ""]
+    for ex, joints in PAPER_EXAMPLES.items():
+        low = min(joints, key=lambda j: joints[j][0])
+        best = min(joints, key=lambda j: joints[j][1])
+        costs = [c for _, c in joints.values()]
+        md.append(f"- Paper, Example {ex}: Criterion 1's joint (lowest sum: joint {low}) is "
+                  f"{'the best' if low == best else 'not the best'} reference joint; the joints' "
+                  f"costs spread by {max(costs) / min(costs) - 1:.0%}.")
+    spreads = []
+    for r in rows:
+        c = [v for v in r["joint_costs"].values() if v is not None]
+        if len(c) > 1:
+            spreads.append(max(c) / min(c) - 1)
+    if spreads:
+        md.append(f"- Here, over {len(rows)} (path, kappa, grid) rows: the joints' verified costs "
+                  f"spread by a median {np.median(spreads):.1%} (p90 {np.percentile(spreads, 90):.1%}"
+                  f", max {max(spreads):.1%}).")
+    for s in summary:
+        if s["rule"] in ("criterion-1", "criterion-1-strict", "largest-sum", EXACT_RANDOM) \
+                and s["ranking"] == "verified":
+            md.append(f"- kappa {s['kappa']:g}, {s['grid']}x{s['nv']}: {s['rule']} hits "
+                      f"{s['hit_rate']:.1%} ({s['ci_lo']:.1%}–{s['ci_hi']:.1%}).")
+    md += ["- Why no convention reproduces the paper, from what it states: it gives neither its "
+           "paths' coordinates nor its velocity limits, and its example tables are two paths; its "
+           "eq. 16 makes the other joints' velocities depend on the whole future and its eq. 9 "
+           "lacks the 1/dt, so its DP is not fully defined; its Example 1 claims a time (0.2580 s) "
+           "below its own phase-plane optimum (0.2655 s), which a DP checked only at its nodes can "
+           "do and a referee that checks between nodes does not allow.", ""]
+    return md
 
 
 # --- analysis ----------------------------------------------------------------------------------
@@ -284,9 +445,6 @@ def load_rows(csv_file: str | Path) -> list[dict]:
         for col in ("best_joint", "best_joint_claimed"):
             r[col] = int(r[col]) if r[col] else None
     return rows
-
-
-EXACT_RANDOM = "random (exact)"
 
 
 def summarise(rows: list[dict]) -> list[dict]:
@@ -331,7 +489,8 @@ def summarise(rows: list[dict]) -> list[dict]:
     return out
 
 
-def write_criterion_report(csv_file: str | Path, report_dir: str | Path) -> Path:
+def write_criterion_report(csv_file: str | Path, report_dir: str | Path,
+                           variants: dict[str, Path] | None = None) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -377,6 +536,21 @@ def write_criterion_report(csv_file: str | Path, report_dir: str | Path) -> Path
            f"{study.get('segment_time', 'eq15')} form (`path`: 2 ds / (s'_k + s'_k+1), what the "
            "referee judges; `eq15`: the paper's joint form).  Ranking `verified`: by the referee's "
            "costs; `claimed`: by the DP's own.", ""]
+    if variants:
+        md += ["## Sensitivity (verified ranking, hit rates with 95 % Wilson intervals)", "",
+               "| variant | paths | DP profiles repaired | " + " | ".join(SENSITIVITY_RULES) + " |",
+               "|---|---|---|" + "---|" * len(SENSITIVITY_RULES)]
+        for v in sensitivity_table(rows, variants):
+            cells = [f"{v[r][0]:.1%} ({v[r][1]:.0%}–{v[r][2]:.0%})" if r in v else ""
+                     for r in SENSITIVITY_RULES]
+            md.append(f"| {v['variant']} | {v['n']} | {v['repaired']:.1%} | " + " | ".join(cells) + " |")
+        md.append("")
+    if any(r.get("shares") for r in rows):
+        rate = mechanism_plot(rows, report_dir / "mechanism.png")
+        md += [f"The mechanism (base case): the joint with the largest share of levels under the "
+               f"velocity-limit curve is the best reference joint on {rate:.1%} of the paths.", "",
+               "![mechanism](mechanism.png)", ""]
+    md += paper_beside_us(rows, summary)
     # compute saved by solving one joint instead of all
     tp = np.array([float(r["time_pick_s"]) for r in rows])
     ta = np.array([float(r["time_all_s"]) for r in rows])
@@ -408,8 +582,8 @@ def write_criterion_report(csv_file: str | Path, report_dir: str | Path) -> Path
             ss = [s for s in summary if s["kappa"] == kappa and s["rule"] == rule
                   and s["ranking"] == "verified"]
             ax.errorbar([s["grid"] for s in ss], [s["hit_rate"] * 100 for s in ss],
-                        yerr=[[100 * (s["hit_rate"] - s["ci_lo"]) for s in ss],
-                              [100 * (s["ci_hi"] - s["hit_rate"]) for s in ss]],
+                        yerr=[[max(0.0, 100 * (s["hit_rate"] - s["ci_lo"])) for s in ss],
+                              [max(0.0, 100 * (s["ci_hi"] - s["hit_rate"])) for s in ss]],
                         marker="o", capsize=3, label=rule)
         ax.set_xscale("log")
         ax.set_xlabel("Np (grid Np x Nv)")

@@ -70,6 +70,8 @@ def add_commands(sub) -> None:
     k.add_argument("--jobs", type=int, default=2)
     k.add_argument("--out", help="results directory (default results/criterion-seed<S>-n<N>)")
     k.add_argument("--save-corpus", metavar="DIR", help="also write the corpus as CSV files")
+    k.add_argument("--no-sensitivity", action="store_true",
+                   help="skip the sensitivity variants (vmax 5 and 8, reachable levels, UR5 corpus)")
     k.add_argument("--segment-time", default="path", choices=["path", "eq15"],
                    help="the DPs' segment time: path form (what the referee judges) or eq. (15)")
     k.add_argument("--robot", default="delta", choices=["delta", "ur5", "panda"],
@@ -193,6 +195,13 @@ def cmd_criterion(args) -> int:
                          executor=args.executor, scheduler=args.scheduler, jobs=args.jobs,
                          ref_grid=args.ref_grid, progress=not args.quiet, robot=args.robot,
                          segment_time=args.segment_time)
+    variants = None
+    if args.robot == "delta" and not args.no_sensitivity:
+        from bench.criterion import run_sensitivity
+
+        variants = run_sensitivity(args.paths, args.seed, out, ref_grid=args.ref_grid,
+                                   executor=args.executor, scheduler=args.scheduler, jobs=args.jobs,
+                                   progress=not args.quiet, segment_time=args.segment_time)
     report_dir = ROOT / "reports" / name if not args.out else out / "report"
-    print(f"results: {csv_file}\nreport:  {write_criterion_report(csv_file, report_dir)}")
+    print(f"results: {csv_file}\nreport:  {write_criterion_report(csv_file, report_dir, variants)}")
     return 0

@@ -55,9 +55,12 @@ SEGMENT_TIMES = ("eq15", "path")
 
 
 def reference_levels(problem: Problem, dyn: PathDynamics, ref: int, nv: int,
-                     turn_floor: float = TURN_FLOOR):
+                     turn_floor: float = TURN_FLOOR, level_top=None):
     """The path speeds (N+1, Nv) of reference joint `ref`'s velocity levels, q_dot uniform on
-    [0, its limit] divided by |q'_ref| (floored near turning points); (levels, finite, floored)."""
+    [0, top] divided by |q'_ref| (floored near turning points); (levels, finite, floored).
+
+    top is the joint's velocity limit, or level_top[ref] when given (a reachable top: the
+    largest joint speed any feasible profile reaches, so no level is spent above it)."""
     dq_ref = dyn.dq[:, ref]
     gain = np.abs(dq_ref)
     floored = gain < turn_floor * gain.max()
@@ -65,6 +68,10 @@ def reference_levels(problem: Problem, dyn: PathDynamics, ref: int, nv: int,
     # the levels span the joint's limit in the direction it moves (the larger one where it turns)
     top = problem.v_hi[ref] if dq_ref.min() >= 0 else (-problem.v_lo[ref] if dq_ref.max() <= 0
                                                        else problem.vmax[ref])
+    if level_top is not None:
+        if len(level_top) != problem.robot.n_joints or not all(v > 0 for v in level_top):
+            raise ValueError(f"level_top needs {problem.robot.n_joints} positive joint speeds")
+        top = min(top, float(level_top[ref]))
     qd_levels = np.linspace(0.0, top, nv)
     with np.errstate(divide="ignore", invalid="ignore"):  # gain 0 only with turn_floor = 0
         levels = qd_levels[None, :] / gain[:, None]  # s' at each node and level
@@ -73,16 +80,17 @@ def reference_levels(problem: Problem, dyn: PathDynamics, ref: int, nv: int,
 
 
 def level_share(problem: Problem, dyn: PathDynamics, ref: int, nv: int,
-                turn_floor: float = TURN_FLOOR) -> float:
+                turn_floor: float = TURN_FLOOR, level_top=None) -> float:
     """The share of reference joint `ref`'s levels, over all nodes, that lie at or below the
     velocity-limit curve -- the levels the modified DP can use -- counted exactly."""
-    levels, finite, _ = reference_levels(problem, dyn, ref, nv, turn_floor)
+    levels, finite, _ = reference_levels(problem, dyn, ref, nv, turn_floor, level_top)
     usable = finite & (levels <= problem.speed_limit(dyn)[:, None] * (1 + 1e-12))
     return float(usable.mean())
 
 
 def singh_dp(problem: Problem, dyn: PathDynamics, ref: int, nv: int, all_joints: bool,
-             turn_floor: float = TURN_FLOOR, check: str = "interior", segment_time: str = "eq15"):
+             turn_floor: float = TURN_FLOOR, check: str = "interior", segment_time: str = "eq15",
+             level_top=None):
     """One DP run with reference joint `ref` (0-based): (cost, sd or None, n degenerate segments).
 
     segment_time "eq15": the paper's joint-form time 2 |dq_ref| / (|q'_k| sd_k + |q'_k+1| sd_k+1)
@@ -94,7 +102,7 @@ def singh_dp(problem: Problem, dyn: PathDynamics, ref: int, nv: int, all_joints:
         raise ValueError(f"segment_time must be one of {', '.join(SEGMENT_TIMES)}, got {segment_time!r}")
     n = problem.robot.n_joints
     dq_ref = dyn.dq[:, ref]
-    levels, finite, floored = reference_levels(problem, dyn, ref, nv, turn_floor)
+    levels, finite, floored = reference_levels(problem, dyn, ref, nv, turn_floor, level_top)
     valid = finite | (np.arange(nv) == 0)[None, :]
     if all_joints:  # the paper's modification: every joint's velocity limit in the loop
         valid &= levels <= problem.speed_limit(dyn)[:, None] * (1 + 1e-12)
@@ -119,7 +127,7 @@ class _SinghBase(Solver):
     family = "dp"
     supports = Supports(mixed_cost=True, final_time=False)
     params = {"grid": 80, "nv": 80, "ref_joint": None, "turn_floor": TURN_FLOOR, "check": "interior",
-              "segment_time": "eq15"}
+              "segment_time": "eq15", "level_top": None}
     bytes_per_cell = 70
 
     def _report(self, problem, dyn, info):
@@ -133,16 +141,18 @@ class SinghOriginal(_SinghBase):
     name = "singh"
     description = "Singh & Leu 1987 DP, reference joint's limits only in the loop (Step 17 check)"
     params = {"grid": 80, "nv": 80, "ref_joint": 1, "turn_floor": TURN_FLOOR, "check": "interior",
-              "segment_time": "eq15"}
+              "segment_time": "eq15", "level_top": None}
 
-    def _solve(self, problem, dyn, grid, nv, ref_joint, turn_floor, check, segment_time) -> Solution:
+    def _solve(self, problem, dyn, grid, nv, ref_joint, turn_floor, check, segment_time,
+               level_top) -> Solution:
         n = problem.robot.n_joints
         if not 1 <= int(ref_joint) <= n:
             raise ValueError(f"ref_joint must be 1..{n}, got {ref_joint}")
         ref = int(ref_joint) - 1
         info = {"ref_joint": ref + 1}
         self._report(problem, dyn, info)
-        cost, sd, turns = singh_dp(problem, dyn, ref, nv, False, turn_floor, check, segment_time)
+        cost, sd, turns = singh_dp(problem, dyn, ref, nv, False, turn_floor, check, segment_time,
+                                   level_top)
         info["reversal_segments"] = turns
         if sd is None:
             return Solution(self.name, "infeasible", message="no admissible path through the grid",
@@ -163,12 +173,14 @@ class SinghModified(_SinghBase):
     name = "singh-modified"
     description = "Shareef & Traechtler 2014: Criterion 1 picks i*, all joints checked in the loop"
 
-    def _solve(self, problem, dyn, grid, nv, ref_joint, turn_floor, check, segment_time) -> Solution:
+    def _solve(self, problem, dyn, grid, nv, ref_joint, turn_floor, check, segment_time,
+               level_top) -> Solution:
         info = {}
         sums = self._report(problem, dyn, info)
         ref = (int(ref_joint) - 1) if ref_joint else criterion_pick(sums)
         info["ref_joint"] = ref + 1
-        cost, sd, turns = singh_dp(problem, dyn, ref, nv, True, turn_floor, check, segment_time)
+        cost, sd, turns = singh_dp(problem, dyn, ref, nv, True, turn_floor, check, segment_time,
+                                   level_top)
         info["reversal_segments"] = turns
         if sd is None:
             return Solution(self.name, "infeasible", message="no admissible path through the grid",
@@ -180,16 +192,17 @@ class SinghAll(_SinghBase):
     name = "singh-all"
     description = "modified Singh DP with every usable joint as i*, best kept (paper's Tables 2-3)"
     params = {"grid": 80, "nv": 80, "turn_floor": TURN_FLOOR, "check": "interior",
-              "segment_time": "eq15"}
+              "segment_time": "eq15", "level_top": None}
     bytes_per_cell = 120  # every joint's tables in turn, plus their profiles
 
-    def _solve(self, problem, dyn, grid, nv, turn_floor, check, segment_time) -> Solution:
+    def _solve(self, problem, dyn, grid, nv, turn_floor, check, segment_time, level_top) -> Solution:
         info = {}
         sums = self._report(problem, dyn, info)
         usable = np.flatnonzero(sums > 1e-9)
         per_joint, profiles, best = {}, {}, (np.inf, None, None)
         for ref in usable:
-            cost, sd, _ = singh_dp(problem, dyn, int(ref), nv, True, turn_floor, check, segment_time)
+            cost, sd, _ = singh_dp(problem, dyn, int(ref), nv, True, turn_floor, check,
+                                   segment_time, level_top)
             per_joint[int(ref) + 1] = cost
             profiles[int(ref) + 1] = sd
             if cost < best[0]:

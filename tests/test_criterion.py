@@ -16,6 +16,7 @@ from bench.criterion import (
     wilson,
     write_criterion_report,
 )
+from bench.evaluate import solve_and_judge
 from bench.problem import Problem
 from paths.random_paths import (
     LENGTH,
@@ -135,3 +136,33 @@ def test_the_exact_random_baseline_and_both_rankings_on_known_costs():
     assert s["verified", "criterion-1"]["hit_rate"] == 0.5  # joint 1: wrong, then right
     assert s["claimed", "criterion-1"]["hit_rate"] == 0.5
     assert sorted(s["claimed", "criterion-1"]["regrets"]) == pytest.approx([0.0, 0.2])
+
+
+def test_sensitivity_variants_and_the_mechanism_plot(tmp_path):
+    from bench.criterion import VARIANTS, run_sensitivity, sensitivity_table
+
+    f = run_study(3, 4, out_dir=tmp_path / "s", progress=False, grids=[(30, 30), (80, 80)],
+                  kappas=[1.0], ref_grid=200)
+    variants = run_sensitivity(3, 4, tmp_path / "s", ref_grid=200, progress=False)
+    assert set(variants) == set(VARIANTS)
+    table = sensitivity_table(load_rows(f), variants)
+    names = [v["variant"] for v in table]
+    assert names[0].startswith("base") and "grid 30" in names and set(VARIANTS) <= set(names)
+    assert all(v["n"] == 3 and "criterion-1" in v for v in table)
+    md = write_criterion_report(f, tmp_path / "rep", variants).read_text()
+    assert "## Sensitivity" in md and "UR5 corpus" in md and (tmp_path / "rep" / "mechanism.png").exists()
+
+
+def test_the_reachable_top_bounds_every_feasible_profile(robot):
+    from bench.criterion import reachable_top
+
+    pr = Problem.make(robot, random_path(0, 3, robot))
+    top = reachable_top(pr, 80)
+    assert all(0 < t <= v * (1 + 1e-9) for t, v in zip(top, pr.vmax, strict=True))
+    row, sol = solve_and_judge(pr, "singh-all", "p", grid=80, nv=80, warmup=False)
+    d = pr.node_dynamics(sol.s)
+    assert np.all(np.abs(d.dq) * sol.sd[:, None] <= np.array(top) * (1 + 1e-6) + 1e-9)
+    # levels on [0, top] instead of [0, vmax]: the same DP, finer levels, never a worse answer
+    # by more than the grid's own error
+    fine, _ = solve_and_judge(pr, "singh-all", "p", grid=80, nv=80, warmup=False, level_top=top)
+    assert fine["status"] == "optimal" and fine["cost"] <= row["cost"] * 1.02
