@@ -345,14 +345,19 @@ def sensitivity_table(main_rows: list[dict], variants: dict[str, Path]) -> list[
     return out
 
 
-def mechanism_plot(rows: list[dict], file: Path, grid: int = BASE_GRID[0]) -> float:
+def mechanism_plot(rows: list[dict], file: Path) -> float | None:
     """Per path and joint, the share of its levels under the velocity-limit curve against its
-    regret (base case); returns how often the largest-share joint is the best one."""
+    regret (kappa = 1 at 80 x 80, or the study's middle grid); returns how often the largest-share
+    joint is the best one (None when the study has no kappa = 1 rows)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    grids = sorted({int(r["grid"]) for r in rows if r["kappa"] == 1.0})
+    if not grids:
+        return None
+    grid = BASE_GRID[0] if BASE_GRID[0] in grids else grids[len(grids) // 2]
     sub = [r for r in rows if r["kappa"] == 1.0 and int(r["grid"]) == grid and r["best_joint"]]
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
     xs, ys, best = [], [], []
@@ -373,7 +378,7 @@ def mechanism_plot(rows: list[dict], file: Path, grid: int = BASE_GRID[0]) -> fl
     ax.set_xlabel("share of the joint's velocity levels at or below the velocity-limit curve")
     ax.set_ylabel("regret of the joint as reference (%)")
     rate = wins / len(sub) if sub else math.nan
-    ax.set_title(f"the mechanism: largest share is best on {rate:.0%} of {len(sub)} paths")
+    ax.set_title(f"the mechanism ({grid}x{grid}): largest share best on {rate:.0%} of {len(sub)} paths")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -545,8 +550,8 @@ def write_criterion_report(csv_file: str | Path, report_dir: str | Path,
                      for r in SENSITIVITY_RULES]
             md.append(f"| {v['variant']} | {v['n']} | {v['repaired']:.1%} | " + " | ".join(cells) + " |")
         md.append("")
-    if any(r.get("shares") for r in rows):
-        rate = mechanism_plot(rows, report_dir / "mechanism.png")
+    rate = mechanism_plot(rows, report_dir / "mechanism.png")
+    if rate is not None:
         md += [f"The mechanism (base case): the joint with the largest share of levels under the "
                f"velocity-limit curve is the best reference joint on {rate:.1%} of the paths.", "",
                "![mechanism](mechanism.png)", ""]
