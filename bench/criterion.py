@@ -302,9 +302,9 @@ def run_study(n_paths: int, seed: int, grids, kappas, out_dir: str | Path, execu
 # one-at-a-time variations of the study's base case (the DELTA corpus, its vmax of 20 rad/s, levels
 # on [0, vmax], grid 80 x 80, kappa = 1): the vmax, level-range and corpus variants are studies of
 # their own (out_dir/variants/NAME), the grid and kappa ones are read from the main study
-VARIANTS = {"vmax 5 rad/s": {"vmax": 5.0}, "vmax 8 rad/s": {"vmax": 8.0},
-            "levels on [0, reachable top]": {"level_range": "reachable"},
-            "UR5 corpus (6 joints)": {"robot": "ur5"}}
+VARIANTS = {"vmax 5 rad/s": ("vmax5", {"vmax": 5.0}), "vmax 8 rad/s": ("vmax8", {"vmax": 8.0}),
+            "levels on [0, reachable top]": ("reachable", {"level_range": "reachable"}),
+            "UR5 corpus (6 joints)": ("ur5", {"robot": "ur5"})}  # name -> (folder, study options)
 SENSITIVITY_RULES = ["criterion-1", "criterion-1-strict", "largest-sum", "share", EXACT_RANDOM]
 BASE_GRID = (80, 80)
 
@@ -314,8 +314,8 @@ def run_sensitivity(n_paths: int, seed: int, out_dir: str | Path, ref_grid: int 
                     progress: bool = True, segment_time: str = "path") -> dict[str, Path]:
     """The variant studies (resumable, each in its own locked directory): name -> its table."""
     out = {}
-    for name, kw in VARIANTS.items():
-        sub = Path(out_dir) / "variants" / name.split(" (")[0].replace(" ", "-").replace("/", "")
+    for name, (folder, kw) in VARIANTS.items():
+        sub = Path(out_dir) / "variants" / folder
         out[name] = run_study(n_paths, seed, [BASE_GRID], [1.0], sub, executor=executor,
                               scheduler=scheduler, jobs=jobs, ref_grid=ref_grid, progress=progress,
                               segment_time=segment_time, **kw)
