@@ -80,8 +80,22 @@ def _holds_inside(k, a, b0, b1, theta, Ai, Bi, Ci, h, vb):  # pragma: no cover -
 
 
 @numba.njit(cache=True)
+def _first_level(bn, bx, inv2ds, lo):  # pragma: no cover -- compiled
+    """The first j with (bn[j] - bx) * inv2ds >= lo: bn ascends, so the levels below it form a
+    prefix (the same floating-point test as the sweep's, so nothing it would accept is skipped)."""
+    left, right = 0, bn.shape[0]
+    while left < right:
+        mid = (left + right) // 2
+        if (bn[mid] - bx) * inv2ds < lo:
+            left = mid + 1
+        else:
+            right = mid
+    return left
+
+
+@numba.njit(cache=True)
 def _sweep(levels, b, valid, lo, hi, lo_e, hi_e, ds, D, alpha, beta, kappa,
-           A, B, C, Ae, Be, Ce, theta, Ai, Bi, Ci, h, vb):  # pragma: no cover -- compiled
+           A, B, C, Ae, Be, Ce, theta, Ai, Bi, Ci, h, vb, search):  # pragma: no cover -- compiled
     N1, nv = levels.shape
     N = N1 - 1
     V = np.full(nv, np.inf)
@@ -90,13 +104,17 @@ def _sweep(levels, b, valid, lo, hi, lo_e, hi_e, ds, D, alpha, beta, kappa,
             V[j] = 0.0
     ptr = np.zeros((N, nv), dtype=np.int32)
     Vn = np.empty(nv)
+    visits = 0
     for k in range(N - 1, -1, -1):
         inv2ds = 0.5 / ds[k]
         for i in range(nv):
             best, arg = np.inf, 0
             if valid[k, i]:
                 x, bx = levels[k, i], b[k, i]
-                for j in range(nv):
+                # the start window's lower bound: levels below it can be skipped at once
+                j0 = _first_level(b[k + 1], bx, inv2ds, lo[k, i]) if search else 0
+                for j in range(j0, nv):
+                    visits += 1
                     a = (b[k + 1, j] - bx) * inv2ds
                     if a > hi[k, i]:
                         break  # levels ascend, so a only grows with j
@@ -119,7 +137,7 @@ def _sweep(levels, b, valid, lo, hi, lo_e, hi_e, ds, D, alpha, beta, kappa,
             Vn[i] = best
             ptr[k, i] = arg
         V[:] = Vn
-    return V, ptr
+    return V, ptr, visits
 
 
 INTERIOR_POINTS = 8  # per segment, uniform in s, besides its two ends
@@ -160,7 +178,8 @@ def no_interior(N: int):
 
 def bellman(problem: Problem, dyn: PathDynamics, levels: np.ndarray, valid: np.ndarray,
             D: np.ndarray, alpha: np.ndarray, beta: np.ndarray, loop_joints: np.ndarray,
-            check: str = "interior", interior_velocity: bool = True):
+            check: str = "interior", interior_velocity: bool = True, search: bool = True,
+            stats: dict | None = None):
     """Backward DP; returns (cost, node speeds sd (N+1,)) or (inf, None).
 
     levels (N+1, Nv) candidate speeds, valid (N+1, Nv) mask (velocity limits already applied),
@@ -168,6 +187,8 @@ def bellman(problem: Problem, dyn: PathDynamics, levels: np.ndarray, valid: np.n
     (torque, acceleration) are checked per step.  check = "interior": every transition also holds
     at INTERIOR_POINTS inside its segment (rows of the loop joints and, with interior_velocity,
     their velocities); "nodes": at the segment's two end nodes only (the papers' DP).
+    search: binary-search each start level's first admissible end level (else scan from level 0;
+    the answer is the same); `stats`, when given, receives the number of transitions visited.
     """
     if check not in CHECKS:
         raise ValueError(f"check must be one of {', '.join(CHECKS)}, got {check!r}")
@@ -187,9 +208,12 @@ def bellman(problem: Problem, dyn: PathDynamics, levels: np.ndarray, valid: np.n
         cs = ce = (np.zeros(len(b)), np.zeros_like(b), np.zeros_like(b))
     inside = (interior_rows(problem, dyn.s, loop_joints, interior_velocity) if check == "interior"
               else no_interior(len(dyn.s) - 1))
-    V, ptr = _sweep(levels, b, np.ascontiguousarray(valid), lo, hi, lo_e, hi_e, np.diff(dyn.s),
-                    np.asarray(D, float), np.asarray(alpha, float), np.asarray(beta, float),
-                    float(problem.kappa), *cs, *ce, *inside)
+    V, ptr, visits = _sweep(levels, b, np.ascontiguousarray(valid), lo, hi, lo_e, hi_e,
+                            np.diff(dyn.s), np.asarray(D, float), np.asarray(alpha, float),
+                            np.asarray(beta, float), float(problem.kappa), *cs, *ce, *inside,
+                            bool(search))
+    if stats is not None:
+        stats["transitions"] = int(visits)
     start = np.flatnonzero(valid[0] & (levels[0] == 0))
     if len(start) == 0 or not np.isfinite(V[start[0]]):
         return np.inf, None
@@ -226,4 +250,4 @@ def warm_up() -> None:
     for inside in (no_interior(2), (np.full(1, 0.5), np.zeros((2, 1, 1)), np.zeros((2, 1, 1)),
                                     np.zeros((2, 1, 1)), np.ones(1), np.full((2, 1), np.inf))):
         _sweep(np.sqrt(b), b, np.ones_like(b, dtype=np.bool_), lo, hi, lo, hi, np.full(2, 0.5),
-               np.full(2, 0.5), np.ones(2), np.ones(2), 1.0, z1, z2, z2, z1, z2, z2, *inside)
+               np.full(2, 0.5), np.ones(2), np.ones(2), 1.0, z1, z2, z2, z1, z2, z2, *inside, True)

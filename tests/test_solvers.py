@@ -225,3 +225,26 @@ def test_dp_answers_hold_between_nodes_and_need_no_repair(robot):
             total += 1
     assert counts["interior"] <= 0.01 * total, counts
     assert counts["nodes"] >= 0.3 * total, counts  # the check is what removes the repairs
+
+
+@pytest.mark.parametrize("grid, nv, fewer", [(80, 80, 1.5), (320, 640, 3.5)])
+def test_the_first_level_search_visits_fewer_transitions_for_the_same_answer(problems, grid, nv,
+                                                                             fewer):
+    """Issue 13's sweep change: each start level binary-searches its first end level whose s''
+    passes the start window, instead of scanning from level 0 -- the same optimum, bit for bit."""
+    from solvers.dp_core import bellman
+
+    pr = problems["spring"]
+    dyn = pr.grid_dynamics(grid)
+    vlc = pr.speed_limit(dyn)
+    levels = np.broadcast_to(np.linspace(0, vlc[np.isfinite(vlc)].max(), nv), (grid + 1, nv))
+    valid = levels <= vlc[:, None] * (1 + 1e-12)
+    ones = np.ones(grid)
+    out = {}
+    for search in (False, True):
+        stats = {}
+        cost, sd = bellman(pr, dyn, levels, valid, np.diff(dyn.s), ones, ones, np.arange(3),
+                           check="nodes", search=search, stats=stats)
+        out[search] = (cost, sd, stats["transitions"])
+    assert out[True][0] == out[False][0] and np.array_equal(out[True][1], out[False][1])
+    assert out[False][2] >= fewer * out[True][2]
