@@ -147,7 +147,7 @@ def test_a_joint_space_csv_reads_as_the_spline_through_its_rows(tmp_path):
 def test_joint_csv_errors_name_the_line(tmp_path, text, needle):
     f = tmp_path / "bad.csv"
     f.write_text(text)
-    with pytest.raises(PathError, match=None) as e:
+    with pytest.raises(PathError) as e:
         load_path(csv=str(f))
     assert needle in str(e.value) and str(f) in str(e.value)
 
