@@ -132,7 +132,7 @@ def load_config(path: str | Path, overrides: dict | None = None) -> Config:
             src = "--suite" if "suite" in overrides else f"{path}: suite"
             raise ConfigError(f"{src}: unknown suite {suite!r}; valid: {', '.join(SUITES)}")
         joints = SUITES[suite]
-        for key in ("fixtures", "kappas"):
+        for key in ("fixtures", "kappas", "robot"):
             if key in overrides:
                 raise ConfigError(f"--{key} does not apply to a suite (its instances are generated, "
                                   "kappa = 1)")

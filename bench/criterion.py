@@ -230,6 +230,8 @@ def _resume(out_dir: Path, study: dict) -> set[int]:
     if csv_file.exists() and study_file.exists():
         try:
             old = json.loads(read_text(study_file))
+            if not isinstance(old, dict):
+                raise ValueError("not a JSON object")
         except (InputFileError, ValueError) as e:
             raise ResultsError(f"{study_file}: unreadable ({e}); remove {out_dir} or choose "
                                "another --out") from None

@@ -47,25 +47,36 @@ def test_a_config_grid_too_large_is_refused_at_load(tmp_path):
         load_config(f)
 
 
+# The peak is read from /proc/self/status (VmHWM) after resetting it through clear_refs: the
+# getrusage maximum survives exec and so starts at the (large) pytest parent's size.
 _PEAK = """
-import resource, sys
+import sys
 from bench.evaluate import solve_and_judge
 from bench.problem import Problem
 from paths import get_fixture
 from robots import get_robot
+
+def kb(field):
+    for line in open("/proc/self/status"):
+        if line.startswith(field):
+            return int(line.split()[1])
+
 name, grid, nv = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
 p = Problem.make(get_robot("delta"), get_fixture("arch"), kappa=float(sys.argv[4]))
 small, big = ({"nv": 20}, {"nv": nv}) if nv else ({}, {})
 solve_and_judge(p, name, "arch", grid=20, warmup=False, **small)
-base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+with open("/proc/self/clear_refs", "w") as f:
+    f.write("5")  # resets VmHWM to the current RSS
+base = kb("VmRSS:")
 row, _ = solve_and_judge(p, name, "arch", grid=grid, warmup=False, **big)
-print(row["status"], (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - base) * 1024)
+print(row["status"], (kb("VmHWM:") - base) * 1024)
 """
 
 
 @pytest.mark.parametrize("name, grid, nv, kappa", [("shin", 1500, 1000, 0.5),
                                                    ("copp-ra", 60000, 0, 1.0),
                                                    ("socp-clarabel", 6000, 0, 0.5)])
+@pytest.mark.skipif(not os.path.exists("/proc/self/clear_refs"), reason="Linux /proc needed")
 def test_the_memory_estimate_bounds_the_measured_peak(name, grid, nv, kappa):
     """The estimate is an upper bound of the peak a solve and its judging really add, and not a
     wild one (within 4x), so the refusal is neither unsafe nor needlessly strict."""
