@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from bench.evaluate import check_memory
-from paths import ALL_FIXTURES, FIXTURE_ROBOT, FIXTURES, copp_spline, fixture_robot
+from paths import ALL_FIXTURES, FIXTURES, copp_spline, fixture_robot, fixture_robots
 from paths.textfile import InputFileError, read_text
 from robots import get_robot
 from solvers import REGISTRY
@@ -188,7 +188,7 @@ def load_config(path: str | Path, overrides: dict | None = None) -> Config:
             raise ConfigError(f"--{key} applies to a suite only (--suite)")
     robot = overrides.get("robot", raw.get("robot"))
     rsrc = "--robot" if "robot" in overrides else f"{path}: robot"
-    robots = sorted(set(FIXTURE_ROBOT.values()) | {"delta"})
+    robots = fixture_robots()
     if robot is not None and robot not in robots:
         raise ConfigError(f"{rsrc}: {robot!r} has no fixtures; valid: {', '.join(robots)}")
     where = "--fixtures" if "fixtures" in overrides else f"{path}: fixtures"

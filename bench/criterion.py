@@ -32,7 +32,6 @@ from bench.evaluate import solve_and_judge
 from bench.executors import dask_client
 from bench.lifeline import die_with_parent
 from bench.problem import Problem
-from bench.referee import judge
 from bench.runner import Progress, forkserver_context
 from bench.store import (
     ResultsError,
@@ -63,7 +62,7 @@ STUDY_FORMAT = 2  # bumped when the table's meaning changes: a resumed study mus
 
 
 def rule_picks(problem: Problem, dyn, nv: int, rng: np.random.Generator,
-               level_top=None) -> dict[str, int]:
+               shares: dict[int, float] | None = None) -> dict[str, int]:
     """Every rule's reference joint (1-based) from the path geometry (and, for `share`, the
     velocity-limit curve the DP's levels are checked against):
 
@@ -72,10 +71,12 @@ def rule_picks(problem: Problem, dyn, nv: int, rng: np.random.Generator,
     - largest-sum: the joint that moves most;  farthest-from-zero: the largest min_s |q'_i|;
     - share: the joint with the largest share of its velocity levels at or below the
       velocity-limit curve, counted exactly on this grid (the levels the modified DP can use);
-    - random: one draw from the path's own seeded generator."""
+    - random: one draw from the path's own seeded generator.
+
+    `shares`: `joint_shares` already counted (levels on [0, vmax] when not given)."""
     sums = abs_diff_sums(dyn.q)
     aq = np.abs(dyn.dq)
-    shares = joint_shares(problem, dyn, nv, level_top)
+    shares = shares if shares is not None else joint_shares(problem, dyn, nv)
     return {"criterion-1": criterion_pick(sums) + 1,
             "criterion-1-strict": criterion_pick(sums, fraction=0.0) + 1,
             "largest-sum": int(np.argmax(sums)) + 1,
@@ -134,27 +135,24 @@ def study_path(seed: int, index: int, grids: list[tuple[int, int]], kappas: list
         for grid, nv in grids:
             dyn = problem.grid_dynamics(grid)
             top = reachable_top(problem, grid) if level_range == "reachable" else None
-            picks = rule_picks(problem, dyn, nv, np.random.default_rng([seed, index, 7]), top)
             shares = joint_shares(problem, dyn, nv, top)
+            picks = rule_picks(problem, dyn, nv, np.random.default_rng([seed, index, 7]), shares)
             # every joint as reference in one call (its verified per-joint costs), then the
             # criterion's joint alone: the two timings are what the criterion saves
             kw = {"grid": grid, "nv": nv, "segment_time": segment_time, "level_top": top}
-            every, sol = solve_and_judge(problem, "singh-all", path.name, **kw)
+            every, _ = solve_and_judge(problem, "singh-all", path.name, **kw)
             pick, _ = solve_and_judge(problem, "singh-modified", path.name, **kw)
             if not picks["criterion-1"] == every["criterion_joint"] == pick["ref_joint"]:
                 raise RuntimeError(f"path {index}: the study's Criterion 1 disagrees with the solvers'")
             costs = every["joint_costs_verified"]
             claimed = {j: (c if np.isfinite(c) else None) for j, c in every["joint_costs"].items()}
             best = _cheapest(costs)
-            # how many joints' profiles the referee had to slow down (between-node violations)
-            repaired = sum(1 for sd in sol.info.get("joint_profiles", {}).values()
-                           if sd is not None and judge(problem, sol.s, sd).repair_scale < 1)
             rows.append({
                 "path": index, "kappa": kappa, "grid": grid, "nv": nv,
                 "abs_diff_sums_deg": json.dumps(every["abs_diff_sums_deg"]),
                 "joint_costs": json.dumps(costs), "joint_costs_claimed": json.dumps(claimed),
                 "reference_cost": ref, "best_joint": best, "best_joint_claimed": _cheapest(claimed),
-                "repaired": repaired, "shares": json.dumps(shares),
+                "repaired": every["joint_profiles_repaired"], "shares": json.dumps(shares),
                 **{f"pick_{r}": picks[r] for r in RULES},
                 "time_pick_s": pick["compute_s"], "time_all_s": every["compute_s"],
                 "length_m": round(path.length(), 6), "waypoints": len(path.points),

@@ -59,6 +59,10 @@ def row_from_solution(problem: Problem, sol: Solution, fixture: str) -> dict:
         row["joint_costs_verified"] = {
             j: (_num(verdicts[id(sd)].verified_cost) if sd is not None else None)
             for j, sd in sol.info["joint_profiles"].items()}
+        # how many of those profiles the referee had to slow down (not a results.csv column)
+        row["joint_profiles_repaired"] = sum(
+            1 for sd in sol.info["joint_profiles"].values()
+            if sd is not None and verdicts[id(sd)].repair_scale < 1)
     if sol.has_profile:
         v = verdicts.get(id(sol.sd)) or judge(problem, sol.s, sol.sd)
         row.update(cost=_num(v.verified_cost), travel_time=_num(v.travel_time),

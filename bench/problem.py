@@ -101,7 +101,7 @@ class Problem:
         else:
             tau_lo = tau_hi = None
         v_lo, v_hi = _limits("velocity", n, vmax, vmin, robot.default_vmax)
-        a_lo, a_hi = _limits("acceleration", n, amax, amin, getattr(robot, "default_amax", None))
+        a_lo, a_hi = _limits("acceleration", n, amax, amin)  # none unless the problem states them
         if not 0.0 <= float(kappa) <= 1.0:
             raise ValueError(f"kappa must lie in [0, 1], got {kappa}")
         if tf is not None and not (np.isfinite(tf) and tf > 0):

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from bench.config import load_config
+from paths import fixture_robots
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_CONFIG = ROOT / "bench" / "default.toml"
@@ -45,7 +46,7 @@ def add_commands(sub) -> None:
                         "bench/copp_spline.toml)")
     r.add_argument("--instances", type=int, help="suite instances (default 100)")
     r.add_argument("--seed", type=int, help="suite seed (default 0)")
-    r.add_argument("--robot", choices=["delta", "ur5", "panda"],
+    r.add_argument("--robot", choices=fixture_robots(),
                    help="run that robot's fixtures (of the config's list, or all it has)")
     r.add_argument("--quiet", action="store_true")
 
@@ -74,7 +75,7 @@ def add_commands(sub) -> None:
                    help="skip the sensitivity variants (vmax 5 and 8, reachable levels, UR5 corpus)")
     k.add_argument("--segment-time", default="path", choices=["path", "eq15"],
                    help="the DPs' segment time: path form (what the referee judges) or eq. (15)")
-    k.add_argument("--robot", default="delta", choices=["delta", "ur5", "panda"],
+    k.add_argument("--robot", default="delta", choices=fixture_robots(),
                    help="the corpus is Cartesian for the DELTA, joint-space for an arm")
     k.add_argument("--quiet", action="store_true")
 

@@ -67,6 +67,11 @@ def check_singularities(path: Path, robot: Robot, n: int = 1001) -> None:
 ALL_FIXTURES = {**FIXTURES, **ARM_FIXTURES}
 
 
+def fixture_robots() -> list[str]:
+    """The robots that have named fixtures (the DELTA and the serial arms)."""
+    return sorted(set(FIXTURE_ROBOT.values()) | {"delta"})
+
+
 def fixture_robot(name: str) -> str:
     """The robot a named fixture is for: a serial arm's, else the DELTA."""
     return FIXTURE_ROBOT.get(name, "delta")
@@ -97,5 +102,5 @@ def load_path(fixture: str | None = None, csv: str | None = None, robot: Robot |
 
 
 __all__ = ["ALL_FIXTURES", "ARM_FIXTURES", "FIXTURES", "FunctionPath", "Path", "PathError",
-           "SplinePath", "check_reachable", "check_singularities", "fixture_robot", "get_fixture",
-           "load_path", "read_path_csv", "write_path_csv"]
+           "SplinePath", "check_reachable", "check_singularities", "fixture_robot", "fixture_robots",
+           "get_fixture", "load_path", "read_path_csv", "write_path_csv"]

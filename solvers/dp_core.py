@@ -179,7 +179,7 @@ def no_interior(N: int):
 def bellman(problem: Problem, dyn: PathDynamics, levels: np.ndarray, valid: np.ndarray,
             D: np.ndarray, alpha: np.ndarray, beta: np.ndarray, loop_joints: np.ndarray,
             check: str = "interior", interior_velocity: bool = True, search: bool = True,
-            stats: dict | None = None):
+            stats: dict | None = None, inside=None):
     """Backward DP; returns (cost, node speeds sd (N+1,)) or (inf, None).
 
     levels (N+1, Nv) candidate speeds, valid (N+1, Nv) mask (velocity limits already applied),
@@ -189,6 +189,8 @@ def bellman(problem: Problem, dyn: PathDynamics, levels: np.ndarray, valid: np.n
     their velocities); "nodes": at the segment's two end nodes only (the papers' DP).
     search: binary-search each start level's first admissible end level (else scan from level 0;
     the answer is the same); `stats`, when given, receives the number of transitions visited.
+    `inside`: `interior_rows` already evaluated for these loop joints (a caller that runs several
+    DPs on one grid evaluates the interior dynamics once).
     """
     if check not in CHECKS:
         raise ValueError(f"check must be one of {', '.join(CHECKS)}, got {check!r}")
@@ -206,8 +208,10 @@ def bellman(problem: Problem, dyn: PathDynamics, levels: np.ndarray, valid: np.n
         ce = cs if dyn.left is None else u2_coeffs(dyn.end, b, 1.0 / problem.tau_max)
     else:
         cs = ce = (np.zeros(len(b)), np.zeros_like(b), np.zeros_like(b))
-    inside = (interior_rows(problem, dyn.s, loop_joints, interior_velocity) if check == "interior"
-              else no_interior(len(dyn.s) - 1))
+    if check == "nodes":
+        inside = no_interior(len(dyn.s) - 1)
+    elif inside is None:
+        inside = interior_rows(problem, dyn.s, loop_joints, interior_velocity)
     V, ptr, visits = _sweep(levels, b, np.ascontiguousarray(valid), lo, hi, lo_e, hi_e,
                             np.diff(dyn.s), np.asarray(D, float), np.asarray(alpha, float),
                             np.asarray(beta, float), float(problem.kappa), *cs, *ce, *inside,

@@ -28,7 +28,7 @@ import numpy as np
 from bench.problem import Problem, Solution, velocity_bound
 from robots.base import PathDynamics
 from solvers.base import Solver, Supports
-from solvers.dp_core import bellman, check_profile
+from solvers.dp_core import bellman, check_profile, interior_rows
 
 # Near a turning point of the reference joint |q'_i*| -> 0 and its velocity levels stop resolving
 # the path speed (spacing vmax / ((Nv - 1) |q'|) in s').  Below this fraction of its largest |q'|
@@ -90,7 +90,7 @@ def level_share(problem: Problem, dyn: PathDynamics, ref: int, nv: int,
 
 def singh_dp(problem: Problem, dyn: PathDynamics, ref: int, nv: int, all_joints: bool,
              turn_floor: float = TURN_FLOOR, check: str = "interior", segment_time: str = "eq15",
-             level_top=None):
+             level_top=None, inside=None):
     """One DP run with reference joint `ref` (0-based): (cost, sd or None, n degenerate segments).
 
     segment_time "eq15": the paper's joint-form time 2 |dq_ref| / (|q'_k| sd_k + |q'_k+1| sd_k+1)
@@ -119,7 +119,7 @@ def singh_dp(problem: Problem, dyn: PathDynamics, ref: int, nv: int, all_joints:
     alpha = np.where(monotone, np.abs(dq_ref[:-1]), 1.0)
     beta = np.where(monotone, np.abs(dq_ref[1:]), 1.0)
     joints = np.arange(n) if all_joints else np.array([ref])
-    cost, sd = bellman(problem, dyn, levels, valid, D, alpha, beta, joints, check)
+    cost, sd = bellman(problem, dyn, levels, valid, D, alpha, beta, joints, check, inside=inside)
     return cost, sd, reversals
 
 
@@ -200,9 +200,12 @@ class SinghAll(_SinghBase):
         sums = self._report(problem, dyn, info)
         usable = np.flatnonzero(sums > 1e-9)
         per_joint, profiles, best = {}, {}, (np.inf, None, None)
+        # every joint's DP checks every joint inside each segment: evaluate that once
+        joints = np.arange(problem.robot.n_joints)
+        inside = interior_rows(problem, dyn.s, joints, True) if check == "interior" else None
         for ref in usable:
             cost, sd, _ = singh_dp(problem, dyn, int(ref), nv, True, turn_floor, check,
-                                   segment_time, level_top)
+                                   segment_time, level_top, inside)
             per_joint[int(ref) + 1] = cost
             profiles[int(ref) + 1] = sd
             if cost < best[0]:

@@ -84,9 +84,8 @@ class ToppraSolver(Solver):
         path = _ExactJointPath(problem, dyn)
         vel = tc.JointVelocityConstraint(np.stack([problem.v_lo, problem.v_hi], axis=1))
         vel.set_discretization_type(kind)
-        constraints = [vel]
-        if len(problem.limit_rows(dyn).h):
-            constraints.append(_PathLimitConstraint(problem, dyn, kind))
+        rows = _PathLimitConstraint(problem, dyn, kind)
+        constraints = [vel, rows] if len(rows.h) else [vel]  # a kinematic problem may have none
         algo = talgo.TOPPRA(constraints, path, gridpoints=dyn.s, solver_wrapper="seidel",
                             parametrizer="ParametrizeConstAccel")
         sdd, sd, _ = algo.compute_parameterization(0.0, 0.0)

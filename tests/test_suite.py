@@ -110,4 +110,5 @@ def test_the_criterion_picks_among_seven_joints():
     assert len(row["joint_costs_verified"]) == 7 and len(verified) >= 2
     claimed = {j: c for j, c in row["joint_costs"].items() if np.isfinite(c)}
     assert row["best_joint"] == min(claimed, key=claimed.get)  # by the DP's own claimed cost
-    json.dumps(row["joint_costs_verified"])  # what results.csv stores
+    # what results.csv stores: a JSON object with one entry per joint
+    assert set(json.loads(json.dumps(row["joint_costs_verified"]))) == {str(j) for j in range(1, 8)}
