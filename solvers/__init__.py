@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from solvers.base import Solver, Supports
 from solvers.copp import CoppRA, CoppSOCP
+from solvers.idp import IterativeDP
 from solvers.shin import ShinDP
 from solvers.singh import SinghAll, SinghModified, SinghOriginal
 from solvers.socp_casadi import SocpCasadi
@@ -13,7 +14,7 @@ from solvers.topp_ra import ToppraSolver
 
 REGISTRY: dict[str, type[Solver]] = {
     cls.name: cls
-    for cls in (SinghOriginal, SinghAll, SinghModified, ShinDP, ToppraSolver, SocpCvxpy,
+    for cls in (SinghOriginal, SinghAll, SinghModified, ShinDP, IterativeDP, ToppraSolver, SocpCvxpy,
                 SocpClarabel, SocpCasadi, CoppRA, CoppSOCP)
 }
 

@@ -67,9 +67,9 @@ def u2_coeffs(dyn: PathDynamics, b: np.ndarray, inv_tau: np.ndarray):
 @numba.njit(cache=True)
 def _holds_inside(k, a, b0, b1, theta, Ai, Bi, Ci, h, vb):  # pragma: no cover -- compiled
     """Whether the transition with path acceleration a from b0 to b1 keeps every checked row and
-    joint velocity at segment k's interior points theta (b is linear in s on a segment)."""
-    for m in range(theta.shape[0]):
-        bm = b0 + theta[m] * (b1 - b0)
+    joint velocity at segment k's interior points theta[k] (b is linear in s on a segment)."""
+    for m in range(theta.shape[1]):
+        bm = b0 + theta[k, m] * (b1 - b0)
         if bm > vb[k, m]:
             return False
         for r in range(h.shape[0]):
@@ -120,9 +120,6 @@ def _sweep(levels, b, valid, lo, hi, lo_e, hi_e, ds, D, alpha, beta, kappa,
                         break  # levels ascend, so a only grows with j
                     if V[j] == np.inf or a < lo[k, i] or a < lo_e[k + 1, j] or a > hi_e[k + 1, j]:
                         continue
-                    if theta.shape[0] and not _holds_inside(k, a, bx, b[k + 1, j], theta, Ai, Bi,
-                                                            Ci, h, vb):
-                        continue
                     den = alpha[k] * x + beta[k] * levels[k + 1, j]
                     if den <= 0.0:
                         continue
@@ -132,7 +129,10 @@ def _sweep(levels, b, valid, lo, hi, lo_e, hi_e, ds, D, alpha, beta, kappa,
                                     + C[k, i] + Ce[k + 1, j])
                         step *= kappa + (1.0 - kappa) * u2
                     tot = step + V[j]
-                    if tot < best:
+                    # the interior check last, and only for a transition that would win: it costs
+                    # more than the rest together, and a loser's feasibility cannot change the min
+                    if tot < best and (theta.shape[1] == 0 or _holds_inside(
+                            k, a, bx, b[k + 1, j], theta, Ai, Bi, Ci, h, vb)):
                         best, arg = tot, j
             Vn[i] = best
             ptr[k, i] = arg
@@ -149,9 +149,10 @@ def interior_rows(problem: Problem, s: np.ndarray, loop_joints: np.ndarray, velo
     """What a transition must also hold inside its segment: the limit rows of the loop joints and
     (with `velocity`) their joint velocities, at `points` interior s of every segment.
 
-    Returns (theta (M,), a, b, c (N, M, r), h (r,), vb (N, M)): the row a s'' + b s'^2 + c within
-    +-h and s'^2 <= vb, with s'^2 linear in s on the segment (constant s'') -- so the DP's answer
-    holds between nodes as well, where the referee looks, and needs no repair."""
+    Returns (theta (N, M), a, b, c (N, M, r), h (r,), vb (N, M)): at s_k + theta[k, m] ds_k the row
+    a s'' + b s'^2 + c lies within +-h and s'^2 <= vb, with s'^2 linear in s on the segment
+    (constant s'') -- so the DP's answer holds between nodes as well, where the referee looks, and
+    needs no repair."""
     theta = (np.arange(points) + 0.5) / points
     ds = np.diff(s)
     si = s[:-1, None] + theta[None, :] * ds[:, None]
@@ -167,13 +168,14 @@ def interior_rows(problem: Problem, s: np.ndarray, loop_joints: np.ndarray, velo
         vb = np.ascontiguousarray((lim**2).reshape(N, M) * (1 + 1e-12))
     else:
         vb = np.full((N, M), np.inf)
-    return theta, a, b, c, np.ascontiguousarray(rows.h[sel], dtype=float), vb
+    return (np.ascontiguousarray(np.tile(theta, (N, 1))), a, b, c,
+            np.ascontiguousarray(rows.h[sel], dtype=float), vb)
 
 
 def no_interior(N: int):
     """The node-only check: empty interior arrays (the sweep skips them)."""
     z = np.zeros((N, 0, 0))
-    return np.zeros(0), z, z, z, np.zeros(0), np.zeros((N, 0))
+    return np.zeros((N, 0)), z, z, z, np.zeros(0), np.zeros((N, 0))
 
 
 def bellman(problem: Problem, dyn: PathDynamics, levels: np.ndarray, valid: np.ndarray,
@@ -251,7 +253,7 @@ def warm_up() -> None:
     b = np.ascontiguousarray(np.tile([0.0, 1.0], (3, 1)))
     z1, z2 = np.zeros(3), np.zeros_like(b)
     lo, hi = _windows(np.ones((3, 1)), np.zeros((3, 1)), np.zeros((3, 1)), np.ones(1), b)
-    for inside in (no_interior(2), (np.full(1, 0.5), np.zeros((2, 1, 1)), np.zeros((2, 1, 1)),
+    for inside in (no_interior(2), (np.full((2, 1), 0.5), np.zeros((2, 1, 1)), np.zeros((2, 1, 1)),
                                     np.zeros((2, 1, 1)), np.ones(1), np.full((2, 1), np.inf))):
         _sweep(np.sqrt(b), b, np.ones_like(b, dtype=np.bool_), lo, hi, lo, hi, np.full(2, 0.5),
                np.full(2, 0.5), np.ones(2), np.ones(2), 1.0, z1, z2, z2, z1, z2, z2, *inside, True)

@@ -75,7 +75,8 @@ print(row["status"], (kb("VmHWM:") - base) * 1024)
 
 @pytest.mark.parametrize("name, grid, nv, kappa", [("shin", 1500, 1000, 0.5),
                                                    ("copp-ra", 60000, 0, 1.0),
-                                                   ("socp-clarabel", 6000, 0, 0.5)])
+                                                   ("socp-clarabel", 6000, 0, 0.5),
+                                                   ("idp", 10000, 12, 0.5)])
 @pytest.mark.skipif(not os.path.exists("/proc/self/clear_refs"), reason="Linux /proc needed")
 def test_the_memory_estimate_bounds_the_measured_peak(name, grid, nv, kappa):
     """The estimate is an upper bound of the peak a solve and its judging really add, and not a

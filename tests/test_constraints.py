@@ -55,7 +55,7 @@ class Lift(Robot):
 DP = {"grid": 100, "nv": 1600}
 DP_TOL = 0.04
 SOLVERS = [("copp-ra", {}), ("toppra", {}), ("socp-clarabel", {}), ("socp-cvxpy", {}),
-           ("socp-casadi", {}), ("copp-socp", {}), ("shin", DP), ("singh-modified", DP)]
+           ("socp-casadi", {}), ("copp-socp", {}), ("shin", DP), ("singh-modified", DP), ("idp", {})]
 
 
 @pytest.mark.parametrize("solver, extra", SOLVERS, ids=[s for s, _ in SOLVERS])

@@ -1,6 +1,5 @@
 """Every solver against the fine-grid SOCP and the referee (issue 3's 'what must hold')."""
 
-import warnings
 
 import numpy as np
 import pytest
@@ -17,24 +16,6 @@ FIXTURES = ["line", "arch", "spring", "adept"]
 # time lost where the optimal profile rides the limit curve between levels.
 DP_BOUND = {"shin": 0.04, "singh-all": 0.05}
 DP_BOUND_MIXED = {"shin": 0.015, "singh-all": 0.015}  # kappa = 0.5, measured <= 1.2 %
-
-
-@pytest.fixture(scope="module")
-def reference():
-    cache = {}
-
-    def get(robot, fixture, kappa=1.0):
-        key = (fixture, kappa)
-        if key not in cache:
-            pr = Problem.make(robot, get_fixture(fixture), kappa=kappa)
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")  # cvxpy's 'may be inaccurate' (message kept in row)
-                row, _ = solve_and_judge(pr, "socp-cvxpy", fixture, grid=2000)
-            assert row["status"] == "optimal" and row["feasible"], row
-            cache[key] = row["cost"]
-        return cache[key]
-
-    return get
 
 
 def gap(row, ref):
