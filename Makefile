@@ -25,9 +25,10 @@ test: $(STAMP)
 lint: $(STAMP)
 	$(PY) -m ruff check .
 
-# Speed comparison side by side in one process (pytest-benchmark); not part of `make test`.
+# Speed comparison side by side in one process (pytest-benchmark), and reports/speed_idp.md (idp
+# against the convex solvers at matched accuracy); not part of `make test`.
 bench-speed: $(STAMP)
-	$(PY) -m pytest bench/test_speed.py --benchmark-enable --benchmark-only -p no:cacheprovider
+	$(PY) -m pytest bench/test_speed.py --benchmark-enable -p no:cacheprovider
 
 # Refresh the committed optimality-gap baseline deliberately.
 baseline: $(STAMP)

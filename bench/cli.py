@@ -112,6 +112,16 @@ def build_problem(args) -> Problem:
                         amin=args.amin)
 
 
+def _param_value(text: str):
+    """An integer, a number, or else the text itself (e.g. idp's grid_schedule "8,4,2,1")."""
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
 def cmd_solve(args) -> int:
     from bench.evaluate import solve_and_judge
     from solvers import REGISTRY, get_solver
@@ -130,6 +140,13 @@ def cmd_solve(args) -> int:
         if not 1 <= args.ref_joint <= n:
             raise ValueError(f"--ref-joint must be 1..{n}, got {args.ref_joint}")
         params["ref_joint"] = args.ref_joint
+    for item in args.param:  # --param KEY=VALUE: any other solver parameter (idp's tol, passes...)
+        key, sep, value = item.partition("=")
+        if not sep or key not in solver.params or key in ("grid", "nv"):
+            valid = ", ".join(k for k in solver.params if k not in ("grid", "nv"))
+            raise ValueError(f"--param {item}: not KEY=VALUE with a parameter of {args.solver} "
+                             f"({valid or 'it has none besides --grid/--nv'})")
+        params[key] = _param_value(value)
     fixture = args.fixture or args.path_csv
     row, sol = solve_and_judge(problem, args.solver, fixture, repeat=args.repeat, **params)
     if not row.get("message"):
@@ -177,6 +194,8 @@ def main(argv=None) -> int:
                    help=f"rad/s^2 joint acceleration limit (default: none): {lim}")
     s.add_argument("--amin", type=_limits(-1), default=None, help="rad/s^2 lower limit (default -amax)")
     s.add_argument("--ref-joint", type=int, default=None, help="1-based reference joint (Singh)")
+    s.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
+                   help="another solver parameter, repeatable (idp: passes, shrink, grid_schedule, tol)")
     s.add_argument("--repeat", type=int, default=1, help="timed solves (median reported)")
     s.add_argument("--json", action="store_true")
     s.add_argument("--allow-near-singular", action="store_true",

@@ -33,38 +33,45 @@ class Config:
     suite: str | None = None  # a generated benchmark (copp-spline) in place of the fixtures
     instances: int = 0
     seed: int = 0
+    tols: dict[str, list] = field(default_factory=dict)  # name -> stopping tolerances (a row each)
+
+    def _variants(self):
+        """(solver, grid, nv, tol) per row of one problem: every grid, and every tol if listed."""
+        for name, grids in self.solvers.items():
+            for g in grids:
+                grid, nv = (g[0], g[1]) if isinstance(g, list) else (g, None)
+                for tol in self.tols.get(name, [None]):
+                    yield name, grid, nv, tol
 
     def tasks(self) -> list[dict]:
         out = []
         if self.suite:
             for i in range(self.instances):
-                for name, grids in self.solvers.items():
-                    for g in grids:
-                        grid, nv = (g[0], g[1]) if isinstance(g, list) else (g, None)
-                        out.append({"solver": name, "fixture": copp_spline.fixture_name(self.seed, i),
-                                    "kappa": 1.0, "grid": grid, "nv": nv, "suite": self.suite,
-                                    "instance": i, "seed": self.seed})
+                for name, grid, nv, tol in self._variants():
+                    out.append({"solver": name, "fixture": copp_spline.fixture_name(self.seed, i),
+                                "kappa": 1.0, "grid": grid, "nv": nv, "suite": self.suite,
+                                "instance": i, "seed": self.seed, "tol": tol})
             return out
         for fx in self.fixtures:
             for kappa in self.kappas:
-                for name, grids in self.solvers.items():
-                    for g in grids:
-                        grid, nv = (g[0], g[1]) if isinstance(g, list) else (g, None)
-                        out.append({"solver": name, "fixture": fx, "kappa": kappa,
-                                    "grid": grid, "nv": nv})
+                for name, grid, nv, tol in self._variants():
+                    out.append({"solver": name, "fixture": fx, "kappa": kappa,
+                                "grid": grid, "nv": nv, "tol": tol})
         return out
 
 
 def task_key(t: dict) -> str:
+    """solver|fixture|kappa|grid|nv, and |tol=... for a row run at a listed stopping tolerance."""
     nv = "" if t.get("nv") in (None, "") else int(float(t["nv"]))
-    return f"{t['solver']}|{t['fixture']}|{float(t['kappa']):g}|{int(float(t['grid']))}|{nv}"
+    key = f"{t['solver']}|{t['fixture']}|{float(t['kappa']):g}|{int(float(t['grid']))}|{nv}"
+    return key if t.get("tol") in (None, "") else f"{key}|tol={float(t['tol']):g}"
 
 
 TOP_KEYS = {"fixtures", "kappas", "repeat", "timeout_s", "jobs", "reference", "solvers", "robot"}
 SUITE_KEYS = {"suite", "instances", "seed", "repeat", "timeout_s", "jobs", "solvers"}
 SUITES = {copp_spline.NAME: copp_spline.JOINTS}  # name -> joints
 REFERENCE_KEYS = {"grid", "second_grid"}
-SOLVER_KEYS = {"grids"}
+SOLVER_KEYS = {"grids", "tols"}
 
 
 def _is_int(v) -> bool:
@@ -139,7 +146,7 @@ def load_config(path: str | Path, overrides: dict | None = None) -> Config:
     solvers_raw = raw.get("solvers", {})
     if not isinstance(solvers_raw, dict) or not solvers_raw:
         raise ConfigError(f"{path}: no [solvers.NAME] tables")
-    solvers = {}
+    solvers, tols = {}, {}
     for name, tbl in solvers_raw.items():
         if name not in REGISTRY:
             raise ConfigError(f"{path}: unknown solver {name!r}; valid: {', '.join(REGISTRY)}")
@@ -155,6 +162,12 @@ def load_config(path: str | Path, overrides: dict | None = None) -> Config:
             grid, nv = (g[0], g[1]) if dp else (g, None)
             check_memory(name, grid, nv, joints, where=f"{path}: solvers.{name}.grids: ")
         solvers[name] = grids
+        if "tols" in tbl:  # a row per stopping tolerance: the Pareto plot's line per tol
+            if "tol" not in REGISTRY[name].params:
+                raise ConfigError(f"{path}: solvers.{name}.tols: {name} has no stopping tolerance")
+            tols[name] = _list_of(f"{path}: solvers.{name}.tols", tbl["tols"],
+                                  lambda v: _is_number(v) and 0 <= v < 1, "a number in [0, 1)")
+            _no_repeats(f"{path}: solvers.{name}.tols", tols[name], float)
     if "solvers" in overrides:
         unknown = [s for s in overrides["solvers"] if s not in REGISTRY]
         if unknown:
@@ -182,7 +195,8 @@ def load_config(path: str | Path, overrides: dict | None = None) -> Config:
                                 "--timeout" if "timeout_s" in overrides else f"{path}: timeout_s")
         return Config(fixtures=[], kappas=[1.0], solvers=solvers, repeat=counts["repeat"],
                       timeout_s=timeout, jobs=counts["jobs"], source=str(path), raw=raw,
-                      suite=suite, instances=counts["instances"], seed=counts["seed"])
+                      suite=suite, instances=counts["instances"], seed=counts["seed"],
+                      tols={s: v for s, v in tols.items() if s in solvers})
     for key in ("instances", "seed"):
         if key in overrides:
             raise ConfigError(f"--{key} applies to a suite only (--suite)")
@@ -240,4 +254,5 @@ def load_config(path: str | Path, overrides: dict | None = None) -> Config:
         check_memory(name, g, where=f"{path}: reference: ")
     return Config(fixtures=list(fixtures), kappas=[float(k) for k in kappas], solvers=solvers,
                   repeat=scalars["repeat"], timeout_s=timeout, jobs=scalars["jobs"],
-                  reference_grid=ref_grid, second_grid=second, source=str(path), raw=raw)
+                  reference_grid=ref_grid, second_grid=second, source=str(path), raw=raw,
+                  tols={s: v for s, v in tols.items() if s in solvers})

@@ -21,8 +21,9 @@ from bench.store import ResultsError, warn  # noqa: E402
 from paths.textfile import InputFileError, read_text  # noqa: E402
 from solvers import REGISTRY  # noqa: E402
 
-MARKERS = dict(zip(REGISTRY, "os^vDPX*<h", strict=False))
-COLORS = dict(zip(REGISTRY, plt.get_cmap("tab10").colors, strict=False))  # one colour per solver
+MARKERS = dict(zip(REGISTRY, "os^vDPX*<h>d", strict=False))
+# one colour per solver: tab10, then black
+COLORS = dict(zip(REGISTRY, [*plt.get_cmap("tab10").colors, (0.1, 0.1, 0.1)], strict=False))
 
 
 def _load(results_dir: Path) -> pd.DataFrame:
@@ -36,8 +37,10 @@ def _load(results_dir: Path) -> pd.DataFrame:
     buf.seek(0)
     df = pd.read_csv(buf)  # read back as pandas types it (numbers, booleans, empty = NaN)
     df["nv"] = df["nv"].astype("Int64")
-    df["grid_label"] = [f"{g}x{n}" if pd.notna(n) else f"{g}" for g, n in zip(df.grid, df.nv,
-                                                                              strict=True)]
+    df["grid_label"] = [(f"{g}x{n}" if pd.notna(n) else f"{g}") + (f" tol={t:g}" if pd.notna(t) else "")
+                        for g, n, t in zip(df.grid, df.nv, df.tol, strict=True)]
+    # a solver run at several stopping tolerances draws a line per tolerance
+    df["line"] = [s if pd.isna(t) else f"{s} tol={t:g}" for s, t in zip(df.solver, df.tol, strict=True)]
     return df
 
 
@@ -75,12 +78,16 @@ def plot_pareto(df, fixture, out: Path) -> str:
         # the y range follows the solvers that claim optimality; others are drawn hollow and, when
         # off the scale (Singh's Step 17 failures are 2x the optimum), pinned to the top edge
         top = float(ok.cost.max()) * 1.01 if len(ok) else None
-        for name, g in sub.groupby("solver"):
+        dashes = {}  # the lines of one solver (one per tol) differ by their dash pattern
+        for line, g in sub.groupby("line"):
+            name = g.solver.iloc[0]
             g = g.sort_values("compute_s")
             style = dict(marker=MARKERS.get(name, "o"), color=COLORS.get(name))
+            ls = ("-", "--", ":", "-.")[len(dashes.setdefault(name, [])) % 4]
+            dashes[name].append(line)
             good = g[g.status == "optimal"]
             if len(good):
-                ax.plot(good.compute_s * 1e3, good.cost, ls="-", label=name, **style)
+                ax.plot(good.compute_s * 1e3, good.cost, ls=ls, label=line, **style)
             for _, r in g[g.status != "optimal"].iterrows():
                 y = r.cost if top is None or r.cost <= top else top
                 ax.plot(r.compute_s * 1e3, y, ls="", mfc="none", ms=9, **style,

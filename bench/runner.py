@@ -51,7 +51,7 @@ COLUMNS = ["key", "solver", "fixture", "grid", "nv", "kappa", "status", "message
            "cost", "reference_cost", "gap", "travel_time", "feasible", "max_torque_ratio",
            "max_velocity_ratio", "max_accel_ratio", "repair_scale", "compute_s", "setup_s",
            "repeats", "parallel", "ref_joint", "criterion_joint", "best_joint", "abs_diff_sums_deg",
-           "joint_costs_verified", "suite", "instance", "seed"]
+           "joint_costs_verified", "suite", "instance", "seed", "tol"]
 JSON_COLUMNS = {"abs_diff_sums_deg", "joint_costs_verified"}
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -79,6 +79,8 @@ def row_task(task: dict, repeat: int):
     params = {"grid": task["grid"]}
     if task.get("nv"):
         params["nv"] = task["nv"]
+    if task.get("tol") not in (None, ""):
+        params["tol"] = float(task["tol"])
     row, sol = solve_and_judge(problem, task["solver"], task["fixture"], repeat=repeat, **params)
     return row, (sol.s if sol.has_profile else None), (sol.sd if sol.has_profile else None)
 
@@ -122,7 +124,7 @@ def _check_row(row: dict) -> str | None:
 
 
 FLOAT_COLUMNS = ["claimed_cost", "cost", "reference_cost", "gap", "travel_time", "max_torque_ratio",
-                 "max_velocity_ratio", "max_accel_ratio", "repair_scale", "compute_s", "setup_s"]
+                 "max_velocity_ratio", "max_accel_ratio", "repair_scale", "compute_s", "setup_s", "tol"]
 INT_COLUMNS = ["repeats", "ref_joint", "criterion_joint", "best_joint", "instance", "seed"]
 RESULTS = Table(COLUMNS, task_key, _check_row)
 
@@ -386,7 +388,8 @@ def _dask_rows(cfg: Config, tasks: list[dict], client):
 
 def _label(t: dict) -> str:
     g = f"{t['grid']}x{t['nv']}" if t.get("nv") else f"N={t['grid']}"
-    return f"{t['solver']} {t['fixture']} kappa={t['kappa']:g} {g}"
+    tol = f" tol={t['tol']:g}" if t.get("tol") is not None else ""
+    return f"{t['solver']} {t['fixture']} kappa={t['kappa']:g} {g}{tol}"
 
 
 def _finish(row: dict, task: dict, refs: dict, cfg: Config) -> dict:

@@ -40,6 +40,11 @@ def test_list_shows_every_solver(capsys):
     (["--fixture", "arch", "--solver", "simplex"], "valid: singh"),
     (["--fixture", "arch", "--solver", "shin", "--ref-joint", "2"], "--ref-joint applies"),
     (["--fixture", "arch", "--solver", "singh", "--ref-joint", "7"], "--ref-joint must be 1..3"),
+    (["--fixture", "arch", "--solver", "idp", "--param", "bogus=1"],
+     "--param bogus=1: not KEY=VALUE with a parameter of idp (passes, shrink, grid_schedule, tol)"),
+    (["--fixture", "arch", "--solver", "idp", "--param", "tol"], "--param tol: not KEY=VALUE"),
+    (["--fixture", "arch", "--solver", "idp", "--param", "shrink=2"], "shrink must lie in (0, 1]"),
+    (["--fixture", "arch", "--solver", "copp-ra", "--param", "tol=1"], "it has none besides"),
 ])
 def test_bad_input_exit_2(capsys, argv, needle):
     code, _, err = run(capsys, "solve", *argv)
@@ -59,3 +64,15 @@ def test_unreachable_csv_point_exit_2(capsys, tmp_path):
     f.write_text("x,y,z\n0,0,-0.4\n0.3,0.3,-0.4\n0.31,0.3,-0.4\n0.32,0.3,-0.4\n")
     code, _, err = run(capsys, "solve", "--path-csv", str(f), "--solver", "shin")
     assert code == 2 and "line 3" in err and "unreachable" in err
+
+
+def test_a_solver_parameter_from_the_command_line_reaches_the_solver(capsys):
+    """idp at tol 1e-2 stops after fewer passes than at 1e-6, and says so in its row."""
+    rows = []
+    for tol in ("1e-2", "1e-6"):
+        code, out, _ = run(capsys, "solve", "--fixture", "arch", "--solver", "idp", "--grid", "200",
+                           "--param", f"tol={tol}", "--param", "grid_schedule=4,2,1", "--json")
+        assert code == 0
+        rows.append(json.loads(out))
+    assert rows[0]["status"] == rows[1]["status"] == "optimal"
+    assert rows[0]["cost"] > rows[1]["cost"]

@@ -137,6 +137,9 @@ grids = [[2000, 2000], [40, 40]]
     ('[solvers.shin]\ngrids = [40]', "solvers.shin.grids: 40 is not [Np, Nv]"),
     ('[solvers.toppra]\ngrids = [0]', "solvers.toppra.grids: 0 is not an integer"),
     ('[solvers.shin\ngrids = 1', "bad.toml"),
+    ('[solvers.shin]\ngrids = [[40, 40]]\ntols = [1e-3]', "solvers.shin.tols: shin has no stopping"),
+    ('[solvers.idp]\ngrids = [[40, 8]]\ntols = [1e-3, 1e-3]', "solvers.idp.tols"),
+    ('[solvers.idp]\ngrids = [[40, 8]]\ntols = [-1]', "tols: -1 is not a number in [0, 1)"),
 ])
 def test_bad_config_is_rejected_naming_the_entry(tmp_path, text, needle):
     f = tmp_path / "bad.toml"
@@ -193,3 +196,34 @@ def test_row_children_start_with_the_dp_already_compiled():
     tx.close()
     assert rx.recv() >= 1
     p.join()
+
+
+def test_a_row_per_stopping_tolerance_with_its_own_key_and_pareto_line(tmp_path):
+    """`tols` gives idp a row per tolerance (key ...|tol=0.01), run at that tolerance: the looser
+    one stops after fewer passes and costs no less; a resumed run recomputes neither; the report
+    draws them as two lines."""
+    from bench.report import write_report
+
+    cfg_file = tmp_path / "tols.toml"
+    cfg_file.write_text("""
+fixtures = ["arch"]
+kappas = [1.0]
+repeat = 1
+[reference]
+grid = 400
+second_grid = 400
+[solvers.idp]
+grids = [[200, 8]]
+tols = [0.01, 1e-5]
+""")
+    cfg = load_config(cfg_file)
+    out = run_sweep(cfg, tmp_path / "run", quiet=True)
+    rows = {r["key"]: r for r in read_rows(out / "results.csv")}
+    loose, tight = rows["idp|arch|1|200|8|tol=0.01"], rows["idp|arch|1|200|8|tol=1e-05"]
+    assert float(loose["tol"]) == 0.01 and loose["status"] == tight["status"] == "optimal"
+    assert float(loose["cost"]) >= float(tight["cost"]) * (1 - 1e-12)
+    assert float(loose["cost"]) > float(tight["cost"])  # the tolerance reached the solver
+    run_sweep(cfg, out, resume=True, quiet=True)
+    assert len(read_rows(out / "results.csv")) == 2
+    md = write_report(out, tmp_path / "rep").read_text()
+    assert "200x8 tol=0.01" in md
