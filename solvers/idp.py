@@ -7,20 +7,23 @@ so it lands 2-5 % above the optimum at 80 x 80.  `idp` runs a short series of sm
    under constant s'' per segment: the controllable set (backward from rest at the end) intersected
    with the reachable set (forward from rest at the start), within the velocity-limit curve.  Each
    node's bound is a two-variable feasibility question in (s'_k^2, s'_k+1^2), answered exactly by
-   bisection because the feasible set is convex (`_reach`, compiled).  It uses the node rows only,
-   so it contains every profile the interior-checked DP can take.
+   bisection because the feasible set is convex (`_reach`, compiled).  It keeps the same limits
+   as the interior-checked sweep (node rows, interior rows and velocities), so it contains every
+   profile that sweep can take on the grid.
 2. **Passes.**  Pass 0 spreads `nv` levels over [0, top_k] at each node.  Every later pass spreads
-   them over [g_k - w_k, g_k + w_k] within [0, top_k] around the previous optimum g, adds g itself
-   (so a pass on the same grid never does worse than the last), and shrinks the half-width w by
-   `shrink` -- except at nodes whose optimum sat on its band's edge, where the band only moves.
-3. **Grids.**  Pass p runs on grid // grid_schedule[p] segments (the last divisor repeats), a subset
-   of the final grid's nodes; the previous optimum carries over with s'^2 linear in s, which is the
-   same motion (constant s'' per coarse segment).  A coarse pass checks its transitions at the final
-   grid's nodes inside each coarse segment; the final grid's passes at INTERIOR_POINTS per segment,
-   the check of every DP here, so the answer needs no repair.
+   them over [g_k - w_k, g_k + w_k] within [0, top_k] around the previous optimum g, and adds g
+   itself (so a pass on the same grid never does worse than the last) and top_k.  The half-width w
+   shrinks by `shrink` per pass, and grows by 1 / shrink at nodes whose optimum sat on its band's
+   edge.
+3. **Grids.**  The passes climb the grids grid // d for d in `grid_schedule`, at most PER_GRID
+   passes on each coarse grid (fewer once a pass changes the cost by less than `tol`).  A coarse
+   grid is a subset of the final grid's nodes (breakpoints kept); the previous optimum carries over
+   with s'^2 linear in s, which is the same motion.  A coarse pass checks its transitions at the
+   final grid's nodes inside each coarse segment; the final grid's passes at INTERIOR_POINTS per
+   segment, the check of every DP here, so the answer needs no repair.
 
 It stops after a pass on the final grid whose cost changed by less than `tol` (relative), or after
-`passes` passes.  Any J(kappa): the Bellman sweep is dp_core's.
+`passes` passes (the last always on the final grid).  Any J(kappa): the Bellman sweep is dp_core's.
 """
 
 from __future__ import annotations
@@ -193,7 +196,7 @@ def between_nodes(problem: Problem, dyn: PathDynamics, idx: np.ndarray, joints: 
 
 # At most PER_GRID passes on each coarse grid of the schedule; on moving to a grid of n segments
 # the band's half-width becomes REFINE_WIDTH / n of the top (measured on the four DELTA fixtures:
-# 1 and 2 leave kappa = 0.5 stuck on fine grids, 4 does not).
+# with 1 and 2, kappa = 0.5 ends 0.2-0.3 % off on line at N = 800; with 4, under 0.1 %).
 PER_GRID, REFINE_WIDTH = 3, 4.0
 
 
