@@ -240,7 +240,7 @@ class IterativeDP(Solver):
         N = len(dyn.s) - 1
         ones = np.ones(N)
         clock = {"band": 0.0, "interior": 0.0, "sweep": 0.0}
-        grids, history = {}, []  # per grid size: (idx, dyn, top, inside)
+        grids, history = {}, []  # per grid size: (idx, dyn, top, inside, vlc bound)
         keep = np.flatnonzero(np.isin(dyn.s, problem.path.breakpoints))
 
         def on(n):
@@ -254,7 +254,7 @@ class IterativeDP(Solver):
                 top = reachable_top(problem, d, inside)
                 clock["interior"] += t1 - t0
                 clock["band"] += time.perf_counter() - t1
-                grids[n] = (idx, d, top, inside)
+                grids[n] = (idx, d, top, inside, problem.speed_limit(d)[:, None] * (1 + 1e-12))
             return grids[n]
 
         # levels at node k: nv spread over [g_k - w_k, g_k + w_k] within [0, top_k], plus g_k, the
@@ -272,7 +272,7 @@ class IterativeDP(Solver):
                 if guide is not None:
                     width = np.full_like(width, REFINE_WIDTH / N) * np.interp(s_prev, dyn.s, on(N)[2])
             n_grid = max(2, N // grid_schedule[level])
-            idx, d, top, inside = on(n_grid)
+            idx, d, top, inside, vlc = on(n_grid)
             s = d.s
             if guide is None:
                 lo, hi, extra = np.zeros_like(top), top, []
@@ -282,7 +282,7 @@ class IterativeDP(Solver):
                 lo, hi, extra = np.maximum(g - w, 0.0), np.minimum(g + w, top), [g, top]
             levels = lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, nv)[None, :]
             levels = np.sort(np.column_stack([levels, *extra]), axis=1)
-            valid = levels <= problem.speed_limit(d)[:, None] * (1 + 1e-12)
+            valid = levels <= vlc
             n = len(s) - 1
             t0 = time.perf_counter()
             stats = {}

@@ -1,6 +1,8 @@
 """Issue 13: the iterative DP -- its reachable band against closed forms and against every profile
 the interior-checked DPs find, its answers against the fine-grid SOCP and the referee."""
 
+import re
+
 import numpy as np
 import pytest
 
@@ -81,8 +83,7 @@ def test_more_passes_and_a_finer_grid_get_closer(robot, reference, problems):
                                             ({"grid_schedule": (2, 4, 1)}, "descending"),
                                             ({"tol": -1.0}, "tol must be >= 0")])
 def test_bad_parameters_are_named(params, needle):
-    with pytest.raises(ValueError, match=needle.replace("(", r"\(").replace(")", r"\)")
-                       .replace("[", r"\[").replace("]", r"\]")):
+    with pytest.raises(ValueError, match=re.escape(needle)):
         get_solver("idp").check_params(params)
 
 
