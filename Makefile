@@ -17,7 +17,7 @@ $(STAMP): $(LOCK) pyproject.toml
 	touch $(STAMP)
 
 bench: $(STAMP)
-	$(PY) -m bench run --config bench/default.toml
+	$(PY) -m bench run --config bench/configs/default.toml
 
 test: $(STAMP)
 	$(PY) -m pytest
@@ -28,7 +28,7 @@ lint: $(STAMP)
 # Speed comparison side by side in one process (pytest-benchmark), and reports/speed_idp.md (idp
 # against the convex solvers at matched accuracy); not part of `make test`.
 bench-speed: $(STAMP)
-	$(PY) -m pytest bench/test_speed.py --benchmark-enable -p no:cacheprovider
+	$(PY) -m pytest tests/speed/test_speed.py --benchmark-enable -p no:cacheprovider
 
 # Refresh the committed optimality-gap baseline deliberately.
 baseline: $(STAMP)

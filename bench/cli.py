@@ -8,9 +8,9 @@ import sys
 
 import numpy as np
 
-from bench.problem import Problem
 from paths import ALL_FIXTURES, PathError, fixture_robot, load_path
 from robots import ROBOTS, get_robot
+from solvers.problem import Problem
 
 
 def _positive_int(text: str) -> int:
@@ -123,7 +123,7 @@ def _param_value(text: str):
 
 
 def cmd_solve(args) -> int:
-    from bench.evaluate import solve_and_judge
+    from bench.judge.row import solve_and_judge
     from solvers import REGISTRY, get_solver
 
     problem = build_problem(args)

@@ -7,13 +7,13 @@ import os
 import sys
 from pathlib import Path
 
-from bench.config import load_config
+from bench import ROOT  # noqa: E402
+from bench.sweep.config import load_config
 from paths import fixture_robots
 
-ROOT = Path(__file__).resolve().parent.parent
-DEFAULT_CONFIG = ROOT / "bench" / "default.toml"
-BASELINE_CONFIG = ROOT / "bench" / "baseline.toml"
-SUITE_CONFIGS = {"copp-spline": ROOT / "bench" / "copp_spline.toml"}
+DEFAULT_CONFIG = ROOT / "bench" / "configs" / "default.toml"
+BASELINE_CONFIG = ROOT / "bench" / "configs" / "baseline.toml"
+SUITE_CONFIGS = {"copp-spline": ROOT / "bench" / "configs" / "copp_spline.toml"}
 
 
 def _csv_list(text, conv=str, option=""):
@@ -28,7 +28,7 @@ def _csv_list(text, conv=str, option=""):
 
 def add_commands(sub) -> None:
     r = sub.add_parser("run", help="run a sweep, write results/<run-id>/ and reports/<run-id>/")
-    r.add_argument("--config", help="sweep TOML (default bench/default.toml)")
+    r.add_argument("--config", help="sweep TOML (default bench/configs/default.toml)")
     r.add_argument("--fixtures")
     r.add_argument("--solvers")
     r.add_argument("--grids", help="keep only these grid sizes (N, or Np for a DP), comma separated")
@@ -43,7 +43,7 @@ def add_commands(sub) -> None:
     r.add_argument("--scheduler", help="dask scheduler address (default: a local cluster)")
     r.add_argument("--suite", choices=["copp-spline"],
                    help="a generated benchmark in place of the fixtures (default config "
-                        "bench/copp_spline.toml)")
+                        "bench/configs/copp_spline.toml)")
     r.add_argument("--instances", type=int, help="suite instances (default 100)")
     r.add_argument("--seed", type=int, help="suite seed (default 0)")
     r.add_argument("--robot", choices=fixture_robots(),
@@ -89,12 +89,12 @@ def dispatch(args) -> int:
     if args.cmd == "run":
         return cmd_run(args)
     if args.cmd == "report":
-        from bench.report import write_report
+        from bench.report.sweep import write_report
 
         print(write_report(args.dir, args.out))
         return 0
     if args.cmd == "compare":
-        from bench.compare import compare, format_table
+        from bench.store.compare import compare, format_table
 
         rows, worse = compare(args.a, args.b, args.tol_gap)
         print(format_table(rows))
@@ -113,8 +113,8 @@ def dispatch(args) -> int:
 
 
 def cmd_run(args) -> int:
-    from bench.report import write_report
-    from bench.runner import run_sweep
+    from bench.report.sweep import write_report
+    from bench.sweep.runner import run_sweep
 
     overrides = {"fixtures": _csv_list(args.fixtures, option="--fixtures"),
                  "solvers": _csv_list(args.solvers, option="--solvers"),
@@ -151,8 +151,8 @@ def cmd_baseline(args) -> int:
     import shutil
     import tempfile
 
-    from bench.compare import check_tolerance, compare, format_table
-    from bench.runner import run_sweep
+    from bench.store.compare import check_tolerance, compare, format_table
+    from bench.sweep.runner import run_sweep
 
     check_tolerance(args.tol_gap)
     cfg = load_config(BASELINE_CONFIG)
@@ -171,7 +171,7 @@ def cmd_baseline(args) -> int:
 
 
 def cmd_criterion(args) -> int:
-    from bench.criterion import run_study, write_criterion_report
+    from bench.criterion.study import run_study, write_criterion_report
 
     grids, nvs = _csv_list(args.grid, int, "--grid"), _csv_list(args.nv, int, "--nv")
     kappas = _csv_list(args.kappa, float, "--kappa")
@@ -198,7 +198,7 @@ def cmd_criterion(args) -> int:
                          segment_time=args.segment_time)
     variants = None
     if args.robot == "delta" and not args.no_sensitivity:
-        from bench.criterion import run_sensitivity
+        from bench.criterion.study import run_sensitivity
 
         variants = run_sensitivity(args.paths, args.seed, out, ref_grid=args.ref_grid,
                                    executor=args.executor, scheduler=args.scheduler, jobs=args.jobs,

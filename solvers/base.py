@@ -1,4 +1,4 @@
-"""The solver interface: one small base class, one file per family (benchopt style).
+"""The solver interface: one small base class, one file per method (benchopt style).
 
 An adapter declares `name`, `supports` and `params` (grid parameters with defaults) and implements
 one method, `_solve(problem, dyn, **params) -> Solution`, which receives the path dynamics already
@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bench.problem import Problem, Solution
 from robots.base import PathDynamics
+from solvers.problem import Problem, Solution
 
 
 @dataclass(frozen=True)
@@ -27,6 +27,8 @@ class Supports:
     velocity_limits: bool = True  # v_lo <= q' s' <= v_hi
     torque_limits: bool = True  # rows lo <= m s'' + c s'^2 + g <= hi
     accel_limits: bool = True  # rows lo <= q' s'' + q'' s'^2 <= hi
+    jerk_limits: bool = False  # third order: j_lo <= joint jerk <= j_hi (needs a C3 path)
+    boundary_speeds: bool = False  # s' != 0 at s = 0 or s = 1
 
 
 class Solver(ABC):
@@ -35,7 +37,7 @@ class Solver(ABC):
     description: str = ""
     supports: Supports = Supports()
     params: dict = {"grid": 100}  # defaults; "grid" is the number of path segments
-    # peak memory of one solve, for a refusal before anything is allocated (bench.evaluate):
+    # peak memory of one solve, for a refusal before anything is allocated (bench.judge.row):
     # bytes per grid node, and for a DP per (node, speed level); measured on the 3-joint DELTA
     # with 25 % added, and scaled by the joint count
     bytes_per_node: float = 2e3
@@ -69,6 +71,10 @@ class Solver(ABC):
             return f"{self.name} does not take joint acceleration limits"
         if problem.tf is not None and not self.supports.final_time:
             return f"{self.name} does not take a final time"
+        if problem.j_hi is not None and not self.supports.jerk_limits:
+            return f"{self.name} is second order: it cannot state joint jerk limits"
+        if (problem.sd_start or problem.sd_end) and not self.supports.boundary_speeds:
+            return f"{self.name} solves rest to rest only (no boundary path speeds)"
         return None
 
     @abstractmethod

@@ -16,9 +16,9 @@ from __future__ import annotations
 import copp_py as copp
 import numpy as np
 
-from bench.problem import Problem, Solution
 from robots.base import PathDynamics
 from solvers.base import Solver, Supports
+from solvers.problem import Problem, Solution
 from solvers.socp_common import cost_from_b
 
 

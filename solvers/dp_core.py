@@ -18,8 +18,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from bench.problem import LimitRows, Problem, velocity_bound
 from robots.base import PathDynamics
+from solvers.problem import LimitRows, Problem, velocity_bound
 
 
 @numba.njit(cache=True)

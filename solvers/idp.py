@@ -33,10 +33,10 @@ import time
 import numba
 import numpy as np
 
-from bench.problem import Problem, Solution
 from robots.base import PathDynamics
 from solvers.base import Solver, Supports
 from solvers.dp_core import bellman, interior_rows
+from solvers.problem import Problem, Solution
 
 SCAN = 32  # feasibility probes before the bisection, when the top and rest both fail
 

@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from bench.problem import Problem, Solution
 from robots.base import PathDynamics
 from solvers.base import Solver, Supports
 from solvers.dp_core import bellman
+from solvers.problem import Problem, Solution
 
 
 class ShinDP(Solver):

@@ -25,10 +25,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from bench.problem import Problem, Solution, velocity_bound
 from robots.base import PathDynamics
 from solvers.base import Solver, Supports
 from solvers.dp_core import bellman, check_profile, interior_rows
+from solvers.problem import Problem, Solution, velocity_bound
 
 # Near a turning point of the reference joint |q'_i*| -> 0 and its velocity levels stop resolving
 # the path speed (spacing vmax / ((Nv - 1) |q'|) in s').  Below this fraction of its largest |q'|

@@ -14,9 +14,9 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from bench.problem import Problem, Solution
 from robots.base import PathDynamics
 from solvers.base import Solver, Supports
+from solvers.problem import Problem, Solution
 from solvers.socp_common import b_upper, cost_from_b, limit_rows, speed_guess, torque_rows
 
 

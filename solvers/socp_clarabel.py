@@ -9,9 +9,9 @@ from __future__ import annotations
 import clarabel
 import scipy.sparse as sp
 
-from bench.problem import Problem, Solution
 from robots.base import PathDynamics
 from solvers.base import Solver, Supports
+from solvers.problem import Problem, Solution
 from solvers.socp_common import CLARABEL_SETTINGS, solve_socp
 
 

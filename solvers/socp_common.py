@@ -30,8 +30,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 import scipy.sparse as sp
 
-from bench.problem import Problem, Solution
 from robots.base import PathDynamics
+from solvers.problem import Problem, Solution
 
 # Clarabel's settings that matter, in one place (both the direct and the cvxpy adapter use them).
 # The duality-gap tolerances are 1e-6, not Clarabel's 1e-8.  The gap is the sum of s_i z_i over a

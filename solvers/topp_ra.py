@@ -15,9 +15,9 @@ import toppra.algorithm as talgo
 import toppra.constraint as tc
 from toppra.interpolator import AbstractGeometricPath
 
-from bench.problem import Problem, Solution
 from robots.base import PathDynamics
 from solvers.base import Solver, Supports
+from solvers.problem import Problem, Solution
 
 logging.getLogger("toppra").setLevel(logging.ERROR)  # its per-call INFO chatter, not its errors
 

@@ -3,10 +3,10 @@ import warnings
 import numpy as np
 import pytest
 
-from bench.evaluate import solve_and_judge
-from bench.problem import Problem
+from bench.judge.row import solve_and_judge
 from paths import get_fixture
 from robots import Delta
+from solvers.problem import Problem
 
 
 @pytest.fixture(scope="session")

@@ -31,7 +31,7 @@ class PerturbedRobot:
 
 def perturbed_problem(problem, rel_dynamics=1e-9, rel_limits=1e-12, seed=0):
     """The same problem on another machine: dynamics off by 1e-9, limits by 1e-12 (relative)."""
-    from bench.problem import Problem
+    from solvers.problem import Problem
 
     rng = np.random.default_rng(seed)
     n = problem.robot.n_joints

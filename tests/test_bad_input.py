@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from bench.cli import main
-from bench.config import ConfigError, load_config
-from bench.evaluate import BYTES_PER_NODE, MemoryLimitError, check_memory, machine_memory
+from bench.judge.row import BYTES_PER_NODE, MemoryLimitError, check_memory, machine_memory
+from bench.sweep.config import ConfigError, load_config
 from paths import write_path_csv
 from solvers import REGISTRY
 
@@ -51,8 +51,8 @@ def test_a_config_grid_too_large_is_refused_at_load(tmp_path):
 # getrusage maximum survives exec and so starts at the (large) pytest parent's size.
 _PEAK = """
 import sys
-from bench.evaluate import solve_and_judge
-from bench.problem import Problem
+from bench.judge.row import solve_and_judge
+from solvers.problem import Problem
 from paths import get_fixture
 from robots import get_robot
 
@@ -154,7 +154,7 @@ def test_bad_config_keys_types_and_repeats_are_refused_naming_the_key(tmp_path, 
     ("--jobs", "0", "--jobs must be a whole number >= 1"),
 ])
 def test_bad_run_options_are_refused_naming_the_option(capsys, tmp_path, option, value, needle):
-    _refused(capsys, ["run", "--config", str(ROOT / "bench" / "baseline.toml"),
+    _refused(capsys, ["run", "--config", str(ROOT / "bench" / "configs" / "baseline.toml"),
                       "--out", str(tmp_path / "o"), option, value], needle)
     assert not (tmp_path / "o").exists()
 

@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 
 from bench.cli import main
-from bench.evaluate import solve_and_judge
-from bench.problem import Problem
-from bench.referee import judge
+from bench.judge.referee import judge
+from bench.judge.row import solve_and_judge
 from paths import PathError, load_path, read_path_csv
 from paths.csv_path import SplinePath
 from robots import Kinematic
 from robots.base import PathDynamics, Robot
+from solvers.problem import Problem
 
 L = 4.0  # rad: the joint moves from 0 to +-L along a straight joint-space path
 

@@ -5,7 +5,7 @@ import csv
 import numpy as np
 import pytest
 
-from bench.criterion import (
+from bench.criterion.study import (
     EXACT_RANDOM,
     RULES,
     TIMING_COLUMNS,
@@ -16,8 +16,7 @@ from bench.criterion import (
     wilson,
     write_criterion_report,
 )
-from bench.evaluate import solve_and_judge
-from bench.problem import Problem
+from bench.judge.row import solve_and_judge
 from paths.random_paths import (
     LENGTH,
     MIN_JOINT_TRAVEL_DEG,
@@ -26,6 +25,7 @@ from paths.random_paths import (
     random_path,
     save_corpus,
 )
+from solvers.problem import Problem
 
 SMALL = dict(grids=[(30, 30)], kappas=[1.0], ref_grid=200)
 
@@ -139,7 +139,7 @@ def test_the_exact_random_baseline_and_both_rankings_on_known_costs():
 
 
 def test_sensitivity_variants_and_the_mechanism_plot(tmp_path):
-    from bench.criterion import VARIANTS, run_sensitivity, sensitivity_table
+    from bench.criterion.study import VARIANTS, run_sensitivity, sensitivity_table
 
     f = run_study(3, 4, out_dir=tmp_path / "s", progress=False, grids=[(30, 30), (80, 80)],
                   kappas=[1.0], ref_grid=200)
@@ -154,7 +154,7 @@ def test_sensitivity_variants_and_the_mechanism_plot(tmp_path):
 
 
 def test_the_reachable_top_bounds_every_feasible_profile(robot):
-    from bench.criterion import reachable_top
+    from bench.criterion.study import reachable_top
 
     pr = Problem.make(robot, random_path(0, 3, robot))
     top = reachable_top(pr, 80)

@@ -13,9 +13,9 @@ import warnings
 import pytest
 from perturb import assert_same_outcome, perturbed_problem
 
-from bench.evaluate import solve_and_judge
-from bench.problem import Problem
+from bench.judge.row import solve_and_judge
 from paths import get_fixture
+from solvers.problem import Problem
 
 FIXTURES = ["line", "arch", "spring", "adept"]
 FACTORS = [0.3, 0.6, 0.9, 1.5, 3.0, 1e3]

@@ -6,12 +6,12 @@ import re
 import numpy as np
 import pytest
 
-from bench.evaluate import solve_and_judge
-from bench.problem import Problem
+from bench.judge.row import solve_and_judge
 from robots import Kinematic
 from solvers import get_solver
 from solvers.dp_core import interior_rows
 from solvers.idp import reachable_top
+from solvers.problem import Problem
 from tests.test_constraints import L, straight, trapezoid
 
 

@@ -13,15 +13,15 @@ from pathlib import Path
 
 import pytest
 
-from bench import store
 from bench.cli import main
-from bench.config import Config, load_config
-from bench.criterion import CRITERION, run_study
-from bench.problem import Problem
-from bench.reference import get_reference, reference_key
-from bench.runner import COLUMNS, RESULTS, _local_rows, read_rows, run_sweep
-from bench.store import ResultsError, exclusive
+from bench.criterion.study import CRITERION, run_study
+from bench.judge.optimum import get_reference, reference_key
+from bench.store import table as store
+from bench.store.table import ResultsError, exclusive
+from bench.sweep.config import Config, load_config
+from bench.sweep.runner import COLUMNS, RESULTS, _local_rows, read_rows, run_sweep
 from paths import get_fixture
+from solvers.problem import Problem
 
 ROOT = Path(__file__).resolve().parent.parent
 TINY = """

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from bench.problem import Problem
-from bench.referee import judge, reconstruct
+from bench.judge.referee import judge, reconstruct
 from paths import get_fixture
+from solvers.problem import Problem
 
 
 def test_constant_speed_profile_by_hand(robot):

@@ -9,9 +9,9 @@ import warnings
 import pytest
 from perturb import assert_same_outcome, perturbed_problem
 
-from bench.evaluate import solve_and_judge
-from bench.problem import Problem
+from bench.judge.row import solve_and_judge
 from paths import get_fixture
+from solvers.problem import Problem
 
 SOCPS = ["socp-clarabel", "socp-cvxpy", "socp-casadi", "copp-socp"]
 CASES = [(fx, kappa, grid) for fx in ("line", "arch", "spring", "adept") for kappa in (1.0, 0.5, 0.0)

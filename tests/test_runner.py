@@ -9,9 +9,9 @@ from pathlib import Path
 
 import pytest
 
-from bench.compare import compare
-from bench.config import ConfigError, load_config
-from bench.runner import read_rows, run_sweep
+from bench.store.compare import compare
+from bench.sweep.config import ConfigError, load_config
+from bench.sweep.runner import read_rows, run_sweep
 
 ROOT = Path(__file__).resolve().parent.parent
 BASELINE = ROOT / "results" / "baseline.csv"
@@ -19,7 +19,7 @@ BASELINE = ROOT / "results" / "baseline.csv"
 
 @pytest.fixture(scope="module")
 def baseline_run(tmp_path_factory):
-    cfg = load_config(ROOT / "bench" / "baseline.toml")
+    cfg = load_config(ROOT / "bench" / "configs" / "baseline.toml")
     return run_sweep(cfg, tmp_path_factory.mktemp("b") / "run", quiet=True, save_profiles=False)
 
 
@@ -151,11 +151,11 @@ def test_bad_config_is_rejected_naming_the_entry(tmp_path, text, needle):
 
 def test_run_refuses_to_overwrite_without_resume(baseline_run):
     with pytest.raises(ValueError, match="--resume"):
-        run_sweep(load_config(ROOT / "bench" / "baseline.toml"), baseline_run, quiet=True)
+        run_sweep(load_config(ROOT / "bench" / "configs" / "baseline.toml"), baseline_run, quiet=True)
 
 
 def test_report_is_rebuilt_from_a_results_directory(baseline_run, tmp_path):
-    from bench.report import write_report
+    from bench.report.sweep import write_report
 
     shutil.copytree(baseline_run, tmp_path / "r")
     md = write_report(tmp_path / "r", tmp_path / "rep").read_text()
@@ -164,7 +164,7 @@ def test_report_is_rebuilt_from_a_results_directory(baseline_run, tmp_path):
 
 
 def test_dask_executor_gives_the_same_rows_as_the_local_one(baseline_run, tmp_path):
-    cfg = load_config(ROOT / "bench" / "baseline.toml")
+    cfg = load_config(ROOT / "bench" / "configs" / "baseline.toml")
     cfg.jobs = 2
     out = run_sweep(cfg, tmp_path / "dask", quiet=True, save_profiles=False, executor="dask")
     local = {r["key"]: r for r in read_rows(baseline_run / "results.csv")}
@@ -187,7 +187,7 @@ def _compiled_sweeps(conn):  # runs in a row's child process
 
 def test_row_children_start_with_the_dp_already_compiled():
     """The forkserver preloads the DP's machine code, so no row pays numba's cache load."""
-    from bench.runner import forkserver_context
+    from bench.sweep.runner import forkserver_context
 
     ctx = forkserver_context()
     rx, tx = ctx.Pipe(duplex=False)
@@ -202,7 +202,7 @@ def test_a_row_per_stopping_tolerance_with_its_own_key_and_pareto_line(tmp_path)
     """`tols` gives idp a row per tolerance (key ...|tol=0.01), run at that tolerance: the looser
     one stops after fewer passes and costs no less; a resumed run recomputes neither; the report
     draws them as two lines."""
-    from bench.report import write_report
+    from bench.report.sweep import write_report
 
     cfg_file = tmp_path / "tols.toml"
     cfg_file.write_text("""

@@ -10,10 +10,10 @@ sqrt(F / (M L)) = 6.1: Shin's levels span up to that curve, so a far-off limit w
 import numpy as np
 import pytest
 
-from bench.evaluate import solve_and_judge
-from bench.problem import Problem
+from bench.judge.row import solve_and_judge
 from paths import FunctionPath
 from robots.base import PathDynamics, Robot
+from solvers.problem import Problem
 
 M, F, L, G = 2.0, 30.0, 0.4, 9.81
 

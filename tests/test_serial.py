@@ -9,14 +9,14 @@ import pinocchio as pin
 import pytest
 
 from bench.cli import main
-from bench.config import ConfigError, load_config
-from bench.evaluate import solve_and_judge
-from bench.problem import Problem
-from bench.reference import get_reference
+from bench.judge.optimum import get_reference
+from bench.judge.row import solve_and_judge
+from bench.sweep.config import ConfigError, load_config
 from paths import PathError, check_reachable, get_fixture, load_path
 from paths.base import Path as GeometricPath
 from paths.random_paths import random_joint_path
 from robots import get_robot
+from solvers.problem import Problem
 
 ARMS = [("ur5", "ur5-reach", 6), ("panda", "panda-reach", 7)]
 

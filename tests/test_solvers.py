@@ -4,10 +4,10 @@
 import numpy as np
 import pytest
 
-from bench.evaluate import solve_and_judge
-from bench.problem import Problem
+from bench.judge.row import solve_and_judge
 from paths import get_fixture
 from solvers import REGISTRY, get_solver
+from solvers.problem import Problem
 from solvers.singh import abs_diff_sums, criterion_pick
 
 FIXTURES = ["line", "arch", "spring", "adept"]

@@ -9,13 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bench.config import load_config
-from bench.evaluate import solve_and_judge
-from bench.problem import Problem
-from bench.runner import read_rows, run_sweep
+from bench.judge.row import solve_and_judge
+from bench.sweep.config import load_config
+from bench.sweep.runner import read_rows, run_sweep
 from paths import copp_spline
 from paths.csv_path import SplinePath
 from robots import Kinematic
+from solvers.problem import Problem
 from solvers.singh import abs_diff_sums, criterion_pick
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -64,7 +64,7 @@ def test_the_path_is_copps_own_spline_to_1e_10():
 
 @pytest.fixture(scope="module")
 def suite_run(tmp_path_factory):
-    cfg = load_config(ROOT / "bench" / "copp_spline.toml",
+    cfg = load_config(ROOT / "bench" / "configs" / "copp_spline.toml",
                       {"solvers": ["copp-ra", "toppra"], "instances": 100, "seed": 0, "jobs": 2})
     return run_sweep(cfg, tmp_path_factory.mktemp("suite") / "run", quiet=True, save_profiles=False)
 
@@ -87,7 +87,7 @@ def test_copps_published_travel_time_is_reproduced(suite_run):
 
 
 def test_the_suite_report_shows_both_and_the_published_rows(suite_run, tmp_path):
-    from bench.report import write_report
+    from bench.report.sweep import write_report
 
     md = write_report(suite_run, tmp_path / "rep").read_text()
     assert "| copp-ra | 1000 |" in md and "| toppra | 1000 |" in md

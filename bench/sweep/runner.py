@@ -3,7 +3,7 @@
 Each row runs in its own child process (forkserver, modules preloaded) so a solver that hangs past
 the per-run limit is killed and recorded as `timeout`, and one that crashes as `failed`; the sweep
 goes on.  Rows are appended to results.csv and flushed as they finish, under an exclusive lock on
-the directory; `resume` validates the table (bench.store) and skips the rows it holds.  Timing: a
+the directory; `resume` validates the table (bench.store.table) and skips the rows it holds.  Timing: a
 warm-up call, then `repeat` timed calls in the child, median reported; the problem set-up (path
 dynamics) is timed apart from the solve.
 """
@@ -27,12 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.config import Config, task_key
-from bench.executors import dask_client
-from bench.lifeline import die_with_parent
-from bench.problem import Problem
-from bench.reference import get_reference
-from bench.store import (
+from bench.judge.optimum import get_reference
+from bench.store.table import (
     ResultsError,
     Table,
     check_kappa,
@@ -43,9 +39,13 @@ from bench.store import (
     repair_table,
     warn,
 )
+from bench.sweep.config import Config, task_key
+from bench.sweep.executors import dask_client
+from bench.sweep.lifeline import die_with_parent
 from paths import copp_spline, fixture_robot, get_fixture
 from paths.textfile import InputFileError, read_text
 from robots import Kinematic, get_robot
+from solvers.problem import Problem
 
 COLUMNS = ["key", "solver", "fixture", "grid", "nv", "kappa", "status", "message", "claimed_cost",
            "cost", "reference_cost", "gap", "travel_time", "feasible", "max_torque_ratio",
@@ -53,7 +53,7 @@ COLUMNS = ["key", "solver", "fixture", "grid", "nv", "kappa", "status", "message
            "repeats", "parallel", "ref_joint", "criterion_joint", "best_joint", "abs_diff_sums_deg",
            "joint_costs_verified", "suite", "instance", "seed", "tol"]
 JSON_COLUMNS = {"abs_diff_sums_deg", "joint_costs_verified"}
-ROOT = Path(__file__).resolve().parent.parent
+from bench import ROOT  # noqa: E402
 
 
 def profile_file(results_dir: Path, key: str) -> Path:
@@ -73,7 +73,7 @@ def make_problem(fixture: str, kappa: float) -> Problem:
 
 def row_task(task: dict, repeat: int):
     """One row: (row dict, s, sd or None).  Runs in a child process or on a dask worker."""
-    from bench.evaluate import solve_and_judge
+    from bench.judge.row import solve_and_judge
 
     problem = make_problem(task["fixture"], task["kappa"])
     params = {"grid": task["grid"]}
@@ -102,7 +102,7 @@ def forkserver_context():
     """The forkserver context with the preload.  A process has one forkserver, started by its
     first user with that user's preload list, so every user in the suite goes through here."""
     ctx = mp.get_context("forkserver")
-    ctx.set_forkserver_preload(["bench.preload"])
+    ctx.set_forkserver_preload(["bench.sweep.preload"])
     return ctx
 
 
@@ -204,7 +204,7 @@ def lock_hash() -> str | None:
 
 def references(cfg: Config, cache_dir: Path, quiet: bool = False) -> dict:
     """The reference optimum per (fixture, kappa); none for a suite, whose gaps are to the best
-    verified answer per instance (bench.suite_report)."""
+    verified answer per instance (bench.report.suite)."""
     refs = {}
     if cfg.suite:
         return refs

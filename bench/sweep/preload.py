@@ -1,9 +1,9 @@
 """Imported once by the runner's forkserver: everything a row would otherwise load inside its own
 timing -- the solver modules and peers, and the DP's compiled sweep (numba's cache) -- and the
-request to die with the runner (bench.lifeline)."""
+request to die with the runner (bench.sweep.lifeline)."""
 
-import bench.evaluate  # noqa: F401 -- the import is the point
-from bench.lifeline import die_with_parent
+import bench.judge.row  # noqa: F401 -- the import is the point
+from bench.sweep.lifeline import die_with_parent
 from solvers import dp_core
 
 die_with_parent()

@@ -8,10 +8,10 @@ reports/speed_idp.md: idp against copp-socp, socp-clarabel, socp-cvxpy and shin,
 
 import pytest
 
-from bench.problem import Problem
 from paths import get_fixture
 from robots import Delta
 from solvers import get_solver
+from solvers.problem import Problem
 
 CASES = [("singh-modified", {"grid": 80, "nv": 80}), ("shin", {"grid": 80, "nv": 80}),
          ("idp", {"grid": 400, "nv": 12}), ("idp", {"grid": 800, "nv": 12}),
@@ -77,9 +77,9 @@ def test_idp_at_matched_accuracy():
     idp's time as a ratio to copp-socp's and socp-cvxpy's at N = 400."""
     import numpy as np
 
-    from bench.evaluate import solve_and_judge
-    from bench.reference import get_reference
-    from bench.runner import ROOT, make_problem
+    from bench.judge.optimum import get_reference
+    from bench.judge.row import solve_and_judge
+    from bench.sweep.runner import ROOT, make_problem
 
     cache = ROOT / "results" / ".cache" / "reference"
     lines = ["| fixture | kappa | " + " | ".join(f"{n} {_grid(p)}" for n, p in MATCHED)

@@ -19,7 +19,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from bench.criterion import wilson  # noqa: E402
+from bench.criterion.study import wilson  # noqa: E402
 from paths import copp_spline  # noqa: E402
 
 

@@ -7,7 +7,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from bench.evaluate import check_memory
+from bench.judge.row import check_memory
 from paths import ALL_FIXTURES, FIXTURES, copp_spline, fixture_robot, fixture_robots
 from paths.textfile import InputFileError, read_text
 from robots import get_robot

@@ -5,9 +5,9 @@ from __future__ import annotations
 import math
 import os
 
-from bench.problem import Problem, Solution
-from bench.referee import BYTES_PER_NODE, judge
+from bench.judge.referee import BYTES_PER_NODE, judge
 from solvers import REGISTRY, get_solver
+from solvers.problem import Problem, Solution
 
 MEMORY_SHARE = 0.25  # a row may use at most this share of the machine's memory
 

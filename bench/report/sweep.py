@@ -15,9 +15,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from bench.referee import dense_profile  # noqa: E402
-from bench.runner import COLUMNS, make_problem, profile_file, read_rows  # noqa: E402
-from bench.store import ResultsError, warn  # noqa: E402
+from bench.judge.referee import dense_profile  # noqa: E402
+from bench.store.table import ResultsError, warn  # noqa: E402
+from bench.sweep.runner import COLUMNS, make_problem, profile_file, read_rows  # noqa: E402
 from paths.textfile import InputFileError, read_text  # noqa: E402
 from solvers import REGISTRY  # noqa: E402
 
@@ -201,7 +201,7 @@ def write_report(results_dir: str | Path, reports_dir: str | Path | None = None)
     meta, refs = _json(results_dir / "meta.json", {}), _json(results_dir / "references.json", [])
     out.mkdir(parents=True, exist_ok=True)
     if df.suite.notna().any():  # a generated suite has a report of its own
-        from bench.suite_report import write_suite_report
+        from bench.report.suite import write_suite_report
 
         return write_suite_report(df[df.suite.notna()], out, results_dir.name)
     md = [f"# trajbench report: {results_dir.name}", ""]

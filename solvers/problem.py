@@ -84,11 +84,17 @@ class Problem:
     kappa: float = 1.0
     tf: float | None = None
     name: str = field(default="")
+    # third order: joint jerk limits (None: none), and the path speeds s' at s = 0 and s = 1
+    j_lo: np.ndarray | None = None
+    j_hi: np.ndarray | None = None
+    sd_start: float = 0.0
+    sd_end: float = 0.0
 
     @classmethod
     def make(cls, robot: Robot, path: Path, tau_max=None, vmax=None, kappa: float = 1.0,
              tf: float | None = None, name: str | None = None, tau_min=None, vmin=None,
-             amax=None, amin=None) -> Problem:
+             amax=None, amin=None, jmax=None, jmin=None, sd_start: float = 0.0,
+             sd_end: float = 0.0) -> Problem:
         """Limits given as one number or one per joint; a lower limit defaults to minus the upper."""
         n = robot.n_joints
         if getattr(path, "space", "cartesian") != robot.space:
@@ -102,12 +108,16 @@ class Problem:
             tau_lo = tau_hi = None
         v_lo, v_hi = _limits("velocity", n, vmax, vmin, robot.default_vmax)
         a_lo, a_hi = _limits("acceleration", n, amax, amin)  # none unless the problem states them
+        j_lo, j_hi = _limits("jerk", n, jmax, jmin)
+        for label, v in (("start", sd_start), ("end", sd_end)):
+            if not (np.isfinite(v) and v >= 0):
+                raise ValueError(f"the path speed at the {label} must be finite and >= 0, got {v}")
         if not 0.0 <= float(kappa) <= 1.0:
             raise ValueError(f"kappa must lie in [0, 1], got {kappa}")
         if tf is not None and not (np.isfinite(tf) and tf > 0):
             raise ValueError(f"final time must be positive, got {tf}")
         return cls(robot, path, tau_lo, tau_hi, v_lo, v_hi, a_lo, a_hi, float(kappa), tf,
-                   name or path.name)
+                   name or path.name, j_lo, j_hi, float(sd_start), float(sd_end))
 
     @property
     def has_dynamics(self) -> bool:
@@ -191,7 +201,17 @@ class Problem:
         return {"robot": self.robot.name, "params": repr(getattr(self.robot, "params", None)),
                 "path": self.path.name,
                 "geometry": hashlib.sha1(self.path.fingerprint()).hexdigest(),
-                **lim, "kappa": self.kappa, "tf": self.tf}
+                **lim, "kappa": self.kappa, "tf": self.tf, **self._third_order_key()}
+
+    def _third_order_key(self) -> dict:
+        """Jerk limits and boundary speeds, only when stated: the key of a second-order,
+        rest-to-rest problem stays what it was, so its cached references stay valid."""
+        out = {}
+        if self.j_hi is not None:
+            out |= {"j_lo": self.j_lo.tolist(), "j_hi": self.j_hi.tolist()}
+        if self.sd_start or self.sd_end:
+            out |= {"sd_start": self.sd_start, "sd_end": self.sd_end}
+        return out
 
 
 @dataclass

@@ -16,19 +16,19 @@ import os
 import warnings
 from pathlib import Path
 
-from bench.evaluate import solve_and_judge
-from bench.problem import Problem
-from bench.store import warn
+from bench.judge.row import solve_and_judge
+from bench.store.table import warn
 from paths.textfile import InputFileError, read_text
+from solvers.problem import Problem
 
 AGREEMENT = 1e-3
 _SOURCES = ["robots/delta.py", "robots/base.py", "paths/fixtures.py", "paths/base.py",
-            "bench/referee.py", "bench/problem.py", "solvers/socp_clarabel.py", "solvers/socp_common.py",
-            "solvers/socp_casadi.py", "solvers/topp_ra.py"]
+            "bench/judge/referee.py", "solvers/problem.py", "solvers/socp_clarabel.py",
+            "solvers/socp_common.py", "solvers/socp_casadi.py", "solvers/topp_ra.py"]
 
 
 def code_version() -> str:
-    root = Path(__file__).resolve().parent.parent
+    from bench import ROOT as root
     h = hashlib.sha1()
     for rel in _SOURCES:
         f = root / rel

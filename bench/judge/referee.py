@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bench.problem import BREAK_EPS, Problem
+from solvers.problem import BREAK_EPS, Problem
 
 TOL = 1e-3  # a ratio up to 1 + TOL counts as within limits
 BYTES_PER_NODE = 9e3  # judging's peak memory per grid node (8 points a segment), 3 joints, +25 %

@@ -21,8 +21,8 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
-from bench.problem import STATUSES
 from paths.textfile import InputFileError, read_bytes
+from solvers.problem import STATUSES
 
 MAX_TABLE_BYTES = 1024**3  # a results table is read whole; 1 GB is some 2 million rows
 

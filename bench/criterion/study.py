@@ -28,12 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.evaluate import solve_and_judge
-from bench.executors import dask_client
-from bench.lifeline import die_with_parent
-from bench.problem import Problem
-from bench.runner import Progress, forkserver_context
-from bench.store import (
+from bench.judge.row import solve_and_judge
+from bench.store.table import (
     ResultsError,
     Table,
     check_kappa,
@@ -44,9 +40,13 @@ from bench.store import (
     warn,
     write_table,
 )
+from bench.sweep.executors import dask_client
+from bench.sweep.lifeline import die_with_parent
+from bench.sweep.runner import Progress, forkserver_context
 from paths.random_paths import corpus_path
 from paths.textfile import InputFileError, read_text
 from robots import get_robot
+from solvers.problem import Problem
 from solvers.singh import abs_diff_sums, criterion_pick, level_share
 
 # rules that pick one joint from the geometry; "random" is one seeded draw per path, and the
