@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from paths.arm_fixtures import ARM_FIXTURES, FIXTURE_ROBOT
+from paths.arm_fixtures import ARM_FIXTURE_ROBOT, ARM_FIXTURES
 from paths.base import FunctionPath, Path
 from paths.csv_path import PathFileError, SplinePath, read_path_csv, write_path_csv
-from paths.fixtures import FIXTURES
+from paths.fixtures import FIXTURES, FIXTURES_ROBOT
 from robots.base import Robot, UnreachableError
 
 
@@ -65,16 +65,21 @@ def check_singularities(path: Path, robot: Robot, n: int = 1001) -> None:
 
 
 ALL_FIXTURES = {**FIXTURES, **ARM_FIXTURES}
+# every fixture names its robot: a new robot's fixtures come with their own table
+FIXTURE_ROBOTS = {**dict.fromkeys(FIXTURES, FIXTURES_ROBOT), **ARM_FIXTURE_ROBOT}
 
 
 def fixture_robots() -> list[str]:
-    """The robots that have named fixtures (the DELTA and the serial arms)."""
-    return sorted(set(FIXTURE_ROBOT.values()) | {"delta"})
+    """The robots that have named fixtures."""
+    return sorted(set(FIXTURE_ROBOTS.values()))
 
 
 def fixture_robot(name: str) -> str:
-    """The robot a named fixture is for: a serial arm's, else the DELTA."""
-    return FIXTURE_ROBOT.get(name, "delta")
+    """The robot a named fixture is for."""
+    try:
+        return FIXTURE_ROBOTS[name]
+    except KeyError:
+        raise PathError(f"unknown fixture {name!r}; valid: {', '.join(ALL_FIXTURES)}") from None
 
 
 def get_fixture(name: str) -> Path:

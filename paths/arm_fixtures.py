@@ -27,4 +27,4 @@ def arm_fixture(name: str) -> SplinePath:
 
 
 ARM_FIXTURES = {name: (lambda n=name: arm_fixture(n)) for name in WAYPOINTS}
-FIXTURE_ROBOT = {name: robot for name, (robot, _) in WAYPOINTS.items()}
+ARM_FIXTURE_ROBOT = {name: robot for name, (robot, _) in WAYPOINTS.items()}

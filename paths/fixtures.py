@@ -109,3 +109,4 @@ def adept() -> Path:
 
 
 FIXTURES = {"line": line, "arch": arch, "spring": spring, "adept": adept}
+FIXTURES_ROBOT = "delta"  # these are plate paths in the DELTA's workspace

@@ -1,4 +1,7 @@
-"""Solver registry.  Adding a solver = one module with a `Solver` subclass + one line here."""
+"""Solver registry.  Adding a solver = one module with a `Solver` subclass + one line here.
+
+The modules import their backends lazily (`solvers.base.Backend`), so importing the registry needs
+none of them; `Solver.unavailable()` says which cannot run here and why."""
 
 from __future__ import annotations
 

@@ -9,6 +9,7 @@ never stops because one solver broke.
 
 from __future__ import annotations
 
+import importlib
 import time
 import traceback
 from abc import ABC, abstractmethod
@@ -18,6 +19,17 @@ import numpy as np
 
 from robots.base import PathDynamics
 from solvers.problem import Problem, Solution
+
+
+class Backend:
+    """A solver's package, imported on first use: a module that names its backend this way loads
+    without it, so a missing or broken package disables only the solvers that need it."""
+
+    def __init__(self, module: str):
+        self.module = module
+
+    def __getattr__(self, attr):
+        return getattr(importlib.import_module(self.module), attr)
 
 
 @dataclass(frozen=True)
@@ -42,6 +54,18 @@ class Solver(ABC):
     # with 25 % added, and scaled by the joint count
     bytes_per_node: float = 2e3
     bytes_per_cell: float = 0.0
+    backends: tuple[str, ...] = ()  # the packages it imports (lazily, through `Backend`)
+
+    @classmethod
+    def unavailable(cls) -> str | None:
+        """Why this solver cannot run here (a backend that does not import), or None."""
+        for module in cls.backends:
+            try:
+                importlib.import_module(module)
+            except Exception as e:  # noqa: BLE001 -- any import failure disables the solver
+                return f"{cls.name} needs the package {module}, which does not import here " \
+                       f"({type(e).__name__}: {e})"
+        return None
 
     @classmethod
     def memory_estimate(cls, grid: int, nv: int | None = None, n_joints: int = 3) -> float:
@@ -63,6 +87,9 @@ class Solver(ABC):
         return full
 
     def unsupported_reason(self, problem: Problem) -> str | None:
+        missing = self.unavailable()
+        if missing:
+            return missing
         if problem.kappa < 1 and not self.supports.mixed_cost:
             return f"{self.name} is time-optimal only (kappa = 1)"
         if problem.kappa < 1 and not problem.has_dynamics:

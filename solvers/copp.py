@@ -13,13 +13,14 @@ dynamics already evaluated on the grid -- tau = m s'' + c s'^2 + g with (s', s''
 
 from __future__ import annotations
 
-import copp_py as copp
 import numpy as np
 
 from robots.base import PathDynamics
-from solvers.base import Solver, Supports
+from solvers.base import Backend, Solver, Supports
 from solvers.problem import Problem, Solution
 from solvers.socp_common import cost_from_b
+
+copp = Backend("copp_py")
 
 
 def _robot(problem: Problem, dyn: PathDynamics, callback=None):
@@ -87,6 +88,7 @@ def _profile(dyn, a) -> tuple[np.ndarray, float]:
 
 class CoppRA(Solver):
     name = "copp-ra"
+    backends = ("copp_py",)
     family = "phase-plane"
     description = "copp-py TOPP2-RA (reachability analysis, Rust core)"
     supports = Supports(mixed_cost=False, final_time=False)
@@ -108,6 +110,7 @@ class CoppRA(Solver):
 
 class CoppSOCP(Solver):
     name = "copp-socp"
+    backends = ("copp_py",)
     family = "socp"
     description = "copp-py COPP2-SOCP, Time + ThermalEnergy objectives (Clarabel)"
     supports = Supports(mixed_cost=True, final_time=False)

@@ -11,17 +11,19 @@ adapters (`socp_common`).  Convex, so IPOPT's local optimum is the global one.  
 
 from __future__ import annotations
 
-import casadi as ca
 import numpy as np
 
 from robots.base import PathDynamics
-from solvers.base import Solver, Supports
+from solvers.base import Backend, Solver, Supports
 from solvers.problem import Problem, Solution
 from solvers.socp_common import b_upper, cost_from_b, limit_rows, speed_guess, torque_rows
+
+ca = Backend("casadi")
 
 
 class SocpCasadi(Solver):
     name = "socp-casadi"
+    backends = ("casadi",)
     family = "socp"
     description = "Verscheure 2009 problem modelled in casadi, solved by IPOPT"
     supports = Supports(mixed_cost=True, final_time=True)

@@ -6,13 +6,14 @@ the same rows through cvxpy, so the two differ only in the modelling layer's cos
 
 from __future__ import annotations
 
-import clarabel
 import scipy.sparse as sp
 
 from robots.base import PathDynamics
-from solvers.base import Solver, Supports
+from solvers.base import Backend, Solver, Supports
 from solvers.problem import Problem, Solution
 from solvers.socp_common import CLARABEL_SETTINGS, solve_socp
+
+clarabel = Backend("clarabel")
 
 
 def solve_conic(conic):
@@ -33,6 +34,7 @@ def solve_conic(conic):
 
 class SocpClarabel(Solver):
     name = "socp-clarabel"
+    backends = ("clarabel",)
     family = "socp"
     description = "Verscheure 2009 SOCP in (a, b), written directly to Clarabel's API"
     supports = Supports(mixed_cost=True, final_time=True)

@@ -7,12 +7,12 @@ equal cones, so the two adapters differ only by cvxpy's canonicalisation.
 
 from __future__ import annotations
 
-import cvxpy as cp
-
 from robots.base import PathDynamics
-from solvers.base import Solver, Supports
+from solvers.base import Backend, Solver, Supports
 from solvers.problem import Problem, Solution
 from solvers.socp_common import CLARABEL_SETTINGS, solve_socp
+
+cp = Backend("cvxpy")
 
 
 def build(conic):
@@ -33,6 +33,7 @@ def build(conic):
 
 class SocpCvxpy(Solver):
     name = "socp-cvxpy"
+    backends = ("cvxpy", "clarabel")
     family = "socp"
     description = "Verscheure 2009 SOCP in (a, b), modelled in cvxpy, solved by Clarabel"
     supports = Supports(mixed_cost=True, final_time=True)

@@ -9,11 +9,9 @@ works from a plain pip install (REFERENCE.md section 3), so that is the one used
 from __future__ import annotations
 
 import logging
+from functools import cache
 
 import numpy as np
-import toppra.algorithm as talgo
-import toppra.constraint as tc
-from toppra.interpolator import AbstractGeometricPath
 
 from robots.base import PathDynamics
 from solvers.base import Solver, Supports
@@ -22,53 +20,64 @@ from solvers.problem import Problem, Solution
 logging.getLogger("toppra").setLevel(logging.ERROR)  # its per-call INFO chatter, not its errors
 
 
-class _ExactJointPath(AbstractGeometricPath):
-    """q(s), q'(s), q''(s) straight from the robot model (no re-interpolation)."""
+@cache
+def _toppra():
+    """toppra's modules and our two classes on its bases, built on first use (toppra is this
+    solver's backend: a machine without it still runs every other solver)."""
+    import toppra.algorithm as talgo
+    import toppra.constraint as tc
+    from toppra.interpolator import AbstractGeometricPath
 
-    def __init__(self, problem: Problem, dyn: PathDynamics):
-        self.problem, self.dyn = problem, dyn
+    class _ExactJointPath(AbstractGeometricPath):
+        """q(s), q'(s), q''(s) straight from the robot model (no re-interpolation)."""
 
-    def __call__(self, ss, order=0):
-        ss = np.atleast_1d(np.asarray(ss, float))
-        d = self.dyn if (len(ss) == len(self.dyn.s) and np.array_equal(ss, self.dyn.s)) \
-            else self.problem.dynamics(ss)
-        return (d.q, d.dq, d.ddq)[order]
+        def __init__(self, problem: Problem, dyn: PathDynamics):
+            self.problem, self.dyn = problem, dyn
 
-    @property
-    def dof(self):
-        return self.problem.robot.n_joints
+        def __call__(self, ss, order=0):
+            ss = np.atleast_1d(np.asarray(ss, float))
+            d = self.dyn if (len(ss) == len(self.dyn.s) and np.array_equal(ss, self.dyn.s)) \
+                else self.problem.dynamics(ss)
+            return (d.q, d.dq, d.ddq)[order]
 
-    @property
-    def path_interval(self):
-        return np.array([0.0, 1.0])
+        @property
+        def dof(self):
+            return self.problem.robot.n_joints
+
+        @property
+        def path_interval(self):
+            return np.array([0.0, 1.0])
 
 
-class _PathLimitConstraint(tc.LinearConstraint):
-    """Every limit row |a(s) s'' + b(s) s'^2 + c(s)| <= h (torques, joint accelerations) with the
-    exact path dynamics at the gridpoints: toppra's canonical linear form, F (a u + b x + c) <= g."""
+    class _PathLimitConstraint(tc.LinearConstraint):
+        """Every limit row |a(s) s'' + b(s) s'^2 + c(s)| <= h (torques, joint accelerations) with the
+        exact path dynamics at the gridpoints: toppra's canonical linear form, F (a u + b x + c) <= g."""
 
-    def __init__(self, problem: Problem, dyn: PathDynamics, discretization):
-        super().__init__()
-        self.problem, self.dyn = problem, dyn
-        h = problem.limit_rows(dyn).h
-        r = len(h)
-        self.F = np.vstack([np.eye(r), -np.eye(r)])
-        self.h = np.concatenate([h, h])
-        self.identical = True
-        self.set_discretization_type(discretization)
+        def __init__(self, problem: Problem, dyn: PathDynamics, discretization):
+            super().__init__()
+            self.problem, self.dyn = problem, dyn
+            h = problem.limit_rows(dyn).h
+            r = len(h)
+            self.F = np.vstack([np.eye(r), -np.eye(r)])
+            self.h = np.concatenate([h, h])
+            self.identical = True
+            self.set_discretization_type(discretization)
 
-    def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
-        d = path.dyn if np.array_equal(gridpoints, path.dyn.s) else self.problem.dynamics(gridpoints)
-        rows = self.problem.limit_rows(d)
-        a, b, c = rows.a, rows.b, rows.c
-        if self.discretization_type == tc.DiscretizationType.Interpolation:
-            return tc.canlinear_colloc_to_interpolate(a, b, c, self.F, self.h, None, None,
-                                                      gridpoints, identical=True)
-        return a, b, c, self.F, self.h, None, None
+        def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
+            d = path.dyn if np.array_equal(gridpoints, path.dyn.s) else self.problem.dynamics(gridpoints)
+            rows = self.problem.limit_rows(d)
+            a, b, c = rows.a, rows.b, rows.c
+            if self.discretization_type == tc.DiscretizationType.Interpolation:
+                return tc.canlinear_colloc_to_interpolate(a, b, c, self.F, self.h, None, None,
+                                                          gridpoints, identical=True)
+            return a, b, c, self.F, self.h, None, None
+
+    return talgo, tc, _ExactJointPath, _PathLimitConstraint
 
 
 class ToppraSolver(Solver):
     name = "toppra"
+    backends = ("toppra",)
     family = "phase-plane"
     description = "TOPP-RA (toppra 0.6, seidel backend), exact path dynamics as constraints"
     supports = Supports(mixed_cost=False, final_time=False)
@@ -76,6 +85,7 @@ class ToppraSolver(Solver):
     bytes_per_node = 1.5e3
 
     def _solve(self, problem: Problem, dyn: PathDynamics, grid, discretization) -> Solution:
+        talgo, tc, _ExactJointPath, _PathLimitConstraint = _toppra()
         kinds = {"collocation": tc.DiscretizationType.Collocation,
                  "interpolation": tc.DiscretizationType.Interpolation}
         if discretization not in kinds:

@@ -5,18 +5,12 @@ import csv
 import numpy as np
 import pytest
 
-from bench.criterion.study import (
-    EXACT_RANDOM,
-    RULES,
-    TIMING_COLUMNS,
-    load_rows,
-    rule_picks,
-    run_study,
-    summarise,
-    wilson,
-    write_criterion_report,
-)
+from bench.criterion.analysis import load_rows, summarise
+from bench.criterion.rules import EXACT_RANDOM, RULES, rule_picks
+from bench.criterion.study import TIMING_COLUMNS, run_study
 from bench.judge.row import solve_and_judge
+from bench.report.criterion import write_criterion_report
+from bench.report.stats import wilson
 from paths.random_paths import (
     LENGTH,
     MIN_JOINT_TRAVEL_DEG,
@@ -139,7 +133,8 @@ def test_the_exact_random_baseline_and_both_rankings_on_known_costs():
 
 
 def test_sensitivity_variants_and_the_mechanism_plot(tmp_path):
-    from bench.criterion.study import VARIANTS, run_sensitivity, sensitivity_table
+    from bench.criterion.analysis import sensitivity_table
+    from bench.criterion.study import VARIANTS, run_sensitivity
 
     f = run_study(3, 4, out_dir=tmp_path / "s", progress=False, grids=[(30, 30), (80, 80)],
                   kappas=[1.0], ref_grid=200)
@@ -154,7 +149,7 @@ def test_sensitivity_variants_and_the_mechanism_plot(tmp_path):
 
 
 def test_the_reachable_top_bounds_every_feasible_profile(robot):
-    from bench.criterion.study import reachable_top
+    from bench.criterion.rules import reachable_top
 
     pr = Problem.make(robot, random_path(0, 3, robot))
     top = reachable_top(pr, 80)

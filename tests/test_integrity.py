@@ -17,9 +17,11 @@ from bench.cli import main
 from bench.criterion.study import CRITERION, run_study
 from bench.judge.optimum import get_reference, reference_key
 from bench.store import table as store
+from bench.store.schema import COLUMNS, RESULTS, read_rows
 from bench.store.table import ResultsError, exclusive
-from bench.sweep.config import Config, load_config
-from bench.sweep.runner import COLUMNS, RESULTS, _local_rows, read_rows, run_sweep
+from bench.sweep.config import load_config
+from bench.sweep.executors import Done, Started, local_map
+from bench.sweep.runner import run_sweep
 from paths import get_fixture
 from solvers.problem import Problem
 
@@ -228,9 +230,9 @@ def answer_after(task, repeat):  # the row of a test: its answer comes after tas
 
 
 def _one_row(delay: float, timeout: float) -> dict:
-    cfg = Config(fixtures=[], kappas=[], solvers={}, repeat=1, timeout_s=timeout)
-    rows = [res for t, res in _local_rows(cfg, [{"delay": delay}], work=answer_after) if t is not None]
-    return rows[0][0]
+    events = [ev for ev in local_map(answer_after, [(0, ({"delay": delay}, 1))], timeout_s=timeout)
+              if not isinstance(ev, Started)]
+    return events[0].value[0] if isinstance(events[0], Done) else {"status": events[0].status}
 
 
 def test_the_limit_holds_to_the_clock_not_to_a_polling_period():

@@ -10,8 +10,9 @@ from pathlib import Path
 import pytest
 
 from bench.store.compare import compare
+from bench.store.schema import read_rows
 from bench.sweep.config import ConfigError, load_config
-from bench.sweep.runner import read_rows, run_sweep
+from bench.sweep.runner import run_sweep
 
 ROOT = Path(__file__).resolve().parent.parent
 BASELINE = ROOT / "results" / "baseline.csv"
@@ -187,7 +188,7 @@ def _compiled_sweeps(conn):  # runs in a row's child process
 
 def test_row_children_start_with_the_dp_already_compiled():
     """The forkserver preloads the DP's machine code, so no row pays numba's cache load."""
-    from bench.sweep.runner import forkserver_context
+    from bench.sweep.executors import forkserver_context
 
     ctx = forkserver_context()
     rx, tx = ctx.Pipe(duplex=False)

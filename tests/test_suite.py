@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 from bench.judge.row import solve_and_judge
+from bench.store.schema import read_rows
 from bench.sweep.config import load_config
-from bench.sweep.runner import read_rows, run_sweep
+from bench.sweep.runner import run_sweep
 from paths import copp_spline
 from paths.csv_path import SplinePath
 from robots import Kinematic

@@ -12,15 +12,12 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import pandas as pd
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-
-from bench.criterion.study import wilson  # noqa: E402
-from paths import copp_spline  # noqa: E402
+from bench.report.common import plt
+from bench.report.stats import wilson
+from paths import copp_spline
 
 
 def _ms(x) -> str:

@@ -5,25 +5,18 @@ from __future__ import annotations
 import csv
 import io
 import json
-import math
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import pandas as pd
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-
-from bench.judge.referee import dense_profile  # noqa: E402
-from bench.store.table import ResultsError, warn  # noqa: E402
-from bench.sweep.runner import COLUMNS, make_problem, profile_file, read_rows  # noqa: E402
-from paths.textfile import InputFileError, read_text  # noqa: E402
-from solvers import REGISTRY  # noqa: E402
-
-MARKERS = dict(zip(REGISTRY, "os^vDPX*<h>d", strict=False))
-# one colour per solver: tab10, then black
-COLORS = dict(zip(REGISTRY, [*plt.get_cmap("tab10").colors, (0.1, 0.1, 0.1)], strict=False))
+from bench.judge.referee import dense_profile
+from bench.report.common import family, plt, save, solver_styles
+from bench.report.common import fmt as _fmt
+from bench.store.provenance import read_json
+from bench.store.schema import COLUMNS, profile_file, read_rows
+from bench.store.table import ResultsError
+from bench.sweep.runner import make_problem
 
 
 def _load(results_dir: Path) -> pd.DataFrame:
@@ -44,32 +37,14 @@ def _load(results_dir: Path) -> pd.DataFrame:
     return df
 
 
-def _json(f: Path, default):
-    """A side file of the run (meta, references); one that cannot be read is named, not fatal."""
-    if not f.exists():
-        return default
-    try:
-        value = json.loads(read_text(f))
-    except (InputFileError, ValueError) as e:
-        warn(f"{f}: unreadable ({e}); the report goes without it")
-        return default
-    if not isinstance(value, type(default)):
-        warn(f"{f}: not a JSON {type(default).__name__}; the report goes without it")
-        return default
-    return value
-
-
-def _fmt(x, spec=".5f"):
-    return "" if x is None or (isinstance(x, float) and math.isnan(x)) else format(x, spec)
-
-
 def _best_rows(df: pd.DataFrame) -> pd.DataFrame:
     ok = df[df.status.eq("optimal") & df.cost.notna()]
-    fam = ok.solver.map(lambda s: REGISTRY[s].family)
+    fam = ok.solver.map(family)
     return ok.assign(family=fam).sort_values("cost").groupby(["fixture", "kappa", "family"]).head(1)
 
 
 def plot_pareto(df, fixture, out: Path) -> str:
+    styles = solver_styles(df.solver.unique())
     kappas = sorted(df.kappa.unique(), reverse=True)
     fig, axes = plt.subplots(1, len(kappas), figsize=(5.5 * len(kappas), 4.2), squeeze=False)
     for ax, kappa in zip(axes[0], kappas, strict=True):
@@ -82,7 +57,7 @@ def plot_pareto(df, fixture, out: Path) -> str:
         for line, g in sub.groupby("line"):
             name = g.solver.iloc[0]
             g = g.sort_values("compute_s")
-            style = dict(marker=MARKERS.get(name, "o"), color=COLORS.get(name))
+            style = styles[name]
             ls = ("-", "--", ":", "-.")[len(dashes.setdefault(name, [])) % 4]
             dashes[name].append(line)
             good = g[g.status == "optimal"]
@@ -106,10 +81,8 @@ def plot_pareto(df, fixture, out: Path) -> str:
         ax.set_title(f"{fixture}, kappa = {kappa:g} (hollow: status not optimal)")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, ncol=2)
-    fig.tight_layout()
     name = f"pareto_{fixture}.png"
-    fig.savefig(out / name, dpi=110)
-    plt.close(fig)
+    save(fig, out / name)
     return name
 
 
@@ -169,13 +142,14 @@ def plot_torques_and_phase(df, results_dir, fixture, kappa, out: Path) -> list[s
 
 
 def plot_gap_vs_grid(df, out: Path) -> str:
+    styles = solver_styles(df.solver.unique())
     kappas = sorted(df.kappa.unique(), reverse=True)
     fig, axes = plt.subplots(1, len(kappas), figsize=(5.5 * len(kappas), 4), squeeze=False)
     for ax, kappa in zip(axes[0], kappas, strict=True):
         sub = df[(df.kappa == kappa) & df.gap.notna()]
         for name, g in sub.groupby("solver"):
             med = g.groupby("grid").gap.median().clip(lower=1e-6)
-            ax.plot(med.index, med.values * 100, marker=MARKERS.get(name, "o"), color=COLORS.get(name),
+            ax.plot(med.index, med.values * 100, **styles[name],
                     label=name)
         ax.set_xscale("log")
         ax.set_yscale("log")
@@ -184,9 +158,7 @@ def plot_gap_vs_grid(df, out: Path) -> str:
         ax.set_title(f"optimality gap vs grid, kappa = {kappa:g}")
         ax.grid(alpha=0.3, which="both")
     axes[0][0].legend(fontsize=7, ncol=2)
-    fig.tight_layout()
-    fig.savefig(out / "gap_vs_grid.png", dpi=110)
-    plt.close(fig)
+    save(fig, out / "gap_vs_grid.png")
     return "gap_vs_grid.png"
 
 
@@ -198,7 +170,9 @@ def write_report(results_dir: str | Path, reports_dir: str | Path | None = None)
     if out.exists() and not out.is_dir():
         raise ResultsError(f"--out {out}: exists and is not a directory")
     df = _load(results_dir)
-    meta, refs = _json(results_dir / "meta.json", {}), _json(results_dir / "references.json", [])
+    gone = "the report goes without it"
+    meta = read_json(results_dir / "meta.json", dict, gone) or {}
+    refs = read_json(results_dir / "references.json", list, gone) or []
     out.mkdir(parents=True, exist_ok=True)
     if df.suite.notna().any():  # a generated suite has a report of its own
         from bench.report.suite import write_suite_report

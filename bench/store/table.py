@@ -234,3 +234,24 @@ def check_kappa(row: dict) -> str | None:
     k = need(row, "kappa", float)
     return None if 0 <= k <= 1 else f"kappa {k} is outside [0, 1]"
 
+
+
+@contextmanager
+def appender(file: Path, table: Table):
+    """`add(rows)` appends rows to `file` (header first when the file is new), each call flushed
+    and fsynced before it returns: a kill loses at most the rows being written, and the reader
+    drops a line cut off mid-write."""
+    file = Path(file)
+    new = not file.exists()
+    with open(file, "a", newline="", encoding="utf-8") as f:
+        w = csv.DictWriter(f, fieldnames=table.columns, extrasaction="ignore")
+        if new:
+            w.writeheader()
+            f.flush()
+
+        def add(rows: list[dict]) -> None:
+            w.writerows(rows)
+            f.flush()
+            os.fsync(f.fileno())
+
+        yield add

@@ -1,4 +1,10 @@
-"""Sweep configuration (TOML), validated before anything runs."""
+"""Sweep configuration (TOML), validated before anything runs.
+
+A sweep names fixtures (or a generated suite), kappas, solvers with their grids, and optionally the
+limits of every problem (`[limits]`: the same keys as the command line's limit options).  Any
+unknown key, wrong type, repeated entry, limit the robots refuse, or grid too large for this machine
+is refused with one line naming it.
+"""
 
 from __future__ import annotations
 
@@ -8,10 +14,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from bench.judge.row import check_memory
-from paths import ALL_FIXTURES, FIXTURES, copp_spline, fixture_robot, fixture_robots
+from paths import ALL_FIXTURES, FIXTURES, copp_spline, fixture_robot, fixture_robots, get_fixture
 from paths.textfile import InputFileError, read_text
 from robots import get_robot
 from solvers import REGISTRY
+from solvers.problem import Problem
 
 
 class ConfigError(ValueError):
@@ -34,6 +41,7 @@ class Config:
     instances: int = 0
     seed: int = 0
     tols: dict[str, list] = field(default_factory=dict)  # name -> stopping tolerances (a row each)
+    limits: dict = field(default_factory=dict)  # Problem.make keywords: tau_max, vmax, ...
 
     def _variants(self):
         """(solver, grid, nv, tol) per row of one problem: every grid, and every tol if listed."""
@@ -55,23 +63,18 @@ class Config:
         for fx in self.fixtures:
             for kappa in self.kappas:
                 for name, grid, nv, tol in self._variants():
-                    out.append({"solver": name, "fixture": fx, "kappa": kappa,
-                                "grid": grid, "nv": nv, "tol": tol})
+                    out.append({"solver": name, "fixture": fx, "kappa": kappa, "grid": grid,
+                                "nv": nv, "tol": tol, "limits": self.limits})
         return out
 
 
-def task_key(t: dict) -> str:
-    """solver|fixture|kappa|grid|nv, and |tol=... for a row run at a listed stopping tolerance."""
-    nv = "" if t.get("nv") in (None, "") else int(float(t["nv"]))
-    key = f"{t['solver']}|{t['fixture']}|{float(t['kappa']):g}|{int(float(t['grid']))}|{nv}"
-    return key if t.get("tol") in (None, "") else f"{key}|tol={float(t['tol']):g}"
-
-
-TOP_KEYS = {"fixtures", "kappas", "repeat", "timeout_s", "jobs", "reference", "solvers", "robot"}
+TOP_KEYS = {"fixtures", "kappas", "repeat", "timeout_s", "jobs", "reference", "solvers", "robot",
+            "limits"}
 SUITE_KEYS = {"suite", "instances", "seed", "repeat", "timeout_s", "jobs", "solvers"}
 SUITES = {copp_spline.NAME: copp_spline.JOINTS}  # name -> joints
 REFERENCE_KEYS = {"grid", "second_grid"}
 SOLVER_KEYS = {"grids", "tols"}
+LIMIT_KEYS = ("tau_max", "tau_min", "vmax", "vmin", "amax", "amin")  # Problem.make's keywords
 
 
 def _is_int(v) -> bool:
@@ -83,7 +86,7 @@ def _is_number(v) -> bool:
 
 
 def _unknown(path, keys, allowed, where="") -> None:
-    extra = sorted(set(keys) - allowed)
+    extra = sorted(set(keys) - set(allowed))
     if extra:
         raise ConfigError(f"{path}: unknown key {where + extra[0]!r}; valid: {', '.join(sorted(allowed))}")
 
@@ -113,6 +116,11 @@ def _dp_grid(g) -> bool:
     return isinstance(g, list) and len(g) == 2 and all(_grid(x) for x in g)
 
 
+def is_dp(name: str) -> bool:
+    """A DP's grid is [Np, Nv]: path segments x speed levels."""
+    return REGISTRY[name].family == "dp"
+
+
 def timeout_value(v, where: str) -> float:
     """A per-row limit in seconds: a finite positive number."""
     if not _is_number(v) or not math.isfinite(v) or v <= 0:
@@ -120,9 +128,23 @@ def timeout_value(v, where: str) -> float:
     return float(v)
 
 
+class _Source:
+    """Where a value came from: a command-line override or the file, for the error message."""
+
+    def __init__(self, path: Path, raw: dict, overrides: dict):
+        self.path, self.raw, self.overrides = path, raw, overrides
+
+    def get(self, key, default=None):
+        return self.overrides.get(key, self.raw.get(key, default))
+
+    def name(self, key: str, option: str | None = None) -> str:
+        if key in self.overrides:
+            return option or f"--{key.removesuffix('_s')}"
+        return f"{self.path}: {key}"
+
+
 def load_config(path: str | Path, overrides: dict | None = None) -> Config:
-    """The sweep of a TOML file, with command-line overrides; any unknown key, wrong type,
-    repeated entry or grid too large for this machine is refused, naming it."""
+    """The sweep of a TOML file, with command-line overrides (None values are not given)."""
     path = Path(path)
     try:
         raw = tomllib.loads(read_text(path))
@@ -130,88 +152,116 @@ def load_config(path: str | Path, overrides: dict | None = None) -> Config:
         raise ConfigError(str(e)) from None
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{path}: {e}") from None
-    overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
-    suite = overrides.get("suite", raw.get("suite"))
+    src = _Source(path, raw, {k: v for k, v in (overrides or {}).items() if v is not None})
+    suite = src.get("suite")
     _unknown(path, raw, SUITE_KEYS if suite is not None else TOP_KEYS)
-    joints = 3  # the DELTA's
+    solvers, tols = _solvers(src)
+    common = {"repeat": _count(src, "repeat", 1 if suite else 3, 1), "jobs": _count(src, "jobs", 1, 1),
+              "timeout_s": timeout_value(src.get("timeout_s", 60), src.name("timeout_s", "--timeout")),
+              "source": str(path), "raw": raw}
     if suite is not None:
-        if suite not in SUITES:
-            src = "--suite" if "suite" in overrides else f"{path}: suite"
-            raise ConfigError(f"{src}: unknown suite {suite!r}; valid: {', '.join(SUITES)}")
-        joints = SUITES[suite]
-        for key in ("fixtures", "kappas", "robot"):
-            if key in overrides:
-                raise ConfigError(f"--{key} does not apply to a suite (its instances are generated, "
-                                  "kappa = 1)")
-    solvers_raw = raw.get("solvers", {})
+        joints = _suite_joints(src, suite)
+        _memory(path, solvers, joints)
+        return Config(fixtures=[], kappas=[1.0], solvers=solvers, suite=suite,
+                      instances=_count(src, "instances", 100, 1), seed=_count(src, "seed", 0, 0),
+                      tols=tols, **common)
+    for key in ("instances", "seed"):
+        if key in src.overrides:
+            raise ConfigError(f"--{key} applies to a suite only (--suite)")
+    fixtures = _fixtures(src)
+    _memory(path, solvers, max(get_robot(fixture_robot(f)).n_joints for f in fixtures))
+    where = src.name("kappas")
+    kappas = _list_of(where, src.get("kappas", [1.0]), lambda k: _is_number(k) and 0 <= k <= 1,
+                      "a number in [0, 1]")
+    _no_repeats(where, kappas, float)
+    ref_grid, second = _reference(path, raw)
+    return Config(fixtures=fixtures, kappas=[float(k) for k in kappas], solvers=solvers,
+                  reference_grid=ref_grid, second_grid=second, tols=tols,
+                  limits=_limits(path, raw, fixtures), **common)
+
+
+def _count(src: _Source, key: str, default: int, low: int) -> int:
+    v = src.get(key, default)
+    if not _is_int(v) or v < low:
+        raise ConfigError(f"{src.name(key)} must be a whole number >= {low}, got {v!r}")
+    return v
+
+
+def _solvers(src: _Source) -> tuple[dict, dict]:
+    """{name: grids} and {name: tols} of the [solvers.NAME] tables, narrowed by --solvers and
+    --grids."""
+    path, solvers, tols = src.path, {}, {}
+    solvers_raw = src.raw.get("solvers", {})
     if not isinstance(solvers_raw, dict) or not solvers_raw:
         raise ConfigError(f"{path}: no [solvers.NAME] tables")
-    solvers, tols = {}, {}
     for name, tbl in solvers_raw.items():
         if name not in REGISTRY:
             raise ConfigError(f"{path}: unknown solver {name!r}; valid: {', '.join(REGISTRY)}")
         if not isinstance(tbl, dict):
             raise ConfigError(f"{path}: solvers.{name} must be a table with 'grids'")
         _unknown(path, tbl, SOLVER_KEYS, f"solvers.{name}.")
-        dp = "nv" in REGISTRY[name].params
-        want = "[Np, Nv] with integers >= 2" if dp else "an integer >= 2"
-        grids = _list_of(f"{path}: solvers.{name}.grids", tbl.get("grids"),
-                         _dp_grid if dp else _grid, want)
-        _no_repeats(f"{path}: solvers.{name}.grids", grids, lambda g: str(g))
-        for g in grids:
-            grid, nv = (g[0], g[1]) if dp else (g, None)
-            check_memory(name, grid, nv, joints, where=f"{path}: solvers.{name}.grids: ")
-        solvers[name] = grids
+        want = "[Np, Nv] with integers >= 2" if is_dp(name) else "an integer >= 2"
+        label = f"{path}: solvers.{name}.grids"
+        solvers[name] = _list_of(label, tbl.get("grids"), _dp_grid if is_dp(name) else _grid, want)
+        _no_repeats(label, solvers[name], str)
         if "tols" in tbl:  # a row per stopping tolerance: the Pareto plot's line per tol
             if "tol" not in REGISTRY[name].params:
                 raise ConfigError(f"{path}: solvers.{name}.tols: {name} has no stopping tolerance")
             tols[name] = _list_of(f"{path}: solvers.{name}.tols", tbl["tols"],
                                   lambda v: _is_number(v) and 0 <= v < 1, "a number in [0, 1)")
             _no_repeats(f"{path}: solvers.{name}.tols", tols[name], float)
-    if "solvers" in overrides:
-        unknown = [s for s in overrides["solvers"] if s not in REGISTRY]
+    if "solvers" in src.overrides:
+        wanted = src.overrides["solvers"]
+        unknown = [s for s in wanted if s not in REGISTRY]
         if unknown:
             raise ConfigError(f"--solvers: unknown solver(s) {unknown}; valid: {', '.join(REGISTRY)}")
-        missing = [s for s in overrides["solvers"] if s not in solvers]
+        missing = [s for s in wanted if s not in solvers]
         if missing:
             raise ConfigError(f"--solvers: {missing} have no grids in {path}")
-        _no_repeats("--solvers", overrides["solvers"])
-        solvers = {s: solvers[s] for s in overrides["solvers"]}
-    if "grids" in overrides:
-        solvers = {s: [g for g in gs if (g[0] if isinstance(g, list) else g) in overrides["grids"]]
+        _no_repeats("--solvers", wanted)
+        solvers = {s: solvers[s] for s in wanted}
+    if "grids" in src.overrides:
+        keep = src.overrides["grids"]
+        solvers = {s: [g for g in gs if (g[0] if isinstance(g, list) else g) in keep]
                    for s, gs in solvers.items()}
         solvers = {s: gs for s, gs in solvers.items() if gs}
         if not solvers:
-            raise ConfigError(f"--grids: no solver in {path} has grid(s) {overrides['grids']}")
-    if suite is not None:
-        counts = {}
-        for key, default, low in (("instances", 100, 1), ("seed", 0, 0), ("repeat", 1, 1), ("jobs", 1, 1)):
-            v = overrides.get(key, raw.get(key, default))
-            if not _is_int(v) or v < low:
-                src = f"--{key}" if key in overrides else f"{path}: {key}"
-                raise ConfigError(f"{src} must be a whole number >= {low}, got {v!r}")
-            counts[key] = v
-        timeout = timeout_value(overrides.get("timeout_s", raw.get("timeout_s", 60)),
-                                "--timeout" if "timeout_s" in overrides else f"{path}: timeout_s")
-        return Config(fixtures=[], kappas=[1.0], solvers=solvers, repeat=counts["repeat"],
-                      timeout_s=timeout, jobs=counts["jobs"], source=str(path), raw=raw,
-                      suite=suite, instances=counts["instances"], seed=counts["seed"],
-                      tols={s: v for s, v in tols.items() if s in solvers})
-    for key in ("instances", "seed"):
-        if key in overrides:
-            raise ConfigError(f"--{key} applies to a suite only (--suite)")
-    robot = overrides.get("robot", raw.get("robot"))
-    rsrc = "--robot" if "robot" in overrides else f"{path}: robot"
-    robots = fixture_robots()
-    if robot is not None and robot not in robots:
-        raise ConfigError(f"{rsrc}: {robot!r} has no fixtures; valid: {', '.join(robots)}")
-    where = "--fixtures" if "fixtures" in overrides else f"{path}: fixtures"
+            raise ConfigError(f"--grids: no solver in {path} has grid(s) {keep}")
+    return solvers, {s: v for s, v in tols.items() if s in solvers}
+
+
+def _memory(path: Path, solvers: dict, joints: int) -> None:
+    """Every grid checked against this machine's memory, for the sweep's largest robot."""
+    for name, grids in solvers.items():
+        for g in grids:
+            grid, nv = (g[0], g[1]) if is_dp(name) else (g, None)
+            check_memory(name, grid, nv, joints, where=f"{path}: solvers.{name}.grids: ")
+
+
+def _suite_joints(src: _Source, suite) -> int:
+    if suite not in SUITES:
+        raise ConfigError(f"{src.name('suite')}: unknown suite {suite!r}; valid: {', '.join(SUITES)}")
+    for key in ("fixtures", "kappas", "robot"):
+        if key in src.overrides:
+            raise ConfigError(f"--{key} does not apply to a suite (its instances are generated, "
+                              "kappa = 1)")
+    return SUITES[suite]
+
+
+def _fixtures(src: _Source) -> list[str]:
+    """The fixtures to run: the config's list (default: the DELTA's), or with `robot` that robot's
+    fixtures among them (all it has when the list names none of them)."""
+    robot = src.get("robot")
+    rsrc = src.name("robot")
+    if robot is not None and robot not in fixture_robots():
+        raise ConfigError(f"{rsrc}: {robot!r} has no fixtures; valid: {', '.join(fixture_robots())}")
+    where = src.name("fixtures")
     if robot is None:
-        listed = overrides.get("fixtures", raw.get("fixtures", list(FIXTURES)))
-    else:  # a robot picks its own fixtures, from the config's list or all it has
+        listed = src.get("fixtures", list(FIXTURES))
+    else:
         mine = [f for f in ALL_FIXTURES if fixture_robot(f) == robot]
-        listed = overrides.get("fixtures", raw.get("fixtures", mine))
-        if "robot" in overrides and "fixtures" not in overrides and "fixtures" in raw:
+        listed = src.get("fixtures", mine)
+        if "robot" in src.overrides and "fixtures" not in src.overrides and "fixtures" in src.raw:
             listed = [f for f in listed if f in mine] or mine if isinstance(listed, list) else listed
     fixtures = _list_of(where, listed, lambda f: isinstance(f, str), "a fixture name")
     for f in fixtures:
@@ -219,27 +269,11 @@ def load_config(path: str | Path, overrides: dict | None = None) -> Config:
             raise ConfigError(f"{where}: unknown fixture {f!r}; valid: {', '.join(ALL_FIXTURES)}")
         if robot is not None and fixture_robot(f) != robot:
             raise ConfigError(f"{where}: fixture {f!r} is for {fixture_robot(f)}, not {rsrc} {robot}")
-    most = max(get_robot(fixture_robot(f)).n_joints for f in fixtures)
-    if most > joints:  # the memory estimates scale with the joints
-        for name, grids in solvers.items():
-            dp = "nv" in REGISTRY[name].params
-            for g in grids:
-                check_memory(name, g[0] if dp else g, g[1] if dp else None, most,
-                             where=f"{path}: solvers.{name}.grids: ")
     _no_repeats(where, fixtures)
-    where = "--kappas" if "kappas" in overrides else f"{path}: kappas"
-    kappas = _list_of(where, overrides.get("kappas", raw.get("kappas", [1.0])),
-                      lambda k: _is_number(k) and 0 <= k <= 1, "a number in [0, 1]")
-    _no_repeats(where, kappas, float)
-    scalars = {}
-    for key, default in (("repeat", 3), ("jobs", 1)):
-        v = overrides.get(key, raw.get(key, default))
-        if not _is_int(v) or v < 1:
-            src = f"--{key}" if key in overrides else f"{path}: {key}"
-            raise ConfigError(f"{src} must be a whole number >= 1, got {v!r}")
-        scalars[key] = v
-    timeout = timeout_value(overrides.get("timeout_s", raw.get("timeout_s", 60)),
-                            "--timeout" if "timeout_s" in overrides else f"{path}: timeout_s")
+    return list(fixtures)
+
+
+def _reference(path: Path, raw: dict) -> tuple[int, int]:
     ref = raw.get("reference", {})
     if not isinstance(ref, dict):
         raise ConfigError(f"{path}: reference must be a table")
@@ -252,7 +286,29 @@ def load_config(path: str | Path, overrides: dict | None = None) -> Config:
         raise ConfigError(f"{path}: reference.second_grid must be a whole number >= 2, got {second!r}")
     for name, g in (("socp-clarabel", ref_grid), ("socp-casadi", ref_grid), ("toppra", second)):
         check_memory(name, g, where=f"{path}: reference: ")
-    return Config(fixtures=list(fixtures), kappas=[float(k) for k in kappas], solvers=solvers,
-                  repeat=scalars["repeat"], timeout_s=timeout, jobs=scalars["jobs"],
-                  reference_grid=ref_grid, second_grid=second, source=str(path), raw=raw,
-                  tols={s: v for s, v in tols.items() if s in solvers})
+    return ref_grid, second
+
+
+def _limits(path: Path, raw: dict, fixtures: list[str]) -> dict:
+    """The [limits] table: one number (every joint) or a list (one per joint) per key, checked by
+    building every fixture's problem with them, so a wrong length or sign names the key."""
+    lim = raw.get("limits", {})
+    if not isinstance(lim, dict):
+        raise ConfigError(f"{path}: limits must be a table")
+    _unknown(path, lim, LIMIT_KEYS, "limits.")
+    for key, v in lim.items():
+        vals = v if isinstance(v, list) else [v]
+        if not vals or not all(_is_number(x) and math.isfinite(x) for x in vals):
+            raise ConfigError(f"{path}: limits.{key} must be a finite number or a list of them, "
+                              f"got {v!r}")
+    for f in fixtures:
+        robot = get_robot(fixture_robot(f))
+        for key, v in lim.items():
+            if isinstance(v, list) and len(v) != robot.n_joints:
+                raise ConfigError(f"{path}: limits.{key}: {len(v)} values for {f}'s "
+                                  f"{robot.n_joints} joints")
+        try:
+            Problem.make(robot, get_fixture(f), **lim)
+        except ValueError as e:
+            raise ConfigError(f"{path}: limits: {e} (fixture {f})") from None
+    return dict(lim)

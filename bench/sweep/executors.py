@@ -1,14 +1,166 @@
-"""Where tasks run: a dask.distributed client, shared by the sweep and the criterion study."""
+"""Where tasks run, for the sweep and the criterion study alike: one child process per task on this
+machine (forkserver, modules preloaded), or a dask.distributed cluster.
+
+Both yield the same events, in the order things happen:
+- `Started(key)` when a task is handed out (the progress bar shows it);
+- `Done(key, value)` with what `fn(*args)` returned, or `Failed(key, status, message)` when it
+  raised, died, or did not answer within `timeout_s` (status `failed` or `timeout`).
+A caller that stops iterating (Ctrl-C, an error) closes the generator, which kills what still runs.
+"""
 
 from __future__ import annotations
 
+import math
+import multiprocessing as mp
+import multiprocessing.connection as mp_connection
+import time
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import Any
+
+from bench.sweep.lifeline import die_with_parent
 
 CONNECT_TIMEOUT_S = 5  # a live scheduler answers in milliseconds
 
 
 class ExecutorError(ValueError):
     """The cluster cannot be used; the message names the scheduler."""
+
+
+@dataclass(frozen=True)
+class Started:
+    key: Any
+
+
+@dataclass(frozen=True)
+class Done:
+    key: Any
+    value: Any
+
+
+@dataclass(frozen=True)
+class Failed:
+    key: Any
+    status: str  # "failed" or "timeout"
+    message: str
+
+
+Task = tuple[Any, tuple]  # (key, arguments of fn)
+
+
+def forkserver_context():
+    """The forkserver context with the preload.  A process has one forkserver, started by its
+    first user with that user's preload list, so every user goes through here."""
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(["bench.sweep.preload"])
+    return ctx
+
+
+def _child(conn, fn, args) -> None:  # pragma: no cover -- runs in the child
+    """Send (ok, value or message, the monotonic clock when it was ready): the parent holds the
+    limit to that clock, not to when it got round to reading the pipe."""
+    die_with_parent()
+    try:
+        out = (True, fn(*args))
+    except BaseException as e:  # noqa: BLE001 -- reported by the parent as a failed task
+        out = (False, f"{type(e).__name__}: {e}")
+    try:
+        conn.send((*out, time.monotonic()))
+    finally:
+        conn.close()
+
+
+def local_map(fn: Callable, tasks: Iterable[Task], jobs: int = 1,
+              timeout_s: float = math.inf) -> Iterator[Started | Done | Failed]:
+    """Run fn(*args) per task in its own child process, `jobs` at a time.
+
+    A task's limit runs from its start; the parent sleeps until the next answer or the nearest
+    limit, and an answer the child finished after its limit is a timeout as well."""
+    ctx = forkserver_context()
+    queue, running = list(tasks), {}  # pipe -> (key, process, start)
+    try:
+        while queue or running:
+            while queue and len(running) < max(1, jobs):
+                key, args = queue.pop(0)
+                rx, tx = ctx.Pipe(duplex=False)
+                p = ctx.Process(target=_child, args=(tx, fn, args), daemon=True)
+                p.start()
+                tx.close()
+                running[rx] = (key, p, time.monotonic())
+                yield Started(key)
+            nearest = min(t0 for _, _, t0 in running.values()) + timeout_s
+            wait_s = None if math.isinf(nearest) else max(0.0, nearest - time.monotonic())
+            ready = mp_connection.wait(list(running) + [p.sentinel for _, p, _ in running.values()],
+                                       timeout=wait_s)
+            now = time.monotonic()
+            for rx, (key, p, t0) in list(running.items()):
+                event = None
+                if rx in ready or p.sentinel in ready:
+                    try:
+                        ok, value, at = rx.recv()
+                        if at - t0 > timeout_s:
+                            event = Failed(key, "timeout", f"answered after {at - t0:.3g} s, over "
+                                                           f"the {timeout_s:g} s limit")
+                        else:
+                            event = Done(key, value) if ok else Failed(key, "failed", value)
+                    except (EOFError, OSError):
+                        p.join(timeout=5)
+                        event = Failed(key, "failed", f"worker died (exit {p.exitcode})")
+                elif now - t0 >= timeout_s:
+                    p.kill()
+                    event = Failed(key, "timeout", f"no answer within {timeout_s:g} s")
+                if event is not None:
+                    p.join(timeout=5)
+                    rx.close()
+                    del running[rx]
+                    yield event
+    finally:
+        for rx, (_, p, _) in running.items():
+            p.kill()
+            p.join(timeout=5)
+            rx.close()
+
+
+def dask_map(fn: Callable, tasks: Iterable[Task], client, jobs: int = 1,
+             timeout_s: float = math.inf) -> Iterator[Started | Done | Failed]:
+    """The same on a dask.distributed cluster, with at most max(jobs, 2 x the cluster's threads)
+    tasks submitted at once, so a long study never floods the scheduler.
+
+    A task past the limit is cancelled and recorded as `timeout`; dask cannot kill a running
+    task, so a truly hung solver keeps that worker busy -- the local executor can, and is the
+    default."""
+    from dask.distributed import wait
+
+    threads = sum(w.get("nthreads", 1) for w in client.scheduler_info()["workers"].values())
+    bound = max(jobs, 2 * threads, 1)
+    queue, running = list(tasks), {}  # future -> (key, start)
+    try:
+        while queue or running:
+            while queue and len(running) < bound:
+                key, args = queue.pop(0)
+                running[client.submit(fn, *args, pure=False)] = (key, time.monotonic())
+                yield Started(key)
+            try:
+                wait(list(running), timeout=0.5, return_when="FIRST_COMPLETED")
+            except TimeoutError:  # nothing finished in this half second: check the limits
+                pass
+            for fut, (key, t0) in list(running.items()):
+                if fut.done():
+                    try:
+                        event = Done(key, fut.result())
+                    except Exception as e:  # noqa: BLE001 -- recorded, the sweep goes on
+                        event = Failed(key, "failed", f"{type(e).__name__}: {e}")
+                elif time.monotonic() - t0 > timeout_s:
+                    fut.cancel()
+                    event = Failed(key, "timeout", f"no answer within {timeout_s:g} s")
+                else:
+                    continue
+                del running[fut]
+                yield event
+    finally:
+        for fut in running:
+            fut.cancel()
 
 
 @contextmanager
@@ -34,3 +186,16 @@ def dask_client(scheduler: str | None, jobs: int):
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+@contextmanager
+def executor(kind: str, scheduler: str | None, jobs: int, timeout_s: float = math.inf):
+    """`map(fn, tasks)` of the chosen executor, its cluster (if any) held open for the duration.
+    The cluster is reached first, so one that cannot be reached leaves no file behind."""
+    if kind not in ("local", "dask"):
+        raise ValueError(f"unknown executor {kind!r}; valid: local, dask")
+    if kind == "local":
+        yield lambda fn, tasks: local_map(fn, tasks, jobs, timeout_s)
+        return
+    with dask_client(scheduler, jobs) as client:
+        yield lambda fn, tasks: dask_map(fn, tasks, client, jobs, timeout_s)

@@ -1,4 +1,4 @@
-"""Sub-commands of the benchmark runner: run, report, compare, baseline."""
+"""The commands about many problems: run (a sweep or a suite), report, compare, baseline, criterion."""
 
 from __future__ import annotations
 
@@ -7,23 +7,14 @@ import os
 import sys
 from pathlib import Path
 
-from bench import ROOT  # noqa: E402
+from bench import ROOT
+from bench.cli.args import csv_list
 from bench.sweep.config import load_config
 from paths import fixture_robots
 
 DEFAULT_CONFIG = ROOT / "bench" / "configs" / "default.toml"
 BASELINE_CONFIG = ROOT / "bench" / "configs" / "baseline.toml"
 SUITE_CONFIGS = {"copp-spline": ROOT / "bench" / "configs" / "copp_spline.toml"}
-
-
-def _csv_list(text, conv=str, option=""):
-    """A comma-separated option value as a list (None when not given)."""
-    if text is None:
-        return None
-    try:
-        return [conv(x.strip()) for x in text.split(",") if x.strip()]
-    except ValueError:
-        raise ValueError(f"{option}: expected comma-separated {conv.__name__} values, got {text!r}") from None
 
 
 def add_commands(sub) -> None:
@@ -85,41 +76,35 @@ def add_commands(sub) -> None:
     b.add_argument("--tol-gap", type=float, default=0.002)
 
 
-def dispatch(args) -> int:
-    if args.cmd == "run":
-        return cmd_run(args)
-    if args.cmd == "report":
-        from bench.report.sweep import write_report
+def cmd_report(args) -> int:
+    from bench.report.sweep import write_report
 
-        print(write_report(args.dir, args.out))
-        return 0
-    if args.cmd == "compare":
-        from bench.store.compare import compare, format_table
+    print(write_report(args.dir, args.out))
+    return 0
 
-        rows, worse = compare(args.a, args.b, args.tol_gap)
-        print(format_table(rows))
-        if worse:
-            print(f"\n{len(worse)} row(s) worse in B than in A (tolerance {args.tol_gap:g}):")
-            for w in worse:
-                print(f"  {w}")
-            return 1
-        print(f"\nno row worse (tolerance {args.tol_gap:g}); {len(rows)} rows compared")
-        return 0
-    if args.cmd == "baseline":
-        return cmd_baseline(args)
-    if args.cmd == "criterion":
-        return cmd_criterion(args)
-    raise ValueError(f"unknown command {args.cmd}")
+
+def cmd_compare(args) -> int:
+    from bench.store.compare import compare, format_table
+
+    rows, worse = compare(args.a, args.b, args.tol_gap)
+    print(format_table(rows))
+    if worse:
+        print(f"\n{len(worse)} row(s) worse in B than in A (tolerance {args.tol_gap:g}):")
+        for w in worse:
+            print(f"  {w}")
+        return 1
+    print(f"\nno row worse (tolerance {args.tol_gap:g}); {len(rows)} rows compared")
+    return 0
 
 
 def cmd_run(args) -> int:
     from bench.report.sweep import write_report
     from bench.sweep.runner import run_sweep
 
-    overrides = {"fixtures": _csv_list(args.fixtures, option="--fixtures"),
-                 "solvers": _csv_list(args.solvers, option="--solvers"),
-                 "grids": _csv_list(args.grids, int, "--grids"),
-                 "kappas": _csv_list(args.kappas, float, "--kappas"),
+    overrides = {"fixtures": csv_list(args.fixtures, option="--fixtures"),
+                 "solvers": csv_list(args.solvers, option="--solvers"),
+                 "grids": csv_list(args.grids, int, "--grids"),
+                 "kappas": csv_list(args.kappas, float, "--kappas"),
                  "repeat": args.repeat, "jobs": args.jobs, "timeout_s": args.timeout,
                  "suite": args.suite, "instances": args.instances, "seed": args.seed,
                  "robot": args.robot}
@@ -171,10 +156,11 @@ def cmd_baseline(args) -> int:
 
 
 def cmd_criterion(args) -> int:
-    from bench.criterion.study import run_study, write_criterion_report
+    from bench.criterion.study import run_study
+    from bench.report.criterion import write_criterion_report
 
-    grids, nvs = _csv_list(args.grid, int, "--grid"), _csv_list(args.nv, int, "--nv")
-    kappas = _csv_list(args.kappa, float, "--kappa")
+    grids, nvs = csv_list(args.grid, int, "--grid"), csv_list(args.nv, int, "--nv")
+    kappas = csv_list(args.kappa, float, "--kappa")
     if not grids or len(grids) != len(nvs):
         raise ValueError("--grid and --nv must list the same number of values")
     if any(g < 2 for g in grids + nvs):
@@ -206,3 +192,7 @@ def cmd_criterion(args) -> int:
     report_dir = ROOT / "reports" / name if not args.out else out / "report"
     print(f"results: {csv_file}\nreport:  {write_criterion_report(csv_file, report_dir, variants)}")
     return 0
+
+
+COMMANDS = {"run": cmd_run, "report": cmd_report, "compare": cmd_compare, "baseline": cmd_baseline,
+            "criterion": cmd_criterion}

@@ -1,0 +1,78 @@
+"""Argument types of the command line: each refuses a bad value with a message argparse prints as
+one line naming the option."""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+
+def positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if v < 2:
+        raise argparse.ArgumentTypeError(f"must be at least 2, got {v}")
+    return v
+
+
+def positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"must be positive, got {v}")
+    return v
+
+
+def kappa(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {text!r}") from None
+    if not 0 <= v <= 1:
+        raise argparse.ArgumentTypeError(f"kappa must lie in [0, 1], got {v}")
+    return v
+
+
+def limit_values(sign: float):
+    """An argparse type: one number (every joint) or a comma-separated list (one per joint), each
+    finite and of the given sign (upper limits > 0, lower limits < 0)."""
+
+    def parse(text: str) -> list[float] | float:
+        try:
+            vals = [float(x) for x in text.split(",")]
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"expected a number or comma-separated numbers, got {text!r}") from None
+        if not all(np.isfinite(v) and v * sign > 0 for v in vals):
+            raise argparse.ArgumentTypeError(
+                f"must be finite and {'positive' if sign > 0 else 'negative'}, got {text!r}")
+        return vals[0] if len(vals) == 1 else vals
+
+    return parse
+
+
+
+def csv_list(text, conv=str, option=""):
+    """A comma-separated option value as a list (None when not given)."""
+    if text is None:
+        return None
+    try:
+        return [conv(x.strip()) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise ValueError(f"{option}: expected comma-separated {conv.__name__} values, "
+                         f"got {text!r}") from None
+
+
+def param_value(text: str):
+    """An integer, a number, or else the text itself (e.g. idp's grid_schedule "8,4,2,1")."""
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text

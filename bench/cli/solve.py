@@ -1,0 +1,144 @@
+"""The commands about one problem: `list` (robots, fixtures, solvers) and `solve`."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from bench.cli.args import kappa, limit_values, param_value, positive_float, positive_int
+from paths import ALL_FIXTURES, fixture_robot, load_path
+from robots import ROBOTS, get_robot
+from solvers.problem import Problem
+
+
+def add_commands(sub) -> None:
+    sub.add_parser("list", help="robots, fixtures and solvers")
+    s = sub.add_parser("solve", help="solve one problem and print the referee's verdict")
+    src = s.add_mutually_exclusive_group(required=True)
+    src.add_argument("--fixture")
+    src.add_argument("--path-csv")
+    s.add_argument("--solver", required=True)
+    s.add_argument("--robot", choices=list(ROBOTS),
+                   help="default: the fixture's robot, else delta; kinematic sizes itself by the CSV")
+    s.add_argument("--grid", type=positive_int, default=None, help="path segments")
+    s.add_argument("--nv", type=positive_int, default=None, help="DP velocity levels")
+    s.add_argument("--kappa", type=kappa, default=1.0)
+    s.add_argument("--tf", type=positive_float, default=None, help="deadline (s)")
+    lim = "one number for every joint, or a comma-separated list, one per joint"
+    s.add_argument("--vmax", type=limit_values(1), default=None, help=f"rad/s upper velocity limit: {lim}")
+    s.add_argument("--vmin", type=limit_values(-1), default=None, help="rad/s lower limit (default -vmax)")
+    s.add_argument("--tau-max", type=limit_values(1), default=None, help=f"Nm upper torque limit: {lim}")
+    s.add_argument("--tau-min", type=limit_values(-1), default=None, help="Nm lower limit (default -tau-max)")
+    s.add_argument("--amax", type=limit_values(1), default=None,
+                   help=f"rad/s^2 joint acceleration limit (default: none): {lim}")
+    s.add_argument("--amin", type=limit_values(-1), default=None, help="rad/s^2 lower limit (default -amax)")
+    s.add_argument("--ref-joint", type=int, default=None, help="1-based reference joint (Singh)")
+    s.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
+                   help="another solver parameter, repeatable (idp: passes, shrink, grid_schedule, tol)")
+    s.add_argument("--repeat", type=int, default=1, help="timed solves (median reported)")
+    s.add_argument("--json", action="store_true")
+    s.add_argument("--allow-near-singular", action="store_true",
+                   help="accept a --path-csv that comes closer to a singularity than the margins")
+
+
+def cmd_list(args) -> int:
+    from solvers import REGISTRY
+
+    def fmt(v):
+        return ", ".join(f"{x:g}" for x in np.broadcast_to(v, (r.n_joints,)))
+
+    print("robots:")
+    for cls in ROBOTS.values():
+        r = cls()
+        lim = f"torque limits [{fmt(r.default_tau_max)}] Nm, " if r.has_dynamics else ""
+        print(f"  {r.describe()}\n      {lim}velocity limits [{fmt(r.default_vmax)}] rad/s")
+    print("fixtures:")
+    for name, f in ALL_FIXTURES.items():
+        path = f()
+        size = (f"length {path.length() * 1000:.1f} mm" if path.space == "cartesian"
+                else f"joint-space length {path.length():.2f} rad")
+        print(f"  {name:12s} {fixture_robot(name):6s} {size}")
+    print("solvers:")
+    for name, cls in REGISTRY.items():
+        s = cls.supports
+        caps = ["time"] + (["J(kappa)"] if s.mixed_cost else []) + (["tf"] if s.final_time else [])
+        caps += (["torque"] if s.torque_limits else []) + (["velocity"] if s.velocity_limits else [])
+        caps += ["acceleration"] if s.accel_limits else []
+        defaults = ", ".join(f"{k}={v}" for k, v in cls.params.items())
+        missing = cls.unavailable()
+        note = f"\n      UNAVAILABLE: {missing}" if missing else ""
+        print(f"  {name:15s} [{'/'.join(caps)}] ({defaults}) {cls.description}{note}")
+    return 0
+
+
+def build_problem(args) -> Problem:
+    if args.robot == "kinematic":  # sized by the path: one joint per q column
+        if args.path_csv is None:
+            raise ValueError("--robot kinematic takes a joint-space --path-csv (header q1,...,qn)")
+        path = load_path(csv=args.path_csv)
+        if path.space != "joint":
+            raise ValueError(f"{args.path_csv}: --robot kinematic needs a joint-space path "
+                             "(header q1,...,qn)")
+        robot = get_robot("kinematic", n_joints=path.points.shape[1])
+    else:
+        robot = get_robot(args.robot or (fixture_robot(args.fixture) if args.fixture else "delta"))
+    path = load_path(fixture=args.fixture, csv=args.path_csv, robot=robot,
+                     allow_near_singular=args.allow_near_singular)
+    n = robot.n_joints
+    for opt in ("tau_max", "tau_min", "vmax", "vmin", "amax", "amin"):
+        v = getattr(args, opt)
+        if isinstance(v, list) and len(v) != n:
+            raise ValueError(f"--{opt.replace('_', '-')}: {len(v)} values for {n} joints")
+    return Problem.make(robot, path, tau_max=args.tau_max, vmax=args.vmax, kappa=args.kappa,
+                        tf=args.tf, tau_min=args.tau_min, vmin=args.vmin, amax=args.amax,
+                        amin=args.amin)
+
+
+def cmd_solve(args) -> int:
+    from bench.judge.row import solve_and_judge
+    from solvers import REGISTRY, get_solver
+
+    problem = build_problem(args)
+    solver = get_solver(args.solver)
+    params = {"grid": args.grid}
+    if "nv" in REGISTRY[args.solver].params:
+        params["nv"] = args.nv
+    elif args.nv is not None:
+        raise ValueError(f"--nv applies to the DP solvers only, not {args.solver}")
+    if args.ref_joint is not None:
+        if "ref_joint" not in solver.params:
+            raise ValueError(f"--ref-joint applies to singh and singh-modified, not {args.solver}")
+        n = problem.robot.n_joints
+        if not 1 <= args.ref_joint <= n:
+            raise ValueError(f"--ref-joint must be 1..{n}, got {args.ref_joint}")
+        params["ref_joint"] = args.ref_joint
+    for item in args.param:  # --param KEY=VALUE: any other solver parameter (idp's tol, passes...)
+        key, sep, value = item.partition("=")
+        if not sep or key not in solver.params or key in ("grid", "nv"):
+            valid = ", ".join(k for k in solver.params if k not in ("grid", "nv"))
+            raise ValueError(f"--param {item}: not KEY=VALUE with a parameter of {args.solver} "
+                             f"({valid or 'it has none besides --grid/--nv'})")
+        params[key] = param_value(value)
+    fixture = args.fixture or args.path_csv
+    row, sol = solve_and_judge(problem, args.solver, fixture, repeat=args.repeat, **params)
+    if not row.get("message"):
+        row.pop("message", None)
+    if args.json:
+        print(json.dumps(row, default=_jsonable))
+    else:
+        for k, v in row.items():
+            print(f"{k:22s} {v}")
+    return 0
+
+
+def _jsonable(o):
+    import numpy as np
+
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    return str(o)
+
+

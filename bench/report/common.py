@@ -1,0 +1,44 @@
+"""What every report shares: the plotting back end, one style per solver for any number of solvers,
+number formatting."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # reports are files: no display, the same plots on every machine
+import matplotlib.pyplot as plt  # noqa: E402
+
+from solvers import REGISTRY  # noqa: E402
+
+MARKERS = "os^vDPX*<h>dp8H"
+
+
+def solver_styles(names) -> dict[str, dict]:
+    """{solver: {"color", "marker"}}: registry order first, so a solver keeps its style from run to
+    run; tab10 while it lasts, then evenly spaced hues, so any number of solvers differ."""
+    order = [n for n in REGISTRY if n in set(names)] + sorted(set(names) - set(REGISTRY))
+    n = len(order)
+    colors = (list(plt.get_cmap("tab10").colors) if n <= 10
+              else [plt.get_cmap("hsv")(i / n) for i in range(n)])
+    return {name: {"color": colors[i], "marker": MARKERS[i % len(MARKERS)]}
+            for i, name in enumerate(order)}
+
+
+def family(solver: str) -> str:
+    """A solver's family ("dp", "socp", ...); a name the registry does not know (a results table
+    from another version) is its own family."""
+    cls = REGISTRY.get(solver)
+    return cls.family if cls is not None else solver
+
+
+def fmt(x, spec=".5f") -> str:
+    return "" if x is None or (isinstance(x, float) and math.isnan(x)) else format(x, spec)
+
+
+def save(fig, file: Path, dpi: int = 110) -> None:
+    fig.tight_layout()
+    fig.savefig(file, dpi=dpi)
+    plt.close(fig)

@@ -1,0 +1,210 @@
+"""The criterion study's report: criterion.md with its tables, the mechanism, regret and hit-rate
+plots, and the source paper's examples beside what the study finds."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from bench.criterion.analysis import BASE_GRID, SENSITIVITY_RULES, load_rows, sensitivity_table, summarise
+from bench.criterion.rules import EXACT_RANDOM, RULES
+from bench.report.common import plt, save
+from bench.store.provenance import read_json
+
+
+def mechanism_plot(rows: list[dict], file: Path) -> float | None:
+    """Per path and joint, the share of its levels under the velocity-limit curve against its
+    regret (kappa = 1 at 80 x 80, or the study's middle grid); returns how often the largest-share
+    joint is the best one (None when the study has no kappa = 1 rows)."""
+    grids = sorted({int(r["grid"]) for r in rows if r["kappa"] == 1.0})
+    if not grids:
+        return None
+    grid = BASE_GRID[0] if BASE_GRID[0] in grids else grids[len(grids) // 2]
+    sub = [r for r in rows if r["kappa"] == 1.0 and int(r["grid"]) == grid and r["best_joint"]]
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    xs, ys, best = [], [], []
+    wins = 0
+    for r in sub:
+        shares = {int(k): v for k, v in json.loads(r["shares"]).items()}
+        costs, b = r["joint_costs"], r["best_joint"]
+        for j, c in costs.items():
+            if c is not None and j in shares:
+                xs.append(shares[j])
+                ys.append(max((c - costs[b]) / costs[b], 1e-5) * 100)
+                best.append(j == b)
+        wins += max(shares, key=shares.get) == b
+    xs, ys, best = np.array(xs), np.array(ys), np.array(best, bool)
+    ax.scatter(xs[~best], ys[~best], s=9, alpha=0.5, label="other joints")
+    ax.scatter(xs[best], ys[best], s=9, alpha=0.7, color="C3", label="best joint (plotted at 1e-3 %)")
+    ax.set_yscale("log")
+    ax.set_xlabel("share of the joint's velocity levels at or below the velocity-limit curve")
+    ax.set_ylabel("regret of the joint as reference (%)")
+    rate = wins / len(sub) if sub else math.nan
+    ax.set_title(f"the mechanism ({grid}x{grid}): largest share best on {rate:.0%} of {len(sub)} paths")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    save(fig, file)
+    return rate
+
+
+# The source paper's two examples (Tables 2-3, 80 x 80 and 50 x 50, time-optimal): per joint as
+# i*, (sum of absolute angle differences in degrees, modified Singh cost in s)
+PAPER_EXAMPLES = {1: {1: (15.2207, 0.2580), 2: (28.8829, 0.3997), 3: (19.0677, 0.2971)},
+                  2: {1: (11.7408, 0.4300), 2: (11.0382, 0.3996), 3: (11.9253, 0.4367)}}
+
+
+def paper_beside_us(rows: list[dict], summary: list[dict]) -> list[str]:
+    """The report's section "What the source paper shows and what we find"."""
+    md = ["## What the source paper shows and what we find", ""]
+    for ex, joints in PAPER_EXAMPLES.items():
+        low = min(joints, key=lambda j: joints[j][0])
+        best = min(joints, key=lambda j: joints[j][1])
+        costs = [c for _, c in joints.values()]
+        md.append(f"- Paper, Example {ex}: Criterion 1's joint (lowest sum: joint {low}) is "
+                  f"{'the best' if low == best else 'not the best'} reference joint; the joints' "
+                  f"costs spread by {max(costs) / min(costs) - 1:.0%}.")
+    spreads = []
+    for r in rows:
+        c = [v for v in r["joint_costs"].values() if v is not None]
+        if len(c) > 1:
+            spreads.append(max(c) / min(c) - 1)
+    if spreads:
+        md.append(f"- Here, over {len(rows)} (path, kappa, grid) rows: the joints' verified costs "
+                  f"spread by a median {np.median(spreads):.1%} (p90 {np.percentile(spreads, 90):.1%}"
+                  f", max {max(spreads):.1%}).")
+    for s in summary:
+        if s["rule"] in ("criterion-1", "criterion-1-strict", "largest-sum", EXACT_RANDOM) \
+                and s["ranking"] == "verified":
+            md.append(f"- kappa {s['kappa']:g}, {s['grid']}x{s['nv']}: {s['rule']} hits "
+                      f"{s['hit_rate']:.1%} ({s['ci_lo']:.1%}–{s['ci_hi']:.1%}).")
+    md += ["- Why no convention reproduces the paper, from what it states: it gives neither its "
+           "paths' coordinates nor its velocity limits, and its example tables are two paths; its "
+           "eq. 16 makes the other joints' velocities depend on the whole future and its eq. 9 "
+           "lacks the 1/dt, so its DP is not fully defined; its Example 1 claims a time (0.2580 s) "
+           "below its own phase-plane optimum (0.2655 s), which a DP checked only at its nodes can "
+           "do and a referee that checks between nodes does not allow.", ""]
+    return md
+
+
+def write_criterion_report(csv_file: str | Path, report_dir: str | Path,
+                           variants: dict[str, Path] | None = None) -> Path:
+    rows = load_rows(csv_file)
+    summary = summarise(rows)
+    report_dir = Path(report_dir)
+    report_dir.mkdir(parents=True, exist_ok=True)
+    study = read_json(Path(csv_file).parent / "study.json", dict, "the report goes without it") or {}
+    md = _summary_md(rows, summary, study)
+    if variants:
+        md += _sensitivity_md(rows, variants)
+    rate = mechanism_plot(rows, report_dir / "mechanism.png")
+    if rate is not None:
+        md += [f"The mechanism (base case): the joint with the largest share of levels under the "
+               f"velocity-limit curve is the best reference joint on {rate:.1%} of the paths.", "",
+               "![mechanism](mechanism.png)", ""]
+    md += paper_beside_us(rows, summary)
+    # compute saved by solving one joint instead of all
+    tp = np.array([float(r["time_pick_s"]) for r in rows])
+    ta = np.array([float(r["time_all_s"]) for r in rows])
+    md += ["", f"Compute: solving only Criterion 1's joint takes a median {np.median(tp) * 1e3:.2f} ms "
+           f"per (path, kappa, grid) against {np.median(ta) * 1e3:.2f} ms for every joint: "
+           f"ratio {np.median(tp / ta):.2f} (saves {1 - np.median(tp / ta):.0%}).", ""]
+    _regret_plot(summary, report_dir / "regret_cdf.png")
+    _hit_rate_plot(summary, report_dir / "hit_rate_vs_grid.png")
+    md += ["![regret](regret_cdf.png)", "", "![hit rate](hit_rate_vs_grid.png)", ""]
+    (report_dir / "criterion.md").write_text("\n".join(md) + "\n")
+    (report_dir / "criterion_summary.json").write_text(json.dumps(
+        [{k: v for k, v in s.items() if k != "regrets"} for s in summary], indent=1))
+    return report_dir / "criterion.md"
+
+
+def _summary_md(rows: list[dict], summary: list[dict], study: dict) -> list[str]:
+    """The title, the headline and the table of every (kappa, grid, ranking, rule)."""
+    npaths = len({r["path"] for r in rows})
+    robot = study.get("robot", "delta")
+    joints = len(json.loads(rows[0]["abs_diff_sums_deg"])) if rows else 0
+    md = [f"# Joint selection study: {npaths} random paths, {robot} ({joints} joints)", "",
+          "Hit = the rule's joint is the best reference joint (lowest verified cost of the modified "
+          "Singh DP); regret = (cost of pick - cost of best joint) / cost of best joint; 95 % Wilson "
+          "intervals.", "",
+          "| kappa | grid | ranking | rule | n | hit rate | 95 % CI | median regret | p90 regret | "
+          "max regret | median gap to optimum |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    head = [s for s in summary if s["kappa"] == max(x["kappa"] for x in summary)
+            and s["ranking"] == "verified"]
+    if head:
+        g = min({s["grid"] for s in head}, key=lambda x: abs(x - 80))
+        by = {s["rule"]: s for s in head if s["grid"] == g}
+        c1, ls = by.get("criterion-1"), by.get("largest-sum")
+        if c1 and ls:
+            md[2:2] = [f"**Headline** ({robot}, {joints} candidate reference joints, grid {g}x"
+                       f"{c1['nv']}, kappa = {c1['kappa']:g}, {c1['n']} paths): Criterion 1 picks the "
+                       f"best joint on {c1['hit_rate']:.1%} ({c1['ci_lo']:.1%}–{c1['ci_hi']:.1%}) of "
+                       f"the paths, the largest-sum rule on {ls['hit_rate']:.1%} ({ls['ci_lo']:.1%}–"
+                       f"{ls['ci_hi']:.1%}); a uniform random pick would hit 1/{joints} = "
+                       f"{1 / joints:.1%} where every joint is usable.", ""]
+    for s in summary:
+        md.append(f"| {s['kappa']:g} | {s['grid']}x{s['nv']} | {s['ranking']} | {s['rule']} | {s['n']} | "
+                  f"{s['hit_rate']:.1%} | {s['ci_lo']:.1%}–{s['ci_hi']:.1%} | "
+                  f"{s['regret_median']:.2%} | {s['regret_p90']:.2%} | {s['regret_max']:.2%} | "
+                  f"{s['gap_median']:.2%} |")
+    profiles = sum(len(r["joint_costs"]) for r in rows)
+    repaired = sum(int(r["repaired"]) for r in rows)
+    md += ["", f"DP profiles the referee had to repair (limits broken between nodes): {repaired} of "
+           f"{profiles} ({repaired / max(profiles, 1):.1%}); segment time: "
+           f"{study.get('segment_time', 'eq15')} form (`path`: 2 ds / (s'_k + s'_k+1), what the "
+           "referee judges; `eq15`: the paper's joint form).  Ranking `verified`: by the referee's "
+           "costs; `claimed`: by the DP's own.", ""]
+    return md
+
+
+def _sensitivity_md(rows: list[dict], variants: dict[str, Path]) -> list[str]:
+    md = ["## Sensitivity (verified ranking, hit rates with 95 % Wilson intervals)", "",
+          "| variant | paths | DP profiles repaired | " + " | ".join(SENSITIVITY_RULES) + " |",
+          "|---|---|---|" + "---|" * len(SENSITIVITY_RULES)]
+    for v in sensitivity_table(rows, variants):
+        cells = [f"{v[r][0]:.1%} ({v[r][1]:.0%}–{v[r][2]:.0%})" if r in v else ""
+                 for r in SENSITIVITY_RULES]
+        md.append(f"| {v['variant']} | {v['n']} | {v['repaired']:.1%} | " + " | ".join(cells) + " |")
+    return md + [""]
+
+
+def _regret_plot(summary: list[dict], file: Path) -> None:
+    kappas = sorted({s["kappa"] for s in summary}, reverse=True)
+    grids = sorted({s["grid"] for s in summary})
+    fig, axes = plt.subplots(1, len(kappas), figsize=(6 * len(kappas), 4), squeeze=False)
+    for ax, kappa in zip(axes[0], kappas, strict=True):
+        g = 80 if 80 in grids else grids[-1]
+        for s in summary:
+            if s["kappa"] == kappa and s["grid"] == g and s["regrets"] and s["ranking"] == "verified":
+                x = np.sort(np.maximum(s["regrets"], 1e-6)) * 100
+                ax.step(x, np.arange(1, len(x) + 1) / len(x), where="post", label=s["rule"])
+        ax.set_xscale("log")
+        ax.set_xlabel("regret (%, log; 0 plotted at 1e-4 %)")
+        ax.set_ylabel("fraction of paths")
+        ax.set_title(f"regret CDF, kappa = {kappa:g}, grid {g}")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=8)
+    save(fig, file)
+
+
+def _hit_rate_plot(summary: list[dict], file: Path) -> None:
+    kappas = sorted({s["kappa"] for s in summary}, reverse=True)
+    fig, axes = plt.subplots(1, len(kappas), figsize=(6 * len(kappas), 4), squeeze=False)
+    for ax, kappa in zip(axes[0], kappas, strict=True):
+        for rule in [*RULES, EXACT_RANDOM]:
+            ss = [s for s in summary if s["kappa"] == kappa and s["rule"] == rule
+                  and s["ranking"] == "verified"]
+            ax.errorbar([s["grid"] for s in ss], [s["hit_rate"] * 100 for s in ss],
+                        yerr=[[max(0.0, 100 * (s["hit_rate"] - s["ci_lo"])) for s in ss],
+                              [max(0.0, 100 * (s["ci_hi"] - s["hit_rate"])) for s in ss]],
+                        marker="o", capsize=3, label=rule)
+        ax.set_xscale("log")
+        ax.set_xlabel("Np (grid Np x Nv)")
+        ax.set_ylabel("hit rate (%)")
+        ax.set_ylim(0, 100)
+        ax.set_title(f"hit rate vs grid, kappa = {kappa:g}")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    save(fig, file)

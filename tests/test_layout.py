@@ -1,0 +1,142 @@
+"""The house rules a reader relies on: imports run one way (bench -> solvers -> paths -> robots),
+modules and functions stay small, a missing backend disables only its own solver, a solver is one
+file plus one registry line, and provenance and plot styles cover whatever is installed."""
+
+import ast
+import json
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from bench.cli import main
+from bench.report.common import solver_styles
+from bench.store import provenance
+from solvers import REGISTRY
+
+ROOT = Path(__file__).resolve().parent.parent
+LAYERS = ["bench", "solvers", "paths", "robots"]  # each may import only the ones after it
+MAX_FILE_LINES, MAX_FUNCTION_LINES = 400, 80
+
+
+def _sources(package: str):
+    return sorted((ROOT / package).rglob("*.py"))
+
+
+def _imported(tree: ast.AST) -> set[str]:
+    """Top-level package names a module imports, wherever the import stands (inside functions too)."""
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out |= {a.name.split(".")[0] for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            out.add(node.module.split(".")[0])
+    return out
+
+
+@pytest.mark.parametrize("package", LAYERS[1:])
+def test_imports_run_one_way(package):
+    above = set(LAYERS[: LAYERS.index(package)])
+    bad = {f.relative_to(ROOT).as_posix(): sorted(_imported(ast.parse(f.read_text())) & above)
+           for f in _sources(package)}
+    assert not {f: b for f, b in bad.items() if b}, f"{package} imports a layer above it"
+
+
+def test_the_import_walk_sees_an_upward_import():  # the check above could not fail without this
+    tree = ast.parse("def f():\n    from bench.judge import referee\n")
+    assert "bench" in _imported(tree)
+
+
+def test_modules_and_functions_stay_small():
+    long_files, long_functions = [], []
+    for package in LAYERS:
+        for f in _sources(package):
+            text = f.read_text()
+            if len(text.splitlines()) > MAX_FILE_LINES:
+                long_files.append(f.relative_to(ROOT).as_posix())
+            for node in ast.walk(ast.parse(text)):
+                if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                    n = node.end_lineno - node.lineno + 1
+                    if n > MAX_FUNCTION_LINES:
+                        long_functions.append(f"{f.relative_to(ROOT)}:{node.name} ({n} lines)")
+    assert not long_files and not long_functions
+
+
+HIDE = """
+import sys
+for name in {hidden!r}:
+    sys.modules[name] = None  # an import of it now fails, as on a machine without the package
+from bench.cli import main
+sys.exit(main({argv!r}))
+"""
+
+
+def _run_hidden(hidden: list[str], argv: list[str]):
+    return subprocess.run([sys.executable, "-c", HIDE.format(hidden=hidden, argv=argv)], cwd=ROOT,
+                          capture_output=True, text=True, timeout=300)
+
+
+@pytest.mark.parametrize("package,solver", [("casadi", "socp-casadi"), ("copp_py", "copp-ra")])
+def test_a_hidden_backend_disables_only_its_own_solver(package, solver):
+    listing = _run_hidden([package], ["list"])
+    assert listing.returncode == 0, listing.stderr
+    flagged = [line for line in listing.stdout.splitlines() if "UNAVAILABLE" in line]
+    assert flagged and all(package in line for line in flagged)
+    assert len(flagged) == sum(package in c.backends for c in REGISTRY.values())
+    res = _run_hidden([package], ["solve", "--fixture", "arch", "--solver", solver, "--grid", "40",
+                                  "--json"])
+    row = json.loads(res.stdout)
+    assert res.returncode == 0 and row["status"] == "unsupported" and package in row["message"]
+    other = _run_hidden([package], ["solve", "--fixture", "arch", "--solver", "toppra", "--grid",
+                                    "40", "--json"])
+    assert json.loads(other.stdout)["status"] == "optimal"
+
+
+def test_a_solver_is_one_file_and_one_registry_line(tmp_path, monkeypatch, capsys):
+    # the toy: constant path speed at 90 % of the tightest velocity limit, which the referee must
+    # then judge like any other answer (torque limits on the DELTA are far from binding there)
+    (tmp_path / "toy_solver.py").write_text(textwrap.dedent('''
+        import numpy as np
+        from solvers.base import Solver, Supports
+        from solvers.problem import Solution
+
+        class Toy(Solver):
+            name = "toy"
+            family = "toy"
+            supports = Supports(mixed_cost=False)
+            params = {"grid": 50}
+
+            def _solve(self, problem, dyn, grid):
+                sd = np.full(len(dyn.s), 0.9 * problem.speed_limit(dyn).min())
+                sd[0] = sd[-1] = 0.0
+                return Solution(self.name, "optimal", s=dyn.s, sd=sd)
+        '''))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    from toy_solver import Toy
+
+    monkeypatch.setitem(REGISTRY, "toy", Toy)  # the one registry line
+    assert main(["solve", "--fixture", "line", "--solver", "toy", "--json"]) == 0
+    row = json.loads(capsys.readouterr().out)
+    assert row["solver"] == "toy" and row["cost"] > 0 and row["max_velocity_ratio"] <= 0.9 + 1e-9
+    assert "toy" in solver_styles([*REGISTRY, "toy"])
+
+
+def test_styles_differ_for_any_number_of_solvers():
+    for n in (3, 11, 12, 40):
+        names = [f"s{i}" for i in range(n)]
+        styles = solver_styles(names)
+        pairs = {(tuple(s["color"]), s["marker"]) for s in styles.values()}
+        assert len(styles) == n and len(pairs) == n and all(s["color"] is not None for s in styles.values())
+
+
+def test_provenance_names_every_locked_package():
+    locked = provenance.locked_packages()
+    assert {"numpy", "pin", "example-robot-data", "copp-py"} <= set(locked)
+    v = provenance.versions()
+    # each locked distribution is installed at the version the lock pins
+    pins = dict(line.split(" ")[0].split("==") for line in provenance.LOCK.read_text().splitlines()
+                if "==" in line and not line.startswith((" ", "#")))
+    assert all(v[p] == pins[p] for p in locked if v[p] is not None)
+    assert v["numpy"] is not None and v["pin"] is not None
