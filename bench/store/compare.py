@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from bench.store.schema import RESULTS
 from bench.store.table import ResultsError, read_table_with_header
-from bench.sweep.runner import RESULTS
 
 BAD = {"failed", "timeout", "infeasible", "inaccurate"}  # anything but optimal or unsupported
 
