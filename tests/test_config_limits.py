@@ -33,9 +33,10 @@ def test_limits_reach_every_row_and_the_reference(tmp_path):
         assert reference_key(p, 200, 400) != reference_key(make_problem(fx, 1.0), 200, 400)
     row, _, _ = row_task(tasks[0], 1)
     default, _, _ = row_task({**tasks[0], "limits": {}}, 1)
-    # a tighter velocity limit can only slow the motion down, and it binds here
+    # a tighter velocity limit can only slow the motion down, and it binds here (toppra imposes it
+    # at the nodes only, so between them the referee finds it up to about 1 % over)
     assert row["status"] == default["status"] == "optimal"
-    assert row["max_velocity_ratio"] == pytest.approx(1.0, abs=2e-3) and row["cost"] > default["cost"]
+    assert row["max_velocity_ratio"] == pytest.approx(1.0, abs=1e-2) and row["cost"] > default["cost"]
 
 
 @pytest.mark.parametrize("limits,needle", [

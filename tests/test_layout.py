@@ -135,8 +135,13 @@ def test_provenance_names_every_locked_package():
     locked = provenance.locked_packages()
     assert {"numpy", "pin", "example-robot-data", "copp-py"} <= set(locked)
     v = provenance.versions()
-    # each locked distribution is installed at the version the lock pins
-    pins = dict(line.split(" ")[0].split("==") for line in provenance.LOCK.read_text().splitlines()
-                if "==" in line and not line.startswith((" ", "#")))
-    assert all(v[p] == pins[p] for p in locked if v[p] is not None)
+    assert len(locked) == len(set(locked))
+    # each installed locked distribution is at a version the lock pins (a universal lock pins
+    # some packages once per Python version)
+    pins: dict[str, set] = {}
+    for line in provenance.LOCK.read_text().splitlines():
+        if "==" in line and not line.startswith((" ", "#")):
+            name, version = line.split(" ")[0].split("==")
+            pins.setdefault(name, set()).add(version)
+    assert all(v[p] in pins[p] for p in locked if v[p] is not None)
     assert v["numpy"] is not None and v["pin"] is not None

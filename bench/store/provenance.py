@@ -28,7 +28,8 @@ def locked_packages(lock: Path = LOCK) -> list[str]:
         text = lock.read_text()
     except OSError:
         return []
-    return [m.group(1) for m in re.finditer(r"^([A-Za-z0-9][A-Za-z0-9._-]*)==", text, re.M)]
+    names = [m.group(1) for m in re.finditer(r"^([A-Za-z0-9][A-Za-z0-9._-]*)==", text, re.M)]
+    return list(dict.fromkeys(names))  # a universal lock pins some twice, per Python version
 
 
 def versions(lock: Path = LOCK) -> dict:
