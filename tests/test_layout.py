@@ -145,3 +145,17 @@ def test_provenance_names_every_locked_package():
             pins.setdefault(name, set()).add(version)
     assert all(v[p] in pins[p] for p in locked if v[p] is not None)
     assert v["numpy"] is not None and v["pin"] is not None
+
+
+def test_a_changed_model_or_path_module_changes_the_reference_code_version(tmp_path, monkeypatch):
+    from bench.judge import optimum
+
+    for rel in ("robots/serial.py", "paths/arm_fixtures.py", "solvers/problem.py"):
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_bytes((ROOT / rel).read_bytes())
+    monkeypatch.setattr(optimum, "ROOT", tmp_path)
+    before = optimum.code_version()
+    (tmp_path / "robots/serial.py").write_text((ROOT / "robots/serial.py").read_text() + "\n# x\n")
+    assert optimum.code_version() != before
+    (tmp_path / "paths/new_paths.py").write_text("X = 1\n")  # a new path module counts too
+    assert len({before, optimum.code_version()}) == 2

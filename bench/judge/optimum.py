@@ -16,23 +16,25 @@ import os
 import warnings
 from pathlib import Path
 
+from bench import ROOT
 from bench.judge.row import solve_and_judge
 from bench.store.table import warn
 from paths.textfile import InputFileError, read_text
 from solvers.problem import Problem
 
 AGREEMENT = 1e-3
-_SOURCES = ["robots/delta.py", "robots/base.py", "paths/fixtures.py", "paths/base.py",
-            "bench/judge/referee.py", "solvers/problem.py", "solvers/socp_clarabel.py",
-            "solvers/socp_common.py", "solvers/socp_casadi.py", "solvers/topp_ra.py"]
+# what a reference depends on: every model and path (a new robot or path module is covered without
+# an edit here), the contract, the referee, and the solvers the reference is computed with
+_SOURCES = ["robots/*.py", "paths/*.py", "solvers/problem.py", "bench/judge/referee.py",
+            "solvers/socp_clarabel.py", "solvers/socp_common.py", "solvers/socp_casadi.py",
+            "solvers/topp_ra.py"]
 
 
 def code_version() -> str:
-    from bench import ROOT as root
     h = hashlib.sha1()
-    for rel in _SOURCES:
-        f = root / rel
-        h.update(f.read_bytes() if f.exists() else rel.encode())
+    for pattern in _SOURCES:
+        for f in sorted(ROOT.glob(pattern)):
+            h.update(f.relative_to(ROOT).as_posix().encode() + f.read_bytes())
     return h.hexdigest()[:12]
 
 
