@@ -156,6 +156,7 @@ def test_a_changed_model_or_path_module_changes_the_reference_code_version(tmp_p
     monkeypatch.setattr(optimum, "ROOT", tmp_path)
     before = optimum.code_version()
     (tmp_path / "robots/serial.py").write_text((ROOT / "robots/serial.py").read_text() + "\n# x\n")
-    assert optimum.code_version() != before
+    changed = optimum.code_version()
+    assert changed != before
     (tmp_path / "paths/new_paths.py").write_text("X = 1\n")  # a new path module counts too
-    assert len({before, optimum.code_version()}) == 2
+    assert optimum.code_version() != changed
