@@ -1,4 +1,5 @@
-"""A geometric path: s in [0, 1] -> plate position (m), with exact first and second derivatives."""
+"""A geometric path: s in [0, 1] -> plate position (m), with exact first and second derivatives,
+and the third where the path has one (`third`, for jerk limits)."""
 
 from __future__ import annotations
 
@@ -14,10 +15,18 @@ class Path(ABC):
     space: str = "cartesian"
     # interior s values where p'' jumps (C1 joins); solvers put grid nodes there
     breakpoints: tuple[float, ...] = ()
+    # True when p''' exists and is continuous on [0, 1] (C3): only then is a joint jerk defined
+    # everywhere, so only then may a problem state jerk limits (a cubic spline is C2: its p''' is
+    # piecewise constant and jumps at every knot)
+    c3: bool = False
 
     @abstractmethod
     def evaluate(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """p(s), p'(s), p''(s), each (N, 3) -- or (N, n) in joint space -- for s (N,) in [0, 1]."""
+
+    def third(self, s: np.ndarray) -> np.ndarray | None:
+        """p'''(s), shaped like `evaluate`'s arrays; None where the path does not provide it."""
+        return None
 
     def __call__(self, s) -> np.ndarray:
         return self.evaluate(np.atleast_1d(np.asarray(s, float)))[0]
@@ -33,11 +42,18 @@ class Path(ABC):
 
 
 class FunctionPath(Path):
-    """A path given by three vectorised callables p, p', p''."""
+    """A path given by vectorised callables p, p', p'' and optionally p''' (then it is C3)."""
 
-    def __init__(self, name, p, dp, ddp):
-        self.name, self._f = name, (p, dp, ddp)
+    def __init__(self, name, p, dp, ddp, dddp=None):
+        self.name, self._f, self._f3 = name, (p, dp, ddp), dddp
+        self.c3 = dddp is not None
 
     def evaluate(self, s):
         s = np.asarray(s, float)
         return tuple(np.broadcast_to(f(s), (len(s), 3)).astype(float) for f in self._f)
+
+    def third(self, s):
+        if self._f3 is None:
+            return None
+        s = np.asarray(s, float)
+        return np.broadcast_to(self._f3(s), (len(s), 3)).astype(float)

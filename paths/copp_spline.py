@@ -32,6 +32,7 @@ class QuinticPath(Path):
     at rest (zero q' and q'') at both ends."""
 
     space = "joint"
+    c3 = True  # a quintic spline is C4
 
     def __init__(self, name: str, waypoints: np.ndarray):
         self.name, self.points = name, np.asarray(waypoints, float)
@@ -42,6 +43,9 @@ class QuinticPath(Path):
     def evaluate(self, s):
         s = np.clip(np.asarray(s, float), 0, 1)
         return self._sp(s), self._sp(s, 1), self._sp(s, 2)
+
+    def third(self, s):
+        return self._sp(np.clip(np.asarray(s, float), 0, 1), 3)
 
 
 def instance(seed: int, index: int) -> tuple[QuinticPath, dict]:

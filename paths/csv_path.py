@@ -44,6 +44,12 @@ class SplinePath(Path):
         s = np.clip(np.asarray(s, float), 0, 1)
         return self._sp(s), self._sp(s, 1), self._sp(s, 2)
 
+    def third(self, s):
+        """Piecewise constant, jumping at every knot: the path is only C2 (`c3` stays False), so a
+        problem on it cannot state jerk limits; a jerk-limited path needs a C3 interpolant, such as
+        scipy's make_interp_spline(k=5) (paths.copp_spline.QuinticPath)."""
+        return self._sp(np.clip(np.asarray(s, float), 0, 1), 3)
+
 
 def read_path_csv(filename: str | FilePath) -> SplinePath:
     filename = FilePath(filename)

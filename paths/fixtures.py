@@ -11,7 +11,7 @@ def line() -> Path:
     a, b = np.array([-0.10, -0.05, -0.40]), np.array([0.10, 0.08, -0.33])
     return FunctionPath("line", lambda s: a + np.outer(s, b - a),
                         lambda s: np.tile(b - a, (len(s), 1)),
-                        lambda s: np.zeros((len(s), 3)))
+                        lambda s: np.zeros((len(s), 3)), lambda s: np.zeros((len(s), 3)))
 
 
 def arch() -> Path:
@@ -30,7 +30,11 @@ def arch() -> Path:
         z = np.zeros_like(s)
         return np.stack([z, z, -h * np.pi**2 * np.sin(np.pi * s)], 1)
 
-    return FunctionPath("arch", p, dp, ddp)
+    def dddp(s):
+        z = np.zeros_like(s)
+        return np.stack([z, z, -h * np.pi**3 * np.cos(np.pi * s)], 1)
+
+    return FunctionPath("arch", p, dp, ddp, dddp)
 
 
 def spring() -> Path:
@@ -46,7 +50,10 @@ def spring() -> Path:
     def ddp(s):
         return np.stack([-r * w**2 * np.cos(w * s), -r * w**2 * np.sin(w * s), np.zeros_like(s)], 1)
 
-    return FunctionPath("spring", p, dp, ddp)
+    def dddp(s):
+        return np.stack([r * w**3 * np.sin(w * s), -r * w**3 * np.cos(w * s), np.zeros_like(s)], 1)
+
+    return FunctionPath("spring", p, dp, ddp, dddp)
 
 
 class PiecewisePath(Path):
@@ -67,9 +74,17 @@ class PiecewisePath(Path):
         self.breakpoints = tuple(float(b) for b in self.breaks[1:-1])
 
     def evaluate(self, s):
+        return self._eval(s)[:3]
+
+    def third(self, s):
+        """Zero on lines, constant magnitude on arcs; the path is only C1 (p'' jumps at the
+        joins), so `c3` stays False and no jerk limit applies to it."""
+        return self._eval(s)[3]
+
+    def _eval(self, s):
         s = np.clip(np.asarray(s, float), 0, 1)
         k = np.clip(np.searchsorted(self.breaks, s, side="right") - 1, 0, len(self.pieces) - 1)
-        p, dp, ddp = (np.zeros((len(s), 3)) for _ in range(3))
+        p, dp, ddp, d3p = (np.zeros((len(s), 3)) for _ in range(4))
         L = self.total
         for i, pc in enumerate(self.pieces):
             sel = k == i
@@ -90,7 +105,8 @@ class PiecewisePath(Path):
                 p[sel] = c + R * (ct * u + st * v)
                 dp[sel] = L * sgn * (-st * u + ct * v)
                 ddp[sel] = -(L**2) / R * (ct * u + st * v)
-        return p, dp, ddp
+                d3p[sel] = -(L**3) * sgn / R**2 * (-st * u + ct * v)
+        return p, dp, ddp, d3p
 
 
 def adept() -> Path:

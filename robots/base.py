@@ -36,6 +36,9 @@ class PathDynamics:
     # Left limits at the nodes, for paths whose curvature jumps at breakpoints (the end of a segment
     # sees the piece it lies in); None where the path is C2, then `end` is the node dynamics itself.
     left: PathDynamics | None = None
+    # q'''(s), for jerk limits: given when the path dynamics were asked for with the path's p'''
+    # (Problem.dynamics does so for a problem with jerk limits), None otherwise
+    dddq: np.ndarray | None = None
 
     @property
     def end(self) -> PathDynamics:
@@ -61,8 +64,9 @@ class Robot(ABC):
 
     @abstractmethod
     def path_dynamics(self, p: np.ndarray, dp: np.ndarray, ddp: np.ndarray,
-                      s: np.ndarray | None = None) -> PathDynamics:
-        """m, c, g and q, q', q'' from the path's p(s), p'(s), p''(s), each (N, 3) or (N, n)."""
+                      s: np.ndarray | None = None, dddp: np.ndarray | None = None) -> PathDynamics:
+        """m, c, g and q, q', q'' from the path's p(s), p'(s), p''(s), each (N, 3) or (N, n);
+        with `dddp` = p'''(s) also q''' (PathDynamics.dddq)."""
 
     def singularity_margins(self, p: np.ndarray) -> dict[str, tuple[np.ndarray, float]]:
         """{measure name: (its values at the points p (N, 3), the smallest value allowed)}.

@@ -178,7 +178,7 @@ class Delta(Robot):
         V = -GRAVITY * P.k_G * np.sin(theta).sum(1) + P.m_nt * GRAVITY * p[:, 2]
         return T, V
 
-    def path_dynamics(self, p, dp, ddp, s=None) -> PathDynamics:
+    def path_dynamics(self, p, dp, ddp, s=None, dddp=None) -> PathDynamics:
         P = self.params
         q = self.inverse_kinematics(p)
         sv, b, d = self._S_D(p, q)  # s_i, b_i, s_i^T b_i
@@ -197,7 +197,20 @@ class Delta(Robot):
         g = -GRAVITY * P.k_G * np.cos(q) + P.m_nt * GRAVITY * JTV[..., 2]
         if s is None:
             s = np.full(len(p), np.nan)
-        return PathDynamics(s=np.asarray(s, float), q=q, dq=dq, ddq=ddq, m=m, c=c, g=g)
+        dddq = None if dddp is None else self._third(q, sv, b, d, dp, ddp, dddp, dq, ddq)
+        return PathDynamics(s=np.asarray(s, float), q=q, dq=dq, ddq=ddq, m=m, c=c, g=g, dddq=dddq)
+
+    def _third(self, q, sv, b, d, dp, ddp, dddp, dq, ddq):
+        """q''' per arm, from differentiating |s_i|^2 = LB^2 three times along the path:
+        s_i . s_i''' + 3 s_i' . s_i'' = 0 with s_i' = p' - b_i q_i',
+        s_i'' = p'' - b_i q_i'' - b_i,q q_i'^2 and, since b_i,qq = -b_i,
+        s_i''' = p''' - b_i q''' - 3 b_i,q q_i' q_i'' + b_i q_i'^3."""
+        db = self._db(q)  # d b_i / d q_i
+        s1 = dp[:, None, :] - b * dq[..., None]
+        s2 = ddp[:, None, :] - b * ddq[..., None] - db * (dq**2)[..., None]
+        sp3 = np.einsum("nij,nj->ni", sv, dddp)
+        sdb = np.einsum("nij,nij->ni", sv, db)
+        return (sp3 - 3 * dq * ddq * sdb + 3 * (s1 * s2).sum(-1)) / d + dq**3
 
     # floors of the normalised measures below: the random corpus keeps them, user paths must too
     MIN_DET_D = 0.15  # |det D|: an arm and its forearm aligned (the workspace boundary)

@@ -29,12 +29,12 @@ class Kinematic(Robot):
             raise UnreachableError("joint values are not finite", int(bad[0]), p[bad[0]])
         return p
 
-    def path_dynamics(self, p, dp, ddp, s=None) -> PathDynamics:
+    def path_dynamics(self, p, dp, ddp, s=None, dddp=None) -> PathDynamics:
         q = self.inverse_kinematics(p)
         zero = np.zeros_like(q)
         return PathDynamics(s=np.asarray(s if s is not None else np.arange(len(q)), float), q=q,
                             dq=np.asarray(dp, float), ddq=np.asarray(ddp, float), m=zero, c=zero,
-                            g=zero)
+                            g=zero, dddq=None if dddp is None else np.asarray(dddp, float))
 
     def describe(self) -> str:
         return f"kinematic: {self.n_joints} joints, no dynamics (joint-space paths; velocity and " \

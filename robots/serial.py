@@ -88,7 +88,7 @@ class SerialArm(Robot):
     def inverse_dynamics(self, q, dq, ddq) -> np.ndarray:
         return np.array([self.rnea(*x) for x in zip(q, dq, ddq, strict=True)])
 
-    def path_dynamics(self, p, dp, ddp, s=None) -> PathDynamics:
+    def path_dynamics(self, p, dp, ddp, s=None, dddp=None) -> PathDynamics:
         q = self.inverse_kinematics(p)
         dq, ddq = np.asarray(dp, float), np.asarray(ddp, float)
         zero = np.zeros(self.n_joints)
@@ -98,7 +98,8 @@ class SerialArm(Robot):
             m[k] = self.rnea(q[k], zero, dq[k]) - g[k]
             c[k] = self.rnea(q[k], dq[k], ddq[k]) - g[k]
         return PathDynamics(s=np.asarray(s if s is not None else np.arange(len(q)), float), q=q,
-                            dq=dq, ddq=ddq, m=m, c=c, g=g)
+                            dq=dq, ddq=ddq, m=m, c=c, g=g,
+                            dddq=None if dddp is None else np.asarray(dddp, float))
 
     def energies(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Kinetic and potential energy at each (q, v) (for the power balance)."""

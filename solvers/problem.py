@@ -109,6 +109,10 @@ class Problem:
         v_lo, v_hi = _limits("velocity", n, vmax, vmin, robot.default_vmax)
         a_lo, a_hi = _limits("acceleration", n, amax, amin)  # none unless the problem states them
         j_lo, j_hi = _limits("jerk", n, jmax, jmin)
+        if j_hi is not None and not getattr(path, "c3", False):
+            raise ValueError(f"jerk limits need a C3 path (a continuous third derivative); "
+                             f"{path.name} is not (a cubic spline's third derivative jumps at "
+                             f"every knot: interpolate with a quintic spline instead)")
         for label, v in (("start", sd_start), ("end", sd_end)):
             if not (np.isfinite(v) and v >= 0):
                 raise ValueError(f"the path speed at the {label} must be finite and >= 0, got {v}")
@@ -157,9 +161,12 @@ class Problem:
                          None if dyn.left is None else self.limit_rows(dyn.left))
 
     def dynamics(self, s: np.ndarray) -> PathDynamics:
-        """Exact path dynamics at path parameters s (vectorised)."""
+        """Exact path dynamics at path parameters s (vectorised); with q''' (`dddq`) when the
+        problem has jerk limits."""
         s = np.asarray(s, float)
-        return self.robot.path_dynamics(*self.path.evaluate(s), s=s)
+        if self.j_hi is None:  # a robot written before jerk limits need not take dddp
+            return self.robot.path_dynamics(*self.path.evaluate(s), s=s)
+        return self.robot.path_dynamics(*self.path.evaluate(s), s=s, dddp=self.path.third(s))
 
     def grid(self, n_segments: int) -> np.ndarray:
         """n_segments + 1 nodes uniform in s, the nearest node moved onto each path breakpoint."""
