@@ -172,7 +172,7 @@ def subgrid(dyn: PathDynamics, n: int, keep: np.ndarray) -> np.ndarray:
 
 def restrict(dyn: PathDynamics, idx: np.ndarray) -> PathDynamics:
     """The path dynamics at the nodes idx (left limits kept)."""
-    fields = {k: v[idx] for k, v in dyn.__dict__.items() if k != "left"}
+    fields = {k: v[idx] for k, v in dyn.__dict__.items() if k != "left" and v is not None}
     return PathDynamics(**fields, left=None if dyn.left is None else restrict(dyn.left, idx))
 
 
