@@ -59,3 +59,107 @@ def test_jerk_limits_refused_on_a_c2_path():
         Problem.make(Delta(), FIXTURES["adept"](), jmax=10.0)
     with pytest.raises(ValueError, match="C3"):  # no third derivative given
         Problem.make(Delta(), FunctionPath("f", *(lambda s: np.zeros((len(s), 3)),) * 3), jmax=1.0)
+
+
+# --- the referee's third-order reading -----------------------------------------------------------
+
+def _profile(N, C=2.0):
+    """A third-order profile independent of any solver: s'' = C sin(2 pi s) integrated into s'^2,
+    constant path jerk on the two rest segments (the last s'' solved so it ends at rest)."""
+    s = np.linspace(0.0, 1.0, N + 1)
+    ds = s[1] - s[0]
+    a = C * np.sin(2 * np.pi * s)
+    a[0] = a[-1] = 0.0
+    b = np.zeros(N + 1)
+    b[1] = 1.5 * ds * a[1]
+    for k in range(1, N - 2):
+        b[k + 1] = b[k] + ds * (a[k] + a[k + 1])
+    a[N - 1] = -(b[N - 2] + ds * a[N - 2]) / (2.5 * ds)
+    b[N - 1] = -1.5 * ds * a[N - 1]
+    return s, np.sqrt(b), a
+
+
+def _segment_motion(b0, a0, a1, ds):
+    """x(t) on a moving segment, from x'' = a0 + (a1 - a0) x / ds exactly, and the segment time."""
+    from scipy.optimize import brentq
+
+    al, be, v0 = a0, (a1 - a0) / ds, np.sqrt(b0)
+
+    def x(t):
+        if abs(be) < 1e-12:
+            return v0 * t + 0.5 * al * t**2
+        w = np.sqrt(abs(be))
+        if be > 0:
+            return al / be * (np.cosh(w * t) - 1) + v0 / w * np.sinh(w * t)
+        return al / be * (np.cos(w * t) - 1) + v0 / w * np.sin(w * t)
+
+    hi = 2 * ds / v0
+    while x(hi) < ds:
+        hi *= 2
+    return x, brentq(lambda t: x(t) - ds, 0.0, hi, xtol=1e-15)
+
+
+def _quintic_problem(**limits):
+    from paths.copp_spline import QuinticPath
+
+    W = np.array([[0.0, 0.2], [0.3, -0.1], [0.5, 0.4], [0.2, 0.6], [0.6, 0.3], [0.8, 0.1]])
+    return Problem.make(Kinematic(2), QuinticPath("q5", W), **limits)
+
+
+def test_referee_jerk_agrees_with_time_domain_differentiation():
+    from bench.judge.referee import reconstruct
+
+    pr = _quintic_problem(vmax=10.0, amax=100.0, jmax=1e3)
+    s, sd, sdd = _profile(40)
+    smp = reconstruct(pr, s, sd, sdd=sdd)
+    P = len(smp.t) // 40
+    h = 2e-4
+    worst, scale, t_total = 0.0, np.abs(smp.jerk).max(), 0.0
+    for k in range(1, 39):  # moving segments only: away from rest
+        x, Tk = _segment_motion(sd[k] ** 2, sdd[k], sdd[k + 1], s[k + 1] - s[k])
+        t_total += Tk
+        for i in range(1, P - 1):
+            j = k * P + i
+            tl = smp.t[j] - smp.t[k * P]
+            assert x(tl) == pytest.approx(smp.s[j] - s[k], abs=1e-10)  # the referee's clock
+            if not 2 * h < tl < Tk - 2 * h:
+                continue
+            q = [pr.path(s[k] + x(tl + m * h))[0] for m in (-2, -1, 1, 2)]
+            fd = (q[3] - 2 * q[2] + 2 * q[1] - q[0]) / (2 * h**3)
+            worst = max(worst, float(np.max(np.abs(fd - smp.jerk[j]))))
+    assert worst <= 1e-2 * scale, (worst, scale)
+    seg_ref = np.diff(smp.t[P - 1::P])[: 38]  # the referee's times of segments 1..38
+    assert t_total == pytest.approx(seg_ref.sum(), rel=1e-9)
+
+
+def test_jerk_repair_is_the_cube_root_and_lands_on_the_limit():
+    from bench.judge.referee import judge
+
+    s, sd, sdd = _profile(60)
+    free = judge(_quintic_problem(vmax=10.0, amax=100.0, jmax=1e4), s, sd, sdd=sdd)
+    assert free.feasible and free.max_jerk_ratio < 1
+    j_peak = free.max_jerk_ratio * 1e4
+    pr = _quintic_problem(vmax=10.0, amax=100.0, jmax=j_peak / 8)  # 8x over: lam = 1/2
+    v = judge(pr, s, sd, sdd=sdd)
+    assert not v.feasible and v.max_jerk_ratio == pytest.approx(8.0, rel=1e-9)
+    assert v.repair_scale == pytest.approx(0.5, rel=1e-9)
+    again = judge(pr, s, sd * v.repair_scale, sdd=sdd * v.repair_scale**2)
+    assert again.feasible and again.max_jerk_ratio == pytest.approx(1.0, rel=1e-9)
+    assert v.repaired_time == pytest.approx(2 * free.travel_time, rel=1e-9)
+
+
+def test_profiles_outside_the_representation_are_refused():
+    from bench.judge.referee import judge
+
+    pr = _quintic_problem(vmax=10.0, amax=100.0, jmax=1e4)
+    s, sd, sdd = _profile(30)
+    bent = sdd.copy()
+    bent[10] *= 1.01  # s'^2 no longer the integral of s''
+    v = judge(pr, s, sd, sdd=bent)
+    assert not v.feasible and "disagree" in v.message
+    jump = sdd.copy()
+    jump[0] = 0.5  # an acceleration jump at rest
+    assert "at rest" in judge(pr, s, sd, sdd=jump).message
+    second = judge(pr, s, sd)  # read as second order: s'' jumps at the nodes
+    assert not second.feasible and second.max_jerk_ratio == np.inf and second.repair_scale == 0
+    assert np.isnan(judge(_quintic_problem(vmax=10.0), s, sd, sdd=sdd).max_jerk_ratio)

@@ -9,6 +9,12 @@ An infeasible profile is repaired by the largest uniform speed scale lam <= 1 (s
 Under that scale tau = lam^2 (m s'' + c s'^2) + g and q_dot = lam q' s', so for every sample
 the admissible lam^2 form an interval [0, lam_i^2] as long as gravity alone is within limits; lam is
 their minimum, computed in closed form (the bisection of the issue, done exactly).
+
+A third-order profile (a Solution with `sdd`) is read as bench.judge.third says: s'' linear in s
+between moving nodes, constant path jerk on a segment at rest, and the joint jerk is judged as
+well.  The same scale gives s'' -> lam^2 s'', s''' = s' ds''/ds -> lam^3 s''', so every term of the
+joint jerk q''' s'^3 + 3 q'' s' s'' + q' s''' scales with lam^3: the jerk's own bound on lam is
+the cube root of limit / jerk.
 """
 
 from __future__ import annotations
@@ -17,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bench.judge import third
 from solvers.problem import BREAK_EPS, Problem
 
 TOL = 1e-3  # a ratio up to 1 + TOL counts as within limits
@@ -36,6 +43,7 @@ class Verdict:
     rest_to_rest: bool
     message: str = ""
     max_accel_ratio: float = float("nan")  # nan: the problem has no acceleration limits
+    max_jerk_ratio: float = float("nan")  # nan: the problem has no jerk limits
 
     @property
     def verified_cost(self) -> float:
@@ -57,6 +65,7 @@ class Samples:
     c: np.ndarray  # its constant part, centred: |x + c| <= h
     h: np.ndarray  # (r,)
     kind: tuple[str, ...]  # of each row
+    jerk: np.ndarray | None = None  # joint jerks (N_s, n) of a third-order profile, jerk problems
 
 
 def _segment_times(s, sd):
@@ -66,8 +75,14 @@ def _segment_times(s, sd):
         return np.where(den > 0, 2 * ds / den, np.inf)
 
 
-def reconstruct(problem: Problem, s: np.ndarray, sd: np.ndarray, points: int = 8) -> Samples:
+def reconstruct(problem: Problem, s: np.ndarray, sd: np.ndarray, points: int = 8,
+                sdd: np.ndarray | None = None) -> Samples:
     s, sd = np.asarray(s, float), np.asarray(sd, float)
+    if sdd is not None:
+        why = third.check_profile(s, sd, np.asarray(sdd, float))
+        if why:
+            raise ValueError(why)
+        return Samples(**third.samples(problem, s, sd, sdd, points))
     dt = _segment_times(s, sd)
     if not np.all(np.isfinite(dt)):
         raise ValueError("profile stops inside the path (a segment with zero speed at both ends)")
@@ -127,10 +142,18 @@ def repair_scale(problem: Problem, smp: Samples) -> float:
         ratio = problem.velocity_ratio(smp.qd)
         lam_v = np.where(ratio > 0, 1.0 / ratio, np.inf)
     lam = min(1.0, float(np.sqrt(np.min(lam2, initial=np.inf))), float(np.min(lam_v)))
+    if problem.j_hi is not None:  # every jerk term scales with lam^3
+        if smp.jerk is None:
+            return 0.0  # s'' jumps at every node: no scale bounds the jerk
+        rj = third.jerk_ratio(problem, smp.jerk)
+        with np.errstate(divide="ignore"):
+            lam = min(lam, float(np.min(np.where(rj > 0, rj ** (-1.0 / 3.0), np.inf))))
     return max(lam, 0.0)
 
 
-def judge(problem: Problem, s: np.ndarray, sd: np.ndarray, points: int = 8) -> Verdict:
+def judge(problem: Problem, s: np.ndarray, sd: np.ndarray, points: int = 8,
+          sdd: np.ndarray | None = None) -> Verdict:
+    """`sdd` (s'' at the nodes) makes it a third-order profile (bench.judge.third)."""
     s, sd = np.asarray(s, float), np.asarray(sd, float)
     if s.ndim != 1 or s.shape != sd.shape or len(s) < 2:
         raise ValueError("a profile needs matching 1-D arrays s and sd with at least 2 nodes")
@@ -141,15 +164,16 @@ def judge(problem: Problem, s: np.ndarray, sd: np.ndarray, points: int = 8) -> V
     rest = bool(sd[0] <= 1e-9 and sd[-1] <= 1e-9)
     nan = float("nan")
     try:
-        smp = reconstruct(problem, s, sd, points)
+        smp = reconstruct(problem, s, sd, points, sdd)
     except ValueError as e:
         return Verdict(float("inf"), float("inf"), nan, nan, False, 0.0, float("inf"),
                        float("inf"), rest, str(e))
+    jr = _jerk_ratio(problem, smp)
     T = float(smp.t[-1])
     tr, ar = row_ratios(smp, "torque"), row_ratios(smp, "acceleration")
     vr = float(np.max(problem.velocity_ratio(smp.qd)))
     worst_row = float(np.max(np.abs(smp.x + smp.c) / smp.h, initial=0.0))
-    feasible = worst_row <= 1 + TOL and vr <= 1 + TOL and rest
+    feasible = worst_row <= 1 + TOL and vr <= 1 + TOL and rest and not jr > 1 + TOL
     cost = _cost(problem, smp, T)
     msg = "" if rest else "profile does not start and end at rest"
     if problem.tf is not None and T > problem.tf * (1 + TOL):
@@ -158,18 +182,31 @@ def judge(problem: Problem, s: np.ndarray, sd: np.ndarray, points: int = 8) -> V
     if feasible or not rest:
         return Verdict(T, cost, tr, vr, feasible, 1.0 if feasible else 0.0,
                        cost if feasible else float("inf"), T if feasible else float("inf"), rest, msg,
-                       max_accel_ratio=ar)
+                       max_accel_ratio=ar, max_jerk_ratio=jr)
     lam = repair_scale(problem, smp)
     if lam <= 0:
         return Verdict(T, cost, tr, vr, False, 0.0, float("inf"), float("inf"), rest,
-                       msg or "gravity alone exceeds a torque limit: no speed scale repairs it",
-                       max_accel_ratio=ar)
-    fixed = reconstruct(problem, s, sd * lam, points)
+                       msg or ("a second-order profile under jerk limits: s'' jumps at the nodes"
+                               if problem.j_hi is not None and sdd is None else
+                               "gravity alone exceeds a torque limit: no speed scale repairs it"),
+                       max_accel_ratio=ar, max_jerk_ratio=jr)
+    fixed = reconstruct(problem, s, sd * lam, points, None if sdd is None else np.asarray(sdd) * lam**2)
     Tr = float(fixed.t[-1])
     return Verdict(T, cost, tr, vr, False, lam, _cost(problem, fixed, Tr), Tr, rest,
-                   msg or f"repaired by speed scale {lam:.6f}", max_accel_ratio=ar)
+                   msg or f"repaired by speed scale {lam:.6f}", max_accel_ratio=ar,
+                   max_jerk_ratio=jr)
 
 
-def dense_profile(problem: Problem, s, sd, points: int = 8) -> Samples:
+def _jerk_ratio(problem: Problem, smp: Samples) -> float:
+    """Worst joint jerk / its limit; nan without jerk limits, inf for a second-order profile
+    (its s'' jumps at every node where the speed changes)."""
+    if problem.j_hi is None:
+        return float("nan")
+    if smp.jerk is None:
+        return float("inf")
+    return float(np.max(third.jerk_ratio(problem, smp.jerk)))
+
+
+def dense_profile(problem: Problem, s, sd, points: int = 8, sdd=None) -> Samples:
     """For plots: the referee's samples of a profile (torques against time)."""
-    return reconstruct(problem, s, sd, points)
+    return reconstruct(problem, s, sd, points, sdd)

@@ -44,7 +44,7 @@ def row_from_solution(problem: Problem, sol: Solution, fixture: str) -> dict:
         "status": sol.status, "message": sol.message,
         "claimed_cost": _num(sol.claimed_cost), "cost": None, "travel_time": None,
         "feasible": False, "max_torque_ratio": None, "max_velocity_ratio": None,
-        "max_accel_ratio": None,
+        "max_accel_ratio": None, "max_jerk_ratio": None,
         "repair_scale": None, "compute_s": _num(sol.compute_s), "setup_s": _num(sol.setup_s),
         "repeats": sol.info.get("repeats"),
     }
@@ -64,11 +64,11 @@ def row_from_solution(problem: Problem, sol: Solution, fixture: str) -> dict:
             1 for sd in sol.info["joint_profiles"].values()
             if sd is not None and verdicts[id(sd)].repair_scale < 1)
     if sol.has_profile:
-        v = verdicts.get(id(sol.sd)) or judge(problem, sol.s, sol.sd)
+        v = verdicts.get(id(sol.sd)) or judge(problem, sol.s, sol.sd, sdd=sol.sdd)
         row.update(cost=_num(v.verified_cost), travel_time=_num(v.travel_time),
                    feasible=bool(v.feasible), max_torque_ratio=_num(v.max_torque_ratio),
                    max_velocity_ratio=_num(v.max_velocity_ratio),
-                   max_accel_ratio=_num(v.max_accel_ratio),
+                   max_accel_ratio=_num(v.max_accel_ratio), max_jerk_ratio=_num(v.max_jerk_ratio),
                    repair_scale=_num(v.repair_scale))
         if v.message and not row["message"]:
             row["message"] = v.message
