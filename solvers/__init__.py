@@ -7,6 +7,7 @@ from solvers.copp import CoppRA, CoppSOCP
 from solvers.idp import IterativeDP
 from solvers.shin import ShinDP
 from solvers.singh import SinghAll, SinghModified, SinghOriginal
+from solvers.socp3_clarabel import SocpThird
 from solvers.socp_casadi import SocpCasadi
 from solvers.socp_clarabel import SocpClarabel
 from solvers.socp_cvxpy import SocpCvxpy
@@ -15,7 +16,7 @@ from solvers.topp_ra import ToppraSolver
 REGISTRY: dict[str, type[Solver]] = {
     cls.name: cls
     for cls in (SinghOriginal, SinghAll, SinghModified, ShinDP, IterativeDP, ToppraSolver, SocpCvxpy,
-                SocpClarabel, SocpCasadi, CoppRA, CoppSOCP)
+                SocpClarabel, SocpCasadi, CoppRA, CoppSOCP, SocpThird)
 }
 
 

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from paths.base import FunctionPath
+from paths.base import Path as GeometricPath
 from paths.copp_spline import instance
 from paths.fixtures import FIXTURES
 from robots.delta import Delta
@@ -163,3 +164,79 @@ def test_profiles_outside_the_representation_are_refused():
     second = judge(pr, s, sd)  # read as second order: s'' jumps at the nodes
     assert not second.feasible and second.max_jerk_ratio == np.inf and second.repair_scale == 0
     assert np.isnan(judge(_quintic_problem(vmax=10.0), s, sd, sdd=sdd).max_jerk_ratio)
+
+
+# --- the double-S closed form and every third-order solver ---------------------------------------
+
+def double_s_time(L: float, v: float, a: float, j: float) -> float:
+    """Minimum time of a rest-to-rest move of length L under |q'| <= v, |q''| <= a, |q'''| <= j
+    (Biagiotti & Melchiorri 2008, section 3.4, v0 = v1 = 0, symmetric limits)."""
+    # vmax reached: the acceleration phase reaches a (v j >= a^2) or not
+    Tj = min(np.sqrt(v / j), a / j)
+    Ta = 2 * Tj if v * j < a * a else Tj + v / a
+    if L >= v * Ta:  # a cruise phase exists (the accelerating phase covers v Ta / 2)
+        return L / v + Ta
+    Tj = a / j  # vmax not reached: Ta from the quadratic of B&M (3.26a)
+    Ta = (a * a / j + np.sqrt(a**4 / j**2 + 4 * a * L)) / (2 * a)
+    if Ta >= 2 * Tj:
+        return 2 * Ta
+    return 4 * (L / (2 * j)) ** (1 / 3)  # neither v nor a reached: four jerk pulses
+
+
+class JointLine(GeometricPath):
+    """q = L s for one joint: every derivative exact, q'' = q''' = 0."""
+
+    space, c3 = "joint", True
+
+    def __init__(self, L: float):
+        self.name, self.L = f"line{L:g}", L
+
+    def evaluate(self, s):
+        s = np.asarray(s, float)[:, None]
+        return self.L * s, np.full_like(s, self.L), np.zeros_like(s)
+
+    def third(self, s):
+        return np.zeros((len(s), 1))
+
+
+def test_double_s_closed_form_against_a_simulation():
+    """The closed form itself, checked by integrating its own bang-bang jerk: the time-optimal
+    double-S is the unique profile with jerk in {-j, 0, j} meeting the phase lengths."""
+    for L, v, a, j in [(1.0, 1.0, 2.0, 5.0), (1.0, 3.0, 2.0, 5.0), (0.1, 3.0, 2.0, 5.0),
+                       (1.0, 0.5, 2.0, 5.0)]:
+        T = double_s_time(L, v, a, j)
+        # bisection on the peak speed: the fastest jerk-limited ramp to speed V and back,
+        # plus cruising at V, covers L in time T(V); minimum over V <= v
+        best = np.inf
+        for V in np.linspace(1e-3, v, 4001):
+            Tj = min(np.sqrt(V / j), a / j)
+            Ta = 2 * Tj if V * j < a * a else Tj + V / a
+            if V * Ta <= L:
+                best = min(best, Ta + L / V)
+        assert T == pytest.approx(best, rel=2e-4), (L, v, a, j)
+
+
+THIRD = ["socp3-clarabel"]
+CASES = {"cruise": (1.0, 1.0, 2.0, 5.0), "no-cruise": (1.0, 3.0, 2.0, 5.0)}
+
+
+@pytest.mark.parametrize("solver", THIRD)
+@pytest.mark.parametrize("case", CASES)
+def test_straight_line_against_the_double_s(solver, case):
+    """No referee-certified profile may beat the proven minimum; ours must be certified, keep
+    the jerk limit at the referee's points, and come within 2 % (a coarse grid: the rest segments
+    carry the jerk phase, whose s'' grows like s^(1/3))."""
+    from bench.judge.row import solve_and_judge
+
+    L, v, a, j = CASES[case]
+    pr = Problem.make(Kinematic(1), JointLine(L), vmax=v, amax=a, jmax=j)
+    row, sol = solve_and_judge(pr, solver, "line", grid=60, warmup=False)
+    T_min = double_s_time(L, v, a, j)
+    assert row["status"] in ("optimal", "inaccurate"), row["message"]
+    if row["feasible"]:
+        assert row["travel_time"] >= T_min * (1 - 1e-9), (row["travel_time"], T_min)
+    if solver == "socp3-clarabel":
+        assert row["feasible"] and row["max_jerk_ratio"] <= 1 + 1e-3, row
+        assert row["travel_time"] <= 1.02 * T_min, (row["travel_time"], T_min)
+        assert sol.info["passes"] >= 2 and sol.info["converged"]
+        assert sol.claimed_cost == pytest.approx(row["travel_time"], rel=1e-9)
