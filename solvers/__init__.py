@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from solvers.base import Solver, Supports
 from solvers.copp import CoppRA, CoppSOCP
+from solvers.copp3 import CoppCopp3SOCP, CoppTopp3LP, CoppTopp3SOCP
 from solvers.idp import IterativeDP
 from solvers.shin import ShinDP
 from solvers.singh import SinghAll, SinghModified, SinghOriginal
@@ -16,7 +17,8 @@ from solvers.topp_ra import ToppraSolver
 REGISTRY: dict[str, type[Solver]] = {
     cls.name: cls
     for cls in (SinghOriginal, SinghAll, SinghModified, ShinDP, IterativeDP, ToppraSolver, SocpCvxpy,
-                SocpClarabel, SocpCasadi, CoppRA, CoppSOCP, SocpThird)
+                SocpClarabel, SocpCasadi, CoppRA, CoppSOCP, SocpThird,
+                CoppTopp3SOCP, CoppTopp3LP, CoppCopp3SOCP)
 }
 
 

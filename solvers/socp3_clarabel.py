@@ -111,7 +111,8 @@ class Rows:
         return sp.csr_matrix((v, (r, c)), shape=(self.n, nx))
 
 
-def limit_block(problem: Problem, dyn: PathDynamics, maps, K: int, F: int, B_ref=None):
+def limit_block(problem: Problem, dyn: PathDynamics, maps, K: int, F: int, cap: float,
+                B_ref=None):
     """All point rows <= rhs: torque/acceleration rows both ways, velocities, b >= 0 and, with a
     reference Bj (K, F), the tangent jerk rows."""
     rows = Rows(K)
@@ -123,7 +124,10 @@ def limit_block(problem: Problem, dyn: PathDynamics, maps, K: int, F: int, B_ref
         rows.add([(S, A), (Bq, Bc)], 1 - C)
         rows.add([(S, -A), (Bq, -Bc)], 1 + C)
     vlc = problem.speed_limit(dyn).reshape(K, F, 1)
-    fin = np.isfinite(vlc)
+    # rows that cannot bind are dropped: near an end where q' -> 0 a speed cap of 1e15 beside
+    # rows of O(1) stalled Clarabel (a third-order b stays below the second-order optimum, the
+    # pointwise largest feasible b, so a cap 100x above its largest value never binds)
+    fin = np.isfinite(vlc) & (vlc**2 <= cap)
     rows.add([(Bq, fin.astype(float))], np.where(fin, vlc**2, 0.0))
     rows.add([(Bq, -np.ones((K, F, 1)))], np.zeros((K, F, 1)))
     if B_ref is not None and problem.j_hi is not None:
@@ -159,7 +163,7 @@ def build(problem: Problem, s: np.ndarray, dyn: PathDynamics, maps, B: float, b_
     ni = K - 1
     nx = 3 * ni + K
     eq = equalities(s).matrix(nx) * B
-    blk = limit_block(problem, dyn, maps, K, F, B_ref)
+    blk = limit_block(problem, dyn, maps, K, F, 100 * float(b_guess.max()), B_ref)
     ineq, rhs = blk.matrix(nx) * B, np.concatenate(blk.rhs)
     mu = np.maximum(b_guess[1:-1] / B, 1e-6)
     kn = np.arange(ni)

@@ -216,7 +216,7 @@ def test_double_s_closed_form_against_a_simulation():
         assert T == pytest.approx(best, rel=2e-4), (L, v, a, j)
 
 
-THIRD = ["socp3-clarabel"]
+THIRD = ["socp3-clarabel", "copp-topp3-socp", "copp-topp3-lp", "copp-copp3-socp"]
 CASES = {"cruise": (1.0, 1.0, 2.0, 5.0), "no-cruise": (1.0, 3.0, 2.0, 5.0)}
 
 
@@ -240,3 +240,57 @@ def test_straight_line_against_the_double_s(solver, case):
         assert row["travel_time"] <= 1.02 * T_min, (row["travel_time"], T_min)
         assert sol.info["passes"] >= 2 and sol.info["converged"]
         assert sol.claimed_cost == pytest.approx(row["travel_time"], rel=1e-9)
+
+
+def _copp_direct(pr, N, kind, passes=12):
+    """copp-py called by hand with its own limit classes (acceleration limits as copp states
+    them, not the suite's centred rows), seeded and re-linearised as the adapters say."""
+    import copp_py as copp
+
+    s = pr.grid(N)
+    dyn = pr.dynamics(s)
+    n = len(s)
+    robot = copp.Robot(pr.robot.n_joints, capacity=n)
+    robot.append_s(s)
+    robot.set_q(dyn.q, dyn.dq, dyn.ddq, 0, dddq=dyn.dddq)
+    tile = lambda x: np.tile(x, (n, 1))  # noqa: E731
+    robot.add_velocity_limits(tile(pr.v_hi), tile(pr.v_lo), start_idx_s=0, length=n)
+    robot.add_acceleration_limits(tile(pr.a_hi), tile(pr.a_lo), start_idx_s=0, length=n)
+    robot.add_jerk_limits(tile(pr.j_hi), tile(pr.j_lo), start_idx_s=0, length=n)
+    a = np.asarray(copp.solver.topp2_ra.solve(copp.solver.topp2_ra.Problem(
+        robot.constraints, (0, N), (0.0, 0.0))), float).ravel()
+    b, times, cost = None, [], None
+    for _ in range(passes):
+        if kind == "copp3":
+            res = copp.solver.copp3_socp.solve_expert(copp.solver.copp3_socp.Problem(
+                robot, [copp.objective.Time(1.0)], a, b_linearization=b))
+            prof, cost = res.profile, res.objective_value
+        else:
+            mod = getattr(copp.solver, kind)
+            prof = mod.solve(mod.Problem(robot.constraints, a, b_linearization=b))
+        times.append(copp.interpolation.s_to_t_topp3(s, prof)[0])
+        a, b = np.asarray(prof.a), np.asarray(prof.b)
+        if len(times) > 1 and abs(times[-1] - times[-2]) <= 1e-7 * times[-1]:
+            break
+    return (cost if kind == "copp3" else times[-1]), len(times)
+
+
+@pytest.mark.parametrize("solver, kind", [("copp-topp3-socp", "topp3_socp"),
+                                          ("copp-topp3-lp", "topp3_lp"),
+                                          ("copp-copp3-socp", "copp3")])
+def test_copp_adapters_claim_what_copp_itself_returns(solver, kind):
+    from solvers import get_solver
+
+    path, lim = instance(3, 1)
+    pr = Problem.make(Kinematic(7), path, jmax=50.0, **lim)
+    sol = get_solver(solver).solve(pr, grid=150, warmup=False)
+    cost, passes = _copp_direct(pr, 150, kind)
+    assert sol.status in ("optimal", "inaccurate")
+    if kind == "topp3_lp":
+        # an LP's optimal face is not one point: the same rows stated two ways (the suite's
+        # centred rows, copp's own acceleration class) end on different vertices of it, 1e-5
+        # apart in time, and the re-linearisation carries that on (measured: 1.2e-5 at pass 1)
+        assert sol.claimed_cost == pytest.approx(cost, rel=2e-4)
+    else:  # the stopping rule (1e-7) sits at the size of the pass-to-pass changes
+        assert abs(sol.info["passes"] - passes) <= 1
+        assert sol.claimed_cost == pytest.approx(cost, rel=1e-6)
