@@ -294,3 +294,20 @@ def test_copp_adapters_claim_what_copp_itself_returns(solver, kind):
     else:  # the stopping rule (1e-7) sits at the size of the pass-to-pass changes
         assert abs(sol.info["passes"] - passes) <= 1
         assert sol.claimed_cost == pytest.approx(cost, rel=1e-6)
+
+
+def test_copp_spline3_is_copp_spline_plus_jerk_from_the_same_generator():
+    from paths import copp_spline as cs
+
+    p2, lim2 = cs.instance(5, 9)
+    p3, lim3 = cs.instance(5, 9, jerk=True)
+    assert np.array_equal(p2.points, p3.points)
+    assert all(np.array_equal(lim2[k], lim3[k]) for k in lim2)
+    rng = np.random.default_rng([5, 9])  # the draws in order: waypoints, v, v, a, a, then j, j
+    for n in ((cs.WAYPOINTS, cs.JOINTS), cs.JOINTS, cs.JOINTS, cs.JOINTS, cs.JOINTS):
+        rng.uniform(size=n)
+    assert np.array_equal(lim3["jmax"], 50 * rng.uniform(0.9, 1.1, cs.JOINTS))
+    assert np.array_equal(lim3["jmin"], -50 * rng.uniform(0.9, 1.1, cs.JOINTS))
+    assert p3.name == "copp-spline3:5:9" and cs.parse_fixture3(p3.name) == (5, 9)
+    assert cs.parse_fixture(p3.name) is None and cs.parse_fixture(p2.name) == (5, 9)
+    Problem.make(Kinematic(cs.JOINTS), p3, **lim3)  # a C3 path: jerk limits accepted
