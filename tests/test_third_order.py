@@ -311,3 +311,24 @@ def test_copp_spline3_is_copp_spline_plus_jerk_from_the_same_generator():
     assert p3.name == "copp-spline3:5:9" and cs.parse_fixture3(p3.name) == (5, 9)
     assert cs.parse_fixture(p3.name) is None and cs.parse_fixture(p2.name) == (5, 9)
     Problem.make(Kinematic(cs.JOINTS), p3, **lim3)  # a C3 path: jerk limits accepted
+
+
+def test_copps_rest_segments_read_as_copp_states_them():
+    """copp's end segments follow constant path jerk from rest (a_1 = 3/2 ds b_1 in its naming):
+    read so, its line profile is above the double-S minimum and within the jerk limit; read with
+    the linear law on those segments (the trapezoid time, -5.7 % here), it is no profile at all."""
+    from bench.judge.referee import judge
+    from solvers import get_solver
+
+    L, v, a, j = CASES["cruise"]
+    pr = Problem.make(Kinematic(1), JointLine(L), vmax=v, amax=a, jmax=j)
+    sol = get_solver("copp-topp3-socp").solve(pr, grid=200, warmup=False)
+    ds = sol.s[1] - sol.s[0]
+    assert sol.sd[1] ** 2 == pytest.approx(1.5 * ds * sol.sdd[1], rel=1e-9)
+    v_own = judge(pr, sol.s, sol.sd, sdd=sol.sdd)
+    assert v_own.feasible and v_own.travel_time >= double_s_time(L, v, a, j)
+    trapezoid = float(np.sum(2 * np.diff(sol.s) / (sol.sd[:-1] + sol.sd[1:])))
+    assert trapezoid < 0.95 * double_s_time(L, v, a, j)  # the misreading beats the proven minimum
+    linear = sol.sdd.copy()
+    linear[1] = sol.sd[1] ** 2 / ds  # what the linear law from rest would need
+    assert "disagree" in judge(pr, sol.s, sol.sd, sdd=linear).message
