@@ -332,3 +332,17 @@ def test_copps_rest_segments_read_as_copp_states_them():
     linear = sol.sdd.copy()
     linear[1] = sol.sd[1] ** 2 / ds  # what the linear law from rest would need
     assert "disagree" in judge(pr, sol.s, sol.sd, sdd=linear).message
+
+
+@pytest.mark.parametrize("fixture", ["arch", "spring"])
+def test_socp3_keeps_a_binding_jerk_limit_between_nodes_on_the_delta(fixture):
+    """DELTA (torque and velocity limits, q''' through the IK) with a jerk limit that binds: the
+    referee certifies socp3-clarabel's answer at its own points (copp-topp3-socp on the spring at
+    this grid breaks it by 11 % between the stations)."""
+    from bench.judge.row import solve_and_judge
+
+    pr = Problem.make(Delta(), FIXTURES[fixture](), jmax=3000.0)
+    row, sol = solve_and_judge(pr, "socp3-clarabel", fixture, grid=40, warmup=False)
+    assert row["status"] == "optimal" and row["feasible"], row["message"]
+    assert 0.999 <= row["max_jerk_ratio"] <= 1 + 1e-3  # it binds, and it holds
+    assert row["max_torque_ratio"] <= 1 + 1e-3 and sol.info["converged"]
