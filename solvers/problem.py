@@ -234,9 +234,11 @@ class Solution:
     compute_s: float = float("nan")  # median solve time (s), excluding problem set-up
     setup_s: float = float("nan")  # path dynamics on the solver's grid etc.
     info: dict = field(default_factory=dict)
-    # third order: s'' at the nodes, the profile being s'' linear in s on each segment (so s'^2 is
-    # its integral: sd[k+1]^2 = sd[k]^2 + (s[k+1] - s[k]) (sdd[k] + sdd[k+1])); None: second order,
-    # s'' constant on each segment
+    # third order: s'' at the nodes, the profile being s'' linear in s on each segment between
+    # moving nodes (so s'^2 is its integral: sd[k+1]^2 = sd[k]^2 + (s[k+1] - s[k]) (sdd[k] +
+    # sdd[k+1])), and constant path jerk in time on a segment that leaves or reaches rest
+    # (sd[1]^2 = 3/2 (s[1] - s[0]) sdd[1], mirrored at the end; a linear s'' from s'' = 0 at rest
+    # never leaves it): docs/third_order.md.  None: second order, s'' constant on each segment
     sdd: np.ndarray | None = None
 
     def __post_init__(self):
