@@ -7,9 +7,11 @@ from __future__ import annotations
 
 from solvers.base import Solver, Supports
 from solvers.copp import CoppRA, CoppSOCP
+from solvers.copp3 import CoppCopp3SOCP, CoppTopp3LP, CoppTopp3SOCP
 from solvers.idp import IterativeDP
 from solvers.shin import ShinDP
 from solvers.singh import SinghAll, SinghModified, SinghOriginal
+from solvers.socp3_clarabel import SocpThird
 from solvers.socp_casadi import SocpCasadi
 from solvers.socp_clarabel import SocpClarabel
 from solvers.socp_cvxpy import SocpCvxpy
@@ -18,7 +20,8 @@ from solvers.topp_ra import ToppraSolver
 REGISTRY: dict[str, type[Solver]] = {
     cls.name: cls
     for cls in (SinghOriginal, SinghAll, SinghModified, ShinDP, IterativeDP, ToppraSolver, SocpCvxpy,
-                SocpClarabel, SocpCasadi, CoppRA, CoppSOCP)
+                SocpClarabel, SocpCasadi, CoppRA, CoppSOCP, SocpThird,
+                CoppTopp3SOCP, CoppTopp3LP, CoppCopp3SOCP)
 }
 
 

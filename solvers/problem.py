@@ -109,6 +109,10 @@ class Problem:
         v_lo, v_hi = _limits("velocity", n, vmax, vmin, robot.default_vmax)
         a_lo, a_hi = _limits("acceleration", n, amax, amin)  # none unless the problem states them
         j_lo, j_hi = _limits("jerk", n, jmax, jmin)
+        if j_hi is not None and not getattr(path, "c3", False):
+            raise ValueError(f"jerk limits need a C3 path (a continuous third derivative); "
+                             f"{path.name} is not (a cubic spline's third derivative jumps at "
+                             f"every knot: interpolate with a quintic spline instead)")
         for label, v in (("start", sd_start), ("end", sd_end)):
             if not (np.isfinite(v) and v >= 0):
                 raise ValueError(f"the path speed at the {label} must be finite and >= 0, got {v}")
@@ -157,9 +161,12 @@ class Problem:
                          None if dyn.left is None else self.limit_rows(dyn.left))
 
     def dynamics(self, s: np.ndarray) -> PathDynamics:
-        """Exact path dynamics at path parameters s (vectorised)."""
+        """Exact path dynamics at path parameters s (vectorised); with q''' (`dddq`) when the
+        problem has jerk limits."""
         s = np.asarray(s, float)
-        return self.robot.path_dynamics(*self.path.evaluate(s), s=s)
+        if self.j_hi is None:  # a robot written before jerk limits need not take dddp
+            return self.robot.path_dynamics(*self.path.evaluate(s), s=s)
+        return self.robot.path_dynamics(*self.path.evaluate(s), s=s, dddp=self.path.third(s))
 
     def grid(self, n_segments: int) -> np.ndarray:
         """n_segments + 1 nodes uniform in s, the nearest node moved onto each path breakpoint."""
@@ -227,9 +234,11 @@ class Solution:
     compute_s: float = float("nan")  # median solve time (s), excluding problem set-up
     setup_s: float = float("nan")  # path dynamics on the solver's grid etc.
     info: dict = field(default_factory=dict)
-    # third order: s'' at the nodes, the profile being s'' linear in s on each segment (so s'^2 is
-    # its integral: sd[k+1]^2 = sd[k]^2 + (s[k+1] - s[k]) (sdd[k] + sdd[k+1])); None: second order,
-    # s'' constant on each segment
+    # third order: s'' at the nodes, the profile being s'' linear in s on each segment between
+    # moving nodes (so s'^2 is its integral: sd[k+1]^2 = sd[k]^2 + (s[k+1] - s[k]) (sdd[k] +
+    # sdd[k+1])), and constant path jerk in time on a segment that leaves or reaches rest
+    # (sd[1]^2 = 3/2 (s[1] - s[0]) sdd[1], mirrored at the end; a linear s'' from s'' = 0 at rest
+    # never leaves it): docs/third_order.md.  None: second order, s'' constant on each segment
     sdd: np.ndarray | None = None
 
     def __post_init__(self):
