@@ -33,6 +33,9 @@ def add_commands(sub) -> None:
     s.add_argument("--amax", type=limit_values(1), default=None,
                    help=f"rad/s^2 joint acceleration limit (default: none): {lim}")
     s.add_argument("--amin", type=limit_values(-1), default=None, help="rad/s^2 lower limit (default -amax)")
+    s.add_argument("--jmax", type=limit_values(1), default=None,
+                   help=f"rad/s^3 joint jerk limit (default: none; third-order solvers, C3 paths): {lim}")
+    s.add_argument("--jmin", type=limit_values(-1), default=None, help="rad/s^3 lower limit (default -jmax)")
     s.add_argument("--ref-joint", type=int, default=None, help="1-based reference joint (Singh)")
     s.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
                    help="another solver parameter, repeatable (idp: passes, shrink, grid_schedule, tol)")
@@ -86,13 +89,13 @@ def build_problem(args) -> Problem:
     path = load_path(fixture=args.fixture, csv=args.path_csv, robot=robot,
                      allow_near_singular=args.allow_near_singular)
     n = robot.n_joints
-    for opt in ("tau_max", "tau_min", "vmax", "vmin", "amax", "amin"):
+    for opt in ("tau_max", "tau_min", "vmax", "vmin", "amax", "amin", "jmax", "jmin"):
         v = getattr(args, opt)
         if isinstance(v, list) and len(v) != n:
             raise ValueError(f"--{opt.replace('_', '-')}: {len(v)} values for {n} joints")
     return Problem.make(robot, path, tau_max=args.tau_max, vmax=args.vmax, kappa=args.kappa,
                         tf=args.tf, tau_min=args.tau_min, vmin=args.vmin, amax=args.amax,
-                        amin=args.amin)
+                        amin=args.amin, jmax=args.jmax, jmin=args.jmin)
 
 
 def cmd_solve(args) -> int:

@@ -14,7 +14,8 @@ from paths import fixture_robots
 
 DEFAULT_CONFIG = ROOT / "bench" / "configs" / "default.toml"
 BASELINE_CONFIG = ROOT / "bench" / "configs" / "baseline.toml"
-SUITE_CONFIGS = {"copp-spline": ROOT / "bench" / "configs" / "copp_spline.toml"}
+SUITE_CONFIGS = {"copp-spline": ROOT / "bench" / "configs" / "copp_spline.toml",
+                 "copp-spline3": ROOT / "bench" / "configs" / "copp_spline3.toml"}
 
 
 def add_commands(sub) -> None:
@@ -32,9 +33,10 @@ def add_commands(sub) -> None:
     r.add_argument("--executor", choices=["local", "dask"], default="local",
                    help="local child processes (default) or a dask.distributed cluster")
     r.add_argument("--scheduler", help="dask scheduler address (default: a local cluster)")
-    r.add_argument("--suite", choices=["copp-spline"],
+    r.add_argument("--suite", choices=list(SUITE_CONFIGS),
                    help="a generated benchmark in place of the fixtures (default config "
-                        "bench/configs/copp_spline.toml)")
+                        "bench/configs/copp_spline.toml; copp-spline3 adds per-joint jerk limits "
+                        "50 U(0.9, 1.1), bench/configs/copp_spline3.toml)")
     r.add_argument("--instances", type=int, help="suite instances (default 100)")
     r.add_argument("--seed", type=int, help="suite seed (default 0)")
     r.add_argument("--robot", choices=fixture_robots(),

@@ -52,6 +52,7 @@ def suite_table(df: pd.DataFrame) -> pd.DataFrame:
             "gap_median": gaps.median() if len(gaps) else math.nan,
             "gap_p90": gaps.quantile(0.9) if len(gaps) else math.nan,
             "gap_max": gaps.max() if len(gaps) else math.nan,
+            "jerk_max": g.max_jerk_ratio.max() if "max_jerk_ratio" in g else math.nan,
             "failures": "; ".join(sorted({f"{s}: {m[:60]}" for s, m in zip(
                 g.status, g.message.fillna(""), strict=True) if s != "optimal"}))[:200],
         })
@@ -85,6 +86,8 @@ def write_suite_report(df: pd.DataFrame, out: Path, title: str) -> Path:
         tsd = f" ± {p['tf_std']}" if p["tf_std"] else ""
         md.append(f"| {p['as']} | {p['solver']} | {p['time_ms']}{sd} | {p['tf_mean']}{tsd} | "
                   f"{p['time_ms'] / ra:.3g} |")
+    if df.suite.eq(copp_spline.NAME3).any():
+        md += third_order_md(df, table)
     bad = table[table.failures != ""]
     if len(bad):
         md += ["", "Not optimal (status: first words of the message):", ""]
@@ -108,3 +111,45 @@ def write_suite_report(df: pd.DataFrame, out: Path, title: str) -> Path:
     f = out / "report.md"
     f.write_text("\n".join(md) + "\n")
     return f
+
+
+def second_order_times(seed: int, instances, grid: int) -> dict[int, tuple[float, float]]:
+    """copp-ra's time on each instance without its jerk limits, as given and verified: Tf3/Tf2's
+    denominators, solved here (a millisecond each) so a third-order run needs no second-order
+    rows."""
+    from bench.judge.row import solve_and_judge
+    from bench.sweep.runner import make_problem
+
+    out = {}
+    for i in instances:
+        name = copp_spline.fixture_name(seed, int(i))
+        row, _ = solve_and_judge(make_problem(name, 1.0), "copp-ra", name, grid=grid, warmup=False)
+        ok = row["status"] == "optimal"
+        out[int(i)] = (row["travel_time"], row["cost"]) if ok else (math.nan, math.nan)
+    return out
+
+
+def third_order_md(df: pd.DataFrame, table: pd.DataFrame) -> list[str]:
+    """Tf3/Tf2 per solver (verified and as given) beside copp's published ratio, and the worst
+    jerk the referee finds between stations."""
+    seed = int(df.seed.dropna().iloc[0])
+    md = ["", "Third order: Tf3 / Tf2 = the solver's time with the jerk limits over copp-ra's "
+          "time on the same instance without them, both as given or both verified (mean over the "
+          "instances it solved); "
+          "max jerk ratio = the worst joint jerk between stations over its limit.", "",
+          "| solver | grid | Tf3/Tf2 as given | Tf3/Tf2 verified | max jerk ratio |",
+          "|---|---|---|---|---|"]
+    for (solver, grid), g in df.groupby(["solver", "grid"], sort=False):
+        tf2 = second_order_times(seed, sorted(g.instance.dropna().unique()), int(grid))
+        ok = g[g.status.isin(["optimal", "inaccurate"]) & g.cost.notna()]
+        den = np.array([tf2.get(int(i), (math.nan, math.nan)) for i in ok.instance]).reshape(-1, 2)
+        given = float(np.mean(ok.travel_time.to_numpy() / den[:, 0]))
+        verified = float(np.mean(ok.cost.to_numpy() / den[:, 1]))
+        jerk = g.max_jerk_ratio.max()
+        md.append(f"| {solver} | {grid} | {given:.4f} | {verified:.4f} | {jerk:.3f} |")
+    tf2 = copp_spline.PUBLISHED[0]["tf_mean"]  # copp's TOPP2-RA
+    md += ["", "copp's README publishes, on its own instances: " + ", ".join(
+        f"{p['as']} Tf {p['tf_mean']} ({p['tf_mean'] / tf2:.4f} of TOPP2-RA's {tf2})"
+        for p in copp_spline.PUBLISHED3) + "."]
+    return md
+

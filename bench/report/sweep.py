@@ -91,7 +91,7 @@ def _profile(results_dir: Path, key: str):
     if not f.exists():
         return None
     d = np.load(f)
-    return d["s"], d["sd"]
+    return d["s"], d["sd"], (d["sdd"] if "sdd" in d else None)  # third order keeps its s''
 
 
 def plot_torques_and_phase(df, results_dir, fixture, kappa, out: Path) -> list[str]:
@@ -111,7 +111,7 @@ def plot_torques_and_phase(df, results_dir, fixture, kappa, out: Path) -> list[s
     vlc = pr.speed_limit(pr.dynamics(s_f))
     ax2.plot(s_f, vlc, "k-", lw=1.2, label="velocity-limit curve")
     for r, prof in profiles:
-        smp = dense_profile(pr, *prof)
+        smp = dense_profile(pr, prof[0], prof[1], sdd=prof[2])
         lab = f"{r.family}: {r.solver} {r.grid_label}"
         for i in range(n):
             axes[i].plot(smp.t, smp.tau[:, i], lw=1, label=lab)

@@ -10,12 +10,13 @@ from bench.store.table import Table, check_kappa, check_status, need, read_table
 
 COLUMNS = ["key", "solver", "fixture", "grid", "nv", "kappa", "status", "message", "claimed_cost",
            "cost", "reference_cost", "gap", "travel_time", "feasible", "max_torque_ratio",
-           "max_velocity_ratio", "max_accel_ratio", "repair_scale", "compute_s", "setup_s",
+           "max_velocity_ratio", "max_accel_ratio", "max_jerk_ratio", "repair_scale", "compute_s", "setup_s",
            "repeats", "parallel", "ref_joint", "criterion_joint", "best_joint", "abs_diff_sums_deg",
            "joint_costs_verified", "suite", "instance", "seed", "tol"]
 JSON_COLUMNS = {"abs_diff_sums_deg", "joint_costs_verified"}
 FLOAT_COLUMNS = ["claimed_cost", "cost", "reference_cost", "gap", "travel_time", "max_torque_ratio",
-                 "max_velocity_ratio", "max_accel_ratio", "repair_scale", "compute_s", "setup_s", "tol"]
+                 "max_velocity_ratio", "max_accel_ratio", "max_jerk_ratio", "repair_scale", "compute_s",
+                 "setup_s", "tol"]
 INT_COLUMNS = ["repeats", "ref_joint", "criterion_joint", "best_joint", "instance", "seed"]
 BOOL_COLUMNS = ["feasible", "parallel"]
 

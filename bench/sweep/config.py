@@ -56,7 +56,9 @@ class Config:
         if self.suite:
             for i in range(self.instances):
                 for name, grid, nv, tol in self._variants():
-                    out.append({"solver": name, "fixture": copp_spline.fixture_name(self.seed, i),
+                    fixture = copp_spline.fixture_name(self.seed, i,
+                                                       jerk=self.suite == copp_spline.NAME3)
+                    out.append({"solver": name, "fixture": fixture,
                                 "kappa": 1.0, "grid": grid, "nv": nv, "suite": self.suite,
                                 "instance": i, "seed": self.seed, "tol": tol})
             return out
@@ -71,7 +73,7 @@ class Config:
 TOP_KEYS = {"fixtures", "kappas", "repeat", "timeout_s", "jobs", "reference", "solvers", "robot",
             "limits"}
 SUITE_KEYS = {"suite", "instances", "seed", "repeat", "timeout_s", "jobs", "solvers"}
-SUITES = {copp_spline.NAME: copp_spline.JOINTS}  # name -> joints
+SUITES = {copp_spline.NAME: copp_spline.JOINTS, copp_spline.NAME3: copp_spline.JOINTS}  # -> joints
 REFERENCE_KEYS = {"grid", "second_grid"}
 SOLVER_KEYS = {"grids", "tols"}
 LIMIT_KEYS = ("tau_max", "tau_min", "vmax", "vmin", "amax", "amin")  # Problem.make's keywords

@@ -37,16 +37,18 @@ CACHE = ROOT / "results" / ".cache" / "reference"
 def make_problem(fixture: str, kappa: float, limits: dict | None = None) -> Problem:
     """A named fixture on its robot (the DELTA's, a serial arm's) with the sweep's limits (the
     robot's defaults where none are stated), or an instance of a generated suite by its name."""
-    inst = copp_spline.parse_fixture(fixture)
-    if inst is not None:
-        path, own = copp_spline.instance(*inst)
-        return Problem.make(Kinematic(copp_spline.JOINTS), path, kappa=kappa, **own)
+    for parse, jerk in ((copp_spline.parse_fixture, False), (copp_spline.parse_fixture3, True)):
+        inst = parse(fixture)
+        if inst is not None:
+            path, own = copp_spline.instance(*inst, jerk=jerk)
+            return Problem.make(Kinematic(copp_spline.JOINTS), path, kappa=kappa, **own)
     return Problem.make(get_robot(fixture_robot(fixture)), get_fixture(fixture), kappa=kappa,
                         **(limits or {}))
 
 
 def row_task(task: dict, repeat: int):
-    """One row: (row dict, s, sd or None).  Runs in a child process or on a dask worker."""
+    """One row: (row dict, s, sd, sdd) -- the profile's arrays, None where there is none (sdd: a
+    second-order profile).  Runs in a child process or on a dask worker."""
     from bench.judge.row import solve_and_judge
 
     problem = make_problem(task["fixture"], task["kappa"], task.get("limits"))
@@ -56,7 +58,9 @@ def row_task(task: dict, repeat: int):
     if task.get("tol") not in (None, ""):
         params["tol"] = float(task["tol"])
     row, sol = solve_and_judge(problem, task["solver"], task["fixture"], repeat=repeat, **params)
-    return row, (sol.s if sol.has_profile else None), (sol.sd if sol.has_profile else None)
+    if not sol.has_profile:
+        return row, None, None, None
+    return row, sol.s, sol.sd, sol.sdd
 
 
 def references(cfg: Config, cache_dir: Path, quiet: bool = False) -> dict:
@@ -129,10 +133,11 @@ def _rows(cfg: Config, out_dir: Path, run, refs: dict, quiet: bool, save_profile
                 if isinstance(ev, Started):
                     progress.show(_label(t))
                     continue
-                row, s, sd = ev.value if isinstance(ev, Done) else \
-                    ({"status": ev.status, "message": ev.message}, None, None)
-                if save_profiles and s is not None:
-                    np.savez(profile_file(out_dir, task_key(t)), s=s, sd=sd)
+                row, s, sd, sdd = ev.value if isinstance(ev, Done) else \
+                    ({"status": ev.status, "message": ev.message}, None, None, None)
+                if save_profiles and s is not None:  # a third-order profile keeps its s''
+                    extra = {} if sdd is None else {"sdd": sdd}
+                    np.savez(profile_file(out_dir, task_key(t)), s=s, sd=sd, **extra)
                 add([_finish(row, t, refs, cfg)])
                 progress.done += 1
                 progress.show(_label(t))
