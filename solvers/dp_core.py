@@ -93,9 +93,93 @@ def _first_level(bn, bx, inv2ds, lo):  # pragma: no cover -- compiled
     return left
 
 
+# The interior rows as an interval on the end's squared speed b1 (for a fixed start b0 every row
+# is linear in b1).  The interval is computed with a margin SLACK * (size of the row's terms), far
+# above the rounding error of either form (~1e-15 of it): inside the narrowed interval ("sure") a
+# transition holds in `_holds_inside`'s own arithmetic, outside the widened one ("possible") it
+# fails there; only the thin shell between is decided by `_holds_inside` itself, so the sweep
+# accepts exactly the transitions the point-by-point check accepts.
+SLACK = 1e-9
+
+
+@numba.njit(cache=True)
+def _segment_lines(k, inv2ds, bscale, theta, Ai, Bi, Ci, h, vb, rl, vl):  # pragma: no cover
+    """Segment k's interior limits as lines in (b0, b1), computed once per segment: row (m, r) is
+    ca b1 + (ci + g b0) within +-h, with margin t0 + t1 b0 (rl[n] = ca, 1 / ca, ci, g, h, t0, t1);
+    the velocity at point m is b1 <= p - q b0 with margin t0 + t1 b0 (vl[m] = p, q, t0, t1, th).
+    bscale bounds the end's squared speeds, so the margins bound every term the check adds."""
+    n = 0
+    for m in range(theta.shape[1]):
+        th = theta[k, m]
+        v = vb[k, m]
+        if th > 0.0 and v < np.inf:
+            vl[m, 0], vl[m, 1] = v / th, (1.0 - th) / th
+            vl[m, 2], vl[m, 3] = SLACK * (v + bscale) / th, SLACK / th
+        else:
+            vl[m, 0], vl[m, 1], vl[m, 2], vl[m, 3] = np.inf, 0.0, 0.0, 0.0
+        vl[m, 4] = th
+        for r in range(h.shape[0]):
+            ai, bi, ci = Ai[k, m, r], Bi[k, m, r], Ci[k, m, r]
+            ca = ai * inv2ds + bi * th
+            rl[n, 0], rl[n, 1] = ca, (1.0 / ca if ca != 0.0 else 0.0)
+            rl[n, 2], rl[n, 3], rl[n, 4] = ci, bi * (1.0 - th) - ai * inv2ds, h[r]
+            scale = abs(ai) * inv2ds + abs(bi)
+            rl[n, 5] = SLACK * (scale * bscale + abs(ci) + h[r])
+            rl[n, 6] = SLACK * scale
+            n += 1
+
+
+@numba.njit(cache=True)
+def _inside_interval(bx, rl, vl, vb_k):  # pragma: no cover -- compiled
+    """(sure_lo, sure_hi, poss_lo, poss_hi) on b1 for the start squared speed bx of the segment
+    whose lines `_segment_lines` gave (vb_k: its interior velocity bounds)."""
+    slo, shi, plo, phi = -np.inf, np.inf, -np.inf, np.inf
+    for m in range(vl.shape[0]):
+        if vl[m, 0] < np.inf:
+            x = vl[m, 0] - vl[m, 1] * bx
+            d = vl[m, 2] + vl[m, 3] * bx
+            shi, phi = min(shi, x - d), min(phi, x + d)
+        elif vl[m, 4] == 0.0 and bx > vb_k[m]:  # th = 0: the check reads bx itself, exactly
+            return 1.0, 0.0, 1.0, 0.0
+    for n in range(rl.shape[0]):
+        ca, inv, hr = rl[n, 0], rl[n, 1], rl[n, 4]
+        cst = rl[n, 2] + rl[n, 3] * bx
+        tol = rl[n, 5] + rl[n, 6] * bx
+        if ca != 0.0:
+            e1, e2 = (-hr - cst) * inv, (hr - cst) * inv
+            d = tol * abs(inv)
+            lo_, hi_ = (e1, e2) if ca > 0.0 else (e2, e1)
+            slo, shi = max(slo, lo_ + d), min(shi, hi_ - d)
+            plo, phi = max(plo, lo_ - d), min(phi, hi_ + d)
+        elif abs(cst) > hr + tol:
+            return 1.0, 0.0, 1.0, 0.0
+        elif abs(cst) > hr - tol:
+            slo, shi = 1.0, 0.0  # undecided for every b1: the exact check decides
+    return slo, shi, plo, phi
+
+
+@numba.njit(cache=True)
+def _last_level(bn, bx, inv2ds, hi, j0, j1):  # pragma: no cover -- compiled
+    """The last j in [j0, j1) with (bn[j] - bx) * inv2ds <= hi (j0 - 1 when none), the sweep's
+    own test, as `_first_level` does for the lower bound."""
+    left, right = j0, j1
+    while left < right:
+        mid = (left + right) // 2
+        if (bn[mid] - bx) * inv2ds > hi:
+            right = mid
+        else:
+            left = mid + 1
+    return left - 1
+
+
 @numba.njit(cache=True)
 def _sweep(levels, b, valid, lo, hi, lo_e, hi_e, ds, D, alpha, beta, kappa,
            A, B, C, Ae, Be, Ce, theta, Ai, Bi, Ci, h, vb, search):  # pragma: no cover -- compiled
+    """The backward recursion.  Each start level's end levels run from the top down, so the first
+    admissible one is usually the best and the rest fail `tot <= best` before any interior work;
+    `<=` keeps the lowest level among equal costs, as an ascending scan with `<` would.  With
+    `search`, the end levels outside the start window and outside the interior rows' possible
+    interval are cut off by bisection before the scan."""
     N1, nv = levels.shape
     N = N1 - 1
     V = np.full(nv, np.inf)
@@ -104,21 +188,37 @@ def _sweep(levels, b, valid, lo, hi, lo_e, hi_e, ds, D, alpha, beta, kappa,
             V[j] = 0.0
     ptr = np.zeros((N, nv), dtype=np.int32)
     Vn = np.empty(nv)
-    visits = 0
+    visits, exact, sure = 0, 0, 0
+    interior = theta.shape[1] > 0
+    rl = np.empty((theta.shape[1] * h.shape[0], 7))
+    vl = np.empty((theta.shape[1], 5))
     for k in range(N - 1, -1, -1):
         inv2ds = 0.5 / ds[k]
+        bn = b[k + 1]
+        if interior:
+            _segment_lines(k, inv2ds, bn[nv - 1], theta, Ai, Bi, Ci, h, vb, rl, vl)
         for i in range(nv):
             best, arg = np.inf, 0
             if valid[k, i]:
                 x, bx = levels[k, i], b[k, i]
-                # the start window's lower bound: levels below it can be skipped at once
-                j0 = _first_level(b[k + 1], bx, inv2ds, lo[k, i]) if search else 0
-                for j in range(j0, nv):
+                slo, shi = -np.inf, np.inf
+                j0, j1 = 0, nv - 1
+                if interior:
+                    slo, shi, plo, phi = _inside_interval(bx, rl, vl, vb[k])
+                if search:
+                    lo_a = lo[k, i]
+                    j0 = _first_level(bn, bx, inv2ds, lo_a)
+                    j1 = _last_level(bn, bx, inv2ds, hi[k, i], j0, nv)
+                    if interior:  # only the ends of the possible interval's level range
+                        while j0 <= j1 and bn[j0] < plo:
+                            j0 += 1
+                        while j1 >= j0 and bn[j1] > phi:
+                            j1 -= 1
+                for j in range(j1, j0 - 1, -1):
                     visits += 1
-                    a = (b[k + 1, j] - bx) * inv2ds
-                    if a > hi[k, i]:
-                        break  # levels ascend, so a only grows with j
-                    if V[j] == np.inf or a < lo[k, i] or a < lo_e[k + 1, j] or a > hi_e[k + 1, j]:
+                    a = (bn[j] - bx) * inv2ds
+                    if V[j] == np.inf or a < lo[k, i] or a > hi[k, i] or a < lo_e[k + 1, j] \
+                            or a > hi_e[k + 1, j]:
                         continue
                     den = alpha[k] * x + beta[k] * levels[k + 1, j]
                     if den <= 0.0:
@@ -129,15 +229,23 @@ def _sweep(levels, b, valid, lo, hi, lo_e, hi_e, ds, D, alpha, beta, kappa,
                                     + C[k, i] + Ce[k + 1, j])
                         step *= kappa + (1.0 - kappa) * u2
                     tot = step + V[j]
-                    # the interior check last, and only for a transition that would win: it costs
-                    # more than the rest together, and a loser's feasibility cannot change the min
-                    if tot < best and (theta.shape[1] == 0 or _holds_inside(
-                            k, a, bx, b[k + 1, j], theta, Ai, Bi, Ci, h, vb)):
-                        best, arg = tot, j
+                    if tot > best:
+                        continue
+                    # the interior check only for a transition that would win (a loser's
+                    # feasibility cannot change the min), and mostly by the interval alone
+                    if interior:
+                        bj = bn[j]
+                        if slo <= bj <= shi:
+                            sure += 1
+                        else:
+                            exact += 1
+                            if not _holds_inside(k, a, bx, bj, theta, Ai, Bi, Ci, h, vb):
+                                continue
+                    best, arg = tot, j
             Vn[i] = best
             ptr[k, i] = arg
         V[:] = Vn
-    return V, ptr, visits
+    return V, ptr, visits, exact, sure
 
 
 INTERIOR_POINTS = 8  # per segment, uniform in s, besides its two ends
@@ -214,12 +322,14 @@ def bellman(problem: Problem, dyn: PathDynamics, levels: np.ndarray, valid: np.n
         inside = no_interior(len(dyn.s) - 1)
     elif inside is None:
         inside = interior_rows(problem, dyn.s, loop_joints, interior_velocity)
-    V, ptr, visits = _sweep(levels, b, np.ascontiguousarray(valid), lo, hi, lo_e, hi_e,
+    V, ptr, visits, exact, sure = _sweep(levels, b, np.ascontiguousarray(valid), lo, hi, lo_e, hi_e,
                             np.diff(dyn.s), np.asarray(D, float), np.asarray(alpha, float),
                             np.asarray(beta, float), float(problem.kappa), *cs, *ce, *inside,
                             bool(search))
     if stats is not None:
-        stats["transitions"] = int(visits)
+        stats["transitions"] = int(visits)  # transitions whose s'' was tested
+        stats["interior_exact"] = int(exact)  # point-by-point interior checks
+        stats["interior_sure"] = int(sure)  # interior checks the interval settled alone
     start = np.flatnonzero(valid[0] & (levels[0] == 0))
     if len(start) == 0 or not np.isfinite(V[start[0]]):
         return np.inf, None

@@ -33,9 +33,11 @@ class ShinDP(Solver):
         valid = levels <= vlc[:, None] * (1 + 1e-12)
         ds = np.diff(dyn.s)
         ones = np.ones(grid)
+        info = {"speed_levels_max": top}  # and the sweep's counts (transitions, interior checks)
         cost, sd = bellman(problem, dyn, levels, valid, ds, ones, ones,
-                           np.arange(problem.robot.n_joints), check)
+                           np.arange(problem.robot.n_joints), check, stats=info)
         if sd is None:
-            return Solution(self.name, "infeasible", message="no admissible path through the grid")
+            return Solution(self.name, "infeasible", message="no admissible path through the grid",
+                            info=info)
         return Solution(self.name, "optimal", s=dyn.s, sd=sd, claimed_cost=cost,
-                        info={"speed_levels_max": top})
+                        info=info)

@@ -88,10 +88,10 @@ def level_share(problem: Problem, dyn: PathDynamics, ref: int, nv: int,
     return float(usable.mean())
 
 
-def singh_dp(problem: Problem, dyn: PathDynamics, ref: int, nv: int, all_joints: bool,
-             turn_floor: float = TURN_FLOOR, check: str = "interior", segment_time: str = "eq15",
-             level_top=None, inside=None):
-    """One DP run with reference joint `ref` (0-based): (cost, sd or None, n degenerate segments).
+def singh_inputs(problem: Problem, dyn: PathDynamics, ref: int, nv: int, all_joints: bool,
+                 turn_floor: float = TURN_FLOOR, segment_time: str = "eq15", level_top=None):
+    """The DP's grid for reference joint `ref`: (levels, valid, D, alpha, beta, n degenerate
+    segments), the arguments of `dp_core.bellman`.
 
     segment_time "eq15": the paper's joint-form time 2 |dq_ref| / (|q'_k| sd_k + |q'_k+1| sd_k+1)
     where the reference joint moves monotonically (the path form elsewhere); "path": the path
@@ -100,7 +100,6 @@ def singh_dp(problem: Problem, dyn: PathDynamics, ref: int, nv: int, all_joints:
         raise ValueError(f"turn_floor must lie in [0, 1), got {turn_floor}")
     if segment_time not in SEGMENT_TIMES:
         raise ValueError(f"segment_time must be one of {', '.join(SEGMENT_TIMES)}, got {segment_time!r}")
-    n = problem.robot.n_joints
     dq_ref = dyn.dq[:, ref]
     levels, finite, floored = reference_levels(problem, dyn, ref, nv, turn_floor, level_top)
     valid = finite | (np.arange(nv) == 0)[None, :]
@@ -118,8 +117,19 @@ def singh_dp(problem: Problem, dyn: PathDynamics, ref: int, nv: int, all_joints:
     D = np.where(monotone, np.abs(dqr), np.diff(dyn.s))  # eq. (15), or its path-parameter form
     alpha = np.where(monotone, np.abs(dq_ref[:-1]), 1.0)
     beta = np.where(monotone, np.abs(dq_ref[1:]), 1.0)
-    joints = np.arange(n) if all_joints else np.array([ref])
-    cost, sd = bellman(problem, dyn, levels, valid, D, alpha, beta, joints, check, inside=inside)
+    return levels, valid, D, alpha, beta, reversals
+
+
+def singh_dp(problem: Problem, dyn: PathDynamics, ref: int, nv: int, all_joints: bool,
+             turn_floor: float = TURN_FLOOR, check: str = "interior", segment_time: str = "eq15",
+             level_top=None, inside=None, stats: dict | None = None):
+    """One DP run with reference joint `ref` (0-based): (cost, sd or None, n degenerate segments);
+    the grid as `singh_inputs` builds it, `stats` as `dp_core.bellman` fills it."""
+    levels, valid, D, alpha, beta, reversals = singh_inputs(problem, dyn, ref, nv, all_joints,
+                                                            turn_floor, segment_time, level_top)
+    joints = np.arange(problem.robot.n_joints) if all_joints else np.array([ref])
+    cost, sd = bellman(problem, dyn, levels, valid, D, alpha, beta, joints, check, inside=inside,
+                       stats=stats)
     return cost, sd, reversals
 
 
@@ -152,7 +162,7 @@ class SinghOriginal(_SinghBase):
         info = {"ref_joint": ref + 1}
         self._report(problem, dyn, info)
         cost, sd, turns = singh_dp(problem, dyn, ref, nv, False, turn_floor, check, segment_time,
-                                   level_top)
+                                   level_top, stats=info)
         info["reversal_segments"] = turns
         if sd is None:
             return Solution(self.name, "infeasible", message="no admissible path through the grid",
@@ -180,7 +190,7 @@ class SinghModified(_SinghBase):
         ref = (int(ref_joint) - 1) if ref_joint else criterion_pick(sums)
         info["ref_joint"] = ref + 1
         cost, sd, turns = singh_dp(problem, dyn, ref, nv, True, turn_floor, check, segment_time,
-                                   level_top)
+                                   level_top, stats=info)
         info["reversal_segments"] = turns
         if sd is None:
             return Solution(self.name, "infeasible", message="no admissible path through the grid",
