@@ -261,9 +261,15 @@ def interior_rows(problem: Problem, s: np.ndarray, loop_joints: np.ndarray, velo
     a s'' + b s'^2 + c lies within +-h and s'^2 <= vb, with s'^2 linear in s on the segment
     (constant s'') -- so the DP's answer holds between nodes as well, where the referee looks, and
     needs no repair."""
+    return segment_interior_rows(problem, s[:-1], s[1:], loop_joints, velocity, points)
+
+
+def segment_interior_rows(problem: Problem, s0: np.ndarray, s1: np.ndarray,
+                          loop_joints: np.ndarray, velocity: bool, points: int = INTERIOR_POINTS):
+    """`interior_rows` of the segments [s0[k], s1[k]] (any segments, not only a grid's)."""
     theta = (np.arange(points) + 0.5) / points
-    ds = np.diff(s)
-    si = s[:-1, None] + theta[None, :] * ds[:, None]
+    ds = np.asarray(s1, float) - np.asarray(s0, float)
+    si = np.asarray(s0, float)[:, None] + theta[None, :] * ds[:, None]
     d = problem.dynamics(si.ravel())
     rows = problem.limit_rows(d)
     sel = np.flatnonzero(np.isin(np.asarray(rows.joint, dtype=int), loop_joints))

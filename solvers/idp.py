@@ -22,8 +22,21 @@ so it lands 2-5 % above the optimum at 80 x 80.  `idp` runs a short series of sm
    final grid's nodes inside each coarse segment; the final grid's passes at INTERIOR_POINTS per
    segment, the check of every DP here, so the answer needs no repair.
 
-It stops after a pass on the final grid whose cost changed by less than `tol` (relative), or after
-`passes` passes (the last always on the final grid).  Any J(kappa): the Bellman sweep is dp_core's.
+4. **Refinement** (`idp_refine`, since the refine parameters came in; `refine = 0` is the solver
+   as it was).  On the final grid the time lost to constant s'' sits in a few segments (the starts
+   from and stops at rest, the switches between limits); idp halves the segments that carry most
+   of the loss the last grid change revealed, and runs band passes on the split grid, for at most
+   `refine` rounds, stopping once a grid change moved the cost by less than `refine_tol`.  The
+   answer's grid (Solution.s) is the last split grid, `info["final_segments"]` its size.  At
+   kappa = 1 this is what brings idp from 0.1-0.3 % to under 0.1 % of the best known optimum.
+
+The passes on the final grid stop after one whose cost changed by less than `tol` (relative), or
+after `passes` passes (the last always on the final grid).  Any J(kappa): the Bellman sweep is
+dp_core's.
+
+Parameters (defaults): grid 400 (the final grid's segments before refinement), nv 12 (levels per
+node besides the guide and the top), passes 16, shrink 0.3, grid_schedule (8, 4, 2, 1), tol 1e-4,
+refine 4 (rounds; new, the solver before it had none), refine_tol 2e-4 (relative).
 """
 
 from __future__ import annotations
@@ -36,6 +49,7 @@ import numpy as np
 from robots.base import PathDynamics
 from solvers.base import Solver, Supports
 from solvers.dp_core import bellman, interior_rows
+from solvers.idp_refine import refine as refine_grid
 from solvers.problem import Problem, Solution
 
 SCAN = 32  # feasibility probes before the bisection, when the top and rest both fail
@@ -210,8 +224,10 @@ class IterativeDP(Solver):
     # shrink: the band's half-width factor per pass; grid_schedule: the grids, as divisors of grid
     # (8, 4, 2, 1: 50, 100, 200, 400 for grid 400); tol: a grid is done after a pass that changed
     # the cost by less than this (relative), and the final grid ends the solve
+    # refine: the most rounds of splitting after the final grid (0: the final grid is the answer's);
+    # refine_tol: no further round once a grid change moved the cost by less than this (relative)
     params = {"grid": 400, "nv": 12, "passes": 16, "shrink": 0.3, "grid_schedule": (8, 4, 2, 1),
-              "tol": 1e-4}
+              "tol": 1e-4, "refine": 4, "refine_tol": 2e-4}
     bytes_per_node = 1.2e4  # the interior check at 8 points per segment (measured 8 kB/node)
     bytes_per_cell = 120
 
@@ -223,6 +239,10 @@ class IterativeDP(Solver):
             raise ValueError(f"idp: shrink must lie in (0, 1], got {full['shrink']!r}")
         if not float(full["tol"]) >= 0:
             raise ValueError(f"idp: tol must be >= 0, got {full['tol']!r}")
+        if not isinstance(full["refine"], int | np.integer) or full["refine"] < 0:
+            raise ValueError(f"idp: refine must be an integer >= 0, got {full['refine']!r}")
+        if not float(full["refine_tol"]) >= 0:
+            raise ValueError(f"idp: refine_tol must be >= 0, got {full['refine_tol']!r}")
         sched = full["grid_schedule"]
         if isinstance(sched, str):  # from the command line: "8,4,2,1"
             sched = tuple(int(x) for x in sched.split(","))
@@ -235,7 +255,8 @@ class IterativeDP(Solver):
         return full
 
     def _solve(self, problem: Problem, dyn: PathDynamics, grid: int, nv: int, passes: int,
-               shrink: float, grid_schedule: tuple, tol: float) -> Solution:
+               shrink: float, grid_schedule: tuple, tol: float, refine: int = 0,
+               refine_tol: float = 0.0) -> Solution:
         joints = np.arange(problem.robot.n_joints)
         N = len(dyn.s) - 1
         ones = np.ones(N)
@@ -265,6 +286,7 @@ class IterativeDP(Solver):
         best = (np.inf, None)
         cost_prev = np.inf
         level, on_level = 0, 0  # the grid of the schedule in use, and passes run on it
+        coarse = None  # the last answer on a grid coarser than the final one (for the refinement)
         last = len(grid_schedule) - 1
         for p in range(passes):
             if p == passes - 1 and level < last:  # the last pass runs on the final grid, always
@@ -302,6 +324,8 @@ class IterativeDP(Solver):
             final = n == N
             if final and cost < best[0]:
                 best = (cost, sd)
+            if not final:
+                coarse = (s, sd, cost)
             # the optimum on (or past) an edge of its band that is not a limit: too narrow there
             edge = ((sd <= lo) & (lo > 0)) | ((sd >= hi) & (hi < top))
             half = 0.5 * top if guide is None else w
@@ -317,9 +341,16 @@ class IterativeDP(Solver):
                 # acceleration ~ level spacing / ds): the band there is REFINE_WIDTH top / n wide
                 level, on_level = level + 1, 0
                 width = np.full_like(width, REFINE_WIDTH / (N // grid_schedule[level])) * top
-        info = {"passes": len(history), "history": history,
+        s_out = dyn.s
+        if best[1] is not None and refine > 0 and coarse is not None:
+            state = (dyn, on(N)[3], best[1], best[0], *coarse)
+            cost, s_out, sd = refine_grid(problem, lambda d, ins: reachable_top(problem, d, ins),
+                                          state, nv, shrink, tol, refine, refine_tol, REFINE_WIDTH,
+                                          history, clock)
+            best = (cost, sd)
+        info = {"passes": len(history), "history": history, "final_segments": len(s_out) - 1,
                 **{f"{k}_ms": round(v * 1e3, 3) for k, v in clock.items()}}
         if best[1] is None:
             return Solution(self.name, "infeasible", message="no admissible path through the band",
                             info=info)
-        return Solution(self.name, "optimal", s=dyn.s, sd=best[1], claimed_cost=best[0], info=info)
+        return Solution(self.name, "optimal", s=s_out, sd=best[1], claimed_cost=best[0], info=info)
