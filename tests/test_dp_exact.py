@@ -13,7 +13,7 @@ from solvers import get_solver
 from solvers.dp_core import accel_windows, bellman, interior_rows, u2_coeffs
 from solvers.idp import between_nodes, restrict, subgrid
 from solvers.problem import Problem
-from solvers.singh import criterion_pick, abs_diff_sums, singh_inputs
+from solvers.singh import abs_diff_sums, criterion_pick, singh_inputs
 
 
 def reference_bellman(problem, dyn, levels, valid, D, alpha, beta, joints, inside):
