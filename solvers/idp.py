@@ -208,6 +208,40 @@ def between_nodes(problem: Problem, dyn: PathDynamics, idx: np.ndarray, joints: 
             pick(rows.h[sel], dtype=float), pick(vb))
 
 
+def grid_context(problem: Problem, dyn: PathDynamics, n: int, keep: np.ndarray,
+                 joints: np.ndarray, clock: dict):
+    """The grid of about n segments among dyn's nodes: (idx, its dynamics, the band's top, its
+    interior check, its velocity bound per node); the final grid is checked at INTERIOR_POINTS per
+    segment, a coarse one at the final grid's nodes inside each segment."""
+    N = len(dyn.s) - 1
+    t0 = time.perf_counter()
+    idx = subgrid(dyn, n, keep)
+    d = dyn if len(idx) == N + 1 else restrict(dyn, idx)
+    inside = (interior_rows(problem, d.s, joints, True) if len(idx) == N + 1
+              else between_nodes(problem, dyn, idx, joints))
+    t1 = time.perf_counter()
+    top = reachable_top(problem, d, inside)
+    clock["interior"] += t1 - t0
+    clock["band"] += time.perf_counter() - t1
+    return idx, d, top, inside, problem.speed_limit(d)[:, None] * (1 + 1e-12)
+
+
+def band_levels(top, s, guide, s_prev, width, nv):
+    """The levels at the nodes s: nv spread over [g_k - w_k, g_k + w_k] within [0, top_k], plus
+    g_k, the previous optimum (so a pass on the same grid never loses it), and top_k (at kappa = 1
+    the optimum rides the top on its arcs); without a guide (pass 0) nv over [0, top_k].  The guide
+    and the width carry over from the grid s_prev (s'^2 linear in s: the same motion).
+    Returns (levels, lo, hi, w), w None without a guide."""
+    if guide is None:
+        lo, hi, extra, w = np.zeros_like(top), top, [], None
+    else:
+        g = np.minimum(np.sqrt(np.interp(s, s_prev, guide**2)), top)
+        w = np.minimum(np.interp(s, s_prev, width), 0.5 * top)
+        lo, hi, extra = np.maximum(g - w, 0.0), np.minimum(g + w, top), [g, top]
+    levels = lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, nv)[None, :]
+    return np.sort(np.column_stack([levels, *extra]), axis=1), lo, hi, w
+
+
 # At most PER_GRID passes on each coarse grid of the schedule; on moving to a grid of n segments
 # the band's half-width becomes REFINE_WIDTH / n of the top (measured on the four DELTA fixtures:
 # with 1 and 2, kappa = 0.5 ends 0.2-0.3 % off on line at N = 800; with 4, under 0.1 %).
@@ -266,21 +300,9 @@ class IterativeDP(Solver):
 
         def on(n):
             if n not in grids:
-                t0 = time.perf_counter()
-                idx = subgrid(dyn, n, keep)
-                d = dyn if len(idx) == N + 1 else restrict(dyn, idx)
-                inside = (interior_rows(problem, d.s, joints, True) if len(idx) == N + 1
-                          else between_nodes(problem, dyn, idx, joints))
-                t1 = time.perf_counter()
-                top = reachable_top(problem, d, inside)
-                clock["interior"] += t1 - t0
-                clock["band"] += time.perf_counter() - t1
-                grids[n] = (idx, d, top, inside, problem.speed_limit(d)[:, None] * (1 + 1e-12))
+                grids[n] = grid_context(problem, dyn, n, keep, joints, clock)
             return grids[n]
 
-        # levels at node k: nv spread over [g_k - w_k, g_k + w_k] within [0, top_k], plus g_k, the
-        # previous optimum (so a pass on the same grid never loses it), and top_k (at kappa = 1 the
-        # optimum rides the top on its arcs); pass 0: nv over [0, top_k]
         guide = width = s_prev = None
         widened = False
         best = (np.inf, None)
@@ -296,14 +318,7 @@ class IterativeDP(Solver):
             n_grid = max(2, N // grid_schedule[level])
             idx, d, top, inside, vlc = on(n_grid)
             s = d.s
-            if guide is None:
-                lo, hi, extra = np.zeros_like(top), top, []
-            else:
-                g = np.minimum(np.sqrt(np.interp(s, s_prev, guide**2)), top)
-                w = np.minimum(np.interp(s, s_prev, width), 0.5 * top)
-                lo, hi, extra = np.maximum(g - w, 0.0), np.minimum(g + w, top), [g, top]
-            levels = lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, nv)[None, :]
-            levels = np.sort(np.column_stack([levels, *extra]), axis=1)
+            levels, lo, hi, w = band_levels(top, s, guide, s_prev, width, nv)
             valid = levels <= vlc
             n = len(s) - 1
             t0 = time.perf_counter()
@@ -341,16 +356,18 @@ class IterativeDP(Solver):
                 # acceleration ~ level spacing / ds): the band there is REFINE_WIDTH top / n wide
                 level, on_level = level + 1, 0
                 width = np.full_like(width, REFINE_WIDTH / (N // grid_schedule[level])) * top
-        s_out = dyn.s
         if best[1] is not None and refine > 0 and coarse is not None:
             state = (dyn, on(N)[3], best[1], best[0], *coarse)
             cost, s_out, sd = refine_grid(problem, lambda d, ins: reachable_top(problem, d, ins),
                                           state, nv, shrink, tol, refine, refine_tol, REFINE_WIDTH,
                                           history, clock)
-            best = (cost, sd)
-        info = {"passes": len(history), "history": history, "final_segments": len(s_out) - 1,
+            return self._answer(cost, s_out, sd, history, clock)
+        return self._answer(best[0], dyn.s, best[1], history, clock)
+
+    def _answer(self, cost, s, sd, history, clock) -> Solution:
+        info = {"passes": len(history), "history": history, "final_segments": len(s) - 1,
                 **{f"{k}_ms": round(v * 1e3, 3) for k, v in clock.items()}}
-        if best[1] is None:
+        if sd is None:
             return Solution(self.name, "infeasible", message="no admissible path through the band",
                             info=info)
-        return Solution(self.name, "optimal", s=s_out, sd=best[1], claimed_cost=best[0], info=info)
+        return Solution(self.name, "optimal", s=s, sd=sd, claimed_cost=cost, info=info)
