@@ -111,13 +111,15 @@ def test_shin_sweep_gives_the_reference_optimum(name, grid, nv):
 
 
 @pytest.mark.parametrize("name", list(PROBLEMS))
-def test_singh_sweep_gives_the_reference_optimum(name):
-    """The reference joint's levels (non-uniform in s', eq. 15's segment times)."""
+@pytest.mark.parametrize("all_joints", [True, False], ids=["modified", "original"])
+def test_singh_sweep_gives_the_reference_optimum(name, all_joints):
+    """The reference joint's levels (non-uniform in s', eq. 15's segment times); the original
+    algorithm checks only the reference joint's rows in the loop."""
     pr = PROBLEMS[name]
     dyn = pr.grid_dynamics(60)
-    joints = np.arange(pr.robot.n_joints)
     ref = criterion_pick(abs_diff_sums(dyn.q))
-    levels, valid, D, alpha, beta, _ = singh_inputs(pr, dyn, ref, 60, True)
+    joints = np.arange(pr.robot.n_joints) if all_joints else np.array([ref])
+    levels, valid, D, alpha, beta, _ = singh_inputs(pr, dyn, ref, 60, all_joints)
     _agree(pr, dyn, levels, valid, D, alpha, beta, joints, interior_rows(pr, dyn.s, joints, True))
 
 
