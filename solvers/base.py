@@ -2,9 +2,10 @@
 
 An adapter declares `name`, `supports` and `params` (grid parameters with defaults) and implements
 one method, `_solve(problem, dyn, **params) -> Solution`, which receives the path dynamics already
-evaluated on its grid (`grid_nodes`).  `Solver.solve` times the set-up (path dynamics) apart from the
-solve, repeats the solve for a median, and turns any exception into a `failed` solution so a sweep
-never stops because one solver broke.
+evaluated on its grid (`grid_nodes`).  `Solver.solve` refuses what the solver does not take
+(`unsupported`), answers `infeasible` with the reason when `solvers.feasibility` proves it, times
+the set-up (path dynamics) apart from the solve, repeats the solve for a median, and turns any
+exception into a `failed` solution so a sweep never stops because one solver broke.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from robots.base import PathDynamics
+from solvers.feasibility import infeasible_reason
 from solvers.problem import Problem, Solution
 
 
@@ -88,6 +90,12 @@ class Solver(ABC):
         if why:
             return Solution(self.name, "unsupported", message=why, info={"params": params})
         try:
+            # what the limits forbid at the path's ends is proved before any solve, the same
+            # one-line reason from every solver (a solver that cannot take the problem said so above)
+            reason = infeasible_reason(problem)
+            if reason:
+                return Solution(self.name, "infeasible", message=reason,
+                                info={"params": params, "precheck": True})
             t0 = time.perf_counter()
             s = self.grid_nodes(problem, **params)
             dyn = problem.node_dynamics(s)

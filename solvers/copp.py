@@ -78,18 +78,23 @@ class _PathInverseDynamics:
 
 
 def _profile(dyn, a) -> tuple[np.ndarray, float]:
+    # copp's a = s'^2, ends as copp left them: the referee checks them against the problem
     b = np.maximum(np.asarray(a, float).ravel(), 0.0)
-    b[0] = b[-1] = 0.0
     sd = np.sqrt(b)
     T = float(np.sum(2 * np.diff(dyn.s) / np.maximum(sd[:-1] + sd[1:], 1e-300)))
     return sd, T
+
+
+def _a_boundary(problem: Problem) -> tuple[float, float]:
+    """copp's a_boundary: a = s'^2 at the start and the final station."""
+    return problem.sd_start**2, problem.sd_end**2
 
 
 class CoppRA(Solver):
     name = "copp-ra"
     family = "phase-plane"
     description = "copp-py TOPP2-RA (reachability analysis, Rust core)"
-    supports = Supports(mixed_cost=False, final_time=False)
+    supports = Supports(mixed_cost=False, final_time=False, boundary_speeds=True)
     params = {"grid": 400}
     bytes_per_node = 2e3
 
@@ -98,7 +103,7 @@ class CoppRA(Solver):
         N = len(dyn.s) - 1
         try:
             a = copp.solver.topp2_ra.solve(
-                copp.solver.topp2_ra.Problem(robot.constraints, (0, N), (0.0, 0.0)))
+                copp.solver.topp2_ra.Problem(robot.constraints, (0, N), _a_boundary(problem)))
         except copp.CoppError as e:
             return Solution(self.name, "infeasible" if "infeas" in str(e).lower() else "failed",
                             message=f"copp: {e}")
@@ -110,7 +115,7 @@ class CoppSOCP(Solver):
     name = "copp-socp"
     family = "socp"
     description = "copp-py COPP2-SOCP, Time + ThermalEnergy objectives (Clarabel)"
-    supports = Supports(mixed_cost=True, final_time=False)
+    supports = Supports(mixed_cost=True, final_time=False, boundary_speeds=True)
     params = {"grid": 400}
     bytes_per_node = 2.6e4
 
@@ -125,7 +130,7 @@ class CoppSOCP(Solver):
         N = len(dyn.s) - 1
         try:
             res = copp.solver.copp2_socp.solve_expert(
-                copp.solver.copp2_socp.Problem(robot, objectives, (0, N), (0.0, 0.0)))
+                copp.solver.copp2_socp.Problem(robot, objectives, (0, N), _a_boundary(problem)))
         except copp.CoppError as e:
             return Solution(self.name, "infeasible" if "infeas" in str(e).lower() else "failed",
                             message=f"copp: {e}")

@@ -17,14 +17,14 @@ import numpy as np
 from robots.base import PathDynamics
 from solvers.base import Solver, Supports
 from solvers.problem import Problem, Solution
-from solvers.socp_common import b_upper, cost_from_b, limit_rows, speed_guess, torque_rows
+from solvers.socp_common import b_upper, boundary_b, cost_from_b, limit_rows, speed_guess, torque_rows
 
 
 class SocpCasadi(Solver):
     name = "socp-casadi"
     family = "socp"
     description = "Verscheure 2009 problem modelled in casadi, solved by IPOPT"
-    supports = Supports(mixed_cost=True, final_time=True)
+    supports = Supports(mixed_cost=True, final_time=True, boundary_speeds=True)
     params = {"grid": 400}
     bytes_per_node = 2.1e4
 
@@ -54,10 +54,15 @@ class SocpCasadi(Solver):
             u2 = 0.5 * (ca.sum2(us**2) + ca.sum2(ue**2))
             obj = obj + (1 - problem.kappa) * ca.sum1(w * u2 / sig)
         opti.minimize(obj)
-        opti.subject_to(opti.bounded(0, bt, ub / scale))
+        # the boundary speeds are fixed by bounds lo = up at both ends (an equality on top of a
+        # bound made the constraints degenerate: IPOPT then stopped "acceptable")
+        b0, bN = boundary_b(problem)
+        lb = np.zeros(N + 1)
+        lb[0], lb[-1] = b0 / scale, bN / scale
+        opti.subject_to(opti.bounded(lb, bt, ub / scale))
         opti.subject_to(c >= 0)
-        opti.subject_to(c[0] == 0)
-        opti.subject_to(c[N] == 0)
+        opti.subject_to(c[0] == np.sqrt(b0 / scale))
+        opti.subject_to(c[N] == np.sqrt(bN / scale))
         opti.subject_to(c**2 <= bt)
         if ws.numel():
             opti.subject_to(opti.bounded(-1, ca.vec(ws), 1))
@@ -66,6 +71,7 @@ class SocpCasadi(Solver):
             opti.subject_to(T / (problem.tf * np.sqrt(scale)) <= 1)
         # start inside: a slow, feasible-looking profile, 10 % of the velocity-limit curve
         guess = 0.01 * np.minimum(ub / scale, 1.0)  # ub = inf where no joint moves
+        guess[0], guess[-1] = b0 / scale, bN / scale
         opti.set_initial(bt, guess)
         opti.set_initial(c, np.sqrt(guess))
         opti.solver("ipopt", {"print_time": False},
@@ -77,8 +83,8 @@ class SocpCasadi(Solver):
             kind = "infeasible" if "Infeasible" in status else "failed"
             return Solution(self.name, kind, message=f"ipopt: {status}")
         status = opti.stats().get("return_status", "")
+        # the ends as IPOPT left them (to its tolerance): the referee checks them against the problem
         bv = np.maximum(np.asarray(sol.value(bt)).ravel() * scale, 0.0)
-        bv[0] = bv[-1] = 0.0
         J, Tc = cost_from_b(problem, dyn, bv)
         exact = status == "Solve_Succeeded"
         return Solution(self.name, "optimal" if exact else "inaccurate", s=dyn.s, sd=np.sqrt(bv),

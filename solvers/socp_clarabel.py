@@ -35,7 +35,7 @@ class SocpClarabel(Solver):
     name = "socp-clarabel"
     family = "socp"
     description = "Verscheure 2009 SOCP in (a, b), written directly to Clarabel's API"
-    supports = Supports(mixed_cost=True, final_time=True)
+    supports = Supports(mixed_cost=True, final_time=True, boundary_speeds=True)
     params = {"grid": 400}
     bytes_per_node = 2.3e4
 

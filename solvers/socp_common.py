@@ -12,8 +12,9 @@ Conditioning -- an interior-point solver's outcome must not hang on rounding (is
   deadline row are O(1) whatever the path's length, the limits and kappa;
 - every cone is balanced for a guessed profile, its two legs of one size (the rest segments' long
   times otherwise put a leg of 1e2 beside one of 1e-1);
-- rest to rest is not a constraint: b_0 = b_N = 0 are constants, so no cone is pinned to its
-  boundary (a cone c_0^2 <= b_0 = 0 has no interior);
+- the boundary speeds are not constraints: b_0 = sd_start^2 and b_N = sd_end^2 (0 at rest) are
+  constants, folded into the rows' constant terms, so no cone is pinned to its boundary (a cone
+  c_0^2 <= b_0 = 0 has no interior);
 - time and energy share one cone per segment, so no variable is without cost;
 - the torque rows are two-sided linear bounds -1 <= u <= 1 (the abs() form adds 6N variables).
 `solve_socp` adds the two re-solves that the a-priori guesses cannot replace.
@@ -75,18 +76,23 @@ def limit_rows(problem: Problem, dyn: PathDynamics):
             e.a[1:] * inv, e.b[1:] * inv, e.c[1:] * inv)
 
 
+def boundary_b(problem: Problem) -> tuple[float, float]:
+    """b = s'^2 at s = 0 and s = 1: the problem's boundary speeds squared (0 at rest)."""
+    return problem.sd_start**2, problem.sd_end**2
+
+
 def b_upper(problem: Problem, dyn: PathDynamics) -> np.ndarray:
-    """The velocity-limit curve squared (inf where no joint moves), zero at both ends."""
+    """The velocity-limit curve squared (inf where no joint moves), the fixed b at both ends."""
     vlc = problem.speed_limit(dyn)
     ub = vlc**2
-    ub[0] = ub[-1] = 0.0  # rest to rest
+    ub[0], ub[-1] = boundary_b(problem)
     return ub
 
 
 def speed_guess(problem: Problem, dyn: PathDynamics, ub: np.ndarray) -> np.ndarray:
     """A rough b(s) known before solving, for scaling only: the lower of the velocity-limit curve,
     the speed the torque limits allow at zero path acceleration (|c b + g| <= tau_max), and the
-    ramps 2 a s, 2 a (1 - s) that the torque limits allow leaving and reaching rest."""
+    ramps b_0 + 2 a s, b_N + 2 a (1 - s) the torque limits allow from and to the boundary speeds."""
     rows = problem.limit_rows(dyn)
     tau = rows.h
 
@@ -96,14 +102,16 @@ def speed_guess(problem: Problem, dyn: PathDynamics, ub: np.ndarray) -> np.ndarr
         return np.where((coef != 0) & (x > 0), x, np.inf).min(axis=-1, initial=np.inf)
 
     s = dyn.s
+    b0, bN = boundary_b(problem)
     with np.errstate(invalid="ignore"):  # inf * 0 at an end where no row holds s'' (q' = 0)
-        ramp = 2 * np.fmin(bound(rows.a[0], rows.c[0]) * s, bound(rows.a[-1], rows.c[-1]) * (1 - s))
+        ramp = np.fmin(b0 + 2 * bound(rows.a[0], rows.c[0]) * s,
+                       bN + 2 * bound(rows.a[-1], rows.c[-1]) * (1 - s))
     guess = np.fmin(np.minimum(ub, bound(rows.b, rows.c)), ramp)
     inner = guess[1:-1]
     fallback = np.median(inner[np.isfinite(inner) & (inner > 0)]) if np.any(
         np.isfinite(inner) & (inner > 0)) else 1.0
     guess = np.where(np.isfinite(guess) & (guess > 0), guess, fallback)
-    guess[0] = guess[-1] = 0.0
+    guess[0], guess[-1] = b0, bN
     return guess
 
 
@@ -121,10 +129,11 @@ class Conic:
     B: float  # b = B * bt
     J0: float  # the cost rate f is measured in: the objective is J sqrt(B) / J0
     n_inner: int  # bt and c at the N - 1 interior nodes come first
+    b_ends: tuple[float, float] = (0.0, 0.0)  # the constants b_0 and b_N (boundary speeds^2)
 
     def squared_speeds(self, x: np.ndarray) -> np.ndarray:
-        """b at every node (rest at both ends) from a solution vector."""
-        return np.concatenate([[0.0], np.maximum(x[: self.n_inner], 0.0) * self.B, [0.0]])
+        """b at every node (the fixed boundary values at both ends) from a solution vector."""
+        return np.r_[self.b_ends[0], np.maximum(x[: self.n_inner], 0.0) * self.B, self.b_ends[1]]
 
     def objective_to_cost(self, value: float) -> float:
         """The solver's objective in the units of J (seconds)."""
@@ -166,7 +175,10 @@ def build_conic(problem: Problem, dyn: PathDynamics, deadline: str = "le",
     # every cone is balanced for the guess: its two legs of one size (a leg 1e-3 beside one of
     # 1e2 -- the rest segments' long times -- made residuals jump near the optimum)
     mu = np.maximum(guess / B, 1e-6)  # ~ bt at the nodes
-    mu[0] = mu[-1] = 0.0
+    b_ends = boundary_b(problem)
+    bt_fix = np.r_[b_ends[0], np.zeros(N - 1), b_ends[1]] / B  # the constant bt_0, bt_N; 0 inside
+    mu[0], mu[-1] = bt_fix[0], bt_fix[-1]
+    sigma_fix = np.sqrt(bt_fix[:-1]) + np.sqrt(bt_fix[1:])  # the constant part of c_k + c_k+1
     lam = np.sqrt(mu[:-1]) + np.sqrt(mu[1:])  # ~ sigma per segment
     kappa = problem.kappa
     tf = problem.tf if deadline != "none" else None
@@ -186,7 +198,10 @@ def build_conic(problem: Problem, dyn: PathDynamics, deadline: str = "le",
         r = Ms.shape[1]
         alpha = np.stack([Ms, Me], 1) * (B / (2 * ds))[:, None, None]  # times (bt_k+1 - bt_k)
         beta = np.stack([Cs, Ce], 1) * B  # times bt_k (start) or bt_k+1 (end)
-        w0 = np.stack([Gs, Ge], 1).ravel()
+        # the fixed bt_0, bt_N enter the constant term (they are zero at rest)
+        fixed = alpha * np.diff(bt_fix)[:, None, None] + beta * np.stack(
+            [bt_fix[:-1], bt_fix[1:]], 1)[:, :, None]
+        w0 = (np.stack([Gs, Ge], 1) + fixed).ravel()
         row = np.arange(N * 2 * r).reshape(N, 2, r)
         ent = [(np.zeros(0, int), np.zeros(0, int), np.zeros(0))]
         for kk, sign in ((k, -1.0), (k + 1, 1.0)):  # the two nodes of each segment carry alpha
@@ -237,7 +252,7 @@ def build_conic(problem: Problem, dyn: PathDynamics, deadline: str = "le",
     sq_b = np.stack([m_in, np.zeros(ni), -m_in], 1).ravel()
     blocks_A, blocks_b, soc = [sq_A], [sq_b], [(3, ni)]
 
-    def sigma(rows, w):  # entries of -w_k sigma_k, sigma_k = c_k + c_k+1 (c_0 = c_N = 0)
+    def sigma(rows, w):  # entries of -w_k sigma_k over the variable c (interior nodes)
         return [(rows[inner_start], col_c(k[inner_start]), -w[inner_start]),
                 (rows[inner_end], col_c(k[inner_end] + 1), -w[inner_end])]
 
@@ -249,6 +264,8 @@ def build_conic(problem: Problem, dyn: PathDynamics, deadline: str = "le",
                     (base + dim - 1, col, -lam), *sigma(base + dim - 1, -1 / lam)], (dim * N, nx))
         b_ = np.zeros((N, dim))
         b_[:, 1:-1] = vec_b
+        b_[:, 0] += sigma_fix / lam  # the constant part of (.. + sigma / lam, .., .. - sigma / lam)
+        b_[:, -1] -= sigma_fix / lam
         blocks_A.append(A_)
         blocks_b.append(b_.ravel())
         soc.append((dim, N))
@@ -281,13 +298,13 @@ def build_conic(problem: Problem, dyn: PathDynamics, deadline: str = "le",
     A = sp.vstack([zero_A, nn_A, *blocks_A]).tocsc()
     b = np.concatenate([zero_b, *nn_b, *blocks_b])
     return Conic(q=q, A=A, b=b, n_zero=zero_A.shape[0], n_nonneg=nn_A.shape[0], soc_blocks=soc,
-                 B=B, n_inner=ni, J0=J0)
+                 B=B, n_inner=ni, J0=J0, b_ends=b_ends)
 
 
 def cost_from_b(problem: Problem, dyn: PathDynamics, b: np.ndarray) -> tuple[float, float]:
     """(J, T) of the discretised problem for squared speeds b, recomputed from b alone."""
     b = np.maximum(np.asarray(b, float), 0.0)
-    b[0] = b[-1] = 0.0
+    b[0], b[-1] = boundary_b(problem)  # the problem's, not the solver's: its J at those ends
     ds = np.diff(dyn.s)
     sq = np.sqrt(b)
     dt = 2 * ds / np.maximum(sq[:-1] + sq[1:], 1e-300)

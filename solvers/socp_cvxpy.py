@@ -35,7 +35,7 @@ class SocpCvxpy(Solver):
     name = "socp-cvxpy"
     family = "socp"
     description = "Verscheure 2009 SOCP in (a, b), modelled in cvxpy, solved by Clarabel"
-    supports = Supports(mixed_cost=True, final_time=True)
+    supports = Supports(mixed_cost=True, final_time=True, boundary_speeds=True)
     params = {"grid": 400}
     bytes_per_node = 3e4
 

@@ -67,11 +67,22 @@ class _PathLimitConstraint(tc.LinearConstraint):
         return a, b, c, self.F, self.h, None, None
 
 
+def _why(problem: Problem, K) -> str:
+    """toppra's own reason, read off its controllable sets K (s'^2 intervals from which sd_end can
+    be reached): none at all, or a start speed outside the one at s = 0."""
+    K = None if K is None else np.asarray(K, float)
+    if K is None or np.isnan(K[0]).any():
+        return f"no profile reaches the end speed sd_end = {problem.sd_end:.6g} (empty controllable set)"
+    lo, hi = np.sqrt(np.maximum(K[0], 0.0))
+    return (f"the start speed sd_start = {problem.sd_start:.6g} is outside the speeds from which "
+            f"the end speed can be reached, s' in [{lo:.6g}, {hi:.6g}] at s = 0")
+
+
 class ToppraSolver(Solver):
     name = "toppra"
     family = "phase-plane"
     description = "TOPP-RA (toppra 0.6, seidel backend), exact path dynamics as constraints"
-    supports = Supports(mixed_cost=False, final_time=False)
+    supports = Supports(mixed_cost=False, final_time=False, boundary_speeds=True)
     params = {"grid": 400, "discretization": "interpolation"}
     bytes_per_node = 1.5e3
 
@@ -88,10 +99,12 @@ class ToppraSolver(Solver):
         constraints = [vel, rows] if len(rows.h) else [vel]  # a kinematic problem may have none
         algo = talgo.TOPPRA(constraints, path, gridpoints=dyn.s, solver_wrapper="seidel",
                             parametrizer="ParametrizeConstAccel")
-        sdd, sd, _ = algo.compute_parameterization(0.0, 0.0)
+        # toppra takes the boundary path speeds s' themselves (it squares them)
+        sdd, sd, _, K = algo.compute_parameterization(problem.sd_start, problem.sd_end,
+                                                      return_data=True)
         if sd is None or np.any(~np.isfinite(sd)):
             code = getattr(algo.problem_data, "return_code", None)
-            return Solution(self.name, "infeasible", message=f"toppra: {code}")
+            return Solution(self.name, "infeasible", message=f"toppra: {code}; {_why(problem, K)}")
         sd = np.maximum(sd, 0.0)
         T = float(np.sum(2 * np.diff(dyn.s) / np.maximum(sd[:-1] + sd[1:], 1e-300)))
         return Solution(self.name, "optimal", s=dyn.s, sd=sd, claimed_cost=T,

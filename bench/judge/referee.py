@@ -9,6 +9,13 @@ An infeasible profile is repaired by the largest uniform speed scale lam <= 1 (s
 Under that scale tau = lam^2 (m s'' + c s'^2) + g and q_dot = lam q' s', so for every sample
 the admissible lam^2 form an interval [0, lam_i^2] as long as gravity alone is within limits; lam is
 their minimum, computed in closed form (the bisection of the issue, done exactly).
+
+Boundary speeds.  A profile's end speeds must be the problem's sd_start and sd_end (to END_RTOL; a
+solver that ignores them is not feasible, whatever its cost).  The first and last segments are
+judged like any other (constant s'', time 2 ds / (s'_0 + s'_1)).  The uniform repair s' -> lam s'
+scales the end speeds too, so it keeps only a boundary at rest: where the problem fixes a non-zero
+boundary speed, a profile beyond a limit is reported not feasible and not repaired (repair_scale
+0, no verified cost) -- a repaired profile would answer a different problem.
 """
 
 from __future__ import annotations
@@ -20,6 +27,10 @@ import numpy as np
 from solvers.problem import BREAK_EPS, Problem
 
 TOL = 1e-3  # a ratio up to 1 + TOL counts as within limits
+# an end speed matches the problem's within END_ATOL + END_RTOL * (the profile's top speed): an
+# error d in s'_0 changes the first segment's time by about d / (s'_0 + s'_1) of it, and an
+# interior-point peer leaves s'^2 ~ 1e-16 at a rest end, so s' ~ 1e-8 (copp-socp)
+END_ATOL, END_RTOL = 1e-9, 1e-6
 BYTES_PER_NODE = 9e3  # judging's peak memory per grid node (8 points a segment), 3 joints, +25 %
 
 
@@ -36,6 +47,7 @@ class Verdict:
     rest_to_rest: bool
     message: str = ""
     max_accel_ratio: float = float("nan")  # nan: the problem has no acceleration limits
+    ends_match: bool = True  # the profile's end speeds are the problem's sd_start and sd_end
 
     @property
     def verified_cost(self) -> float:
@@ -130,6 +142,16 @@ def repair_scale(problem: Problem, smp: Samples) -> float:
     return max(lam, 0.0)
 
 
+def _end_mismatch(problem: Problem, sd: np.ndarray) -> str:
+    """Why the profile's end speeds are not the problem's ('' when they are)."""
+    out, tol = [], END_ATOL + END_RTOL * max(float(np.max(sd)), problem.sd_start, problem.sd_end)
+    for verb, name, got, want in (("starts", "sd_start", sd[0], problem.sd_start),
+                                  ("ends", "sd_end", sd[-1], problem.sd_end)):
+        if abs(got - want) > tol:
+            out.append(f"profile {verb} at s' = {got:.6g}, the problem fixes {name} = {want:.6g}")
+    return "; ".join(out)
+
+
 def judge(problem: Problem, s: np.ndarray, sd: np.ndarray, points: int = 8) -> Verdict:
     s, sd = np.asarray(s, float), np.asarray(sd, float)
     if s.ndim != 1 or s.shape != sd.shape or len(s) < 2:
@@ -138,36 +160,46 @@ def judge(problem: Problem, s: np.ndarray, sd: np.ndarray, points: int = 8) -> V
         raise ValueError("profile nodes must increase strictly from s = 0 to s = 1")
     if np.any(~np.isfinite(sd)) or np.any(sd < 0):
         raise ValueError("path speeds must be finite and non-negative")
-    rest = bool(sd[0] <= 1e-9 and sd[-1] <= 1e-9)
-    nan = float("nan")
+    rest = bool(sd[0] <= END_ATOL and sd[-1] <= END_ATOL)
+    mismatch = _end_mismatch(problem, sd)
+    ends = not mismatch
+    nan, inf = float("nan"), float("inf")
     try:
         smp = reconstruct(problem, s, sd, points)
     except ValueError as e:
-        return Verdict(float("inf"), float("inf"), nan, nan, False, 0.0, float("inf"),
-                       float("inf"), rest, str(e))
+        return Verdict(inf, inf, nan, nan, False, 0.0, inf, inf, rest, str(e), ends_match=ends)
     T = float(smp.t[-1])
     tr, ar = row_ratios(smp, "torque"), row_ratios(smp, "acceleration")
     vr = float(np.max(problem.velocity_ratio(smp.qd)))
     worst_row = float(np.max(np.abs(smp.x + smp.c) / smp.h, initial=0.0))
-    feasible = worst_row <= 1 + TOL and vr <= 1 + TOL and rest
+    within = worst_row <= 1 + TOL and vr <= 1 + TOL
+    feasible = within and ends
     cost = _cost(problem, smp, T)
-    msg = "" if rest else "profile does not start and end at rest"
+    msg = mismatch
     if problem.tf is not None and T > problem.tf * (1 + TOL):
         msg = (msg + "; " if msg else "") + f"misses the deadline: T = {T:.6g} s > tf = {problem.tf:g} s"
         feasible = False
-    if feasible or not rest:
+    if not feasible and ends and not within and (problem.sd_start or problem.sd_end):
+        # s' -> lam s' would move a boundary speed the problem fixes: no repair
+        msg = (msg + "; " if msg else "") + (
+            f"beyond a limit (worst ratio {max(worst_row, vr):.6g}); not repaired: a speed scale "
+            f"would change the fixed boundary speeds (sd_start = {problem.sd_start:.6g}, sd_end = "
+            f"{problem.sd_end:.6g})")
+        return Verdict(T, cost, tr, vr, False, 0.0, inf, inf, rest, msg, max_accel_ratio=ar,
+                       ends_match=ends)
+    if feasible or not ends:
         return Verdict(T, cost, tr, vr, feasible, 1.0 if feasible else 0.0,
-                       cost if feasible else float("inf"), T if feasible else float("inf"), rest, msg,
-                       max_accel_ratio=ar)
+                       cost if feasible else inf, T if feasible else inf, rest, msg,
+                       max_accel_ratio=ar, ends_match=ends)
     lam = repair_scale(problem, smp)
     if lam <= 0:
-        return Verdict(T, cost, tr, vr, False, 0.0, float("inf"), float("inf"), rest,
+        return Verdict(T, cost, tr, vr, False, 0.0, inf, inf, rest,
                        msg or "gravity alone exceeds a torque limit: no speed scale repairs it",
-                       max_accel_ratio=ar)
+                       max_accel_ratio=ar, ends_match=ends)
     fixed = reconstruct(problem, s, sd * lam, points)
     Tr = float(fixed.t[-1])
     return Verdict(T, cost, tr, vr, False, lam, _cost(problem, fixed, Tr), Tr, rest,
-                   msg or f"repaired by speed scale {lam:.6f}", max_accel_ratio=ar)
+                   msg or f"repaired by speed scale {lam:.6f}", max_accel_ratio=ar, ends_match=ends)
 
 
 def dense_profile(problem: Problem, s, sd, points: int = 8) -> Samples:
