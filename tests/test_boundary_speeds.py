@@ -243,3 +243,71 @@ def test_mixed_cost_with_boundary_speeds_agrees_across_formulations(robot, fixtu
     for name in ("socp-clarabel", "socp-cvxpy"):
         assert costs[name] == pytest.approx(ours, rel=1e-6), costs
     assert costs["copp-socp"] == pytest.approx(ours, rel=1e-4), costs
+
+
+def _lp_margin(rows, X, k):
+    """The largest t with |a u + b x + c| <= (1 - t) h for some u and x in [0, X] at sample k, by
+    scipy's LP (HiGHS): > 0 a state exists with room, < 0 none exists."""
+    from scipy.optimize import linprog
+
+    a, b, c, h = rows.a[k], rows.b[k], rows.c[k], rows.h
+    A = np.block([[a[:, None], b[:, None], h[:, None]], [-a[:, None], -b[:, None], h[:, None]]])
+    res = linprog([0, 0, -1], A_ub=A, b_ub=np.r_[h - c, h + c],
+                  bounds=[(None, None), (0, None if np.isinf(X[k]) else X[k]), (None, 1)],
+                  method="highs")
+    assert res.status == 0, res.message
+    return -res.fun
+
+
+@pytest.mark.parametrize("joint, limit, empty", [(1, 0.4, True), (2, 0.3, True), (1, 0.7, False),
+                                                 (0, 0.5, True)])
+def test_no_state_inside_the_path_agrees_with_an_lp(robot, joint, limit, empty):
+    """The pre-check's elimination of s'' against an LP, on the spring with one joint's torque
+    limit lowered (some of these have no state somewhere, some do): at every sample it calls empty
+    and at every 8th of the others (an LP is 40 ms)."""
+    from solvers.feasibility import _no_state, interior_samples
+
+    tau = [35.2] * 3
+    tau[joint] = limit
+    s, rows, X = interior_samples(Problem.make(robot, get_fixture("spring"), tau_max=tau))
+    none = _no_state(rows, X)
+    assert none.any() == empty
+    ks = np.union1d(np.flatnonzero(none), np.arange(0, len(s), 8))
+    margin = np.array([_lp_margin(rows, X, k) for k in ks])
+    clear = np.abs(margin) > 1e-6  # leave out samples on the edge, where both are rounding
+    assert clear.mean() > 0.9
+    np.testing.assert_array_equal(none[ks][clear], margin[clear] < 0)
+
+
+def test_no_state_inside_the_path_is_infeasible_with_the_reason(robot):
+    """Spring, joint 2 limited to 0.4 Nm, moving at both ends (s' = 1, where holding still is not
+    asked): at s = 0.413 joint 2's path inertia m_2(s) crosses zero, so its torque is
+    c s'^2 + g <= -0.52 Nm whatever s'' -- every solver that takes the problem says so, with the
+    gravity it would need there."""
+    pr = Problem.make(robot, get_fixture("spring"), tau_max=[35.2, 0.4, 35.2], sd_start=1.0,
+                      sd_end=1.0)
+    why = infeasible_reason(pr)
+    assert why.startswith("joint 2 needs ") and "to hold still, limit -0.4, and no path speed" in why
+    s_at = float(why.split(" at s = ")[1].split(" ")[0])
+    q = robot.inverse_kinematics(pr.path(np.array([s_at])))
+    hold = robot.inverse_dynamics(q, np.zeros_like(q), np.zeros_like(q))[0, 1]
+    assert why.startswith(f"joint 2 needs {hold:.4g} Nm at s = ")
+    m2 = pr.dynamics(np.array([s_at - 1e-3, s_at + 1e-3])).m[:, 1]
+    assert m2[0] * m2[1] < 0  # s'' has no hold on joint 2 there
+    for name in TAKERS:
+        sol = get_solver(name).solve(pr, grid=40, warmup=False)
+        assert sol.status == "infeasible" and sol.message == why, (name, sol.message)
+
+
+def test_gravity_beyond_a_limit_inside_the_path_is_not_infeasible_by_itself(robot):
+    """Spring, joint 2 limited to 0.7 Nm: holding still at s = 0.165 needs 0.77 Nm, yet a motion
+    exists (momentum carries the joint through): the pre-check claims nothing and the solvers'
+    profiles pass the referee."""
+    path = get_fixture("spring")
+    q = robot.inverse_kinematics(path(np.array([0.165])))
+    assert abs(robot.inverse_dynamics(q, np.zeros_like(q), np.zeros_like(q))[0, 1]) > 0.76
+    pr = Problem.make(robot, path, tau_max=[35.2, 0.7, 35.2])
+    assert infeasible_reason(pr) is None
+    for name in ("toppra", "copp-ra", "socp-clarabel"):
+        row, _ = solve_and_judge(pr, name, "spring", warmup=False, grid=200)
+        assert row["status"] == "optimal" and row["feasible"], row

@@ -24,7 +24,8 @@ from solvers.problem import Problem
 AGREEMENT = 1e-3
 _SOURCES = ["robots/delta.py", "robots/base.py", "paths/fixtures.py", "paths/base.py",
             "bench/judge/referee.py", "solvers/problem.py", "solvers/socp_clarabel.py",
-            "solvers/socp_common.py", "solvers/socp_casadi.py", "solvers/topp_ra.py"]
+            "solvers/socp_common.py", "solvers/socp_casadi.py", "solvers/topp_ra.py",
+            "solvers/feasibility.py", "solvers/base.py"]
 
 
 def code_version() -> str:

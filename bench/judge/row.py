@@ -41,6 +41,7 @@ def row_from_solution(problem: Problem, sol: Solution, fixture: str) -> dict:
     row = {
         "solver": sol.solver, "fixture": fixture, "grid": params.get("grid"),
         "nv": params.get("nv"), "kappa": problem.kappa, "tf": problem.tf,
+        "sd_start": problem.sd_start, "sd_end": problem.sd_end,  # boundary path speeds (0: rest)
         "status": sol.status, "message": sol.message,
         "claimed_cost": _num(sol.claimed_cost), "cost": None, "travel_time": None,
         "feasible": False, "max_torque_ratio": None, "max_velocity_ratio": None,
