@@ -90,8 +90,8 @@ class Solver(ABC):
         if why:
             return Solution(self.name, "unsupported", message=why, info={"params": params})
         try:
-            # what the limits forbid at the path's ends is proved before any solve, the same
-            # one-line reason from every solver (a solver that cannot take the problem said so above)
+            # what the limits forbid at single points of the path is proved before any solve: the
+            # same one-line reason from every solver (one that cannot take the problem said so above)
             reason = infeasible_reason(problem)
             if reason:
                 return Solution(self.name, "infeasible", message=reason,

@@ -58,7 +58,7 @@ def _velocity(problem: Problem, dq: np.ndarray, sd: float, label: str, at: str) 
             f"{lim:.6g} rad/s (the velocity limits allow s' <= {curve:.6g} there)")
 
 
-def _hold_still(rows: LimitRows, mid, k: int) -> int | None:
+def _hold_still(rows: LimitRows, k: int) -> int | None:
     """The first row that gravity alone (s' = s'' = 0) puts beyond its limit at sample k."""
     bad = np.flatnonzero(np.abs(rows.c[k]) > rows.h * (1 + SLACK))
     return int(bad[0]) if bad.size else None
@@ -68,7 +68,7 @@ def _at_boundary(rows: LimitRows, mid, k: int, sd: float, label: str, at: str) -
     """Is there one s'' with |a s'' + b s'^2 + c| <= h for every row at the fixed speed sd?"""
     a, c, h = rows.a[k], rows.b[k] * sd * sd + rows.c[k], rows.h  # c: the row at s'' = 0
     if sd == 0.0:  # at rest: holding still is s'' = 0
-        i = _hold_still(rows, mid, k)
+        i = _hold_still(rows, k)
         if i is None:
             return None
         kind, j, g = rows.kind[i], rows.joint[i], rows.c[k, i] + mid[i]
@@ -149,7 +149,7 @@ def _interior(problem: Problem) -> str | None:
     if not bad.size:
         return None
     k, mid = int(bad[0]), _mid(problem)
-    i = _hold_still(rows, mid, k)
+    i = _hold_still(rows, k)
     tail = "no path speed or acceleration there keeps every limit (the motion has to pass there)"
     if i is None:
         return f"at s = {s[k]:.4g} {tail}"

@@ -71,8 +71,10 @@ def _why(problem: Problem, K) -> str:
     """toppra's own reason, read off its controllable sets K (s'^2 intervals from which sd_end can
     be reached): none at all, or a start speed outside the one at s = 0."""
     K = None if K is None else np.asarray(K, float)
-    if K is None or np.isnan(K[0]).any():
+    if K is None or np.isnan(K).any():
         return f"no profile reaches the end speed sd_end = {problem.sd_end:.6g} (empty controllable set)"
+    if K[0, 0] <= problem.sd_start**2 <= K[0, 1]:
+        return "its forward pass failed inside the controllable sets (numerical)"
     lo, hi = np.sqrt(np.maximum(K[0], 0.0))
     return (f"the start speed sd_start = {problem.sd_start:.6g} is outside the speeds from which "
             f"the end speed can be reached, s' in [{lo:.6g}, {hi:.6g}] at s = 0")

@@ -142,9 +142,13 @@ def repair_scale(problem: Problem, smp: Samples) -> float:
     return max(lam, 0.0)
 
 
-def _end_mismatch(problem: Problem, sd: np.ndarray) -> str:
+def _end_tolerance(problem: Problem, sd: np.ndarray) -> float:
+    return END_ATOL + END_RTOL * max(float(np.max(sd)), problem.sd_start, problem.sd_end)
+
+
+def _end_mismatch(problem: Problem, sd: np.ndarray, tol: float) -> str:
     """Why the profile's end speeds are not the problem's ('' when they are)."""
-    out, tol = [], END_ATOL + END_RTOL * max(float(np.max(sd)), problem.sd_start, problem.sd_end)
+    out = []
     for verb, name, got, want in (("starts", "sd_start", sd[0], problem.sd_start),
                                   ("ends", "sd_end", sd[-1], problem.sd_end)):
         if abs(got - want) > tol:
@@ -160,8 +164,9 @@ def judge(problem: Problem, s: np.ndarray, sd: np.ndarray, points: int = 8) -> V
         raise ValueError("profile nodes must increase strictly from s = 0 to s = 1")
     if np.any(~np.isfinite(sd)) or np.any(sd < 0):
         raise ValueError("path speeds must be finite and non-negative")
-    rest = bool(sd[0] <= END_ATOL and sd[-1] <= END_ATOL)
-    mismatch = _end_mismatch(problem, sd)
+    tol = _end_tolerance(problem, sd)
+    rest = bool(sd[0] <= tol and sd[-1] <= tol)
+    mismatch = _end_mismatch(problem, sd, tol)
     ends = not mismatch
     nan, inf = float("nan"), float("inf")
     try:
