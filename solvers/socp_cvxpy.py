@@ -36,7 +36,7 @@ class SocpCvxpy(Solver):
     backends = ("cvxpy", "clarabel")
     family = "socp"
     description = "Verscheure 2009 SOCP in (a, b), modelled in cvxpy, solved by Clarabel"
-    supports = Supports(mixed_cost=True, final_time=True)
+    supports = Supports(mixed_cost=True, final_time=True, boundary_speeds=True)
     params = {"grid": 400}
     bytes_per_node = 3e4
 

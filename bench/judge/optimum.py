@@ -24,8 +24,9 @@ from solvers.problem import Problem
 
 AGREEMENT = 1e-3
 # what a reference depends on: every model and path (a new robot or path module is covered without
-# an edit here), the contract, the referee, and the solvers the reference is computed with
-_SOURCES = ["robots/*.py", "paths/*.py", "solvers/problem.py", "bench/judge/referee.py",
+# an edit here), the contract and its pre-check, the referee, and the solvers the reference uses
+_SOURCES = ["robots/*.py", "paths/*.py", "solvers/problem.py", "solvers/base.py",
+            "solvers/feasibility.py", "bench/judge/referee.py", "bench/judge/third.py",
             "solvers/socp_clarabel.py", "solvers/socp_common.py", "solvers/socp_casadi.py",
             "solvers/topp_ra.py"]
 

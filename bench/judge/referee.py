@@ -15,6 +15,13 @@ between moving nodes, constant path jerk on a segment at rest, and the joint jer
 well.  The same scale gives s'' -> lam^2 s'', s''' = s' ds''/ds -> lam^3 s''', so every term of the
 joint jerk q''' s'^3 + 3 q'' s' s'' + q' s''' scales with lam^3: the jerk's own bound on lam is
 the cube root of limit / jerk.
+
+Boundary speeds.  A profile's end speeds must be the problem's sd_start and sd_end (to END_RTOL; a
+solver that ignores them is not feasible, whatever its cost).  The first and last segments are
+judged like any other (constant s'', time 2 ds / (s'_0 + s'_1)).  The uniform repair s' -> lam s'
+scales the end speeds too, so it keeps only a boundary at rest: where the problem fixes a non-zero
+boundary speed, a profile beyond a limit is reported not feasible and not repaired (repair_scale
+0, no verified cost) -- a repaired profile would answer a different problem.
 """
 
 from __future__ import annotations
@@ -27,6 +34,10 @@ from bench.judge import third
 from solvers.problem import BREAK_EPS, Problem
 
 TOL = 1e-3  # a ratio up to 1 + TOL counts as within limits
+# an end speed matches the problem's within END_ATOL + END_RTOL * (the profile's top speed): an
+# error d in s'_0 changes the first segment's time by about d / (s'_0 + s'_1) of it, and an
+# interior-point peer leaves s'^2 ~ 1e-16 at a rest end, so s' ~ 1e-8 (copp-socp)
+END_ATOL, END_RTOL = 1e-9, 1e-6
 BYTES_PER_NODE = 9e3  # judging's peak memory per grid node (8 points a segment), 3 joints, +25 %
 
 
@@ -44,6 +55,7 @@ class Verdict:
     message: str = ""
     max_accel_ratio: float = float("nan")  # nan: the problem has no acceleration limits
     max_jerk_ratio: float = float("nan")  # nan: the problem has no jerk limits
+    ends_match: bool = True  # the profile's end speeds are the problem's sd_start and sd_end
 
     @property
     def verified_cost(self) -> float:
@@ -151,6 +163,21 @@ def repair_scale(problem: Problem, smp: Samples) -> float:
     return max(lam, 0.0)
 
 
+def _end_tolerance(problem: Problem, sd: np.ndarray) -> float:
+    return END_ATOL + END_RTOL * max(float(np.max(sd)), problem.sd_start, problem.sd_end)
+
+
+def _end_mismatch(problem: Problem, sd: np.ndarray, tol: float) -> str:
+    """Why the profile's end speeds are not the problem's ('' when they are)."""
+    out = []
+    for verb, name, got, want in (("starts", "sd_start", sd[0], problem.sd_start),
+                                  ("ends", "sd_end", sd[-1], problem.sd_end)):
+        if abs(got - want) > tol:
+            out.append(f"profile {verb} at s' = {got:.6g}, the problem fixes {name} = {want:.6g}")
+    return "; ".join(out)
+
+
+
 def judge(problem: Problem, s: np.ndarray, sd: np.ndarray, points: int = 8,
           sdd: np.ndarray | None = None) -> Verdict:
     """`sdd` (s'' at the nodes) makes it a third-order profile (bench.judge.third)."""
@@ -161,40 +188,57 @@ def judge(problem: Problem, s: np.ndarray, sd: np.ndarray, points: int = 8,
         raise ValueError("profile nodes must increase strictly from s = 0 to s = 1")
     if np.any(~np.isfinite(sd)) or np.any(sd < 0):
         raise ValueError("path speeds must be finite and non-negative")
-    rest = bool(sd[0] <= 1e-9 and sd[-1] <= 1e-9)
-    nan = float("nan")
+    tol = _end_tolerance(problem, sd)
+    rest = bool(sd[0] <= tol and sd[-1] <= tol)
+    mismatch = _end_mismatch(problem, sd, tol)
+    ends = not mismatch
+    nan, inf = float("nan"), float("inf")
     try:
         smp = reconstruct(problem, s, sd, points, sdd)
     except ValueError as e:
-        return Verdict(float("inf"), float("inf"), nan, nan, False, 0.0, float("inf"),
-                       float("inf"), rest, str(e))
+        return Verdict(inf, inf, nan, nan, False, 0.0, inf, inf, rest, str(e), ends_match=ends)
     jr = _jerk_ratio(problem, smp)
     T = float(smp.t[-1])
     tr, ar = row_ratios(smp, "torque"), row_ratios(smp, "acceleration")
     vr = float(np.max(problem.velocity_ratio(smp.qd)))
     worst_row = float(np.max(np.abs(smp.x + smp.c) / smp.h, initial=0.0))
-    feasible = worst_row <= 1 + TOL and vr <= 1 + TOL and rest and not jr > 1 + TOL
+    within = worst_row <= 1 + TOL and vr <= 1 + TOL and not jr > 1 + TOL
+    feasible = within and ends
     cost = _cost(problem, smp, T)
-    msg = "" if rest else "profile does not start and end at rest"
+    msg = mismatch
     if problem.tf is not None and T > problem.tf * (1 + TOL):
         msg = (msg + "; " if msg else "") + f"misses the deadline: T = {T:.6g} s > tf = {problem.tf:g} s"
         feasible = False
-    if feasible or not rest:
+    given = dict(max_accel_ratio=ar, max_jerk_ratio=jr, ends_match=ends)
+    if not feasible and ends and not within and (problem.sd_start or problem.sd_end):
+        # s' -> lam s' would move a boundary speed the problem fixes: no repair
+        msg = (msg + "; " if msg else "") + (
+            f"beyond a limit (worst ratio {max(worst_row, vr, jr if jr == jr else 0):.6g}); not "
+            f"repaired: a speed scale would change the fixed boundary speeds (sd_start = "
+            f"{problem.sd_start:.6g}, sd_end = {problem.sd_end:.6g})")
+        return Verdict(T, cost, tr, vr, False, 0.0, inf, inf, rest, msg, **given)
+    if feasible or not ends:
         return Verdict(T, cost, tr, vr, feasible, 1.0 if feasible else 0.0,
-                       cost if feasible else float("inf"), T if feasible else float("inf"), rest, msg,
-                       max_accel_ratio=ar, max_jerk_ratio=jr)
+                       cost if feasible else inf, T if feasible else inf, rest, msg, **given)
+    return _repaired(problem, s, sd, sdd, points, smp, Verdict(T, cost, tr, vr, False, 0.0, inf, inf,
+                                                               rest, msg, **given))
+
+
+def _repaired(problem: Problem, s, sd, sdd, points: int, smp: Samples, v: Verdict) -> Verdict:
+    """The verdict `v` of a profile beyond a limit, with the referee's repair: the largest uniform
+    speed scale that brings it within every limit, and the cost of the profile so scaled."""
     lam = repair_scale(problem, smp)
     if lam <= 0:
-        return Verdict(T, cost, tr, vr, False, 0.0, float("inf"), float("inf"), rest,
-                       msg or ("a second-order profile under jerk limits: s'' jumps at the nodes"
-                               if problem.j_hi is not None and sdd is None else
-                               "gravity alone exceeds a torque limit: no speed scale repairs it"),
-                       max_accel_ratio=ar, max_jerk_ratio=jr)
+        v.message = v.message or (
+            "a second-order profile under jerk limits: s'' jumps at the nodes"
+            if problem.j_hi is not None and sdd is None else
+            "gravity alone exceeds a torque limit: no speed scale repairs it")
+        return v
     fixed = reconstruct(problem, s, sd * lam, points, None if sdd is None else np.asarray(sdd) * lam**2)
     Tr = float(fixed.t[-1])
-    return Verdict(T, cost, tr, vr, False, lam, _cost(problem, fixed, Tr), Tr, rest,
-                   msg or f"repaired by speed scale {lam:.6f}", max_accel_ratio=ar,
-                   max_jerk_ratio=jr)
+    v.repair_scale, v.repaired_cost, v.repaired_time = lam, _cost(problem, fixed, Tr), Tr
+    v.message = v.message or f"repaired by speed scale {lam:.6f}"
+    return v
 
 
 def _jerk_ratio(problem: Problem, smp: Samples) -> float:
