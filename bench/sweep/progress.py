@@ -1,28 +1,94 @@
-"""Progress of a long run on stderr: a live tqdm bar (done / left, rate, ETA, current item)."""
+"""Progress of a long run on stderr.
+
+On a terminal: a live tqdm bar (done / left, rate, ETA, current item).  Anywhere else (`make bench >
+log 2>&1`, CI): a bar's carriage-return updates would put thousands of lines into the log, so a
+plain line at most every `every_s` seconds, and one final line with the rows done, the failures and
+the elapsed time."""
 
 from __future__ import annotations
 
 import sys
+import time
+
+FAILED = {"failed", "timeout"}  # the statuses that mean the row did not run to an answer
+
+
+def _is_tty(stream) -> bool:
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError):  # no isatty, or a closed stream
+        return False
+
+
+def _elapsed(s: float) -> str:
+    m, s = divmod(int(round(s)), 60)
+    h, m = divmod(m, 60)
+    return f"{h}h{m:02d}m{s:02d}s" if h else f"{m}m{s:02d}s"
 
 
 class Progress:
-    def __init__(self, total: int, done: int, stream=sys.stderr, enabled: bool = True,
-                 unit: str = "row"):
-        from tqdm import tqdm
+    def __init__(self, total: int, done: int, stream=None, enabled: bool = True,
+                 unit: str = "row", every_s: float = 10.0, clock=time.monotonic, tty=None):
+        self._stream = sys.stderr if stream is None else stream
+        self._total, self._unit, self._every, self._clock = total, unit, every_s, clock
+        self._enabled = enabled
+        self._tty = _is_tty(self._stream) if tty is None else tty
+        self._start = self._last = clock()
+        self._initial = done
+        self._failed = None  # None until record() is used: then the final line can count them
+        self._n = done
+        self._current = ""
+        self._bar = None
+        if enabled and self._tty:
+            from tqdm import tqdm
 
-        self._bar = tqdm(total=total, initial=done, file=stream, disable=not enabled,
-                         unit=unit, dynamic_ncols=True, smoothing=0.1)
+            self._bar = tqdm(total=total, initial=done, file=self._stream, unit=unit,
+                             dynamic_ncols=True, smoothing=0.1)
 
     @property
     def done(self) -> int:
-        return self._bar.n
+        return self._n
 
     @done.setter
     def done(self, value: int) -> None:
-        self._bar.update(value - self._bar.n)
+        if self._bar is not None:
+            self._bar.update(value - self._n)
+        self._n = value
+        self._tick()
+
+    def record(self, status: str | None) -> None:
+        """One more item finished with this status (counted as a failure when it did not run to
+        an answer)."""
+        self._failed = (self._failed or 0) + (status in FAILED)
+        self.done = self._n + 1
 
     def show(self, current: str) -> None:
-        self._bar.set_postfix_str(current, refresh=True)
+        self._current = current
+        if self._bar is not None:
+            self._bar.set_postfix_str(current, refresh=True)
+
+    def _line(self, text: str) -> None:
+        print(f"trajbench: {text}", file=self._stream, flush=True)
+
+    def _tick(self) -> None:
+        if not self._enabled or self._tty:
+            return
+        now = self._clock()
+        if now - self._last >= self._every:
+            self._last = now
+            rate = (self._n - self._initial) / max(now - self._start, 1e-9)
+            left = (self._total - self._n) / rate if rate > 0 else float("nan")
+            eta = _elapsed(left) if left == left else "?"
+            self._line(f"{self._n}/{self._total} {self._unit}s, {_elapsed(now - self._start)} "
+                       f"elapsed, ETA {eta}" + (f"; last: {self._current}" if self._current else ""))
 
     def close(self) -> None:
-        self._bar.close()
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+            return
+        if self._enabled and not self._tty:
+            fails = "" if self._failed is None else f", {self._failed} failed"
+            self._enabled = False  # one final line, however often close() is called
+            self._line(f"finished {self._n}/{self._total} {self._unit}s ({self._n - self._initial} "
+                       f"this run{fails}) in {_elapsed(self._clock() - self._start)}")
