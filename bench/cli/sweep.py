@@ -49,6 +49,9 @@ def add_commands(sub) -> None:
     c.add_argument("a")
     c.add_argument("b")
     c.add_argument("--tol-gap", type=float, default=0.002)
+    c.add_argument("--time-factor", type=float, metavar="F",
+                   help="also flag a solver whose median compute time grew by more than F times "
+                        "(runs on the same CPU model only)")
 
     k = sub.add_parser("criterion", help="study the joint selection rules on a random path corpus")
     k.add_argument("--paths", type=int, default=200)
@@ -88,6 +91,10 @@ def cmd_compare(args) -> int:
 
     rows, worse = compare(args.a, args.b, args.tol_gap)
     print(format_table(rows))
+    if getattr(args, "time_factor", None) is not None:
+        from bench.store.timing import time_regressions
+
+        worse += time_regressions(args.a, args.b, args.time_factor)[1]
     if worse:
         print(f"\n{len(worse)} row(s) worse in B than in A (tolerance {args.tol_gap:g}):")
         for w in worse:

@@ -26,12 +26,30 @@ def _load(p: str | Path, which: str) -> dict:
     """The rows of a results table, every one valid: a gate must not pass on a damaged file."""
     p = Path(p)
     f = p / "results.csv" if p.is_dir() else p
+    if _parquet(p) is not None:  # results.parquet, given or in place of a run's results.csv
+        return _load_parquet(_parquet(p), which)
     if not f.exists():
         raise ResultsError(f"{f}: no such results file")
     rows, header = read_table_with_header(f, RESULTS, strict=True)
     lacking = [c for c in NEEDED if c not in (header or [])]
     if lacking:
         raise ResultsError(f"{f}: no column {lacking[0]!r}; not a results table")
+    if which == "A" and not rows:
+        raise ResultsError(f"{f}: no result rows; an empty A would let any B pass")
+    return {r["key"]: r for r in rows}
+
+
+def _parquet(p: Path) -> Path | None:
+    from bench.store.schema import results_file
+
+    f = results_file(p)
+    return f if f.suffix == ".parquet" and f.exists() else None
+
+
+def _load_parquet(f: Path, which: str) -> dict:
+    from bench.store.schema import read_parquet_rows
+
+    rows = read_parquet_rows(f)  # every row checked; a bad one is a ResultsError
     if which == "A" and not rows:
         raise ResultsError(f"{f}: no result rows; an empty A would let any B pass")
     return {r["key"]: r for r in rows}
