@@ -14,8 +14,16 @@ import pyarrow.parquet as pq
 import pytest
 
 from bench.store.compare import compare
-from bench.store.schema import (COLUMNS, FLOAT_COLUMNS, PARQUET_META_KEY, read_parquet_rows,
-                                read_results, read_rows, restore_csv, write_parquet)
+from bench.store.schema import (
+    COLUMNS,
+    FLOAT_COLUMNS,
+    PARQUET_META_KEY,
+    read_parquet_rows,
+    read_results,
+    read_rows,
+    restore_csv,
+    write_parquet,
+)
 from bench.store.table import ResultsError
 from bench.store.timing import time_regressions
 
