@@ -38,7 +38,19 @@ def fmt(x, spec=".5f") -> str:
     return "" if x is None or (isinstance(x, float) and math.isnan(x)) else format(x, spec)
 
 
+def legend_outside(fig, axes, fontsize: int = 7) -> None:
+    """One legend for the figure, right of every axes, so it covers no point and no label; an
+    entry drawn on several axes is listed once.  The figure needs layout="constrained"."""
+    seen = {}
+    for ax in axes:
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+            seen.setdefault(lab, h)
+    if seen:
+        fig.legend(list(seen.values()), list(seen), loc="outside right upper", fontsize=fontsize)
+
+
 def save(fig, file: Path, dpi: int = 110) -> None:
-    fig.tight_layout()
+    if fig.get_layout_engine() is None:  # a constrained layout (outside legends) places itself
+        fig.tight_layout()
     fig.savefig(file, dpi=dpi)
     plt.close(fig)

@@ -8,10 +8,11 @@ import math
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from bench.criterion.analysis import BASE_GRID, SENSITIVITY_RULES, load_rows, sensitivity_table, summarise
 from bench.criterion.rules import EXACT_RANDOM, RULES
-from bench.report.common import plt, save
+from bench.report.common import legend_outside, plt, save
 from bench.store.provenance import read_json
 
 
@@ -24,7 +25,7 @@ def mechanism_plot(rows: list[dict], file: Path) -> float | None:
         return None
     grid = BASE_GRID[0] if BASE_GRID[0] in grids else grids[len(grids) // 2]
     sub = [r for r in rows if r["kappa"] == 1.0 and int(r["grid"]) == grid and r["best_joint"]]
-    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    fig, ax = plt.subplots(figsize=(8.5, 4.5), layout="constrained")
     xs, ys, best = [], [], []
     wins = 0
     for r in sub:
@@ -45,7 +46,7 @@ def mechanism_plot(rows: list[dict], file: Path) -> float | None:
     rate = wins / len(sub) if sub else math.nan
     ax.set_title(f"the mechanism ({grid}x{grid}): largest share best on {rate:.0%} of {len(sub)} paths")
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8)
+    legend_outside(fig, [ax], fontsize=8)
     save(fig, file)
     return rate
 
@@ -115,9 +116,53 @@ def write_criterion_report(csv_file: str | Path, report_dir: str | Path,
     _hit_rate_plot(summary, report_dir / "hit_rate_vs_grid.png")
     md += ["![regret](regret_cdf.png)", "", "![hit rate](hit_rate_vs_grid.png)", ""]
     (report_dir / "criterion.md").write_text("\n".join(md) + "\n")
+    write_criterion_html(summary, study, report_dir, Path(csv_file))
     (report_dir / "criterion_summary.json").write_text(json.dumps(
         [{k: v for k, v in s.items() if k != "regrets"} for s in summary], indent=1))
     return report_dir / "criterion.md"
+
+
+def write_criterion_html(summary: list[dict], study: dict, report_dir: Path, csv_file: Path) -> Path:
+    """report.html of the study: its parameters, the summary table (sortable) and the hit rate of
+    each rule against the grid (hover: interval, n)."""
+    import os
+
+    import plotly.graph_objects as go
+    from plotly.subplots import make_subplots
+
+    from bench.report import html as H
+
+    page = H.Page("trajbench joint selection study")
+    page.add(H.table(["", ""], [[k, json.dumps(v)] for k, v in study.items()], left=2,
+                     sortable=False))
+    rel = os.path.relpath(csv_file, report_dir)
+    page.add(f'<p>Data: <a href="{H.esc(rel)}">{H.esc(csv_file.name)}</a> · '
+             '<a href="criterion.md">criterion.md</a></p>')
+    cols = ["kappa", "grid", "nv", "ranking", "rule", "n", "hit_rate", "ci_lo", "ci_hi",
+            "regret_median", "regret_p90", "regret_max", "gap_median", "no_profile"]
+    page.h(2, "Hit rate, regret and gap per (kappa, grid, ranking, rule)")
+    page.add(H.df_table(pd.DataFrame([{c: s[c] for c in cols} for s in summary]), left=5))
+    kappas = sorted({s["kappa"] for s in summary}, reverse=True)
+    fig = make_subplots(rows=1, cols=len(kappas), subplot_titles=[f"kappa = {k:g}" for k in kappas])
+    for col, kappa in enumerate(kappas, start=1):
+        for rule in dict.fromkeys(s["rule"] for s in summary):
+            pts = [s for s in summary if s["kappa"] == kappa and s["rule"] == rule
+                   and s["ranking"] == "verified"]
+            fig.add_trace(go.Scatter(
+                x=[s["grid"] for s in pts], y=[s["hit_rate"] for s in pts], name=rule,
+                legendgroup=rule, showlegend=col == 1, mode="lines+markers",
+                error_y={"type": "data", "symmetric": False,
+                         "array": [s["ci_hi"] - s["hit_rate"] for s in pts],
+                         "arrayminus": [s["hit_rate"] - s["ci_lo"] for s in pts]},
+                customdata=[[s["n"], s["ci_lo"], s["ci_hi"]] for s in pts],
+                hovertemplate=f"{rule}: %{{y:.1%}} (95 %: %{{customdata[1]:.1%}}–"
+                              "%{customdata[2]:.1%}), n = %{customdata[0]}<extra></extra>"),
+                row=1, col=col)
+        fig.update_xaxes(type="log", title_text="grid Np", row=1, col=col)
+        fig.update_yaxes(title_text="hit rate (verified ranking)", row=1, col=col)
+    fig.update_layout(height=450, title="hit rate of each rule against the grid")
+    page.figure(fig)
+    return page.write(report_dir / "report.html")
 
 
 def _summary_md(rows: list[dict], summary: list[dict], study: dict) -> list[str]:
@@ -173,7 +218,8 @@ def _sensitivity_md(rows: list[dict], variants: dict[str, Path]) -> list[str]:
 def _regret_plot(summary: list[dict], file: Path) -> None:
     kappas = sorted({s["kappa"] for s in summary}, reverse=True)
     grids = sorted({s["grid"] for s in summary})
-    fig, axes = plt.subplots(1, len(kappas), figsize=(6 * len(kappas), 4), squeeze=False)
+    fig, axes = plt.subplots(1, len(kappas), figsize=(6 * len(kappas) + 2, 4), squeeze=False,
+                             layout="constrained")
     for ax, kappa in zip(axes[0], kappas, strict=True):
         g = 80 if 80 in grids else grids[-1]
         for s in summary:
@@ -185,13 +231,14 @@ def _regret_plot(summary: list[dict], file: Path) -> None:
         ax.set_ylabel("fraction of paths")
         ax.set_title(f"regret CDF, kappa = {kappa:g}, grid {g}")
         ax.grid(alpha=0.3, which="both")
-        ax.legend(fontsize=8)
+    legend_outside(fig, axes[0], fontsize=8)
     save(fig, file)
 
 
 def _hit_rate_plot(summary: list[dict], file: Path) -> None:
     kappas = sorted({s["kappa"] for s in summary}, reverse=True)
-    fig, axes = plt.subplots(1, len(kappas), figsize=(6 * len(kappas), 4), squeeze=False)
+    fig, axes = plt.subplots(1, len(kappas), figsize=(6 * len(kappas) + 2, 4), squeeze=False,
+                             layout="constrained")
     for ax, kappa in zip(axes[0], kappas, strict=True):
         for rule in [*RULES, EXACT_RANDOM]:
             ss = [s for s in summary if s["kappa"] == kappa and s["rule"] == rule
@@ -206,5 +253,5 @@ def _hit_rate_plot(summary: list[dict], file: Path) -> None:
         ax.set_ylim(0, 100)
         ax.set_title(f"hit rate vs grid, kappa = {kappa:g}")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+    legend_outside(fig, axes[0], fontsize=8)
     save(fig, file)

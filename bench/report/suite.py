@@ -58,8 +58,41 @@ def suite_table(df: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(out), df
 
 
-def write_suite_report(df: pd.DataFrame, out: Path, title: str) -> Path:
+def write_suite_html(table: pd.DataFrame, df: pd.DataFrame, out: Path, title: str,
+                     meta: dict, results_dir: Path) -> Path:
+    """report.html of a suite: provenance, the statistics table (sortable), the rows copp
+    publishes, and box plots of gaps and compute times (hover: the instance)."""
+    import plotly.graph_objects as go
+
+    from bench.report import html as H
+
+    page = H.Page(f"trajbench suite report: {title}")
+    H.header(page, meta, out, results_dir)
+    page.p("Solved = status optimal and feasible between stations as well; Tf is the referee's "
+           "time of the profile as given, verified Tf after its repair; gap to the best verified "
+           "answer of the same instance.", "note")
+    page.h(2, "Per solver and grid").add(H.df_table(table.drop(columns=["failures"]), left=2))
+    page.h(2, "Published by copp's README (another machine: compare as ratios)")
+    page.add(H.df_table(pd.DataFrame(copp_spline.PUBLISHED), left=2))
+    for col, what, log in (("gap_best", "gap to the best verified answer", False),
+                           ("compute_s", "compute time (s)", True)):
+        fig = go.Figure()
+        for (solver, grid), g in df.groupby(["solver", "grid_label"], sort=False):
+            fig.add_trace(go.Box(y=g[col], name=f"{solver} {grid}", boxpoints="all", jitter=0.4,
+                                 text=[f"instance {i}, {s}" for i, s in zip(g.instance, g.status,
+                                                                           strict=True)]))
+        fig.update_layout(height=420, showlegend=False, title=what,
+                          yaxis={"type": "log" if log else "linear", "title": what})
+        page.figure(fig)
+    return page.write(out / "report.html")
+
+
+def write_suite_report(df: pd.DataFrame, out: Path, title: str,
+                       html_header: tuple[dict, Path] | None = None) -> Path:
+    """report.md (and report.html, given the run's (meta, results directory))."""
     table, df = suite_table(df)
+    if html_header is not None:
+        write_suite_html(table, df, out, title, *html_header)
     seed = int(df.seed.dropna().iloc[0]) if df.seed.notna().any() else None
     md = [f"# trajbench suite report: {title}", "",
           f"Suite `{df.suite.dropna().iloc[0]}`, seed {seed}, {df.instance.nunique()} instances, "

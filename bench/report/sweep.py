@@ -11,18 +11,22 @@ import numpy as np
 import pandas as pd
 
 from bench.judge.referee import dense_profile
-from bench.report.common import family, plt, save, solver_styles
+from bench.report.common import family, legend_outside, plt, save, solver_styles
 from bench.report.common import fmt as _fmt
+from bench.report.summary import summary_md
+from bench.report.sweep_html import write_sweep_html
 from bench.store.provenance import read_json
-from bench.store.schema import COLUMNS, profile_file, read_rows
+from bench.store.schema import COLUMNS, profile_file, read_results, results_file, write_parquet
 from bench.store.table import ResultsError
 from bench.sweep.runner import make_problem
 
 
 def _load(results_dir: Path) -> pd.DataFrame:
-    rows = read_rows(results_dir / "results.csv")  # validated: a bad row is named and left out
+    rows = read_results(results_dir)  # validated: a bad CSV row is named and left out
     if not rows:
-        raise ResultsError(f"{results_dir / 'results.csv'}: no valid result rows to report")
+        raise ResultsError(f"{results_file(results_dir)}: no valid result rows to report")
+    if results_file(results_dir).suffix == ".csv":  # the parquet is derived from the CSV: refresh it
+        write_parquet(rows, results_dir / "results.parquet")
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=COLUMNS)
     w.writeheader()
@@ -44,9 +48,16 @@ def _best_rows(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def plot_pareto(df, fixture, out: Path) -> str:
+    name = f"pareto_{fixture}.png"
+    save(pareto_fig(df, fixture), out / name)
+    return name
+
+
+def pareto_fig(df, fixture):
     styles = solver_styles(df.solver.unique())
     kappas = sorted(df.kappa.unique(), reverse=True)
-    fig, axes = plt.subplots(1, len(kappas), figsize=(5.5 * len(kappas), 4.2), squeeze=False)
+    fig, axes = plt.subplots(1, len(kappas), figsize=(5.5 * len(kappas) + 2.5, 4.2), squeeze=False,
+                             layout="constrained")
     for ax, kappa in zip(axes[0], kappas, strict=True):
         sub = df[(df.fixture == fixture) & (df.kappa == kappa) & df.cost.notna() & df.compute_s.notna()]
         ok = sub[sub.status == "optimal"]
@@ -69,7 +80,8 @@ def plot_pareto(df, fixture, out: Path) -> str:
                         label=f"{name} ({r.status})")
                 if top is not None and r.cost > top:
                     ax.annotate(f"{name} J={r.cost:.3g} (off scale)", (r.compute_s * 1e3, y),
-                                textcoords="offset points", xytext=(4, -10), fontsize=7)
+                                textcoords="offset points", xytext=(4, -10), fontsize=7,
+                                gid="off-scale")
         ref = sub.reference_cost.dropna()
         if len(ref):
             ax.axhline(ref.iloc[0], color="k", lw=0.8, ls="--", label="reference")
@@ -78,12 +90,22 @@ def plot_pareto(df, fixture, out: Path) -> str:
         ax.set_xscale("log")
         ax.set_xlabel("compute time per solve (ms, log)")
         ax.set_ylabel("verified cost J (s)")
-        ax.set_title(f"{fixture}, kappa = {kappa:g} (hollow: status not optimal)")
+        ax.set_title(f"{fixture}, kappa = {kappa:g} (hollow: status not optimal)", fontsize=10)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, ncol=2)
-    name = f"pareto_{fixture}.png"
-    save(fig, out / name)
-    return name
+        _labels_inside(ax)
+    legend_outside(fig, axes[0])
+    return fig
+
+
+def _labels_inside(ax) -> None:
+    """An off-scale label near the right edge runs leftwards, so it stays inside its axes (and off
+    the legend beside them)."""
+    ax.get_xlim()  # applies the pending autoscale, so transData is the one drawn
+    to_axes = ax.transData + ax.transAxes.inverted()  # data -> [0, 1] across the axes
+    for t in ax.texts:
+        if to_axes.transform(t.xy)[0] > 0.5:
+            t.set_horizontalalignment("right")
+            t.xyann = (-4, t.xyann[1])
 
 
 def _profile(results_dir: Path, key: str):
@@ -94,24 +116,43 @@ def _profile(results_dir: Path, key: str):
     return d["s"], d["sd"]
 
 
-def plot_torques_and_phase(df, results_dir, fixture, kappa, out: Path) -> list[str]:
+def best_profiles(df, results_dir, fixture, kappa):
+    """(problem, [(row, (s, s'), dense samples)]) of the best optimal row per family, or None when
+    there is none or the run kept no profiles; the PNG and the HTML plots both draw these."""
     best = _best_rows(df)
     best = best[(best.fixture == fixture) & (best.kappa == kappa)]
     if best.empty:
-        return []
+        return None
     profiles = [(r, _profile(results_dir, r.key)) for _, r in best.iterrows()]
     profiles = [(r, p) for r, p in profiles if p is not None]
     if not profiles:  # a sweep run without saving profiles
-        return []
+        return None
     pr = make_problem(fixture, kappa)
+    return pr, [(r, p, dense_profile(pr, *p)) for r, p in profiles]
+
+
+def plot_torques_and_phase(df, results_dir, fixture, kappa, out: Path) -> list[str]:
+    figs = torque_phase_figs(df, results_dir, fixture, kappa)
+    if figs is None:
+        return []
+    names = [f"torque_{fixture}_k{kappa:g}.png", f"phase_{fixture}_k{kappa:g}.png"]
+    for fig, name in zip(figs, names, strict=True):
+        save(fig, out / name)
+    return names
+
+
+def torque_phase_figs(df, results_dir, fixture, kappa):
+    got = best_profiles(df, results_dir, fixture, kappa)
+    if got is None:
+        return None
+    pr, profiles = got
     n = pr.robot.n_joints
-    fig, axes = plt.subplots(n, 1, figsize=(8, 2.1 * n), sharex=True)
-    fig2, ax2 = plt.subplots(figsize=(8, 4))
+    fig, axes = plt.subplots(n, 1, figsize=(10.5, 2.1 * n), sharex=True, layout="constrained")
+    fig2, ax2 = plt.subplots(figsize=(10.5, 4), layout="constrained")
     s_f = np.linspace(0, 1, 1001)
     vlc = pr.speed_limit(pr.dynamics(s_f))
     ax2.plot(s_f, vlc, "k-", lw=1.2, label="velocity-limit curve")
-    for r, prof in profiles:
-        smp = dense_profile(pr, *prof)
+    for r, prof, smp in profiles:
         lab = f"{r.family}: {r.solver} {r.grid_label}"
         for i in range(n):
             axes[i].plot(smp.t, smp.tau[:, i], lw=1, label=lab)
@@ -121,30 +162,29 @@ def plot_torques_and_phase(df, results_dir, fixture, kappa, out: Path) -> list[s
             axes[i].axhline(lim, color="r", lw=0.8, ls="--")
         axes[i].set_ylabel(f"tau_{i + 1} (Nm)")
         axes[i].grid(alpha=0.3)
-    axes[0].legend(fontsize=7, loc="upper right")
+    legend_outside(fig, axes[:1])
     axes[0].set_title(f"joint torques of the best solution per family: {fixture}, kappa = {kappa:g}"
-                      " (limits dashed)")
+                      " (limits dashed)", fontsize=10)
     axes[-1].set_xlabel("t (s)")
-    fig.tight_layout()
     ax2.set_ylim(0, 1.15 * float(np.nanmax(np.where(np.isfinite(vlc), vlc, np.nan))))
     ax2.set_xlabel("s")
     ax2.set_ylabel("s' (1/s)")
     ax2.set_title(f"phase plane: {fixture}, kappa = {kappa:g}")
     ax2.grid(alpha=0.3)
-    ax2.legend(fontsize=7)
-    fig2.tight_layout()
-    names = [f"torque_{fixture}_k{kappa:g}.png", f"phase_{fixture}_k{kappa:g}.png"]
-    fig.savefig(out / names[0], dpi=110)
-    fig2.savefig(out / names[1], dpi=110)
-    plt.close(fig)
-    plt.close(fig2)
-    return names
+    legend_outside(fig2, [ax2])
+    return fig, fig2
 
 
 def plot_gap_vs_grid(df, out: Path) -> str:
+    save(gap_vs_grid_fig(df), out / "gap_vs_grid.png")
+    return "gap_vs_grid.png"
+
+
+def gap_vs_grid_fig(df):
     styles = solver_styles(df.solver.unique())
     kappas = sorted(df.kappa.unique(), reverse=True)
-    fig, axes = plt.subplots(1, len(kappas), figsize=(5.5 * len(kappas), 4), squeeze=False)
+    fig, axes = plt.subplots(1, len(kappas), figsize=(5.5 * len(kappas) + 2, 4), squeeze=False,
+                             layout="constrained")
     for ax, kappa in zip(axes[0], kappas, strict=True):
         sub = df[(df.kappa == kappa) & df.gap.notna()]
         for name, g in sub.groupby("solver"):
@@ -157,15 +197,14 @@ def plot_gap_vs_grid(df, out: Path) -> str:
         ax.set_ylabel("median gap over fixtures (%)")
         ax.set_title(f"optimality gap vs grid, kappa = {kappa:g}")
         ax.grid(alpha=0.3, which="both")
-    axes[0][0].legend(fontsize=7, ncol=2)
-    save(fig, out / "gap_vs_grid.png")
-    return "gap_vs_grid.png"
+    legend_outside(fig, axes[0])
+    return fig
 
 
 def write_report(results_dir: str | Path, reports_dir: str | Path | None = None) -> Path:
     results_dir = Path(results_dir)
-    if not (results_dir / "results.csv").is_file():
-        raise ResultsError(f"{results_dir}: no results.csv")
+    if not results_file(results_dir).is_file():
+        raise ResultsError(f"{results_dir}: no results.csv (nor results.parquet)")
     out = Path(reports_dir) if reports_dir else results_dir.parent.parent / "reports" / results_dir.name
     if out.exists() and not out.is_dir():
         raise ResultsError(f"--out {out}: exists and is not a directory")
@@ -177,8 +216,13 @@ def write_report(results_dir: str | Path, reports_dir: str | Path | None = None)
     if df.suite.notna().any():  # a generated suite has a report of its own
         from bench.report.suite import write_suite_report
 
-        return write_suite_report(df[df.suite.notna()], out, results_dir.name)
-    md = [f"# trajbench report: {results_dir.name}", ""]
+        return write_suite_report(df[df.suite.notna()], out, results_dir.name,
+                                  html_header=(meta, results_dir))
+    write_sweep_html(df, results_dir, out, meta, refs,
+                     lambda fx, kappa: best_profiles(df, results_dir, fx, kappa))
+    md = [f"# trajbench report: {results_dir.name}", ""] + summary_md(df)
+    md += ["The interactive report (hover, zoom, sortable tables, offline): "
+           "[report.html](report.html).", ""]
     m = meta.get("machine", {})
     md += [f"Machine: {m.get('cpu', '?')}, {m.get('cores', '?')} cores; commit "
            f"`{(meta.get('git_commit') or '?')[:10]}`; {meta.get('start', '?')} to {meta.get('end', '?')}."

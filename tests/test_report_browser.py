@@ -1,0 +1,142 @@
+"""report.html opened in a real browser (headless Chromium, network blocked): plotly draws every
+figure with data, the page raises no script error, the tables sort, and nothing loads from a URL.
+
+Without Chromium the browser tests skip with one line saying how to get it; CI (.ci/run) installs
+it and sets TRAJBENCH_BROWSER_TEST=required, which makes them mandatory.  With
+TRAJBENCH_REPORT_SCREENSHOT=FILE the screenshot is also copied there (docs/report.png)."""
+
+import os
+import re
+import shutil
+import subprocess
+
+import numpy as np
+import pandas as pd
+import pytest
+from report_run import small_run
+
+from bench.report import html as H
+from bench.report.sweep import _load
+from bench.report.sweep_html import pareto_figure
+
+BROWSER = os.environ.get("TRAJBENCH_CHROMIUM") or shutil.which("chromium") or \
+    shutil.which("chromium-browser")
+
+
+@pytest.fixture(scope="module")
+def chromium():
+    if BROWSER is None:
+        if os.environ.get("TRAJBENCH_BROWSER_TEST") == "required":
+            pytest.fail("TRAJBENCH_BROWSER_TEST=required but no chromium on PATH")
+        pytest.skip("no Chromium: `apt-get install chromium` (Debian) runs the browser tests")
+    return BROWSER
+
+
+def _chromium(browser, tmp_path, url, *extra, timeout=180):
+    """Run headless Chromium on `url`; the network is blocked (every host name fails to resolve),
+    so a page that needed anything from a URL would show it."""
+    cmd = [browser, "--headless=new", "--disable-gpu", "--no-sandbox", "--no-first-run",
+           f"--user-data-dir={tmp_path / 'chrome-profile'}", "--host-resolver-rules=MAP * ~NOTFOUND",
+           "--virtual-time-budget=15000", "--enable-logging=stderr", "--v=0", *extra, url]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+    assert res.returncode == 0, res.stderr[-2000:]
+    return res
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    results, rep = small_run(tmp_path_factory)
+    return results, rep / "report.html"
+
+
+def test_the_page_is_self_contained(report):
+    _, page = report
+    # the page's markup, without what is inside its scripts (plotly.js holds URLs as strings)
+    text = re.sub(r"(<script[^>]*>).*?</script>", r"\1</script>", page.read_text(), flags=re.S)
+    assert not re.search(r"<script[^>]*\bsrc=", text)  # every script inline
+    assert not re.search(r"<link[^>]*\bhref=", text)  # no style sheet from anywhere
+    assert not re.search(r"<(img|iframe)[^>]*\bsrc=[\"']https?:", text)
+    assert text.count("<script") >= 3 and "Plotly.newPlot" in page.read_text()
+    for a in re.findall(r'<a href="([^"]+)"', text):  # links to the run's tables, relative
+        assert not a.startswith(("http:", "https:", "/")), a
+        assert (page.parent / a).exists(), a
+
+
+def test_plotly_draws_every_figure_with_data_and_no_script_error(report, chromium, tmp_path):
+    results, page = report
+    n_figs = len(re.findall(r'<div id="fig\d+"', page.read_text()))
+    assert n_figs >= 2 + 2 * 4  # a Pareto plot per fixture, torques and phase per (fixture, kappa)
+    res = _chromium(chromium, tmp_path, page.as_uri(), "--dump-dom")
+    dom = res.stdout
+    assert dom.count('class="main-svg"') >= n_figs  # plotly drew each one
+    assert len(re.findall(r'class="[^"]*js-plotly-plot', dom)) == n_figs
+    # a marker per row with a cost (the Pareto plots), drawn as an SVG path of class "point"
+    points = len(re.findall(r'<path class="point[ "]', dom))
+    assert points == len(pd.read_csv(results / "results.csv").dropna(subset=["cost", "compute_s"]))
+    assert _problems(dom, res.stderr) == []
+    shot = tmp_path / "report.png"
+    _chromium(chromium, tmp_path, page.as_uri(), f"--screenshot={shot}", "--window-size=1280,2000",
+              "--hide-scrollbars")
+    import matplotlib.image as mpimg
+
+    img = mpimg.imread(shot)
+    assert img.shape[:2] == (2000, 1280)
+    colours = np.unique((img[..., :3] * 255).astype(np.uint8).reshape(-1, 3), axis=0)
+    assert len(colours) > 200  # drawn plots and tables, not a blank or an error page
+    target = os.environ.get("TRAJBENCH_REPORT_SCREENSHOT")
+    if target:
+        shutil.copy(shot, target)
+
+
+def _problems(dom: str, stderr: str) -> list[str]:
+    """What the page's error box caught and the console errors Chromium logged."""
+    box = re.search(r'<div id="page-errors">(.*?)</div>', dom, re.S)
+    found = ["no error box"] if box is None else [box.group(1).strip()] if box.group(1).strip() else []
+    return found + [ln for ln in stderr.splitlines() if ":CONSOLE" in ln
+                    and re.search(r"error|uncaught|failed", ln, re.I)]
+
+
+def test_a_script_error_is_caught_by_both_checks(chromium, tmp_path):
+    page = H.Page("broken")
+    page.add("<script>console.error('boom'); notDefined();</script>")
+    f = page.write(tmp_path / "broken.html")
+    res = _chromium(chromium, tmp_path, f.as_uri(), "--dump-dom")
+    found = _problems(res.stdout, res.stderr)
+    assert any("notDefined" in x and "CONSOLE" not in x for x in found)  # the page's own box
+    assert any("CONSOLE" in x and "boom" in x for x in found)  # and Chromium's console log
+
+
+def test_a_click_on_a_header_sorts_the_table_by_number(chromium, tmp_path):
+    page = H.Page("sort")
+    page.add(H.table(["name", "value"], [["a", ("10", "10")], ["b", ("9", "9")], ["c", ("-1e3", "-1000")],
+                                         ["d", ("2", "2")]]))
+    f = page.write(tmp_path / "sort.html")
+    f.write_text(f.read_text().replace(
+        "</body>", "<script>document.querySelectorAll('th')[1].click();</script></body>"))
+    dom = _chromium(chromium, tmp_path, f.as_uri(), "--dump-dom").stdout
+    names = re.findall(r'<tr><td class="l">(\w)</td>', dom)
+    assert names == ["c", "d", "b", "a"]  # numeric order: as text 10 < 2 < 9 would come first
+
+
+def test_the_pareto_plot_marks_each_row_by_its_flag(report):
+    """Every row with a cost and a time is a point, its hover names it; filled `ok`, dotted
+    `repaired`, hollow otherwise (from the row's own status and repair, read independently)."""
+    results, _ = report
+    df = _load(results)
+    sty = H.styles(df.solver.unique())
+    for fx in df.fixture.unique():
+        fig = pareto_figure(df, fx, sty)
+        seen = {}
+        for tr in fig.data:
+            syms = tr.marker.symbol if isinstance(tr.marker.symbol, tuple) else [tr.marker.symbol]
+            for cd, sym in zip(tr.customdata, syms, strict=True):
+                seen[(cd[0], cd[1], cd[2], cd[3])] = (cd[8], sym)
+        sub = df[(df.fixture == fx) & df.cost.notna() & df.compute_s.notna()]
+        assert len(seen) == len(sub) > 0
+        for r in sub.itertuples():
+            f, sym = seen[(r.solver, r.grid_label, r.status, H.num(r.cost, ".6f"))]
+            repaired = r.status == "optimal" and (r.repair_scale < 1 or not r.feasible)
+            assert f == ("repaired" if repaired else "ok" if r.status == "optimal" else r.status)
+            base = sty[r.solver][1]
+            want = {"ok": [base], "repaired": [base + "-dot"], "inaccurate": [base + "-open-dot"]}
+            assert sym in want.get(f, [base + "-open", "triangle-up-open"]), (r, sym)
