@@ -84,8 +84,10 @@ def test_plotly_draws_every_figure_with_data_and_no_script_error(report, chromiu
     colours = np.unique((img[..., :3] * 255).astype(np.uint8).reshape(-1, 3), axis=0)
     assert len(colours) > 200  # drawn plots and tables, not a blank or an error page
     target = os.environ.get("TRAJBENCH_REPORT_SCREENSHOT")
-    if target:
-        shutil.copy(shot, target)
+    if target:  # 256 colours: the docs' picture stays small (< 300 kB)
+        from PIL import Image
+
+        Image.open(shot).convert("RGB").quantize(256).save(target, optimize=True)
 
 
 def _problems(dom: str, stderr: str) -> list[str]:
