@@ -103,6 +103,8 @@ def test_study_resumes_and_reports(tmp_path):
     md = write_criterion_report(f, tmp_path / "rep").read_text()
     assert "criterion-1" in md and "Compute:" in md
     assert (tmp_path / "rep" / "regret_cdf.png").exists()
+    page = (tmp_path / "rep" / "report.html").read_text()
+    assert ">criterion-1<" in page and page.count('<div id="fig') == 1
 
 
 def test_best_joint_is_the_cheapest_verified_joint(tmp_path):

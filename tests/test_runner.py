@@ -162,6 +162,11 @@ def test_report_is_rebuilt_from_a_results_directory(baseline_run, tmp_path):
     md = write_report(tmp_path / "r", tmp_path / "rep").read_text()
     assert "## Joint selection" in md and "| singh-all |" in md and "pareto_arch.png" in md
     assert (tmp_path / "rep" / "gap_vs_grid.png").exists()
+    assert (tmp_path / "rep" / "report.html").exists() and (tmp_path / "r" / "results.parquet").exists()
+    assert md.startswith("# trajbench report: r\n\nSummary")
+    # the report of a directory holding only the parquet is the same
+    (tmp_path / "r" / "results.csv").unlink()
+    assert write_report(tmp_path / "r", tmp_path / "rep2").read_text() == md
 
 
 def test_dask_executor_gives_the_same_rows_as_the_local_one(baseline_run, tmp_path):

@@ -94,6 +94,9 @@ def test_the_suite_report_shows_both_and_the_published_rows(suite_run, tmp_path)
     assert "| copp-ra | 1000 |" in md and "| toppra | 1000 |" in md
     assert "TOPP2-RA | copp-ra | 0.665 ± 0.279 | 40.9034 ± 1.3787" in md
     assert (tmp_path / "rep" / "suite_gaps.png").exists() and (tmp_path / "rep" / "suite_times.png").exists()
+    page = (tmp_path / "rep" / "report.html").read_text()
+    assert page.count('<div id="fig') == 2  # the two box plots
+    assert ">copp-ra<" in page and ">TOPP2-RA<" in page
 
 
 def test_the_criterion_picks_among_seven_joints():

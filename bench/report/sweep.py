@@ -17,7 +17,7 @@ from bench.report.summary import summary_md
 from bench.report.sweep_html import write_sweep_html
 from bench.store.provenance import read_json
 from bench.store.schema import COLUMNS, profile_file, read_results, results_file, write_parquet
-from bench.store.table import ResultsError
+from bench.store.table import ResultsError, warn
 from bench.sweep.runner import make_problem
 
 
@@ -26,7 +26,10 @@ def _load(results_dir: Path) -> pd.DataFrame:
     if not rows:
         raise ResultsError(f"{results_file(results_dir)}: no valid result rows to report")
     if results_file(results_dir).suffix == ".csv":  # the parquet is derived from the CSV: refresh it
-        write_parquet(rows, results_dir / "results.parquet")
+        try:
+            write_parquet(rows, results_dir / "results.parquet")
+        except OSError as e:  # a read-only copy of a run still gets its report
+            warn(f"{results_dir / 'results.parquet'}: not written ({e.strerror or e})")
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=COLUMNS)
     w.writeheader()
