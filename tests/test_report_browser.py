@@ -16,19 +16,21 @@ import pytest
 from report_run import small_run
 
 from bench.report import html as H
-from bench.report.sweep import _load
-from bench.report.sweep_html import pareto_figure
 
 BROWSER = os.environ.get("TRAJBENCH_CHROMIUM") or shutil.which("chromium") or \
     shutil.which("chromium-browser")
 
 
+REQUIRED = os.environ.get("TRAJBENCH_BROWSER_TEST") == "required"
+if BROWSER is None and not REQUIRED:  # one line for the whole module, before its sweep is built
+    pytest.skip("no Chromium: `apt-get install chromium` (Debian) runs the browser tests",
+                allow_module_level=True)
+
+
 @pytest.fixture(scope="module")
 def chromium():
     if BROWSER is None:
-        if os.environ.get("TRAJBENCH_BROWSER_TEST") == "required":
-            pytest.fail("TRAJBENCH_BROWSER_TEST=required but no chromium on PATH")
-        pytest.skip("no Chromium: `apt-get install chromium` (Debian) runs the browser tests")
+        pytest.fail("TRAJBENCH_BROWSER_TEST=required but no chromium on PATH")
     return BROWSER
 
 
@@ -49,20 +51,7 @@ def report(tmp_path_factory):
     return results, rep / "report.html"
 
 
-def test_the_page_is_self_contained(report):
-    _, page = report
-    # the page's markup, without what is inside its scripts (plotly.js holds URLs as strings)
-    text = re.sub(r"(<script[^>]*>).*?</script>", r"\1</script>", page.read_text(), flags=re.S)
-    assert not re.search(r"<script[^>]*\bsrc=", text)  # every script inline
-    assert not re.search(r"<link[^>]*\bhref=", text)  # no style sheet from anywhere
-    assert not re.search(r"<(img|iframe)[^>]*\bsrc=[\"']https?:", text)
-    assert text.count("<script") >= 3 and "Plotly.newPlot" in page.read_text()
-    for a in re.findall(r'<a href="([^"]+)"', text):  # links to the run's tables, relative
-        assert not a.startswith(("http:", "https:", "/")), a
-        assert (page.parent / a).exists(), a
-
-
-def test_plotly_draws_every_figure_with_data_and_no_script_error(report, chromium, tmp_path):
+def test_plotly_draws_every_figure_with_data_and_no_script_error(chromium, report, tmp_path):
     results, page = report
     n_figs = len(re.findall(r'<div id="fig\d+"', page.read_text()))
     assert n_figs >= 2 + 2 * 4  # a Pareto plot per fixture, torques and phase per (fixture, kappa)
@@ -118,27 +107,3 @@ def test_a_click_on_a_header_sorts_the_table_by_number(chromium, tmp_path):
     dom = _chromium(chromium, tmp_path, f.as_uri(), "--dump-dom").stdout
     names = re.findall(r'<tr><td class="l">(\w)</td>', dom)
     assert names == ["c", "d", "b", "a"]  # numeric order: as text 10 < 2 < 9 would come first
-
-
-def test_the_pareto_plot_marks_each_row_by_its_flag(report):
-    """Every row with a cost and a time is a point, its hover names it; filled `ok`, dotted
-    `repaired`, hollow otherwise (from the row's own status and repair, read independently)."""
-    results, _ = report
-    df = _load(results)
-    sty = H.styles(df.solver.unique())
-    for fx in df.fixture.unique():
-        fig = pareto_figure(df, fx, sty)
-        seen = {}
-        for tr in fig.data:
-            syms = tr.marker.symbol if isinstance(tr.marker.symbol, tuple) else [tr.marker.symbol]
-            for cd, sym in zip(tr.customdata, syms, strict=True):
-                seen[(cd[0], cd[1], cd[2], cd[3])] = (cd[8], sym)
-        sub = df[(df.fixture == fx) & df.cost.notna() & df.compute_s.notna()]
-        assert len(seen) == len(sub) > 0
-        for r in sub.itertuples():
-            f, sym = seen[(r.solver, r.grid_label, r.status, H.num(r.cost, ".6f"))]
-            repaired = r.status == "optimal" and (r.repair_scale < 1 or not r.feasible)
-            assert f == ("repaired" if repaired else "ok" if r.status == "optimal" else r.status)
-            base = sty[r.solver][1]
-            want = {"ok": [base], "repaired": [base + "-dot"], "inaccurate": [base + "-open-dot"]}
-            assert sym in want.get(f, [base + "-open", "triangle-up-open"]), (r, sym)

@@ -1,5 +1,8 @@
-"""The PNG plots of a small sweep hide no data: no legend covers a drawn point, an annotation or an
-axis label, measured with the renderer's own bounding boxes."""
+"""The plots of a small sweep: the PNGs hide no data (no legend covers a drawn point, an annotation
+or an axis label, measured with the renderer's own bounding boxes); report.html is self-contained
+and marks each row by its flag."""
+
+import re
 
 import matplotlib
 
@@ -9,7 +12,9 @@ import numpy as np  # noqa: E402
 from matplotlib.collections import PathCollection  # noqa: E402
 from report_run import small_run  # noqa: E402
 
+from bench.report import html as H  # noqa: E402
 from bench.report.sweep import _load, gap_vs_grid_fig, pareto_fig, torque_phase_figs  # noqa: E402
+from bench.report.sweep_html import pareto_figure  # noqa: E402
 
 
 def covered(fig) -> list[str]:
@@ -94,3 +99,40 @@ def test_an_off_scale_label_stays_inside_its_axes(tmp_path_factory):
         assert inner.x0 <= box.x0 and box.x1 <= inner.x1 and inner.y0 <= box.y0 and box.y1 <= inner.y1
     assert covered(fig) == []
     plt.close(fig)
+
+
+def test_the_page_is_self_contained(tmp_path_factory):
+    page = small_run(tmp_path_factory)[1] / "report.html"
+    # the page's markup, without what is inside its scripts (plotly.js holds URLs as strings)
+    text = re.sub(r"(<script[^>]*>).*?</script>", r"\1</script>", page.read_text(), flags=re.S)
+    assert not re.search(r"<script[^>]*\bsrc=", text)  # every script inline
+    assert not re.search(r"<link[^>]*\bhref=", text)  # no style sheet from anywhere
+    assert not re.search(r"<(img|iframe)[^>]*\bsrc=[\"']https?:", text)
+    assert text.count("<script") >= 3 and "Plotly.newPlot" in page.read_text()
+    for a in re.findall(r'<a href="([^"]+)"', text):  # links to the run's tables, relative
+        assert not a.startswith(("http:", "https:", "/")), a
+        assert (page.parent / a).exists(), a
+
+
+def test_the_pareto_plot_marks_each_row_by_its_flag(tmp_path_factory):
+    """Every row with a cost and a time is a point, its hover names it; filled `ok`, dotted
+    `repaired`, hollow otherwise (from the row's own status and repair, read independently)."""
+    results, _ = small_run(tmp_path_factory)
+    df = _load(results)
+    sty = H.styles(df.solver.unique())
+    for fx in df.fixture.unique():
+        fig = pareto_figure(df, fx, sty)
+        seen = {}
+        for tr in fig.data:
+            syms = tr.marker.symbol if isinstance(tr.marker.symbol, tuple) else [tr.marker.symbol]
+            for cd, sym in zip(tr.customdata, syms, strict=True):
+                seen[(cd[0], cd[1], cd[2], cd[3])] = (cd[8], sym)
+        sub = df[(df.fixture == fx) & df.cost.notna() & df.compute_s.notna()]
+        assert len(seen) == len(sub) > 0
+        for r in sub.itertuples():
+            f, sym = seen[(r.solver, r.grid_label, r.status, H.num(r.cost, ".6f"))]
+            repaired = r.status == "optimal" and (r.repair_scale < 1 or not r.feasible)
+            assert f == ("repaired" if repaired else "ok" if r.status == "optimal" else r.status)
+            base = sty[r.solver][1]
+            want = {"ok": [base], "repaired": [base + "-dot"], "inaccurate": [base + "-open-dot"]}
+            assert sym in want.get(f, [base + "-open", "triangle-up-open"]), (r, sym)
