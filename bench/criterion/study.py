@@ -194,7 +194,7 @@ def run_study(n_paths: int, seed: int, grids, kappas, out_dir: str | Path, execu
                         raise RuntimeError(f"path {ev.key}: {ev.status}: {ev.message}")
                     if isinstance(ev, Done):
                         add(ev.value)
-                        bar.done += 1
+                        bar.record(None)
                     bar.show(f"path {ev.key}")
         finally:
             events.close()

@@ -21,7 +21,15 @@ import numpy as np
 from bench import ROOT
 from bench.judge.optimum import get_reference
 from bench.store import provenance
-from bench.store.schema import JSON_COLUMNS, RESULTS, profile_file, task_key
+from bench.store.schema import (
+    JSON_COLUMNS,
+    RESULTS,
+    profile_file,
+    read_rows,
+    restore_csv,
+    task_key,
+    write_parquet,
+)
 from bench.store.table import ResultsError, appender, exclusive, repair_table
 from bench.sweep import executors
 from bench.sweep.config import Config
@@ -84,13 +92,15 @@ def run_sweep(cfg: Config, out_dir: Path, resume: bool = False, quiet: bool = Fa
               scheduler: str | None = None) -> Path:
     """Run (or resume) the sweep into out_dir, which it holds locked; returns out_dir."""
     out_dir = Path(out_dir)
-    if (out_dir / "results.csv").exists() and not resume:
+    if _holds_results(out_dir) and not resume:
         raise ResultsError(f"{out_dir} already holds results; pass --resume to continue it")
     with contextlib.ExitStack() as stack:
         run = stack.enter_context(executors.executor(executor, scheduler, cfg.jobs, cfg.timeout_s))
         stack.enter_context(exclusive(out_dir))
-        if (out_dir / "results.csv").exists() and not resume:  # written while we waited
+        if _holds_results(out_dir) and not resume:  # written while we waited
             raise ResultsError(f"{out_dir} already holds results; pass --resume to continue it")
+        if resume:
+            restore_csv(out_dir)  # a directory that kept only the parquet resumes from it
         meta = _start_meta(cfg, out_dir, resume, executor, scheduler)
         refs = references(cfg, Path(cache_dir) if cache_dir else CACHE, quiet)
         (out_dir / "references.json").write_text(json.dumps(
@@ -98,7 +108,12 @@ def run_sweep(cfg: Config, out_dir: Path, resume: bool = False, quiet: bool = Fa
         _rows(cfg, out_dir, run, refs, quiet, save_profiles)
         meta["end"] = dt.datetime.now().isoformat(timespec="seconds")
         (out_dir / "meta.json").write_text(json.dumps(meta, indent=1))
+        write_parquet(read_rows(out_dir / "results.csv"), out_dir / "results.parquet")
     return out_dir
+
+
+def _holds_results(out_dir: Path) -> bool:
+    return (out_dir / "results.csv").exists() or (out_dir / "results.parquet").exists()
 
 
 def _start_meta(cfg: Config, out_dir: Path, resume: bool, executor: str, scheduler) -> dict:
@@ -139,7 +154,7 @@ def _rows(cfg: Config, out_dir: Path, run, refs: dict, quiet: bool, save_profile
                     extra = {} if sdd is None else {"sdd": sdd}
                     np.savez(profile_file(out_dir, task_key(t)), s=s, sd=sd, **extra)
                 add([_finish(row, t, refs, cfg)])
-                progress.done += 1
+                progress.record(row.get("status"))
                 progress.show(_label(t))
     finally:
         events.close()  # on Ctrl-C too: the running children are killed, not left behind
