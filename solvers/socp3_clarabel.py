@@ -37,7 +37,8 @@ from robots.base import PathDynamics
 from solvers.base import Solver, Supports
 from solvers.problem import BREAK_EPS, Problem, Solution
 from solvers.socp_clarabel import solve_conic
-from solvers.socp_common import Conic, clarabel_status, solve_socp
+from solvers.socp_common import clarabel_status, solve_socp
+from solvers.socp_conic import Conic
 
 POINTS = 8  # Gauss-Legendre points per segment: the referee's
 REL_STOP = 1e-7

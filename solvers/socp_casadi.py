@@ -16,7 +16,8 @@ import numpy as np
 from robots.base import PathDynamics
 from solvers.base import Backend, Solver, Supports
 from solvers.problem import Problem, Solution
-from solvers.socp_common import b_upper, boundary_b, cost_from_b, limit_rows, speed_guess, torque_rows
+from solvers.socp_common import cost_from_b
+from solvers.socp_conic import b_upper, boundary_b, limit_rows, speed_guess, torque_rows
 
 ca = Backend("casadi")
 

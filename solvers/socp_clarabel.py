@@ -1,6 +1,6 @@
 """Verscheure's SOCP written straight to Clarabel's Python API: no modelling layer.
 
-The rows and cones are `socp_common.build_conic`'s, handed over as they are; `socp-cvxpy` states
+The rows and cones are `socp_conic.build_conic`'s, handed over as they are; `socp-cvxpy` states
 the same rows through cvxpy, so the two differ only in the modelling layer's cost.
 """
 

@@ -1,6 +1,6 @@
 """Verscheure's SOCP through cvxpy (the modelling layer), solved by Clarabel.
 
-The rows are `socp_common.build_conic`'s -- the same problem `socp-clarabel` hands to Clarabel
+The rows are `socp_conic.build_conic`'s -- the same problem `socp-clarabel` hands to Clarabel
 directly -- stated as cvxpy constraints: A_nn x <= b_nn and one vectorised `cp.SOC` per block of
 equal cones, so the two adapters differ only by cvxpy's canonicalisation.
 """

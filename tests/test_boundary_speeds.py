@@ -116,8 +116,10 @@ def test_a_solver_that_ignores_the_boundary_speeds_is_caught(monkeypatch):
     """socp-clarabel made to solve rest to rest (its boundary b forced to 0) still says optimal:
     the referee must refuse it."""
     import solvers.socp_common as common
+    import solvers.socp_conic as conic
 
-    monkeypatch.setattr(common, "boundary_b", lambda problem: (0.0, 0.0))
+    for module in (common, conic):  # the conic's constants and the solution read from it
+        monkeypatch.setattr(module, "boundary_b", lambda problem: (0.0, 0.0))
     row, sol = solve_and_judge(kinematic(2.0, 1.0, 0.5), "socp-clarabel", "straight",
                                warmup=False, grid=100)
     assert sol.status == "optimal" and sol.sd[0] == 0.0  # the solver did ignore them

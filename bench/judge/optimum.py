@@ -27,8 +27,8 @@ AGREEMENT = 1e-3
 # an edit here), the contract and its pre-check, the referee, and the solvers the reference uses
 _SOURCES = ["robots/*.py", "paths/*.py", "solvers/problem.py", "solvers/base.py",
             "solvers/feasibility.py", "bench/judge/referee.py", "bench/judge/third.py",
-            "solvers/socp_clarabel.py", "solvers/socp_common.py", "solvers/socp_casadi.py",
-            "solvers/topp_ra.py"]
+            "solvers/socp_clarabel.py", "solvers/socp_common.py", "solvers/socp_conic.py",
+            "solvers/socp_casadi.py", "solvers/topp_ra.py"]
 
 
 def code_version() -> str:

@@ -120,8 +120,9 @@ def _profile(results_dir: Path, key: str):
 
 
 def best_profiles(df, results_dir, fixture, kappa):
-    """(problem, [(row, (s, s', s'' or None), dense samples)]) of the best optimal row per family, or None when
-    there is none or the run kept no profiles; the PNG and the HTML plots both draw these."""
+    """(problem, [(row, (s, s', s'' or None), dense samples)]) of the best optimal row per family,
+    or None when there is none or the run kept no profiles; the PNG and the HTML plots both draw
+    these."""
     best = _best_rows(df)
     best = best[(best.fixture == fixture) & (best.kappa == kappa)]
     if best.empty:
