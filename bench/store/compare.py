@@ -9,6 +9,9 @@ from bench.store.table import ResultsError, read_table_with_header
 from bench.sweep.runner import RESULTS
 
 BAD = {"failed", "timeout", "infeasible", "inaccurate"}  # anything but optimal or unsupported
+# gaps and costs pass through a CSV's 17 significant digits: a rise within this of the tolerance
+# is the tolerance itself, not a regression
+ROUNDING = 1e-12
 
 
 def _f(x):
@@ -17,6 +20,19 @@ def _f(x):
     except (TypeError, ValueError):
         return None
     return None if math.isnan(v) else v
+
+
+def _check_physical(f: Path, row: dict) -> None:
+    """A cost is a positive time or energy and a gap is cost / reference - 1 > -1: anything else
+    is a damaged table, and a gate that compared it would pass or fail at random."""
+    cost, gap = _f(row.get("cost")), _f(row.get("gap"))
+    key = row["key"]
+    if cost is not None and not (math.isfinite(cost) and cost > 0):
+        raise ResultsError(f"{f}: row {key}: column cost = {row['cost']} is not a positive finite "
+                           "number")
+    if gap is not None and not (math.isfinite(gap) and gap >= -1):
+        raise ResultsError(f"{f}: row {key}: column gap = {row['gap']} is not a finite number "
+                           ">= -1 (a cost below zero)")
 
 
 NEEDED = ("key", "status", "gap", "cost", "feasible", "compute_s")
@@ -34,6 +50,8 @@ def _load(p: str | Path, which: str) -> dict:
         raise ResultsError(f"{f}: no column {lacking[0]!r}; not a results table")
     if which == "A" and not rows:
         raise ResultsError(f"{f}: no result rows; an empty A would let any B pass")
+    for r in rows:
+        _check_physical(f, r)
     return {r["key"]: r for r in rows}
 
 
@@ -44,7 +62,11 @@ def check_tolerance(tol: float, option: str = "--tol-gap") -> float:
 
 
 def compare(a: str | Path, b: str | Path, tol_gap: float = 0.002) -> tuple[list[dict], list[str]]:
-    """Rows present in both; a list of regressions (gap grew by > tol, lost feasibility, failed)."""
+    """Rows present in both; a list of regressions.  B is worse when: an optimal row is anything
+    else (whatever A's repair); a row becomes failed, timeout, infeasible or inaccurate; a feasible
+    row becomes infeasible (status unchanged); the gap grows by more than tol_gap or is lost; or,
+    where either gap is missing (suite rows have none), the verified cost grows by more than
+    tol_gap relative, or is lost.  A row of A missing from B is worse too."""
     check_tolerance(tol_gap)
     A, B = _load(a, "A"), _load(b, "B")
     rows, worse = [], []
@@ -56,23 +78,35 @@ def compare(a: str | Path, b: str | Path, tol_gap: float = 0.002) -> tuple[list[
         row = {"key": key, "status_a": ra["status"], "status_b": rb["status"], "gap_a": ga,
                "gap_b": gb, "cost_a": _f(ra.get("cost")), "cost_b": _f(rb.get("cost")),
                "time_ratio": (tb / ta) if ta and tb else None, "feasible_a": fa, "feasible_b": fb}
-        why = []
-        if rb["status"] in BAD and ra["status"] not in BAD:
-            why.append(f"status {ra['status']} -> {rb['status']}")
-        if fa and not fb:
-            why.append("became infeasible")
-        if ga is not None and gb is not None and gb - ga > tol_gap:
-            why.append(f"gap {ga:+.4%} -> {gb:+.4%}")
-        if ga is not None and gb is None and rb["status"] not in ("unsupported",):
-            why.append("gap lost")
-        row["worse"] = "; ".join(why)
-        if why:
+        row["worse"] = "; ".join(_why_worse(ra, rb, row, tol_gap))
+        if row["worse"]:
             worse.append(f"{key}: {row['worse']}")
         rows.append(row)
     rows.sort(key=lambda r: r["key"])
     missing = sorted(A.keys() - B.keys())
     worse += [f"{k}: missing from B" for k in missing]
     return rows, worse
+
+
+def _why_worse(ra: dict, rb: dict, row: dict, tol: float) -> list[str]:
+    sa, sb = ra["status"], rb["status"]
+    why = []
+    if (sa == "optimal" and sb != "optimal") or (sb in BAD and sa not in BAD):
+        why.append(f"status {sa} -> {sb}")
+    if row["feasible_a"] and not row["feasible_b"]:
+        why.append("became infeasible")
+    ga, gb, ca, cb = row["gap_a"], row["gap_b"], row["cost_a"], row["cost_b"]
+    if ga is not None and gb is not None:
+        if gb - ga > tol + ROUNDING:
+            why.append(f"gap {ga:+.4%} -> {gb:+.4%}")
+    elif ga is not None and sb != "unsupported":
+        why.append("gap lost")
+    elif ca is not None and cb is not None:  # no gap to read: the verified costs themselves
+        if cb > ca * (1 + tol) + ROUNDING * ca:
+            why.append(f"cost {ca:.6g} -> {cb:.6g} ({cb / ca - 1:+.4%})")
+    elif ca is not None and sb != "unsupported":
+        why.append("cost lost")
+    return why
 
 
 def format_table(rows: list[dict]) -> str:

@@ -1,0 +1,166 @@
+"""compare's rules one by one, each on one synthetic change to a copy of results/baseline.csv, and
+the `bench baseline` command end to end (--write, exit 1 on a worsened row, 0 on an equal one)."""
+
+import csv
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from bench.cli import main
+from bench.store.compare import compare
+from bench.store.table import ResultsError
+from bench.sweep.runner import read_rows
+
+ROOT = Path(__file__).resolve().parent.parent
+BASELINE = ROOT / "results" / "baseline.csv"
+OPT = "toppra|arch|1|100|"  # optimal, feasible, with a gap
+UNSUP = "toppra|arch|0.5|100|"  # unsupported: no cost, no gap
+TOL = 0.002
+
+
+def write(dst: Path, edits: dict[str, dict] | None = None, drop: tuple[str, ...] = (),
+          src: Path = BASELINE) -> Path:
+    """A copy of a table (the committed baseline) with some fields of some rows changed (or rows
+    dropped)."""
+    rows = [r for r in read_rows(src) if r["key"] not in drop]
+    for r in rows:
+        r.update({k: str(v) for k, v in (edits or {}).get(r["key"], {}).items()})
+    with open(dst, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    return dst
+
+
+def row(key: str) -> dict:
+    return next(r for r in read_rows(BASELINE) if r["key"] == key)
+
+
+def worse_of(tmp_path, a_edits=None, b_edits=None, drop=()) -> list[str]:
+    a = write(tmp_path / "a.csv", a_edits)
+    b = write(tmp_path / "b.csv", b_edits, drop)
+    return compare(a, b, TOL)[1]
+
+
+def test_the_baseline_against_itself_is_not_worse(tmp_path):
+    assert worse_of(tmp_path) == []
+
+
+@pytest.mark.parametrize("status", ["inaccurate", "timeout", "infeasible", "unsupported", "failed"])
+@pytest.mark.parametrize("a_repaired", [False, True], ids=["a-feasible", "a-repaired"])
+def test_optimal_becoming_anything_else_is_worse(tmp_path, status, a_repaired):
+    """Cost, gap and feasibility left as they were: the status alone must fail the row, whether A's
+    row was feasible or repaired by the referee."""
+    a = {OPT: {"feasible": False, "repair_scale": 0.97}} if a_repaired else None
+    b = {OPT: {"status": status, **({"feasible": False} if a_repaired else {})}}
+    worse = worse_of(tmp_path, a, b)
+    assert worse == [f"{OPT}: status optimal -> {status}"]
+
+
+@pytest.mark.parametrize("status", ["inaccurate", "timeout", "infeasible", "failed"])
+def test_unsupported_becoming_a_failure_is_worse(tmp_path, status):
+    worse = worse_of(tmp_path, None, {UNSUP: {"status": status}})
+    assert worse == [f"{UNSUP}: status unsupported -> {status}"]
+
+
+def test_unsupported_becoming_optimal_is_not_worse(tmp_path):
+    r = row(OPT)
+    fields = {k: r[k] for k in ("cost", "gap", "feasible", "travel_time", "repair_scale")}
+    assert worse_of(tmp_path, None, {UNSUP: {"status": "optimal", "message": "", **fields}}) == []
+
+
+def test_feasible_becoming_infeasible_with_the_status_unchanged_is_worse(tmp_path):
+    worse = worse_of(tmp_path, None, {OPT: {"feasible": False, "repair_scale": 0.99}})
+    assert worse == [f"{OPT}: became infeasible"]
+
+
+def test_a_lost_gap_is_worse(tmp_path):
+    assert worse_of(tmp_path, None, {OPT: {"gap": ""}}) == [f"{OPT}: gap lost"]
+
+
+def test_a_gap_exactly_at_the_tolerance_passes_and_just_over_fails(tmp_path):
+    """gap 0.001 -> 0.003 at tol 0.002 (a difference that rounds to 0.0019999999999999996) passes;
+    1e-9 over it fails."""
+    a = {OPT: {"gap": 0.001}}
+    assert worse_of(tmp_path, a, {OPT: {"gap": 0.003}}) == []
+    worse = worse_of(tmp_path, a, {OPT: {"gap": 0.003 + 1e-9}})
+    assert len(worse) == 1 and worse[0].startswith(f"{OPT}: gap +0.1000% -> +0.3000%")
+
+
+def test_without_gaps_the_verified_cost_decides(tmp_path):
+    """Suite rows have no gap: a cost 10x as large must fail, one within tol_gap must pass."""
+    cost = float(row(OPT)["cost"])
+    a = {OPT: {"gap": ""}}
+    worse = worse_of(tmp_path, a, {OPT: {"gap": "", "cost": 10 * cost}})
+    assert len(worse) == 1 and worse[0].startswith(f"{OPT}: cost ") and "+900.0000%" in worse[0]
+    assert worse_of(tmp_path, a, {OPT: {"gap": "", "cost": cost * (1 + TOL / 2)}}) == []
+    assert len(worse_of(tmp_path, a, {OPT: {"gap": "", "cost": cost * (1 + 2 * TOL)}})) == 1
+    assert worse_of(tmp_path, a, {OPT: {"gap": "", "cost": ""}}) == [f"{OPT}: cost lost"]
+
+
+def test_a_row_missing_from_b_is_worse(tmp_path):
+    assert worse_of(tmp_path, drop=(OPT,)) == [f"{OPT}: missing from B"]
+
+
+@pytest.mark.parametrize("col, value", [("cost", 0), ("cost", -0.1), ("cost", "inf"),
+                                        ("gap", -1.5), ("gap", "inf"), ("gap", "-inf")])
+@pytest.mark.parametrize("side", ["a", "b"])
+def test_physically_impossible_values_are_refused(tmp_path, capsys, col, value, side):
+    a = write(tmp_path / "a.csv", {OPT: {col: value}} if side == "a" else None)
+    b = write(tmp_path / "b.csv", {OPT: {col: value}} if side == "b" else None)
+    bad = a if side == "a" else b
+    with pytest.raises(ResultsError) as e:
+        compare(a, b, TOL)
+    msg = str(e.value)
+    assert str(bad) in msg and OPT in msg and f"column {col}" in msg
+    capsys.readouterr()
+    assert main(["compare", str(a), str(b)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and OPT in err and col in err, err
+
+
+# --- `bench baseline` end to end -----------------------------------------------------------------
+@pytest.fixture(scope="module")
+def fresh(tmp_path_factory):
+    """`python -m bench baseline --write` once (the small baseline sweep, ~1-2 min)."""
+    out = tmp_path_factory.mktemp("baseline") / "fresh.csv"
+    res = subprocess.run([sys.executable, "-m", "bench", "baseline", "--write", str(out)],
+                         cwd=ROOT, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert f"baseline written to {out}" in res.stdout
+    return out
+
+
+def test_baseline_write_stores_every_row_of_the_committed_baseline(fresh):
+    assert {r["key"] for r in read_rows(fresh)} == {r["key"] for r in read_rows(BASELINE)}
+
+
+@pytest.fixture
+def swept(fresh, tmp_path, monkeypatch):
+    """The command itself, its sweep replaced by the rows `fresh` already holds."""
+    import bench.sweep.runner as runner
+
+    def run_sweep(cfg, out, **_):
+        out.mkdir(parents=True)
+        (out / "results.csv").write_bytes(fresh.read_bytes())
+        return out
+
+    monkeypatch.setattr(runner, "run_sweep", run_sweep)
+
+
+def test_baseline_exits_0_on_an_equal_table(fresh, swept, capsys):
+    assert main(["baseline", "--against", str(fresh)]) == 0
+    assert "WORSE" not in capsys.readouterr().out
+
+
+def test_baseline_exits_1_on_a_worsened_row(fresh, swept, tmp_path, capsys):
+    """A copy of the sweep's table whose toppra row claims a gap 1 % smaller than the sweep
+    gives: the sweep is worse than that baseline by 1 %, in that row only."""
+    gap = float(next(r for r in read_rows(fresh) if r["key"] == OPT)["gap"])
+    against = write(tmp_path / "better.csv", {OPT: {"gap": gap - 0.01}}, src=fresh)
+    assert main(["baseline", "--against", str(against)]) == 1
+    out = capsys.readouterr()
+    assert f"{OPT}: gap" in out.err and "worse than the baseline" in out.err
+    assert sum("WORSE" in line for line in out.out.splitlines()) == 1
