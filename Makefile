@@ -7,7 +7,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 LOCK   := requirements.lock
 
-.PHONY: bench test lint baseline bench-speed lock clean
+.PHONY: bench test lint baseline bench-speed mutate lock clean
 
 $(STAMP): $(LOCK) pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -29,6 +29,13 @@ lint: $(STAMP)
 # against the convex solvers at matched accuracy); not part of `make test`.
 bench-speed: $(STAMP)
 	$(PY) -m pytest tests/speed/test_speed.py --benchmark-enable -p no:cacheprovider
+
+# Mutation testing (mutmut) of the judge, compare, the DP core, idp, the conic builder and the
+# DELTA's path dynamics, each against its own tests, in scratch copies under $(MUTATE_DIR); hours
+# on two cores, not part of `make test`.  One target: `make mutate TARGETS=referee`.
+MUTATE_DIR ?= /tmp/trajbench-mutate
+mutate: $(STAMP)
+	MUTATE_DIR=$(MUTATE_DIR) $(PY) tests/mutate.py $(TARGETS)
 
 # Refresh the committed optimality-gap baseline deliberately.
 baseline: $(STAMP)

@@ -1,0 +1,93 @@
+"""Mutation testing (mutmut) of the modules whose bugs cost most, each against its own tests.
+
+    python tests/mutate.py [TARGET ...]     (`make mutate`; every target when none is named)
+
+A whole-suite run per mutant would take days on two shared cores, so each target mutates one
+module and runs only the tests that judge it.  Each target works in its own scratch copy of the
+tracked files (mutmut writes its mutants/ tree and its configuration there, never here) and ends
+with its score: killed / (killed + survived + timeouts); a mutant no selected test reaches counts
+as a survivor.  The survivors are listed by name, for `mutmut show NAME` in that copy.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+WORK = Path(os.environ.get("MUTATE_DIR", "/tmp/trajbench-mutate"))
+TARGETS = {  # name: (module, the tests that judge it)
+    "referee": ("bench/judge/referee.py", ["tests/test_repair.py", "tests/test_referee.py"]),
+    "compare": ("bench/store/compare.py", ["tests/test_compare.py", "-k", "not baseline_"]),
+    "dp_core": ("solvers/dp_core.py", ["tests/test_solvers.py", "-k", "dp"]),
+    "idp": ("solvers/idp.py", ["tests/test_idp.py", "tests/test_idp_oracles.py"]),
+    "socp_common": ("solvers/socp_common.py", ["tests/test_socp_oracles.py"]),
+    "path_dynamics": ("robots/delta.py", ["tests/test_robot.py"]),
+}
+KILLED = {"killed", "timeout", "segfault"}  # a mutant that hangs or crashes a test is caught too
+NOT_RUN = {"skipped", "not checked", "check was interrupted by user", "suspicious"}
+
+
+def scratch(name: str, module: str, tests: list[str]) -> Path:
+    """A copy of the tracked (and new, unignored) files with mutmut's configuration for one target."""
+    work = WORK / name
+    if work.exists():
+        shutil.rmtree(work)
+    files = subprocess.run(["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"], cwd=ROOT, capture_output=True, check=True,
+                           text=True).stdout.split("\0")
+    for f in filter(None, files):
+        src, dst = ROOT / f, work / f
+        if src.is_file():
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dst)
+    cfg = {"source_paths": ["bench", "solvers", "robots", "paths"], "only_mutate": [module],
+           "also_copy": ["results", "tests"], "pytest_add_cli_args_test_selection": tests,
+           "pytest_add_cli_args": ["-p", "no:cacheprovider", "-q"]}
+    with open(work / "pyproject.toml", "a") as f:
+        f.write("\n[tool.mutmut]\n" + "".join(f"{k} = {json.dumps(v)}\n" for k, v in cfg.items()))
+    return work
+
+
+def run(name: str) -> dict:
+    module, tests = TARGETS[name]
+    work = scratch(name, module, tests)
+    mutmut = [sys.executable, "-m", "mutmut"]
+    subprocess.run(["nice", "-n", "5", *mutmut, "run", "--max-children", "2"], cwd=work, check=False)
+    out = subprocess.run([*mutmut, "results", "--all", "true"], cwd=work, capture_output=True,
+                         text=True, check=True).stdout
+    status = {}
+    for line in out.splitlines():
+        if ":" in line:
+            mutant, st = line.rsplit(":", 1)
+            status[mutant.strip()] = st.strip()
+    killed = sorted(m for m, s in status.items() if s in KILLED)
+    counted = [m for m, s in status.items() if s not in NOT_RUN]
+    survived = sorted(m for m in counted if status[m] not in KILLED)
+    score = len(killed) / len(counted) if counted else float("nan")
+    return {"target": name, "module": module, "mutants": len(status), "killed": len(killed),
+            "survived": survived, "not_run": sorted(m for m, s in status.items() if s in NOT_RUN),
+            "score": score, "work": str(work)}
+
+
+def main(argv: list[str]) -> int:
+    names = argv or list(TARGETS)
+    unknown = [n for n in names if n not in TARGETS]
+    if unknown:
+        print(f"mutate: unknown target {unknown[0]!r}; valid: {', '.join(TARGETS)}", file=sys.stderr)
+        return 2
+    results = [run(n) for n in names]
+    for r in results:
+        print(f"{r['target']:14s} {r['module']:28s} killed {r['killed']}/{r['killed'] + len(r['survived'])}"
+              f" = {r['score']:.1%}  (not run: {len(r['not_run'])}; in {r['work']})")
+        for m in r["survived"]:
+            print(f"    survived: {m}")
+    (WORK / "summary.json").write_text(json.dumps(results, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

@@ -1,0 +1,78 @@
+"""The convex solvers (socp-clarabel, socp-cvxpy, socp-casadi, all built by socp_common) against
+answers computed without socp_common: copp-ra (TOPP-RA, copp's own code) at kappa = 1 and
+copp-socp (copp's own conic formulation) at kappa < 1, on the same grid.  Both discretise alike
+(s'^2 linear per segment, limits at the nodes), so the verified costs agree far below any
+discretisation error -- where they do.  Measured at N = 100 (relative, verified cost): kappa = 1,
+line and arch 2e-6 or less; spring 1.4e-4 below copp-ra and toppra (which agree with each other to
+1e-10: unexplained, left out here and noted in docs/testing.md); adept 14 % (its breakpoints: copp
+sees one side of each, the SOCP both).  kappa < 1, against copp-socp: line, arch, spring 5.4e-5 or
+less (at kappa = 0.2; 5e-6 at 0.5: the energy term's quadrature differs), adept 0.9 %.  The one-joint closed
+forms (trapezoids under asymmetric velocity, acceleration and torque limits) are in
+test_constraints.py, run by every solver."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from bench.judge.row import solve_and_judge
+from paths import get_fixture
+from solvers.problem import Problem
+
+SOCPS = ["socp-clarabel", "socp-cvxpy", "socp-casadi"]
+N = 100
+# 5x the largest measured difference (above); a lost row, a wrong centre or a mis-weighted energy
+# term moves the cost by 1e-3 or more
+TOL_TIME, TOL_MIXED = 1e-5, 2.5e-4
+
+
+def variants(robot, fixture: str, kappa: float) -> dict[str, Problem]:
+    path = get_fixture(fixture)
+    tau = np.asarray(robot.default_tau_max, float) * np.ones(robot.n_joints)
+    return {
+        "default": Problem.make(robot, path, kappa=kappa),
+        # the load side: lower torque limit half the upper, so each row's centre moves
+        "asym-torque": Problem.make(robot, path, kappa=kappa, tau_max=tau, tau_min=-0.5 * tau),
+        # joint acceleration rows as well (binding: far below what the torques allow)
+        "accel": Problem.make(robot, path, kappa=kappa, amax=40.0, amin=-25.0),
+    }
+
+
+def solve(pr: Problem, name: str, fixture: str) -> dict:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # cvxpy's 'may be inaccurate': the status says it
+        row, _ = solve_and_judge(pr, name, fixture, grid=N, warmup=False)
+    assert row["status"] == "optimal" and row["feasible"] is not None, (name, row["message"])
+    return row
+
+
+@pytest.mark.parametrize("fixture", ["line", "arch"])
+@pytest.mark.parametrize("variant", ["default", "asym-torque", "accel"])
+def test_time_optimal_socps_meet_copp_ra_on_the_same_grid(robot, fixture, variant):
+    pr = variants(robot, fixture, 1.0)[variant]
+    ref = solve(pr, "copp-ra", fixture)
+    for name in SOCPS:
+        row = solve(pr, name, fixture)
+        assert row["cost"] == pytest.approx(ref["cost"], rel=TOL_TIME), (name, row["cost"] / ref["cost"] - 1)
+        assert row["max_torque_ratio"] == pytest.approx(ref["max_torque_ratio"], abs=1e-3), name
+
+
+MIXED = [(f, v) for f in ("line", "arch", "spring") for v in ("default", "asym-torque", "accel")
+         if (f, v) != ("spring", "accel")]  # there ipopt stops at its acceptable level: inaccurate
+
+
+@pytest.mark.parametrize("fixture, variant", MIXED)
+@pytest.mark.parametrize("kappa", [0.2, 0.5])
+def test_mixed_cost_socps_meet_copp_socp_on_the_same_grid(robot, fixture, kappa, variant):
+    pr = variants(robot, fixture, kappa)[variant]
+    ref = solve(pr, "copp-socp", fixture)
+    for name in SOCPS:
+        row = solve(pr, name, fixture)
+        assert row["cost"] == pytest.approx(ref["cost"], rel=TOL_MIXED), (name, row["cost"] / ref["cost"] - 1)
+
+
+def test_the_acceleration_rows_bind(robot):
+    """The 'accel' variant is a test of those rows only if they change the answer."""
+    free = solve(variants(robot, "arch", 1.0)["default"], "copp-ra", "arch")
+    row = solve(variants(robot, "arch", 1.0)["accel"], "socp-clarabel", "arch")
+    assert row["cost"] > free["cost"] * 1.01 and row["max_accel_ratio"] == pytest.approx(1, abs=1e-3)
