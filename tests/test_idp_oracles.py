@@ -1,0 +1,67 @@
+"""idp against facts from outside itself: on seeded random DELTA paths with very few speed levels
+(nv = 3, 5, where a pass that lost its previous optimum would show), the cost never rises from
+one pass to the next on the same grid; and the band's top, its one bound on every profile, lies at
+or above the node speeds that copp-ra and the SOCP (solvers of another family) find on the same
+grid."""
+
+import numpy as np
+import pytest
+
+from bench.judge.row import solve_and_judge
+from paths.random_paths import random_path
+from solvers import get_solver
+from solvers.dp_core import no_interior
+from solvers.idp import reachable_top
+from solvers.problem import Problem
+
+SEED, PATHS = 11, 8
+# a pass on the grid of the pass before keeps that pass's optimum among its levels, so its cost
+# can only fall; 1e-12 is the sum's rounding, far below the 1e-4..1e-1 rises of a lost optimum
+RISE = 1e-12
+
+
+@pytest.fixture(scope="module")
+def random_problems(robot):
+    return [Problem.make(robot, random_path(SEED, i, robot)) for i in range(PATHS)]
+
+
+def rises(history: list[dict]) -> list[tuple]:
+    out = []
+    for a, b in zip(history, history[1:], strict=False):
+        if a["grid"] == b["grid"] and np.isfinite(a["cost"]) and b["cost"] > a["cost"] * (1 + RISE):
+            out.append((a["grid"], a["cost"], b["cost"]))
+    return out
+
+
+@pytest.mark.parametrize("nv", [3, 5])
+@pytest.mark.parametrize("kappa", [1.0, 0.5])
+def test_cost_never_rises_within_a_grid(random_problems, nv, kappa):
+    same_grid = 0
+    for pr in random_problems:
+        pr = Problem.make(pr.robot, pr.path, kappa=kappa)
+        sol = get_solver("idp").solve(pr, grid=200, nv=nv, tol=0.0, warmup=False)
+        assert sol.status == "optimal", (pr.name, sol.message)
+        h = sol.info["history"]
+        same_grid += sum(a["grid"] == b["grid"] for a, b in zip(h, h[1:], strict=False))
+        assert rises(h) == [], (pr.name, rises(h))
+    assert same_grid >= 10 * len(random_problems)  # the check ran on many same-grid passes
+
+
+@pytest.mark.parametrize("i", range(PATHS))
+def test_the_band_top_bounds_copp_ra_and_the_socp_on_the_same_grid(random_problems, i):
+    """Node-only limits (what copp-ra and the SOCP enforce), constant s'' per segment: no rest-to-
+    rest profile is faster at any node than the top.  copp-ra's greedy forward pass is that reach,
+    bounded from above, so its answer lies close under the top (measured within 0.35 % at every
+    node on these paths); the SOCP solves to ~1e-8, hence the 1e-6."""
+    pr = random_problems[i]
+    N = 100
+    dyn = pr.grid_dynamics(N)
+    top = reachable_top(pr, dyn, no_interior(N))
+    for name, kappa in (("copp-ra", 1.0), ("socp-clarabel", 1.0), ("socp-clarabel", 0.5)):
+        p = Problem.make(pr.robot, pr.path, kappa=kappa)
+        row, sol = solve_and_judge(p, name, pr.name, grid=N, warmup=False)
+        assert sol.status == "optimal", (name, sol.message)
+        np.testing.assert_array_equal(sol.s, dyn.s)
+        assert np.all(sol.sd <= top * (1 + 1e-6) + 1e-9), (name, kappa, np.max(sol.sd / top))
+        if kappa == 1.0:  # not loose: the time optimum rides close under the top everywhere
+            assert np.max(np.abs(sol.sd - top) / np.maximum(top, 1e-9)) < 1e-2, name
