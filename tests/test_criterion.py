@@ -91,7 +91,41 @@ def test_local_and_dask_executors_give_the_same_rows(tmp_path):
     a = run_study(20, 5, out_dir=tmp_path / "local", executor="local", jobs=2, progress=False, **SMALL)
     b = run_study(20, 5, out_dir=tmp_path / "dask", executor="dask", jobs=2, progress=False, **SMALL)
     ra, rb = _rows(a), _rows(b)
-    assert len(ra) == 20 and ra == rb
+    assert len(ra) == 20 and [r.keys() for r in ra] == [r.keys() for r in rb]
+    for x, y in zip(ra, rb, strict=True):
+        for col in x:
+            assert same_value(x[col], y[col]), (x["path"], x["kappa"], col, x[col], y[col])
+
+
+# Rows from two processes (other BLAS threads, another summation order): costs agree to rounding
+# and the DP's tie-breaks, 1e-9 relative; a row of another task or joint differs by percents.
+ACROSS_PROCESSES = 1e-9
+
+
+def same_value(a: str, b: str) -> bool:
+    """One CSV field from either executor: numbers (also inside JSON objects) within
+    ACROSS_PROCESSES relative, anything else exactly."""
+    import json
+
+    def parse(text):
+        try:
+            return float(text)
+        except ValueError:
+            pass
+        try:
+            return json.loads(text)
+        except ValueError:
+            return text
+
+    u, v = parse(a), parse(b)
+    if isinstance(u, dict) and isinstance(v, dict):
+        return u.keys() == v.keys() and all(same_value(json.dumps(u[k]), json.dumps(v[k])) for k in u)
+    if isinstance(u, list) and isinstance(v, list):
+        return len(u) == len(v) and all(same_value(json.dumps(p), json.dumps(q))
+                                        for p, q in zip(u, v, strict=True))
+    if isinstance(u, float) and isinstance(v, float):
+        return u == pytest.approx(v, rel=ACROSS_PROCESSES, abs=1e-12, nan_ok=True)
+    return u == v
 
 
 def test_study_resumes_and_reports(tmp_path):

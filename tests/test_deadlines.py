@@ -54,7 +54,9 @@ def test_every_socp_meets_every_deadline(robot, times, fixture, kappa, factor, g
     t_min, t_free = times(fixture, 1.0, grid), times(fixture, kappa, grid)
     tf = factor * t_free
     if t_min <= tf < 1.02 * t_min:
-        pytest.skip("within 2 % above the time optimum: no claim")
+        pytest.skip(f"tf = {tf:.5g} s is within 2 % above the time optimum {t_min:.5g} s (N = {grid}): "
+                    "the admissible profiles are a sliver around the time optimum, where this "
+                    "test claims no status")
     pr = Problem.make(robot, get_fixture(fixture), kappa=kappa, tf=tf)
     for solver in SOLVERS:
         with warnings.catch_warnings():

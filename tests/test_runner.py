@@ -109,25 +109,29 @@ def test_interrupted_sweep_resumes_without_losing_rows(tmp_path):
     assert (out / "report" / "report.md").exists()
 
 
-def test_a_hanging_run_is_recorded_as_timeout_and_the_sweep_goes_on(tmp_path):
-    cfg_file = tmp_path / "slow.toml"
-    cfg_file.write_text("""
-fixtures = ["arch"]
-kappas = [1.0]
-repeat = 1
-timeout_s = 3
-[reference]
-grid = 400
-second_grid = 400
-[solvers.shin]
-grids = [[2000, 2000], [40, 40]]
-""")
-    out = run_sweep(load_config(cfg_file), tmp_path / "run", quiet=True)
-    rows = {r["key"]: r for r in read_rows(out / "results.csv")}
-    # 2000 x 2000 is ~8e9 transitions (minutes); 40 x 40 takes milliseconds after the child's start
-    assert rows["shin|arch|1|2000|2000"]["status"] == "timeout"
-    assert "within 3 s" in rows["shin|arch|1|2000|2000"]["message"]
-    assert rows["shin|arch|1|40|40"]["status"] == "optimal"
+def answer_or_hang(task, repeat):  # a row's work in its child: answer at once, or never
+    if task["hang"]:
+        import threading
+
+        threading.Event().wait()  # no one sets it: only the runner's limit ends this row
+    return {"status": "optimal", "message": ""}, None, None
+
+
+def test_a_hanging_run_is_recorded_as_timeout_and_the_sweep_goes_on():
+    """One row never answers, the next answers at once: the first is a timeout, the second is
+    still run and recorded.  No work is timed: the limit (5 s) only has to outlast a child that
+    answers immediately, and nothing waits for anything but the runner's own events."""
+    from bench.sweep.config import Config
+    from bench.sweep.runner import _local_rows
+
+    cfg = Config(fixtures=[], kappas=[], solvers={}, repeat=1, timeout_s=5.0)
+    cfg.jobs = 1  # one after the other: the second row starts only once the first is given up
+    tasks = [{"hang": True, "i": 0}, {"hang": False, "i": 1}]
+    done = [(t["i"], res[0]) for t, res in _local_rows(cfg, tasks, work=answer_or_hang)
+            if t is not None]
+    assert [i for i, _ in done] == [0, 1]
+    assert done[0][1]["status"] == "timeout" and "no answer within 5 s" in done[0][1]["message"]
+    assert done[1][1]["status"] == "optimal"
 
 
 @pytest.mark.parametrize("text, needle", [
