@@ -164,3 +164,94 @@ def test_baseline_exits_1_on_a_worsened_row(fresh, swept, tmp_path, capsys):
     out = capsys.readouterr()
     assert f"{OPT}: gap" in out.err and "worse than the baseline" in out.err
     assert sum("WORSE" in line for line in out.out.splitlines()) == 1
+
+
+# --- what compare refuses, and what it prints ----------------------------------------------------
+def test_refusals_name_the_file_and_what_is_wrong(tmp_path):
+    none = tmp_path / "none.csv"
+    with pytest.raises(ResultsError) as e:
+        compare(none, BASELINE)
+    assert str(e.value) == f"{none}: no such results file"
+    rows = read_rows(BASELINE)
+    cols = [c for c in rows[0] if c != "gap"]
+    nogap = tmp_path / "nogap.csv"
+    with open(nogap, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=cols, extrasaction="ignore")
+        w.writeheader()
+        w.writerows(rows)
+    with pytest.raises(ResultsError) as e:
+        compare(BASELINE, nogap)
+    assert str(e.value) == f"{nogap}: no column 'gap'; not a results table"
+    empty = tmp_path / "empty.csv"
+    empty.write_text(BASELINE.read_text().splitlines()[0] + "\n")
+    with pytest.raises(ResultsError) as e:
+        compare(empty, BASELINE)
+    assert str(e.value) == f"{empty}: no result rows; an empty A would let any B pass"
+    # an empty B is judged, not refused: every row of A is missing from it
+    assert len(compare(BASELINE, empty)[1]) == len(rows)
+    damaged = tmp_path / "damaged.csv"
+    damaged.write_text(BASELINE.read_text() + "@@ not a row @@\n")
+    with pytest.raises(ResultsError, match="damaged.csv: line"):  # strict: never read around it
+        compare(BASELINE, damaged)
+
+
+def test_a_results_directory_is_read_through_its_results_csv(tmp_path):
+    d = tmp_path / "run"
+    d.mkdir()
+    write(d / "results.csv", {OPT: {"gap": 0.5}})
+    rows, worse = compare(BASELINE, d)
+    assert len(rows) == len(read_rows(BASELINE)) and worse == [f"{OPT}: gap +0.0328% -> +50.0000%"]
+
+
+@pytest.mark.parametrize("tol, ok", [(0.0, True), (0.5, True), (-1e-9, False), (float("nan"), False),
+                                     (float("inf"), False)])
+def test_the_tolerance_is_a_finite_number_at_least_zero(tol, ok):
+    from bench.store.compare import check_tolerance
+
+    if ok:
+        assert check_tolerance(tol) == tol
+        assert compare(BASELINE, BASELINE, tol)[1] == []
+    else:
+        with pytest.raises(ValueError) as e:
+            compare(BASELINE, BASELINE, tol)
+        assert str(e.value) == f"--tol-gap must be a finite number >= 0, got {tol}"
+
+
+@pytest.mark.parametrize("col, value, why", [
+    ("cost", 0, "column cost = 0 is not a positive finite number"),
+    ("gap", -1, "column gap = -1 is not a finite number > -1 (a cost of zero or below)")])
+def test_the_refusal_of_an_impossible_value_says_what_a_value_must_be(tmp_path, col, value, why):
+    b = write(tmp_path / "b.csv", {OPT: {col: value}})
+    with pytest.raises(ResultsError) as e:
+        compare(BASELINE, b)
+    assert str(e.value) == f"{b}: row {OPT}: {why}"
+
+
+def test_a_nan_gap_is_a_missing_gap(tmp_path):
+    assert worse_of(tmp_path, None, {OPT: {"gap": "nan"}}) == [f"{OPT}: gap lost"]
+
+
+def test_the_table_shows_each_row_its_change_and_its_verdict(tmp_path):
+    from bench.store.compare import format_table
+
+    r = row(OPT)
+    b = write(tmp_path / "b.csv", {OPT: {"status": "failed", "gap": "", "feasible": False,
+                                         "compute_s": 2 * float(r["compute_s"])}})
+    rows, _ = compare(BASELINE, b, TOL)
+    lines = format_table(rows).splitlines()
+    head = lines[0]
+    assert head.split() == ["row", "status", "A->B", "gap", "A", "gap", "B", "t", "B/A", "verdict"]
+    assert lines[1] == "-" * len(head) and len(lines) == len(rows) + 2
+    assert [x.split()[0] for x in lines[2:]] == sorted(x["key"] for x in rows)
+    mine = next(x for x in lines if x.startswith(OPT))
+    cells = mine.split()
+    assert cells[1] == "optimal->failed" and cells[2] == f"{float(r['gap']):+.3%}"
+    assert cells[3] == "2.00"  # B took twice as long; B has no gap, so its column is empty
+    assert mine.endswith("WORSE: status optimal -> failed; became infeasible; gap lost")
+    others = [x for x in lines[2:] if not x.startswith(OPT)]
+    assert all(x.endswith("  ok") for x in others)
+    unsup = next(x for x in lines if x.startswith(UNSUP))
+    assert unsup.split()[1:] == ["unsupported", "ok"]  # no gaps, no times: empty columns
+    # the columns line up: each row's status starts where the header's does
+    at = head.index("status")
+    assert all(x[at - 1] == " " and x[at] != " " for x in lines[2:])

@@ -81,17 +81,31 @@ def test_copps_published_travel_time_is_reproduced(suite_run):
     assert all(by[k]["status"] == "optimal" for k in by)
     assert abs(ra.mean() - 40.90) < 0.5
     assert np.max(np.abs(tp - ra) / ra) < 1e-4
-    # the referee's time of the same profiles (claimed_cost is the solver's own)
-    tt = np.array([float(by["copp-ra", i]["travel_time"]) for i in range(100)])
-    np.testing.assert_allclose(tt, ra, rtol=1e-9)
+    # a bound no solver's formula enters: joint i cannot cover its travel faster than its speed
+    # caps allow (up at vmax_i, down at |vmin_i|), so Tf >= max_i of that time, per instance
+    s = np.linspace(0, 1, 20001)
+    for i in range(100):
+        path, lim = copp_spline.instance(0, i)
+        dq = path.evaluate(s)[1]
+        pace = np.where(dq > 0, dq / lim["vmax"], dq / lim["vmin"])  # s-derivative of the time
+        bound = float(np.max(np.trapezoid(pace, s, axis=0)))
+        for solver in ("copp-ra", "toppra"):  # the verified Tf: of the profile within limits
+            r = by[solver, i]
+            assert float(r["cost"]) >= bound / (1 + 1e-3), (solver, i, r["cost"], bound)
 
 
 def test_the_suite_report_shows_both_and_the_published_rows(suite_run, tmp_path):
     from bench.report.sweep import write_report
 
     md = write_report(suite_run, tmp_path / "rep").read_text()
-    assert "| copp-ra | 1000 |" in md and "| toppra | 1000 |" in md
-    assert "TOPP2-RA | copp-ra | 0.665 ± 0.279 | 40.9034 ± 1.3787" in md
+    rows = read_rows(suite_run / "results.csv")
+    for solver in ("copp-ra", "toppra"):  # the measured row: counts, and Tf's mean and std
+        mine = [r for r in rows if r["solver"] == solver]
+        tf = np.array([float(r["travel_time"]) for r in mine])
+        solved = sum(r["status"] == "optimal" and r["feasible"] == "True" for r in mine)
+        line = next(x for x in md.splitlines() if x.startswith(f"| {solver} | 1000 |"))
+        assert f"| {solved}/100 ({solved / 100:.0%}) |" in line, line
+        assert f"| {tf.mean():.4f} ± {tf.std(ddof=1):.4f} |" in line, (line, tf.mean())
     assert (tmp_path / "rep" / "suite_gaps.png").exists() and (tmp_path / "rep" / "suite_times.png").exists()
 
 

@@ -30,9 +30,9 @@ def _check_physical(f: Path, row: dict) -> None:
     if cost is not None and not (math.isfinite(cost) and cost > 0):
         raise ResultsError(f"{f}: row {key}: column cost = {row['cost']} is not a positive finite "
                            "number")
-    if gap is not None and not (math.isfinite(gap) and gap >= -1):
+    if gap is not None and not (math.isfinite(gap) and gap > -1):
         raise ResultsError(f"{f}: row {key}: column gap = {row['gap']} is not a finite number "
-                           ">= -1 (a cost below zero)")
+                           "> -1 (a cost of zero or below)")
 
 
 NEEDED = ("key", "status", "gap", "cost", "feasible", "compute_s")
