@@ -21,7 +21,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 WORK = Path(os.environ.get("MUTATE_DIR", "/tmp/trajbench-mutate"))
 TARGETS = {  # name: (module, the tests that judge it)
-    "referee": ("bench/judge/referee.py", ["tests/test_repair.py", "tests/test_referee.py"]),
+    # the referee: its hand-computed cases (the fixture-wide bisections take 20 s a mutant)
+    "referee": ("bench/judge/referee.py", ["tests/test_repair.py", "tests/test_referee.py", "-k",
+                                           "not fixture"]),
     "compare": ("bench/store/compare.py", ["tests/test_compare.py", "-k", "not baseline_"]),
     "dp_core": ("solvers/dp_core.py", ["tests/test_solvers.py", "-k", "dp"]),
     "idp": ("solvers/idp.py", ["tests/test_idp.py", "tests/test_idp_oracles.py"]),

@@ -255,3 +255,24 @@ def test_the_table_shows_each_row_its_change_and_its_verdict(tmp_path):
     # the columns line up: each row's status starts where the header's does
     at = head.index("status")
     assert all(x[at - 1] == " " and x[at] != " " for x in lines[2:])
+
+
+def test_a_real_unsupported_row_is_worse_for_its_status_alone(tmp_path):
+    """optimal -> unsupported as a solver writes it (no cost, no gap): one reason, not 'gap lost'."""
+    b = {OPT: {"status": "unsupported", "cost": "", "gap": "", "feasible": False}}
+    assert worse_of(tmp_path, None, b) == [f"{OPT}: status optimal -> unsupported; became infeasible"]
+
+
+def test_a_cost_exactly_at_the_tolerance_passes(tmp_path):
+    cost = float(row(OPT)["cost"])
+    a = {OPT: {"gap": ""}}
+    assert worse_of(tmp_path, a, {OPT: {"gap": "", "cost": cost * (1 + TOL)}}) == []
+
+
+def test_the_table_shows_both_gaps_of_a_changed_row(tmp_path):
+    from bench.store.compare import format_table
+
+    b = write(tmp_path / "b.csv", {OPT: {"gap": 0.25}})
+    line = next(x for x in format_table(compare(BASELINE, b, TOL)[0]).splitlines()
+                if x.startswith(OPT))
+    assert line.split()[1:4] == ["optimal", f"{float(row(OPT)['gap']):+.3%}", "+25.000%"]
