@@ -39,8 +39,8 @@ def scratch(name: str, module: str, tests: list[str]) -> Path:
     work = WORK / name
     if work.exists():
         shutil.rmtree(work)
-    files = subprocess.run(["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"], cwd=ROOT, capture_output=True, check=True,
-                           text=True).stdout.split("\0")
+    ls = ["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"]
+    files = subprocess.run(ls, cwd=ROOT, capture_output=True, check=True, text=True).stdout.split("\0")
     for f in filter(None, files):
         src, dst = ROOT / f, work / f
         if src.is_file():
