@@ -176,3 +176,70 @@ def test_repair_with_acceleration_rows_on_every_fixture(optimal_profiles, robot,
     assert worst(pr, s, 1.001 * lam * sd) > 1.0 + 1e-4
     assert lam == pytest.approx(bisect_scale(pr, s, sd), rel=1e-9)
     assert judge(pr, s, lam * sd).max_accel_ratio <= 1 + 1e-9
+
+
+# --- the edges of the closed form: rows that do not move, small rows, no rows, slow profiles -----
+def cruise(up: float, down: float, v2: float, n: int = 400):
+    """Accelerate at `up`, cruise at s'^2 = v2 (s'' = 0: every torque row's lam-part is exactly 0
+    there), brake at `down`; the switches sit on nodes."""
+    s = np.linspace(0, 1, n + 1)
+    sd2 = np.minimum(np.minimum(2 * up * s, v2), 2 * down * (1 - s))
+    sd = np.sqrt(np.maximum(sd2, 0.0))
+    sd[-1] = 0.0
+    return s, sd
+
+
+def test_repair_through_a_cruise_where_the_rows_do_not_move():
+    pr = Problem.make(Lift(), straight(), tau_max=10.0, tau_min=-10.0)
+    up, down = 2.0, 10.0  # v2 = 0.5: both ramps end exactly on a node (s = 0.125 and 0.975)
+    s, sd = cruise(up, down, 0.5)
+    exact = min(np.sqrt((10 - Lift.G) / (Lift.M * L * up)), np.sqrt((10 + Lift.G) / (Lift.M * L * down)))
+    v = judge(pr, s, sd)
+    assert v.repair_scale == pytest.approx(exact, rel=1e-9)
+
+
+def test_repair_where_the_binding_row_moves_by_less_than_one():
+    """tau in [-4, 3.2] with G = 3: only 0.2 of headroom upwards, and x = M L s'' = 0.8 < 1."""
+    pr = Problem.make(Lift(), straight(), tau_max=3.2, tau_min=-4.0)
+    s, sd, down = bang_bang(0.1, 100)
+    v = judge(pr, s, sd)
+    assert v.repair_scale == pytest.approx(np.sqrt(0.2 / (Lift.M * L * 0.1)), rel=1e-12)
+
+
+def test_gravity_just_beyond_a_limit_cannot_be_repaired():
+    """G = 3 against an upper limit of 2.5 (20 % over, not 2x): no speed scale helps."""
+    pr = Problem.make(Lift(), straight(), tau_max=2.5, tau_min=-10.0)
+    s, sd, _ = bang_bang(0.1, 100)
+    v = judge(pr, s, sd)
+    assert not v.feasible and v.repair_scale == 0.0 and v.verified_cost == float("inf")
+
+
+def test_a_problem_without_rows_is_repaired_by_its_velocity_limit():
+    from robots import Kinematic
+
+    pr = Problem.make(Kinematic(1), straight(), vmax=2.0)
+    s, sd = cruise(5.0, 5.0, 1.0)  # 4 rad/s at s' = 1: twice the cap
+    v = judge(pr, s, sd)
+    assert v.repair_scale == pytest.approx(0.5, rel=1e-12)
+
+
+def test_a_slow_profile_that_misses_its_deadline_is_not_sped_up():
+    """The repair only slows a profile down (lam <= 1): too slow for tf is infeasible, unrepaired."""
+    free = Problem.make(Lift(), straight(), tau_max=10.0, tau_min=-10.0)
+    s, sd = cruise(0.5, 0.5, 0.2)
+    T = judge(free, s, sd).travel_time
+    pr = Problem.make(Lift(), straight(), tau_max=10.0, tau_min=-10.0, tf=0.5 * T)
+    v = judge(pr, s, sd)
+    assert not v.feasible and v.repair_scale <= 1.0
+    assert v.repaired_time >= T * (1 - 1e-12)
+
+
+def test_the_dense_profile_is_the_referees_reconstruction():
+    from bench.judge.referee import dense_profile
+
+    pr = Problem.make(Lift(), straight(), tau_max=10.0, tau_min=-4.0)
+    s, sd, _ = bang_bang(2.0, 50)
+    a, b = dense_profile(pr, s, sd, 6), reconstruct(pr, s, sd, 6)
+    assert len(a.t) == len(s[:-1]) * 8  # 6 interior points and both ends per segment
+    np.testing.assert_array_equal(a.tau, b.tau)
+    np.testing.assert_array_equal(a.t, b.t)
