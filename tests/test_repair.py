@@ -243,3 +243,28 @@ def test_the_dense_profile_is_the_referees_reconstruction():
     assert len(a.t) == len(s[:-1]) * 8  # 6 interior points and both ends per segment
     np.testing.assert_array_equal(a.tau, b.tau)
     np.testing.assert_array_equal(a.t, b.t)
+
+
+def test_the_samples_follow_constant_acceleration_in_time():
+    """At every sample: s'^2 = s_k'^2 + 2 a_k (s - s_k) (energy, not the time law the referee
+    integrates), ds/dt = s' between neighbouring samples, each segment's first sample at its start
+    node and its last at the next node, exactly."""
+    pr = Problem.make(Lift(), straight(), tau_max=10.0, tau_min=-4.0)
+    rng = np.random.default_rng(5)
+    s = np.concatenate([[0.0], np.sort(rng.uniform(0, 1, 30)), [1.0]])
+    sd = rng.uniform(0.5, 2.0, len(s))
+    sd[0] = sd[-1] = 0.0
+    smp = reconstruct(pr, s, sd, 8)
+    P = 10
+    a = np.diff(sd**2) / (2 * np.diff(s))
+    k = np.repeat(np.arange(len(s) - 1), P)
+    np.testing.assert_allclose(smp.sd**2, sd[k] ** 2 + 2 * a[k] * (smp.s - s[k]), rtol=1e-9, atol=1e-12)
+    np.testing.assert_array_equal(smp.s[::P], s[:-1])
+    np.testing.assert_array_equal(smp.s[P - 1::P], s[1:])
+    np.testing.assert_array_equal(smp.sd[P - 1::P], sd[1:])
+    t, x = smp.t.reshape(-1, P), smp.s.reshape(-1, P)
+    v = smp.sd.reshape(-1, P)
+    mid = 0.5 * (v[:, 1:] + v[:, :-1])  # constant acceleration: the mean speed is exact
+    np.testing.assert_allclose(np.diff(x, axis=1), mid * np.diff(t, axis=1), rtol=1e-9, atol=1e-13)
+    T = np.concatenate([[0.0], np.cumsum(2 * np.diff(s) / (sd[:-1] + sd[1:]))])
+    np.testing.assert_allclose(smp.t[::P], T[:-1], rtol=1e-12)
