@@ -76,3 +76,14 @@ def param_value(text: str):
         except ValueError:
             pass
     return text
+
+
+def path_speed(text: str) -> float:
+    """A boundary path speed: a finite number >= 0."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}") from None
+    if not (np.isfinite(v) and v >= 0):
+        raise argparse.ArgumentTypeError(f"must be finite and >= 0, got {v}")
+    return v

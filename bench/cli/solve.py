@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 
-from bench.cli.args import kappa, limit_values, param_value, positive_float, positive_int
+from bench.cli.args import kappa, limit_values, param_value, path_speed, positive_float, positive_int
 from paths import ALL_FIXTURES, fixture_robot, load_path
 from robots import ROBOTS, get_robot
 from solvers.problem import Problem
@@ -36,6 +36,9 @@ def add_commands(sub) -> None:
     s.add_argument("--jmax", type=limit_values(1), default=None,
                    help=f"rad/s^3 joint jerk limit (default: none; third-order solvers, C3 paths): {lim}")
     s.add_argument("--jmin", type=limit_values(-1), default=None, help="rad/s^3 lower limit (default -jmax)")
+    s.add_argument("--sd-start", type=path_speed, default=0.0,
+                   help="path speed s' at s = 0, in 1/s (s runs from 0 to 1; default 0: at rest)")
+    s.add_argument("--sd-end", type=path_speed, default=0.0, help="path speed s' at s = 1 (default 0)")
     s.add_argument("--ref-joint", type=int, default=None, help="1-based reference joint (Singh)")
     s.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
                    help="another solver parameter, repeatable (idp: passes, shrink, grid_schedule, tol)")
@@ -68,6 +71,7 @@ def cmd_list(args) -> int:
         caps = ["time"] + (["J(kappa)"] if s.mixed_cost else []) + (["tf"] if s.final_time else [])
         caps += (["torque"] if s.torque_limits else []) + (["velocity"] if s.velocity_limits else [])
         caps += ["acceleration"] if s.accel_limits else []
+        caps += (["jerk"] if s.jerk_limits else []) + (["boundary speeds"] if s.boundary_speeds else [])
         defaults = ", ".join(f"{k}={v}" for k, v in cls.params.items())
         missing = cls.unavailable()
         note = f"\n      UNAVAILABLE: {missing}" if missing else ""
@@ -95,7 +99,8 @@ def build_problem(args) -> Problem:
             raise ValueError(f"--{opt.replace('_', '-')}: {len(v)} values for {n} joints")
     return Problem.make(robot, path, tau_max=args.tau_max, vmax=args.vmax, kappa=args.kappa,
                         tf=args.tf, tau_min=args.tau_min, vmin=args.vmin, amax=args.amax,
-                        amin=args.amin, jmax=args.jmax, jmin=args.jmin)
+                        amin=args.amin, jmax=args.jmax, jmin=args.jmin, sd_start=args.sd_start,
+                        sd_end=args.sd_end)
 
 
 def cmd_solve(args) -> int:

@@ -76,7 +76,9 @@ SUITE_KEYS = {"suite", "instances", "seed", "repeat", "timeout_s", "jobs", "solv
 SUITES = {copp_spline.NAME: copp_spline.JOINTS, copp_spline.NAME3: copp_spline.JOINTS}  # -> joints
 REFERENCE_KEYS = {"grid", "second_grid"}
 SOLVER_KEYS = {"grids", "tols"}
-LIMIT_KEYS = ("tau_max", "tau_min", "vmax", "vmin", "amax", "amin")  # Problem.make's keywords
+# Problem.make's keywords: the limits, and the boundary path speeds (s' at s = 0 and s = 1)
+LIMIT_KEYS = ("tau_max", "tau_min", "vmax", "vmin", "amax", "amin", "jmax", "jmin", "sd_start",
+              "sd_end")
 
 
 def _is_int(v) -> bool:
