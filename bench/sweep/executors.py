@@ -127,30 +127,35 @@ def dask_map(fn: Callable, tasks: Iterable[Task], client, jobs: int = 1,
     """The same on a dask.distributed cluster, with at most max(jobs, 2 x the cluster's threads)
     tasks submitted at once, so a long study never floods the scheduler.
 
+    A worker that dies (SIGKILL, a lost node) costs nothing: the scheduler re-runs its tasks on
+    the others, and each task yields one event.  A lost scheduler is an ExecutorError naming its
+    address (what was written stays; --resume continues).  A result computed by a worker whose
+    environment differs from this process's is refused before it is yielded (`check_workers`).
     A task past the limit is cancelled and recorded as `timeout`; dask cannot kill a running
     task, so a truly hung solver keeps that worker busy -- the local executor can, and is the
     default."""
     from dask.distributed import wait
 
-    threads = sum(w.get("nthreads", 1) for w in client.scheduler_info()["workers"].values())
+    address = _address(client)
+    threads = sum(w.get("nthreads", 1) for w in _call(client.scheduler_info, address)["workers"]
+                  .values())
     bound = max(jobs, 2 * threads, 1)
+    checked = check_workers(client)
     queue, running = list(tasks), {}  # future -> (key, start)
     try:
         while queue or running:
             while queue and len(running) < bound:
                 key, args = queue.pop(0)
-                running[client.submit(fn, *args, pure=False)] = (key, time.monotonic())
+                running[_call(client.submit, address, fn, *args, pure=False)] = (key, time.monotonic())
                 yield Started(key)
             try:
-                wait(list(running), timeout=0.5, return_when="FIRST_COMPLETED")
+                _call(wait, address, list(running), timeout=0.5, return_when="FIRST_COMPLETED")
             except TimeoutError:  # nothing finished in this half second: check the limits
                 pass
+            _alive(client, address)
             for fut, (key, t0) in list(running.items()):
                 if fut.done():
-                    try:
-                        event = Done(key, fut.result())
-                    except Exception as e:  # noqa: BLE001 -- recorded, the sweep goes on
-                        event = Failed(key, "failed", f"{type(e).__name__}: {e}")
+                    event = _outcome(client, address, fut, key, checked)
                 elif time.monotonic() - t0 > timeout_s:
                     fut.cancel()
                     event = Failed(key, "timeout", f"no answer within {timeout_s:g} s")
@@ -159,8 +164,108 @@ def dask_map(fn: Callable, tasks: Iterable[Task], client, jobs: int = 1,
                 del running[fut]
                 yield event
     finally:
-        for fut in running:
-            fut.cancel()
+        if client.status == "running":  # a lost scheduler cannot be asked to cancel
+            for fut in running:
+                fut.cancel()
+
+
+# A client that lost its scheduler says "connecting" while it retries; one that has not found it
+# again within this grace is reported, not waited on for ever.
+SCHEDULER_GRACE_S = 10.0
+
+
+def _address(client) -> str:
+    return getattr(client.scheduler, "address", None) or str(client.scheduler)
+
+
+def _lost(address: str, why: str) -> ExecutorError:
+    return ExecutorError(f"--scheduler {address}: lost the dask scheduler mid-run ({why}); the rows "
+                         "written so far are kept, --resume continues the run")
+
+
+def _call(f, address: str, *args, **kw):
+    """f(*args, **kw), a broken connection to the scheduler being an ExecutorError."""
+    from distributed.comm import CommClosedError
+
+    try:
+        return f(*args, **kw)
+    except (CommClosedError, ConnectionError, BrokenPipeError) as e:
+        raise _lost(address, type(e).__name__) from None
+    except OSError as e:
+        raise _lost(address, str(e).splitlines()[0] if str(e) else type(e).__name__) from None
+
+
+def _alive(client, address: str) -> None:
+    """Raise when the client has been without its scheduler for SCHEDULER_GRACE_S."""
+    deadline = time.monotonic() + SCHEDULER_GRACE_S
+    while client.status != "running":
+        if client.status in ("closing", "closed", "failed") or time.monotonic() > deadline:
+            raise _lost(address, f"client {client.status}")
+        time.sleep(0.2)
+
+
+def _outcome(client, address: str, fut, key, checked: set) -> Done | Failed:
+    """A finished future's event; its value only when the worker holding it passed the check."""
+    from distributed.client import FutureCancelledError
+
+    if fut.status == "finished":
+        holders = _call(client.who_has, address, [fut]).get(fut.key, ())
+        new = [w for w in holders if w not in checked]
+        if new:
+            checked |= check_workers(client, new)
+    try:
+        return Done(key, _call(fut.result, address))
+    except ExecutorError:
+        raise
+    except FutureCancelledError:  # the client cancels every future when it loses the scheduler
+        raise _lost(address, "connection closed") from None
+    except Exception as e:  # noqa: BLE001 -- recorded, the sweep goes on
+        return Failed(key, "failed", f"{type(e).__name__}: {e}")
+
+
+def environment() -> dict:
+    """What must be the same on the driver and every worker for their rows to share one table:
+    the trajbench commit, the lock it was installed from, the installed versions."""
+    from bench.store import provenance
+
+    return {"git_commit": provenance.git_commit(), "lock_sha256": provenance.lock_hash(),
+            "versions": provenance.versions()}
+
+
+def check_workers(client, workers: list[str] | None = None) -> set[str]:
+    """The addresses of `workers` (all: None) once each has shown the driver's environment; one
+    that differs, or cannot tell, is an ExecutorError naming it and what differs.  Each piece is
+    asked through bench.store.provenance's own functions, which any trajbench checkout has."""
+    from bench.store import provenance
+
+    address = _address(client)
+    mine = environment()
+    theirs: dict[str, dict] = {}
+    for field, f in (("git_commit", provenance.git_commit), ("lock_sha256", provenance.lock_hash),
+                     ("versions", provenance.versions)):
+        try:
+            got = _call(client.run, address, f, workers=workers)
+        except ExecutorError:
+            raise
+        except Exception as e:  # noqa: BLE001 -- its checkout lacks what this one has
+            raise ExecutorError(f"--scheduler {address}: a worker cannot report its environment "
+                                f"({type(e).__name__}: {e}); refused") from None
+        for w, v in got.items():
+            theirs.setdefault(w, {})[field] = v
+    for w, env in sorted(theirs.items()):
+        for field, value in mine.items():
+            if env.get(field) != value:
+                raise ExecutorError(f"--scheduler {address}: worker {w} runs another environment "
+                                    f"({_differs(field, env.get(field), value)}); refused, rows of "
+                                    "two environments are never mixed in one table")
+    return set(theirs)
+
+
+def _differs(field: str, theirs, mine) -> str:
+    if field == "versions":
+        pkg = next(k for k in sorted(set(theirs or {}) | set(mine)) if (theirs or {}).get(k) != mine.get(k))
+        return f"{pkg} {(theirs or {}).get(pkg)} there, {mine.get(pkg)} here"
+    return f"{field} {theirs} there, {mine} here"
 
 
 @contextmanager
@@ -191,11 +296,13 @@ def dask_client(scheduler: str | None, jobs: int):
 @contextmanager
 def executor(kind: str, scheduler: str | None, jobs: int, timeout_s: float = math.inf):
     """`map(fn, tasks)` of the chosen executor, its cluster (if any) held open for the duration.
-    The cluster is reached first, so one that cannot be reached leaves no file behind."""
+    The cluster is reached and its workers' environments checked first, so one that cannot be
+    reached, or would mix environments, leaves no file behind."""
     if kind not in ("local", "dask"):
         raise ValueError(f"unknown executor {kind!r}; valid: local, dask")
     if kind == "local":
         yield lambda fn, tasks: local_map(fn, tasks, jobs, timeout_s)
         return
     with dask_client(scheduler, jobs) as client:
+        check_workers(client)
         yield lambda fn, tasks: dask_map(fn, tasks, client, jobs, timeout_s)
