@@ -185,10 +185,16 @@ def _lost(address: str, why: str) -> ExecutorError:
 
 def _call(f, address: str, *args, **kw):
     """f(*args, **kw), a broken connection to the scheduler being an ExecutorError."""
+    from asyncio import CancelledError
+
     from distributed.comm import CommClosedError
 
     try:
         return f(*args, **kw)
+    except TimeoutError:  # an OSError, but wait()'s "nothing finished yet"
+        raise
+    except CancelledError:  # the client cancels every future when it loses the scheduler
+        raise _lost(address, "connection closed") from None
     except (CommClosedError, ConnectionError, BrokenPipeError) as e:
         raise _lost(address, type(e).__name__) from None
     except OSError as e:
@@ -206,8 +212,6 @@ def _alive(client, address: str) -> None:
 
 def _outcome(client, address: str, fut, key, checked: set) -> Done | Failed:
     """A finished future's event; its value only when the worker holding it passed the check."""
-    from distributed.client import FutureCancelledError
-
     if fut.status == "finished":
         holders = _call(client.who_has, address, [fut]).get(fut.key, ())
         new = [w for w in holders if w not in checked]
@@ -217,8 +221,6 @@ def _outcome(client, address: str, fut, key, checked: set) -> Done | Failed:
         return Done(key, _call(fut.result, address))
     except ExecutorError:
         raise
-    except FutureCancelledError:  # the client cancels every future when it loses the scheduler
-        raise _lost(address, "connection closed") from None
     except Exception as e:  # noqa: BLE001 -- recorded, the sweep goes on
         return Failed(key, "failed", f"{type(e).__name__}: {e}")
 
@@ -303,6 +305,30 @@ def executor(kind: str, scheduler: str | None, jobs: int, timeout_s: float = mat
     if kind == "local":
         yield lambda fn, tasks: local_map(fn, tasks, jobs, timeout_s)
         return
-    with dask_client(scheduler, jobs) as client:
+    # distributed's own logging would print a traceback per reconnection attempt; what goes wrong
+    # reaches the user as one ExecutorError line, or as a failed row
+    with _quiet("distributed"), dask_client(scheduler, jobs) as client:
         check_workers(client)
         yield lambda fn, tasks: dask_map(fn, tasks, client, jobs, timeout_s)
+
+
+@contextmanager
+def _quiet(prefix: str):
+    """Loggers `prefix` and below at CRITICAL for the duration (dask's configuration gives some of
+    them levels of their own, set when it is imported: so after the import)."""
+    import importlib
+    import logging
+
+    importlib.import_module(prefix)
+
+    logs = [logging.getLogger(prefix)] + [logging.getLogger(n) for n in
+                                          list(logging.root.manager.loggerDict)
+                                          if n.startswith(prefix + ".")]
+    levels = [log.level for log in logs]
+    for log in logs:
+        log.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        for log, level in zip(logs, levels, strict=True):
+            log.setLevel(level)
