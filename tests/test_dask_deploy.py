@@ -20,7 +20,7 @@ from bench.criterion.study import CRITERION, TIMING_COLUMNS
 from bench.store.schema import RESULTS
 from bench.store.table import read_table
 from bench.sweep.config import load_config
-from bench.sweep.executors import Done, dask_map
+from bench.sweep.executors import Done, ExecutorError, dask_map
 from bench.sweep.runner import run_sweep
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -289,45 +289,70 @@ def _identity(x):
     return x
 
 
+class _Fut:
+    def __init__(self, c, v):
+        self.c, self.v, self.key, self.status = c, v, f"k{v}", "finished"
+
+    def done(self):
+        return True
+
+    def result(self):
+        self.c.live -= 1
+        return self.v
+
+    def cancel(self):
+        pass
+
+
+class _FakeClient:
+    """Counts what is submitted and not yet collected; workers a and b share this process's
+    environment, a late joiner c (holding results from task `late_from` on) reports another
+    commit."""
+    status, scheduler, live, peak = "running", "tcp://fake:1", 0, 0
+
+    def __init__(self, late_from=None):
+        self.late_from = late_from
+
+    def scheduler_info(self):
+        return {"workers": {"a": {"nthreads": 1}, "b": {"nthreads": 2}}}
+
+    def run(self, f, workers=None):
+        from bench.store import provenance
+
+        return {w: ("another" if w == "c" and f is provenance.git_commit else f())
+                for w in workers or ("a", "b")}
+
+    def who_has(self, futs):
+        return {f.key: ("c" if self.late_from is not None and f.v >= self.late_from else "a",)
+                for f in futs}
+
+    def submit(self, fn, *args, pure):
+        self.live += 1
+        self.peak = max(self.peak, self.live)
+        return _Fut(self, fn(*args))
+
+
 def test_dask_map_bounds_the_tasks_in_flight(monkeypatch):
-    """A fake client that counts what is submitted and not yet collected: dask_map must keep it at
-    max(jobs, 2 x threads) however many tasks there are (a long study must not flood the
-    scheduler)."""
-    class Fut:
-        def __init__(self, c, v):
-            self.c, self.v, self.key, self.status = c, v, f"k{v}", "finished"
-
-        def done(self):
-            return True
-
-        def result(self):
-            self.c.live -= 1
-            return self.v
-
-        def cancel(self):
-            pass
-
-    class Client:
-        status, scheduler, live, peak = "running", "tcp://fake:1", 0, 0
-
-        def scheduler_info(self):
-            return {"workers": {"a": {"nthreads": 1}, "b": {"nthreads": 2}}}
-
-        def run(self, f, workers=None):
-            return {"a": f(), "b": f()}
-
-        def who_has(self, futs):
-            return {f.key: ("a",) for f in futs}
-
-        def submit(self, fn, *args, pure):
-            self.live += 1
-            self.peak = max(self.peak, self.live)
-            return Fut(self, fn(*args))
-
+    """dask_map keeps what is submitted and not collected at max(jobs, 2 x threads) however many
+    tasks there are (a long study must not flood the scheduler)."""
     import dask.distributed
 
     monkeypatch.setattr(dask.distributed, "wait", lambda *a, **k: None)
-    c = Client()
+    c = _FakeClient()
     got = [e.value for e in dask_map(_identity, [(i, (i,)) for i in range(50)], c, jobs=1)
            if isinstance(e, Done)]
     assert sorted(got) == list(range(50)) and c.peak == 6
+
+
+def test_a_late_worker_of_another_commit_yields_no_row(monkeypatch):
+    """A worker that joins after the start is checked before the first result it holds is
+    yielded: the results before it come through, its own never does."""
+    import dask.distributed
+
+    monkeypatch.setattr(dask.distributed, "wait", lambda *a, **k: None)
+    got = []
+    with pytest.raises(ExecutorError, match="worker c runs another environment.*git_commit another"):
+        for e in dask_map(_identity, [(i, (i,)) for i in range(20)], _FakeClient(late_from=9)):
+            if isinstance(e, Done):
+                got.append(e.value)
+    assert sorted(got) == list(range(9))
