@@ -20,7 +20,7 @@ from bench.criterion.study import CRITERION, TIMING_COLUMNS
 from bench.store.schema import RESULTS
 from bench.store.table import read_table
 from bench.sweep.config import load_config
-from bench.sweep.executors import Done, ExecutorError, dask_map
+from bench.sweep.executors import Done, ExecutorError, Failed, Started, dask_map
 from bench.sweep.runner import run_sweep
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -291,13 +291,20 @@ def _identity(x):
 
 class _Fut:
     def __init__(self, c, v):
-        self.c, self.v, self.key, self.status = c, v, f"k{v}", "finished"
+        self.c, self.v, self.key = c, v, f"k{v}"
+        self.status = "error" if isinstance(v, Exception) else "finished"
 
     def done(self):
         return True
 
-    def result(self):
+    def exception(self):
         self.c.live -= 1
+        return self.v
+
+    def result(self):  # as distributed's: what the task raised is raised here
+        self.c.live -= 1
+        if self.status == "error":
+            raise self.v
         return self.v
 
     def cancel(self):
@@ -329,7 +336,10 @@ class _FakeClient:
     def submit(self, fn, *args, pure):
         self.live += 1
         self.peak = max(self.peak, self.live)
-        return _Fut(self, fn(*args))
+        try:
+            return _Fut(self, fn(*args))
+        except Exception as e:  # noqa: BLE001 -- what a worker would report
+            return _Fut(self, e)
 
 
 def test_dask_map_bounds_the_tasks_in_flight(monkeypatch):
@@ -342,6 +352,23 @@ def test_dask_map_bounds_the_tasks_in_flight(monkeypatch):
     got = [e.value for e in dask_map(_identity, [(i, (i,)) for i in range(50)], c, jobs=1)
            if isinstance(e, Done)]
     assert sorted(got) == list(range(50)) and c.peak == 6
+
+
+def _no_file(x):
+    if x % 2:
+        raise FileNotFoundError(f"no file {x}")
+    return x
+
+
+def test_a_task_raising_oserror_is_a_failed_row_not_a_lost_scheduler(monkeypatch):
+    import dask.distributed
+
+    monkeypatch.setattr(dask.distributed, "wait", lambda *a, **k: None)
+    events = [e for e in dask_map(_no_file, [(i, (i,)) for i in range(6)], _FakeClient())
+              if not isinstance(e, Started)]
+    assert sorted(e.key for e in events if isinstance(e, Done)) == [0, 2, 4]
+    assert sorted(e.key for e in events if isinstance(e, Failed)) == [1, 3, 5]
+    assert all("FileNotFoundError: no file" in e.message for e in events if isinstance(e, Failed))
 
 
 def test_a_late_worker_of_another_commit_yields_no_row(monkeypatch):

@@ -211,18 +211,18 @@ def _alive(client, address: str) -> None:
 
 
 def _outcome(client, address: str, fut, key, checked: set) -> Done | Failed:
-    """A finished future's event; its value only when the worker holding it passed the check."""
-    if fut.status == "finished":
-        holders = _call(client.who_has, address, [fut]).get(fut.key, ())
-        new = [w for w in holders if w not in checked]
-        if new:
-            checked |= check_workers(client, new)
-    try:
-        return Done(key, _call(fut.result, address))
-    except ExecutorError:
-        raise
-    except Exception as e:  # noqa: BLE001 -- recorded, the sweep goes on
+    """A finished future's event; its value only when the worker holding it passed the check.
+    What fn raised (an OSError among them) is the task's failure, not a lost connection."""
+    if fut.status == "cancelled":  # the client cancels every future when it loses the scheduler
+        raise _lost(address, "connection closed")
+    if fut.status != "finished":  # "error": fn raised, or its task killed too many workers
+        e = _call(fut.exception, address)
         return Failed(key, "failed", f"{type(e).__name__}: {e}")
+    holders = _call(client.who_has, address, [fut]).get(fut.key, ())
+    new = [w for w in holders if w not in checked]
+    if new:
+        checked |= check_workers(client, new)
+    return Done(key, _call(fut.result, address))
 
 
 def environment() -> dict:
