@@ -105,7 +105,7 @@ def run_sweep(cfg: Config, out_dir: Path, resume: bool = False, quiet: bool = Fa
         refs = references(cfg, Path(cache_dir) if cache_dir else CACHE, quiet)
         (out_dir / "references.json").write_text(json.dumps(
             [{**v, "fixture": k[0], "kappa": k[1]} for k, v in refs.items()], indent=1))
-        _rows(cfg, out_dir, run, refs, quiet, save_profiles)
+        _rows(cfg, out_dir, run, refs, quiet, save_profiles, meta["timings_parallel"])
         meta["end"] = dt.datetime.now().isoformat(timespec="seconds")
         (out_dir / "meta.json").write_text(json.dumps(meta, indent=1))
         write_parquet(read_rows(out_dir / "results.csv"), out_dir / "results.parquet")
@@ -132,7 +132,8 @@ def _start_meta(cfg: Config, out_dir: Path, resume: bool, executor: str, schedul
     return meta
 
 
-def _rows(cfg: Config, out_dir: Path, run, refs: dict, quiet: bool, save_profiles: bool) -> None:
+def _rows(cfg: Config, out_dir: Path, run, refs: dict, quiet: bool, save_profiles: bool,
+          parallel: bool) -> None:
     """Every row not yet in results.csv, appended as it finishes."""
     (out_dir / "profiles").mkdir(exist_ok=True)
     csv_file = out_dir / "results.csv"
@@ -153,7 +154,7 @@ def _rows(cfg: Config, out_dir: Path, run, refs: dict, quiet: bool, save_profile
                 if save_profiles and s is not None:  # a third-order profile keeps its s''
                     extra = {} if sdd is None else {"sdd": sdd}
                     np.savez(profile_file(out_dir, task_key(t)), s=s, sd=sd, **extra)
-                add([_finish(row, t, refs, cfg)])
+                add([_finish(row, t, refs, parallel)])
                 progress.record(row.get("status"))
                 progress.show(_label(t))
     finally:
@@ -167,7 +168,7 @@ def _label(t: dict) -> str:
     return f"{t['solver']} {t['fixture']} kappa={t['kappa']:g} {g}{tol}"
 
 
-def _finish(row: dict, task: dict, refs: dict, cfg: Config) -> dict:
+def _finish(row: dict, task: dict, refs: dict, parallel: bool) -> dict:
     task = {k: v for k, v in task.items() if k != "limits"}
     row = {**task, **{k: v for k, v in row.items() if v is not None or k not in task}}
     row["key"] = task_key(task)
@@ -176,7 +177,7 @@ def _finish(row: dict, task: dict, refs: dict, cfg: Config) -> dict:
     row["reference_cost"] = rc
     cost = row.get("cost")
     row["gap"] = (cost - rc) / rc if (cost is not None and rc) else None
-    row["parallel"] = cfg.jobs > 1
+    row["parallel"] = parallel  # timed beside other rows: jobs > 1, or on a cluster
     if row.get("message"):  # one line per row: a traceback's newlines would split it
         row["message"] = " ".join(str(row["message"]).split())
     for k in JSON_COLUMNS:
