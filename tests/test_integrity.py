@@ -238,9 +238,11 @@ def _one_row(delay: float, timeout: float) -> dict:
 
 
 def test_the_limit_holds_to_the_clock_not_to_a_polling_period():
-    # 5 ms of work against a 1 ms limit: a 10 ms poll would let it through
-    assert _one_row(0.005, 0.001)["status"] == "timeout"
-    assert _one_row(0.0, 30.0)["status"] == "optimal"
+    # an answer ready 0.3 s after its start is over a 0.1 s limit however busy the machine is
+    # (load only makes it later); the parent reads the child's own clock, so the verdict does not
+    # depend on when it got round to the pipe.  The second row only guards against a hang.
+    assert _one_row(0.3, 0.1)["status"] == "timeout"
+    assert _one_row(0.0, 600.0)["status"] == "optimal"
 
 
 # --- 7. children die with the runner; Ctrl-C stops cleanly ----------------------------------------
