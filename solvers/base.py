@@ -21,6 +21,80 @@ from robots.base import PathDynamics
 from solvers.problem import Problem, Solution
 
 
+# --- the rule of every solver parameter besides grid/nv, by name (the same name means the same
+# thing in every solver): each returns the value normalised, or raises ValueError(what it must be)
+def _whole(low: int):
+    def rule(v):
+        if isinstance(v, bool) or not isinstance(v, int | np.integer | str):
+            raise ValueError(f"a whole number >= {low}")
+        try:
+            v = int(v)
+        except ValueError:
+            raise ValueError(f"a whole number >= {low}") from None
+        if v < low:
+            raise ValueError(f"a whole number >= {low}")
+        return v
+    return rule
+
+
+def _number(low: float, high: float, low_open: bool = False, high_open: bool = False):
+    span = f"{'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
+
+    def rule(v):
+        if isinstance(v, bool):
+            raise ValueError(f"a number in {span}")
+        try:
+            v = float(v)
+        except (TypeError, ValueError):
+            raise ValueError(f"a number in {span}") from None
+        if not (v > low if low_open else v >= low) or not (v < high if high_open else v <= high):
+            raise ValueError(f"a number in {span}")
+        return v
+    return rule
+
+
+def _choice(*options: str):
+    def rule(v):
+        if v not in options:
+            raise ValueError(f"one of {', '.join(options)}")
+        return v
+    return rule
+
+
+def _numbers(kind, what: str):
+    """A tuple (or a comma-separated text from the command line) of values of one rule."""
+    def rule(v):
+        items = v.split(",") if isinstance(v, str) else v
+        items = list(items) if isinstance(items, list | tuple | np.ndarray) else [items]
+        try:
+            out = tuple(kind(x) for x in items)
+        except ValueError:
+            raise ValueError(what) from None
+        if not out:
+            raise ValueError(what)
+        return out
+    return rule
+
+
+def _optional(rule):
+    return lambda v: None if v is None else rule(v)
+
+
+PARAM_RULES = {
+    "ref_joint": _optional(_whole(1)),  # 1-based; checked against the robot by check_problem_params
+    "turn_floor": _number(0, 1, high_open=True),
+    "check": _choice("interior", "nodes"),  # solvers.dp_core.CHECKS
+    "segment_time": _choice("eq15", "path"),  # solvers.singh.SEGMENT_TIMES
+    "level_top": _optional(_numbers(_number(0, np.inf, low_open=True, high_open=True),
+                                    "positive finite joint speeds, one per joint")),
+    "discretization": _choice("collocation", "interpolation"),
+    "passes": _whole(1),
+    "shrink": _number(0, 1, low_open=True),
+    "tol": _number(0, 1, high_open=True),
+    "grid_schedule": _numbers(_whole(1), "whole divisors of the grid, descending, ending in 1"),
+}
+
+
 class Backend:
     """A solver's package, imported on first use: a module that names its backend this way loads
     without it, so a missing or broken package disables only the solvers that need it."""
@@ -75,6 +149,17 @@ class Solver(ABC):
     def grid_nodes(self, problem: Problem, grid: int, **_) -> np.ndarray:
         return problem.grid(grid)
 
+    def check_param(self, key: str, value):
+        """One parameter's value, checked by its rule (PARAM_RULES) and normalised (a text from
+        the command line to its type); a ValueError names the solver and the parameter."""
+        rule = PARAM_RULES.get(key)
+        if rule is None or value is None and self.params.get(key) is None:
+            return value
+        try:
+            return rule(value)
+        except (ValueError, TypeError) as e:
+            raise ValueError(f"{self.name}: {key} must be {e}, got {value!r}") from None
+
     def check_params(self, params: dict) -> dict:
         unknown = set(params) - set(self.params)
         if unknown:
@@ -84,7 +169,19 @@ class Solver(ABC):
         for k in ("grid", "nv"):
             if k in full and (not isinstance(full[k], int | np.integer) or full[k] < 2):
                 raise ValueError(f"{self.name}: {k} must be an integer >= 2, got {full[k]!r}")
-        return full
+        return {k: self.check_param(k, v) for k, v in full.items()}
+
+    def check_problem_params(self, problem: Problem, params: dict) -> None:
+        """What a parameter must be for this problem: a reference joint of its robot, a level
+        top per joint.  A ValueError (bad input, not a failed solve)."""
+        n = problem.robot.n_joints
+        ref = params.get("ref_joint")
+        if ref is not None and not 1 <= ref <= n:
+            raise ValueError(f"{self.name}: ref_joint must be 1..{n} for {problem.robot.name}, "
+                             f"got {ref}")
+        top = params.get("level_top")
+        if top is not None and len(top) != n:
+            raise ValueError(f"{self.name}: level_top needs {n} joint speeds, got {len(top)}")
 
     def unsupported_reason(self, problem: Problem) -> str | None:
         missing = self.unavailable()
@@ -111,6 +208,7 @@ class Solver(ABC):
     def solve(self, problem: Problem, repeat: int = 1, warmup: bool = True, **params) -> Solution:
         """Validate, set up, solve (warm-up + `repeat` timed calls), never raise for the problem."""
         params = self.check_params(params)
+        self.check_problem_params(problem, params)
         why = self.unsupported_reason(problem)
         if why:
             return Solution(self.name, "unsupported", message=why, info={"params": params})

@@ -119,7 +119,14 @@ def cmd_solve(args) -> int:
             valid = ", ".join(k for k in solver.params if k not in ("grid", "nv"))
             raise ValueError(f"--param {item}: not KEY=VALUE with a parameter of {args.solver} "
                              f"({valid or 'it has none besides --grid/--nv'})")
-        params[key] = param_value(value)
+        try:  # the solver's rule for that parameter: a wrong type or value is refused here
+            params[key] = solver.check_param(key, param_value(value))
+        except ValueError as e:
+            raise ValueError(f"--param {item}: {e}") from None
+    try:
+        solver.check_problem_params(problem, solver.check_params(params))
+    except ValueError as e:
+        raise ValueError(f"--param: {e}") from None
     fixture = args.fixture or args.path_csv
     row, sol = solve_and_judge(problem, args.solver, fixture, repeat=args.repeat, **params)
     if not row.get("message"):

@@ -4,17 +4,31 @@ from __future__ import annotations
 
 import datetime as dt
 import os
+from contextlib import contextmanager
 import sys
 from pathlib import Path
 
 from bench import ROOT
 from bench.cli.args import csv_list
+from bench.store.table import writable_dir, writable_file
 from bench.sweep.config import load_config
 from paths import fixture_robots
 
 DEFAULT_CONFIG = ROOT / "bench" / "configs" / "default.toml"
 BASELINE_CONFIG = ROOT / "bench" / "configs" / "baseline.toml"
 SUITE_CONFIGS = {"copp-spline": ROOT / "bench" / "configs" / "copp_spline.toml"}
+
+
+@contextmanager
+def writing(where: Path | str):
+    """An OSError of a write that names no file (a flush past `ulimit -f`, matplotlib's savefig on
+    a full disk) is given the folder being written, for the one-line error."""
+    try:
+        yield
+    except OSError as e:
+        if e.filename or isinstance(e, BrokenPipeError):
+            raise
+        raise OSError(e.errno, f"{e.strerror or e} (while writing)", str(where)) from None
 
 
 def add_commands(sub) -> None:
@@ -77,9 +91,13 @@ def add_commands(sub) -> None:
 
 
 def cmd_report(args) -> int:
-    from bench.report.sweep import write_report
+    from bench.report.sweep import default_report_dir, write_report
+    from bench.store.table import writable_dir
 
-    print(write_report(args.dir, args.out))
+    # checked before the plots are drawn: never a report half written
+    out = writable_dir(args.out or default_report_dir(args.dir), "--out" if args.out else "report")
+    with writing(out):
+        print(write_report(args.dir, out))
     return 0
 
 
@@ -99,7 +117,7 @@ def cmd_compare(args) -> int:
 
 def cmd_run(args) -> int:
     from bench.report.sweep import write_report
-    from bench.sweep.runner import run_sweep
+    from bench.sweep.runner import OUT_FILES, run_sweep
 
     overrides = {"fixtures": csv_list(args.fixtures, option="--fixtures"),
                  "solvers": csv_list(args.solvers, option="--solvers"),
@@ -116,20 +134,40 @@ def cmd_run(args) -> int:
         out = Path(args.out)
     elif args.resume and latest.exists():
         out = latest.resolve()
+    elif args.resume:
+        raise ValueError("--resume: no --out given and no results/latest run to continue")
     else:
-        out = results / dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-    run_sweep(cfg, out, resume=args.resume, quiet=args.quiet, executor=args.executor,
-              scheduler=args.scheduler)
-    if out.resolve().parent == results.resolve():
+        out = new_run_dir(results)
+    default = out.resolve().parent == results.resolve()
+    report_dir = ROOT / "reports" / out.name if default else out / "report"
+    writable_dir(out, "--out" if args.out else "the run folder", files=OUT_FILES, dirs=("profiles",))
+    writable_dir(report_dir, "the report folder")  # before the sweep, not after it
+    with writing(out):
+        run_sweep(cfg, out, resume=args.resume, quiet=args.quiet, executor=args.executor,
+                  scheduler=args.scheduler)
+    if default:
         if latest.is_symlink() or latest.exists():
             latest.unlink()
         os.symlink(out.name, latest)
-        report_dir = ROOT / "reports" / out.name
-    else:
-        report_dir = out / "report"
-    report = write_report(out, report_dir)
+    with writing(report_dir):
+        report = write_report(out, report_dir)
     print(f"results: {out / 'results.csv'}\nreport:  {report}")
     return 0
+
+
+def new_run_dir(results: Path) -> Path:
+    """results/<timestamp>, or <timestamp>-2, -3... when another run took that second: claimed by
+    an atomic mkdir, so two runs started together never share a folder."""
+    writable_dir(results, "the results folder")
+    stamp = dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    for i in range(1, 1000):
+        out = results / (stamp if i == 1 else f"{stamp}-{i}")
+        try:
+            out.mkdir(parents=True)
+            return out
+        except FileExistsError:
+            continue
+    raise ValueError(f"{results}: a thousand runs started in the second {stamp}; pass --out")
 
 
 def cmd_baseline(args) -> int:
@@ -140,11 +178,14 @@ def cmd_baseline(args) -> int:
     from bench.sweep.runner import run_sweep
 
     check_tolerance(args.tol_gap)
+    if args.write:  # checked before the sweep, not after it
+        writable_file(args.write, "--write")
     cfg = load_config(BASELINE_CONFIG)
     with tempfile.TemporaryDirectory() as tmp:
         out = run_sweep(cfg, Path(tmp) / "baseline", quiet=True, save_profiles=False)
         if args.write:
-            shutil.copy(out / "results.csv", args.write)
+            with writing(args.write):
+                shutil.copy(out / "results.csv", args.write)
             print(f"baseline written to {args.write}")
             return 0
         rows, worse = compare(args.against, out, args.tol_gap)
@@ -155,42 +196,74 @@ def cmd_baseline(args) -> int:
     return 0
 
 
-def cmd_criterion(args) -> int:
-    from bench.criterion.study import run_study
-    from bench.report.criterion import write_criterion_report
+def _criterion_options(args) -> tuple[list, list]:
+    """The study's (grid, nv) pairs and kappas, every option checked (one line naming it) before
+    any file is made: no repeated value (it would write each row twice), a seed numpy takes, a
+    reference grid and DP grids this machine has the memory for."""
+    from bench.criterion.study import check_study_memory
 
     grids, nvs = csv_list(args.grid, int, "--grid"), csv_list(args.nv, int, "--nv")
     kappas = csv_list(args.kappa, float, "--kappa")
     if not grids or len(grids) != len(nvs):
         raise ValueError("--grid and --nv must list the same number of values")
-    if any(g < 2 for g in grids + nvs):
-        raise ValueError("grid sizes must be at least 2")
+    for opt, vals in (("--grid", grids), ("--nv", nvs)):
+        if any(g < 2 for g in vals):
+            raise ValueError(f"{opt}: grid sizes must be at least 2, got {min(vals)}")
+    pairs = list(zip(grids, nvs, strict=True))
+    for i, pair in enumerate(pairs):
+        if pair in pairs[:i]:
+            raise ValueError(f"--grid/--nv: the pair {pair[0]} x {pair[1]} is listed twice")
     if not kappas or any(not 0 <= k <= 1 for k in kappas):
-        raise ValueError("kappa values must lie in [0, 1]")
-    if args.paths < 1 or args.jobs < 1:
-        raise ValueError("--paths and --jobs must be at least 1")
+        raise ValueError(f"--kappa: kappa values must lie in [0, 1], got {args.kappa!r}")
+    for i, k in enumerate(kappas):
+        if k in kappas[:i]:
+            raise ValueError(f"--kappa: {k:g} is listed twice (in {args.kappa!r})")
+    for opt, v, low in (("--paths", args.paths, 1), ("--jobs", args.jobs, 1),
+                        ("--seed", args.seed, 0), ("--ref-grid", args.ref_grid, 2)):
+        if v < low:
+            raise ValueError(f"{opt} must be at least {low}, got {v}")
+    if args.seed >= 2**63:
+        raise ValueError(f"--seed must be below 2**63, got {args.seed}")
+    check_study_memory(pairs, kappas, args.ref_grid, args.robot)
+    return pairs, kappas
+
+
+def cmd_criterion(args) -> int:
+    from bench.criterion.study import run_study
+    from bench.report.criterion import write_criterion_report
+
+    pairs, kappas = _criterion_options(args)
     name = f"criterion-seed{args.seed}-n{args.paths}" + ("" if args.robot == "delta" else f"-{args.robot}")
     out = Path(args.out) if args.out else ROOT / "results" / name
+    report_dir = ROOT / "reports" / name if not args.out else out / "report"
+    writable_dir(out, "--out" if args.out else "the results folder",
+                 files=("criterion.csv", "study.json", ".lock"), dirs=("variants",))
+    writable_dir(report_dir, "the report folder")
     if args.save_corpus:
+        if args.robot != "delta":
+            raise ValueError("--save-corpus writes the DELTA's Cartesian corpus only")
+        writable_dir(args.save_corpus, "--save-corpus")
         from paths.random_paths import random_corpus, save_corpus
         from robots import get_robot
 
-        if args.robot != "delta":
-            raise ValueError("--save-corpus writes the DELTA's Cartesian corpus only")
-        save_corpus(random_corpus(args.paths, args.seed, get_robot("delta")), args.save_corpus)
-    csv_file = run_study(args.paths, args.seed, list(zip(grids, nvs, strict=True)), kappas, out,
-                         executor=args.executor, scheduler=args.scheduler, jobs=args.jobs,
-                         ref_grid=args.ref_grid, progress=not args.quiet, robot=args.robot,
-                         segment_time=args.segment_time)
-    variants = None
-    if args.robot == "delta" and not args.no_sensitivity:
-        from bench.criterion.study import run_sensitivity
+        with writing(args.save_corpus):
+            save_corpus(random_corpus(args.paths, args.seed, get_robot("delta")), args.save_corpus)
+    with writing(out):
+        csv_file = run_study(args.paths, args.seed, pairs, kappas, out,
+                             executor=args.executor, scheduler=args.scheduler, jobs=args.jobs,
+                             ref_grid=args.ref_grid, progress=not args.quiet, robot=args.robot,
+                             segment_time=args.segment_time)
+        variants = None
+        if args.robot == "delta" and not args.no_sensitivity:
+            from bench.criterion.study import run_sensitivity
 
-        variants = run_sensitivity(args.paths, args.seed, out, ref_grid=args.ref_grid,
-                                   executor=args.executor, scheduler=args.scheduler, jobs=args.jobs,
-                                   progress=not args.quiet, segment_time=args.segment_time)
-    report_dir = ROOT / "reports" / name if not args.out else out / "report"
-    print(f"results: {csv_file}\nreport:  {write_criterion_report(csv_file, report_dir, variants)}")
+            variants = run_sensitivity(args.paths, args.seed, out, ref_grid=args.ref_grid,
+                                       executor=args.executor, scheduler=args.scheduler,
+                                       jobs=args.jobs, progress=not args.quiet,
+                                       segment_time=args.segment_time)
+    with writing(report_dir):
+        report = write_criterion_report(csv_file, report_dir, variants)
+    print(f"results: {csv_file}\nreport:  {report}")
     return 0
 
 

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from bench.criterion.rules import RULES, joint_shares, reachable_top, rule_picks
-from bench.judge.row import solve_and_judge
+from bench.judge.row import check_memory, solve_and_judge
 from bench.store.provenance import read_json
 from bench.store.table import (
     ResultsError,
@@ -26,6 +26,7 @@ from bench.store.table import (
     appender,
     check_kappa,
     exclusive,
+    has_rows,
     need,
     repair_table,
     warn,
@@ -135,10 +136,27 @@ STUDY_KEYS = ("format", "seed", "grids", "kappas", "reference_grid", "robot", "s
               "level_range")
 
 
+def check_study_memory(grids, kappas, ref_grid: int, robot: str = "delta") -> None:
+    """The sweep's memory guard (bench.judge.row.check_memory) for every solve of a study, before
+    any file is made: the DPs at each (grid, nv), the reference at ref_grid."""
+    joints = get_robot(robot).n_joints
+    for grid, nv in grids:
+        for name in ("singh-all", "singh-modified"):
+            check_memory(name, grid, nv, joints, where=f"--grid {grid} --nv {nv}: ")
+    for kappa in kappas:
+        name = "copp-ra" if kappa == 1 else "socp-casadi"
+        check_memory(name, ref_grid, None, joints, where=f"--ref-grid {ref_grid}: ")
+
+
 def _resume(out_dir: Path, study: dict) -> set[int]:
     """The paths already done in out_dir: its table repaired, a path counted only with all its
-    (kappa, grid) rows; a study with other parameters is refused, not mixed in."""
+    (kappa, grid) rows; a study with other parameters is refused, not mixed in, and so is a table
+    without its study.json (nothing says which corpus, seed or reference its rows are of)."""
     csv_file, study_file = out_dir / "criterion.csv", out_dir / "study.json"
+    if has_rows(csv_file) and not study_file.exists():
+        raise ResultsError(f"{csv_file}: holds rows but {study_file.name} is missing, so their seed, "
+                           "corpus and reference are unknown; restore it, remove the table, or "
+                           "choose another --out")
     if csv_file.exists() and study_file.exists():
         try:
             old = read_json(study_file, dict)
@@ -158,6 +176,10 @@ def _resume(out_dir: Path, study: dict) -> set[int]:
     have: dict[int, set] = {}
     for r in rows:
         have.setdefault(int(r["path"]), set()).add((float(r["kappa"]), int(r["grid"]), int(r["nv"])))
+    beyond = sorted(p for p in have if p >= study["paths"])
+    if beyond:  # study.json would say fewer paths than the table holds
+        raise ResultsError(f"{csv_file}: holds path {beyond[-1]}, beyond --paths {study['paths']}; "
+                           f"pass --paths {beyond[-1] + 1} or more, or choose another --out")
     partial = sorted(p for p, s in have.items() if s != want)
     if partial:
         warn(f"{csv_file}: path(s) {', '.join(map(str, partial))} lack some of their rows; "
@@ -173,6 +195,7 @@ def run_study(n_paths: int, seed: int, grids, kappas, out_dir: str | Path, execu
     """Study n_paths paths into out_dir (held locked), resuming what it holds; the table's path."""
     out_dir = Path(out_dir)
     csv_file = out_dir / "criterion.csv"
+    check_study_memory(grids, kappas, ref_grid, robot)
     study = {"paths": n_paths, "seed": seed, "grids": [list(g) for g in grids],
              "kappas": list(kappas), "executor": executor, "scheduler": scheduler, "jobs": jobs,
              "reference_grid": ref_grid, "robot": robot, "segment_time": segment_time,

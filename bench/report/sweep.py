@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +16,8 @@ from bench.report.common import family, plt, save, solver_styles
 from bench.report.common import fmt as _fmt
 from bench.store.provenance import read_json
 from bench.store.schema import COLUMNS, profile_file, read_rows
-from bench.store.table import ResultsError
+from bench import ROOT
+from bench.store.table import ResultsError, warn, writable_dir
 from bench.sweep.runner import make_problem
 
 
@@ -90,8 +92,15 @@ def _profile(results_dir: Path, key: str):
     f = profile_file(results_dir, key)
     if not f.exists():
         return None
-    d = np.load(f)
-    return d["s"], d["sd"]
+    try:  # a profile cut off by a kill or a full disk: named, and the plot goes without it
+        with np.load(f) as d:
+            s, sd = np.asarray(d["s"], float), np.asarray(d["sd"], float)
+        if s.ndim != 1 or s.shape != sd.shape or len(s) < 2:
+            raise ValueError(f"arrays of shapes {s.shape} and {sd.shape}")
+        return s, sd
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
+        warn(f"{f}: unreadable profile ({type(e).__name__}: {e}); the plots go without it")
+        return None
 
 
 def plot_torques_and_phase(df, results_dir, fixture, kappa, out: Path) -> list[str]:
@@ -162,17 +171,40 @@ def plot_gap_vs_grid(df, out: Path) -> str:
     return "gap_vs_grid.png"
 
 
+def default_report_dir(results_dir: str | Path) -> Path:
+    """reports/<run> for a run in the checkout's results/ (where `run` puts it), else DIR/report:
+    a report is never written outside the results folder or the --out given."""
+    results_dir = Path(results_dir)
+    if results_dir.resolve().parent == (ROOT / "results").resolve():
+        return ROOT / "reports" / results_dir.name
+    return results_dir / "report"
+
+
+def _references(results_dir: Path, gone: str) -> list[dict]:
+    """references.json's entries; one without a fixture and a kappa is named and left out."""
+    refs = read_json(results_dir / "references.json", list, gone) or []
+    keep = []
+    for i, r in enumerate(refs):
+        try:
+            if not isinstance(r, dict) or not isinstance(r.get("fixture"), str):
+                raise ValueError("no fixture")
+            float(r["kappa"])
+            keep.append(r)
+        except (KeyError, TypeError, ValueError) as e:
+            warn(f"{results_dir / 'references.json'}: entry {i + 1}: unusable ({e}); left out")
+    return keep
+
+
 def write_report(results_dir: str | Path, reports_dir: str | Path | None = None) -> Path:
     results_dir = Path(results_dir)
     if not (results_dir / "results.csv").is_file():
         raise ResultsError(f"{results_dir}: no results.csv")
-    out = Path(reports_dir) if reports_dir else results_dir.parent.parent / "reports" / results_dir.name
-    if out.exists() and not out.is_dir():
-        raise ResultsError(f"--out {out}: exists and is not a directory")
+    out = Path(reports_dir) if reports_dir else default_report_dir(results_dir)
+    writable_dir(out, "--out" if reports_dir else "report")
     df = _load(results_dir)
     gone = "the report goes without it"
     meta = read_json(results_dir / "meta.json", dict, gone) or {}
-    refs = read_json(results_dir / "references.json", list, gone) or []
+    refs = _references(results_dir, gone)
     out.mkdir(parents=True, exist_ok=True)
     if df.suite.notna().any():  # a generated suite has a report of its own
         from bench.report.suite import write_suite_report

@@ -16,6 +16,7 @@ import io
 import json
 import os
 import sys
+import tempfile
 from collections.abc import Callable
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -53,6 +54,47 @@ def exclusive(out_dir: str | Path):
         yield
     finally:
         f.close()  # releases the lock; the file stays (unlinking it would race with a newcomer)
+
+
+def writable_dir(path: str | Path, what: str, files=(), dirs=()) -> Path:
+    """Refuse, before any work, an output directory that cannot be written: `path` (or the part
+    of it that exists) not a directory, under a file, on a read-only or virtual file system
+    (/proc), or holding a directory where one of `files` should be, or a non-directory where one
+    of `dirs` should be.  Nothing is left behind: the probe file is removed at once."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise ResultsError(f"{what} {path}: exists and is not a directory")
+    existing = path
+    while not existing.exists():  # the nearest ancestor that exists is where mkdir starts
+        if existing.is_symlink():
+            raise ResultsError(f"{what} {path}: {existing} is a dangling symbolic link")
+        existing = existing.parent
+    if not existing.is_dir():
+        raise ResultsError(f"{what} {path}: {existing} is not a directory")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".trajbench-probe-", dir=existing)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as e:
+        raise ResultsError(f"{what} {path}: cannot write in {existing} ({e.strerror})") from None
+    for name in files:
+        if (path / name).exists() and not (path / name).is_file():
+            raise ResultsError(f"{what} {path}: {path / name} is not a regular file")
+    for name in dirs:
+        if (path / name).exists() and not (path / name).is_dir():
+            raise ResultsError(f"{what} {path}: {path / name} is not a directory")
+    return path
+
+
+def writable_file(file: str | Path, what: str) -> Path:
+    """The same for an output file: its folder writable, the file itself not a directory."""
+    file = Path(file)
+    if file.is_dir():
+        raise ResultsError(f"{what} {file}: is a directory")
+    if file.exists() and not file.is_file():
+        raise ResultsError(f"{what} {file}: not a regular file")
+    writable_dir(file.parent, what)
+    return file
 
 
 @dataclass(frozen=True)
@@ -124,6 +166,10 @@ def _parse(file: Path, table: Table, repair: bool, strict: bool = False
         if row is not None:
             row = {c: row.get(c, "") for c in table.columns}
             k = table.key(row)
+            if "key" in table.columns and row["key"] != k:  # blank (checked when given)
+                if "key" in header:
+                    note(f"{file}: line {line}: the key is blank; rebuilt from its fields as {k!r}")
+                row["key"], dirty = k, True
             if k in seen:
                 why = f"repeats the row of line {seen[k]}"
             else:
@@ -185,6 +231,17 @@ def repair_table(file: str | Path, table: Table) -> list[dict]:
     if dirty:
         write_table(file, table, rows)
     return rows
+
+
+def has_rows(file: str | Path) -> bool:
+    """Whether a table holds a line past its header (valid or not: before a run decides what a
+    folder holds, nothing in it is dropped)."""
+    file = Path(file)
+    if not file.is_file():
+        return False
+    with open(file, "rb") as f:
+        lines = (line for line in f if line.strip())
+        return next(lines, None) is not None and next(lines, None) is not None
 
 
 def write_table(file: Path, table: Table, rows: list[dict]) -> None:

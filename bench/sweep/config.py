@@ -8,6 +8,8 @@ is refused with one line naming it.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -42,6 +44,18 @@ class Config:
     seed: int = 0
     tols: dict[str, list] = field(default_factory=dict)  # name -> stopping tolerances (a row each)
     limits: dict = field(default_factory=dict)  # Problem.make keywords: tau_max, vmax, ...
+
+    def meaning(self) -> dict:
+        """What the rows of a run depend on (not how it is run: repeat, jobs, timeout), as JSON
+        values: a resumed run must have the same, or its old and new rows would mix."""
+        return json.loads(json.dumps({
+            "fixtures": self.fixtures, "kappas": [float(k) for k in self.kappas],
+            "solvers": self.solvers, "tols": self.tols, "reference_grid": self.reference_grid,
+            "second_grid": self.second_grid, "limits": self.limits, "suite": self.suite,
+            "instances": self.instances, "seed": self.seed}, sort_keys=True))
+
+    def meaning_hash(self) -> str:
+        return hashlib.sha256(json.dumps(self.meaning(), sort_keys=True).encode()).hexdigest()
 
     def _variants(self):
         """(solver, grid, nv, tol) per row of one problem: every grid, and every tol if listed."""
@@ -121,10 +135,14 @@ def is_dp(name: str) -> bool:
     return REGISTRY[name].family == "dp"
 
 
+MAX_TIMEOUT_S = 86400.0  # one day per row: beyond it a clock's arithmetic overflows, and no row needs it
+
+
 def timeout_value(v, where: str) -> float:
-    """A per-row limit in seconds: a finite positive number."""
-    if not _is_number(v) or not math.isfinite(v) or v <= 0:
-        raise ConfigError(f"{where} must be a finite number of seconds > 0, got {v!r}")
+    """A per-row limit in seconds: a number in (0, MAX_TIMEOUT_S]."""
+    if not _is_number(v) or not math.isfinite(v) or not 0 < v <= MAX_TIMEOUT_S:
+        raise ConfigError(f"{where} must be a number of seconds in (0, {MAX_TIMEOUT_S:g}] "
+                          f"(one day), got {v!r}")
     return float(v)
 
 

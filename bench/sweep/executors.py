@@ -13,6 +13,8 @@ from __future__ import annotations
 import math
 import multiprocessing as mp
 import multiprocessing.connection as mp_connection
+import socket
+import struct
 import time
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
@@ -21,7 +23,7 @@ from typing import Any
 
 from bench.sweep.lifeline import die_with_parent
 
-CONNECT_TIMEOUT_S = 5  # a live scheduler answers in milliseconds
+CONNECT_TIMEOUT_S = 10  # a live scheduler answers in milliseconds; a remote one may be slow
 
 
 class ExecutorError(ValueError):
@@ -163,23 +165,65 @@ def dask_map(fn: Callable, tasks: Iterable[Task], client, jobs: int = 1,
             fut.cancel()
 
 
+SCHEMES = ("tcp",)  # tls:// needs certificates and ucx:// a package trajbench does not take
+MAX_HANDSHAKE_BYTES = 64 * 2**20  # a dask handshake is a few hundred bytes
+
+
+def _probe(scheduler: str) -> None:
+    """Reach the scheduler's socket ourselves first, each step bounded by CONNECT_TIMEOUT_S: a
+    dask scheduler speaks first (its handshake: an 8-byte length, then that many bytes), so a
+    listener that stays silent, or answers something else (an HTTP proxy), is refused here, not
+    left to a Client that waits forever or allocates the length it read from an HTTP header."""
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    where = f"--scheduler {scheduler}"
+    try:
+        scheme, loc = parse_address(scheduler if "://" in scheduler else f"tcp://{scheduler}")
+        host, port = parse_host_port(loc, 8786)
+    except (ValueError, TypeError) as e:
+        raise ExecutorError(f"{where}: not a scheduler address ({e})") from None
+    if scheme not in SCHEMES:
+        raise ExecutorError(f"{where}: the {scheme}:// protocol is not supported; "
+                            "use tcp://HOST:PORT (an SSH tunnel for a remote cluster)")
+    try:
+        with socket.create_connection((host, port), timeout=CONNECT_TIMEOUT_S) as sock:
+            head = b""
+            while len(head) < 8:
+                chunk = sock.recv(8 - len(head))
+                if not chunk:
+                    raise ExecutorError(f"{where}: closed the connection without a word; not a "
+                                        "dask scheduler")
+                head += chunk
+    except TimeoutError:
+        raise ExecutorError(f"{where}: no answer within {CONNECT_TIMEOUT_S} s (a listener that "
+                            "is not a dask scheduler, or one that hangs)") from None
+    except OSError as e:
+        raise ExecutorError(f"{where}: cannot connect ({e.strerror or e})") from None
+    if struct.unpack("<Q", head)[0] > MAX_HANDSHAKE_BYTES:
+        raise ExecutorError(f"{where}: answered {head!r}..., not a dask scheduler "
+                            "(an HTTP server or proxy?)")
+
+
 @contextmanager
 def dask_client(scheduler: str | None, jobs: int):
     """A client of the cluster at `scheduler`, or of a LocalCluster of `jobs` single-threaded
-    worker processes when no address is given (closed on exit).  A scheduler that does not answer
-    within CONNECT_TIMEOUT_S is an ExecutorError."""
+    worker processes when no address is given (closed on exit).  A scheduler that cannot be used
+    (no answer within CONNECT_TIMEOUT_S, not a dask scheduler, another protocol) is an
+    ExecutorError of one line: every way Client() fails is mapped to one."""
     from dask.distributed import Client, LocalCluster
 
+    if scheduler:
+        _probe(scheduler)
     cluster = None if scheduler else LocalCluster(n_workers=max(1, jobs), threads_per_worker=1,
                                                   processes=True, dashboard_address=None)
     try:
         client = Client(scheduler or cluster, timeout=CONNECT_TIMEOUT_S)
-    except (OSError, TimeoutError, ValueError) as e:
+    except (Exception, MemoryError) as e:  # noqa: BLE001 -- any failure to connect is one line
         if cluster is not None:
             cluster.close()
         first = str(e).splitlines()[0] if str(e) else type(e).__name__
-        raise ExecutorError(f"--scheduler {scheduler}: cannot reach a dask scheduler within "
-                            f"{CONNECT_TIMEOUT_S} s ({first})") from None
+        raise ExecutorError(f"--scheduler {scheduler}: cannot use it as a dask scheduler within "
+                            f"{CONNECT_TIMEOUT_S} s ({type(e).__name__}: {first})") from None
     try:
         yield client
     finally:

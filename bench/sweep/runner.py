@@ -22,7 +22,14 @@ from bench import ROOT
 from bench.judge.optimum import get_reference
 from bench.store import provenance
 from bench.store.schema import JSON_COLUMNS, RESULTS, profile_file, task_key
-from bench.store.table import ResultsError, appender, exclusive, repair_table
+from bench.store.table import (
+    ResultsError,
+    appender,
+    exclusive,
+    has_rows,
+    repair_table,
+    writable_dir,
+)
 from bench.sweep import executors
 from bench.sweep.config import Config
 from bench.sweep.executors import Done, Started
@@ -32,6 +39,8 @@ from robots import Kinematic, get_robot
 from solvers.problem import Problem
 
 CACHE = ROOT / "results" / ".cache" / "reference"
+# what run_sweep writes in its folder: each must be a file (or absent), checked before any work
+OUT_FILES = ("results.csv", "results.csv.tmp", "meta.json", "references.json", ".lock")
 
 
 def make_problem(fixture: str, kappa: float, limits: dict | None = None) -> Problem:
@@ -80,6 +89,9 @@ def run_sweep(cfg: Config, out_dir: Path, resume: bool = False, quiet: bool = Fa
               scheduler: str | None = None) -> Path:
     """Run (or resume) the sweep into out_dir, which it holds locked; returns out_dir."""
     out_dir = Path(out_dir)
+    writable_dir(out_dir, "--out", files=OUT_FILES, dirs=("profiles",))
+    cache_dir = Path(cache_dir) if cache_dir else CACHE
+    writable_dir(cache_dir, "the reference cache")
     if (out_dir / "results.csv").exists() and not resume:
         raise ResultsError(f"{out_dir} already holds results; pass --resume to continue it")
     with contextlib.ExitStack() as stack:
@@ -88,7 +100,7 @@ def run_sweep(cfg: Config, out_dir: Path, resume: bool = False, quiet: bool = Fa
         if (out_dir / "results.csv").exists() and not resume:  # written while we waited
             raise ResultsError(f"{out_dir} already holds results; pass --resume to continue it")
         meta = _start_meta(cfg, out_dir, resume, executor, scheduler)
-        refs = references(cfg, Path(cache_dir) if cache_dir else CACHE, quiet)
+        refs = references(cfg, cache_dir, quiet)
         (out_dir / "references.json").write_text(json.dumps(
             [{**v, "fixture": k[0], "kappa": k[1]} for k, v in refs.items()], indent=1))
         _rows(cfg, out_dir, run, refs, quiet, save_profiles)
@@ -97,13 +109,44 @@ def run_sweep(cfg: Config, out_dir: Path, resume: bool = False, quiet: bool = Fa
     return out_dir
 
 
+def _same_config(cfg: Config, out_dir: Path, meta: dict | None) -> None:
+    """A resume under another configuration would mix rows of two sweeps (gaps to two references,
+    meta.json naming one of them): refused, naming the keys that differ.  A table with rows but
+    no readable meta.json cannot be told apart from another sweep's, so it is refused too."""
+    filled = has_rows(out_dir / "results.csv")
+    old = (meta or {}).get("config_meaning")
+    if old is None:
+        if not filled:
+            return
+        why = ("has no readable meta.json" if meta is None else
+               "has a meta.json from before configuration hashes")
+        raise ResultsError(f"{out_dir}: holds results but {why}, so its configuration cannot be "
+                           "checked; resume it with the version that started it, or choose "
+                           "another --out")
+    new = cfg.meaning()
+    diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+    if diff:
+        raise ResultsError(f"{out_dir}: was run with another configuration (differs in "
+                           f"{', '.join(diff)}); resume it with the same one, or choose another "
+                           "--out")
+
+
 def _start_meta(cfg: Config, out_dir: Path, resume: bool, executor: str, scheduler) -> dict:
     meta_file = out_dir / "meta.json"
-    meta = provenance.read_json(meta_file, dict, "written anew") if resume else None
+    meta = None
+    if resume:
+        try:
+            meta = provenance.read_json(meta_file, dict)
+        except ValueError:  # unreadable: a table with rows is refused, an empty one starts anew
+            meta = None
+        _same_config(cfg, out_dir, meta)
+        if meta is not None and "config_meaning" not in meta:  # no rows: started anew
+            meta = None
     meta = meta or {
         "git_commit": provenance.git_commit(), "lock_sha256": provenance.lock_hash(),
         "versions": provenance.versions(), "machine": provenance.machine(),
-        "config_file": cfg.source, "config": cfg.raw, "jobs": cfg.jobs,
+        "config_file": cfg.source, "config": cfg.raw, "config_meaning": cfg.meaning(),
+        "config_sha256": cfg.meaning_hash(), "jobs": cfg.jobs,
         "timings_parallel": cfg.jobs > 1 or executor == "dask", "executor": executor,
         "scheduler": scheduler, "start": dt.datetime.now().isoformat(timespec="seconds")}
     meta.setdefault("resumed", [])
