@@ -43,7 +43,7 @@ def test_list_shows_every_solver(capsys):
     (["--fixture", "arch", "--solver", "idp", "--param", "bogus=1"],
      "--param bogus=1: not KEY=VALUE with a parameter of idp (passes, shrink, grid_schedule, tol)"),
     (["--fixture", "arch", "--solver", "idp", "--param", "tol"], "--param tol: not KEY=VALUE"),
-    (["--fixture", "arch", "--solver", "idp", "--param", "shrink=2"], "shrink must lie in (0, 1]"),
+    (["--fixture", "arch", "--solver", "idp", "--param", "shrink=2"], "shrink must be a number in (0, 1]"),
     (["--fixture", "arch", "--solver", "copp-ra", "--param", "tol=1"], "it has none besides"),
 ])
 def test_bad_input_exit_2(capsys, argv, needle):

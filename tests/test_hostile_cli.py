@@ -5,7 +5,6 @@ naming the file, option or key) before any work, or the right answer."""
 import csv
 import datetime as dt
 import json
-import os
 import resource
 import socket
 import subprocess

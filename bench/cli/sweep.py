@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import datetime as dt
 import os
-from contextlib import contextmanager
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 from bench import ROOT
@@ -95,7 +95,8 @@ def cmd_report(args) -> int:
     from bench.store.table import writable_dir
 
     # checked before the plots are drawn: never a report half written
-    out = writable_dir(args.out or default_report_dir(args.dir), "--out" if args.out else "report")
+    given = args.out is not None
+    out = writable_dir(args.out if given else default_report_dir(args.dir), "--out" if given else "report")
     with writing(out):
         print(write_report(args.dir, out))
     return 0
@@ -130,7 +131,8 @@ def cmd_run(args) -> int:
     cfg = load_config(config, overrides)  # rejected here, before anything runs
     results = ROOT / "results"
     latest = results / "latest"
-    if args.out:
+    if args.out is not None:
+        writable_dir(args.out, "--out")  # an empty --out is refused, not the default
         out = Path(args.out)
     elif args.resume and latest.exists():
         out = latest.resolve()
@@ -140,7 +142,8 @@ def cmd_run(args) -> int:
         out = new_run_dir(results)
     default = out.resolve().parent == results.resolve()
     report_dir = ROOT / "reports" / out.name if default else out / "report"
-    writable_dir(out, "--out" if args.out else "the run folder", files=OUT_FILES, dirs=("profiles",))
+    writable_dir(out, "--out" if args.out is not None else "the run folder", files=OUT_FILES,
+                 dirs=("profiles",))
     writable_dir(report_dir, "the report folder")  # before the sweep, not after it
     with writing(out):
         run_sweep(cfg, out, resume=args.resume, quiet=args.quiet, executor=args.executor,
@@ -234,9 +237,10 @@ def cmd_criterion(args) -> int:
 
     pairs, kappas = _criterion_options(args)
     name = f"criterion-seed{args.seed}-n{args.paths}" + ("" if args.robot == "delta" else f"-{args.robot}")
-    out = Path(args.out) if args.out else ROOT / "results" / name
-    report_dir = ROOT / "reports" / name if not args.out else out / "report"
-    writable_dir(out, "--out" if args.out else "the results folder",
+    given = args.out is not None
+    out = Path(writable_dir(args.out, "--out")) if given else ROOT / "results" / name
+    report_dir = out / "report" if given else ROOT / "reports" / name
+    writable_dir(out, "--out" if given else "the results folder",
                  files=("criterion.csv", "study.json", ".lock"), dirs=("variants",))
     writable_dir(report_dir, "the report folder")
     if args.save_corpus:

@@ -11,12 +11,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from bench import ROOT
 from bench.judge.referee import dense_profile
 from bench.report.common import family, plt, save, solver_styles
 from bench.report.common import fmt as _fmt
 from bench.store.provenance import read_json
 from bench.store.schema import COLUMNS, profile_file, read_rows
-from bench import ROOT
 from bench.store.table import ResultsError, warn, writable_dir
 from bench.sweep.runner import make_problem
 
@@ -97,6 +97,8 @@ def _profile(results_dir: Path, key: str):
             s, sd = np.asarray(d["s"], float), np.asarray(d["sd"], float)
         if s.ndim != 1 or s.shape != sd.shape or len(s) < 2:
             raise ValueError(f"arrays of shapes {s.shape} and {sd.shape}")
+        if not (np.isfinite(s).all() and np.isfinite(sd).all()):
+            raise ValueError("values that are not finite")
         return s, sd
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
         warn(f"{f}: unreadable profile ({type(e).__name__}: {e}); the plots go without it")
@@ -180,6 +182,9 @@ def default_report_dir(results_dir: str | Path) -> Path:
     return results_dir / "report"
 
 
+REF_NUMBERS = ("cost", "second_cost", "disagreement", "richardson", "spread")
+
+
 def _references(results_dir: Path, gone: str) -> list[dict]:
     """references.json's entries; one without a fixture and a kappa is named and left out."""
     refs = read_json(results_dir / "references.json", list, gone) or []
@@ -188,7 +193,13 @@ def _references(results_dir: Path, gone: str) -> list[dict]:
         try:
             if not isinstance(r, dict) or not isinstance(r.get("fixture"), str):
                 raise ValueError("no fixture")
-            float(r["kappa"])
+            for k in ("kappa", *REF_NUMBERS):
+                v = r.get(k)
+                if not (v is None and k != "kappa" or isinstance(v, int | float)
+                        and not isinstance(v, bool)):
+                    raise ValueError(f"{k} = {str(v)[:40]!r} is not a number")
+            if not isinstance(r.get("flags", []), list):
+                raise ValueError("flags is not a list")
             keep.append(r)
         except (KeyError, TypeError, ValueError) as e:
             warn(f"{results_dir / 'references.json'}: entry {i + 1}: unusable ({e}); left out")
@@ -211,16 +222,16 @@ def write_report(results_dir: str | Path, reports_dir: str | Path | None = None)
 
         return write_suite_report(df[df.suite.notna()], out, results_dir.name)
     md = [f"# trajbench report: {results_dir.name}", ""]
-    m = meta.get("machine", {})
+    m = meta.get("machine") if isinstance(meta.get("machine"), dict) else {}
     md += [f"Machine: {m.get('cpu', '?')}, {m.get('cores', '?')} cores; commit "
-           f"`{(meta.get('git_commit') or '?')[:10]}`; {meta.get('start', '?')} to {meta.get('end', '?')}."
+           f"`{str(meta.get('git_commit') or '?')[:10]}`; {meta.get('start', '?')} to {meta.get('end', '?')}."
            + (" **Timings were taken in parallel.**" if meta.get("timings_parallel") else ""), ""]
     md += ["Cost is the referee's verified cost (the repaired cost where the profile broke a limit "
            "between nodes); gap = (cost - reference) / reference.", ""]
     md += ["## Reference optima", "", "| fixture | kappa | reference J | second method | its J | "
            "disagreement | Richardson | spread | flag |", "|---|---|---|---|---|---|---|---|---|"]
     for r in refs:
-        flag = "**FLAGGED** " + "; ".join(r["flags"]) if r.get("flagged") else "ok"
+        flag = "**FLAGGED** " + "; ".join(map(str, r.get("flags") or [])) if r.get("flagged") else "ok"
         md.append(f"| {r['fixture']} | {r['kappa']:g} | {_fmt(r.get('cost'), '.6f')} | "
                   f"{r.get('second_method', '')} | {_fmt(r.get('second_cost'), '.6f')} | "
                   f"{_fmt(r.get('disagreement'), '.3%')} | {_fmt(r.get('richardson'), '.6f')} | "

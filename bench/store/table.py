@@ -61,6 +61,8 @@ def writable_dir(path: str | Path, what: str, files=(), dirs=()) -> Path:
     of it that exists) not a directory, under a file, on a read-only or virtual file system
     (/proc), or holding a directory where one of `files` should be, or a non-directory where one
     of `dirs` should be.  Nothing is left behind: the probe file is removed at once."""
+    if str(path).strip() == "":
+        raise ResultsError(f"{what}: an empty path")
     path = Path(path)
     if path.exists() and not path.is_dir():
         raise ResultsError(f"{what} {path}: exists and is not a directory")
@@ -93,7 +95,7 @@ def writable_file(file: str | Path, what: str) -> Path:
         raise ResultsError(f"{what} {file}: is a directory")
     if file.exists() and not file.is_file():
         raise ResultsError(f"{what} {file}: not a regular file")
-    writable_dir(file.parent, what)
+    writable_dir(file.parent, f"{what} {file}: its folder")
     return file
 
 

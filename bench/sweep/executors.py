@@ -182,6 +182,8 @@ def _probe(scheduler: str) -> None:
         host, port = parse_host_port(loc, 8786)
     except (ValueError, TypeError) as e:
         raise ExecutorError(f"{where}: not a scheduler address ({e})") from None
+    if not isinstance(port, int) or not 0 < port < 65536:
+        raise ExecutorError(f"{where}: port {port} is not in 1..65535")
     if scheme not in SCHEMES:
         raise ExecutorError(f"{where}: the {scheme}:// protocol is not supported; "
                             "use tcp://HOST:PORT (an SSH tunnel for a remote cluster)")
@@ -199,6 +201,8 @@ def _probe(scheduler: str) -> None:
                             "is not a dask scheduler, or one that hangs)") from None
     except OSError as e:
         raise ExecutorError(f"{where}: cannot connect ({e.strerror or e})") from None
+    except (OverflowError, ValueError, UnicodeError) as e:  # a port past 65535, a bad host name
+        raise ExecutorError(f"{where}: not a scheduler address ({e})") from None
     if struct.unpack("<Q", head)[0] > MAX_HANDSHAKE_BYTES:
         raise ExecutorError(f"{where}: answered {head!r}..., not a dask scheduler "
                             "(an HTTP server or proxy?)")
