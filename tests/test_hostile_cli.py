@@ -95,6 +95,9 @@ def test_a_resume_with_another_configuration_is_refused_naming_the_keys(tmp_path
     c = load_config(_config(tmp_path, "a.toml", 200, "[50]"), {"repeat": 5, "jobs": 2,
                                                                 "timeout_s": 9.0})
     assert c.meaning_hash() == a.meaning_hash() != b.meaning_hash()
+    (out / "meta.json").write_text(json.dumps({"config_meaning": ["tampered"]}))
+    with pytest.raises(ResultsError, match="cannot be checked"):
+        run_sweep(a, out, resume=True, quiet=True, cache_dir=tmp_path / "cache")
     (out / "meta.json").unlink()  # rows without the configuration they were run with
     with pytest.raises(ResultsError, match="no readable meta.json"):
         run_sweep(a, out, resume=True, quiet=True, cache_dir=tmp_path / "cache")
@@ -254,6 +257,13 @@ def test_a_silent_listener_and_an_http_answer_are_one_line_within_the_connect_ti
         assert not (tmp_path / "k").exists()
     finally:
         srv.close()
+    srv, addr = _listener(b"\x10" + bytes(7))  # a plausible length, then nothing
+    try:
+        with pytest.raises(ExecutorError, match="no answer within 10 s"):
+            with dask_client(addr, 1):
+                pass
+    finally:
+        srv.close()
     srv, addr = _listener(b"HTTP/1.1 407 Proxy Authentication Required\r\n\r\n")
     try:
         with pytest.raises(ExecutorError, match="not a dask scheduler"):
@@ -273,6 +283,18 @@ def test_a_timeout_beyond_a_day_is_refused_before_any_file(tmp_path, capsys, val
     cfg = _config(tmp_path)
     _refused(capsys, ["run", "--config", str(cfg), "--out", str(tmp_path / "o"), "--timeout",
                       value, "--quiet"], "--timeout", "86400")
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--jobs", "100000"], "--jobs must be a whole number in 1..256"),
+    (["--repeat", "1000000000"], "--repeat must be a whole number in 1..1000"),
+    (["--suite", "copp-spline", "--instances", "1000000000"], "--instances must be a whole"),
+    (["--suite", "copp-spline", "--seed", "18446744073709551616"], "--seed must be a whole"),
+])
+def test_counts_beyond_their_maximum_are_refused_before_any_file(tmp_path, capsys, argv, needle):
+    cfg = [] if "--suite" in argv else ["--config", str(_config(tmp_path))]
+    _refused(capsys, ["run", *cfg, "--out", str(tmp_path / "o"), "--quiet", *argv], needle)
     assert not (tmp_path / "o").exists()
 
 
@@ -319,6 +341,9 @@ def test_the_parameter_rules_name_the_solvers_own_choices_and_take_a_one_grid_sc
     (["--kappa", "0.5,1,0.50"], "--kappa: 0.5 is listed twice"),
     (["--grid", "20,20", "--nv", "20,20"], "--grid/--nv: the pair 20 x 20 is listed twice"),
     (["--seed", "-1"], "--seed must be at least 0"),
+    (["--seed", str(2**64)], "--seed must be at most"),
+    (["--paths", "1000000000"], "--paths must be at most 100000"),
+    (["--jobs", "5000"], "--jobs must be at most 256"),
     (["--ref-grid", "0"], "--ref-grid must be at least 2"),
     (["--ref-grid", "1"], "--ref-grid"),
     (["--grid", "14000", "--nv", "14000"], "--grid 14000 --nv 14000: singh-all"),
@@ -326,7 +351,8 @@ def test_the_parameter_rules_name_the_solvers_own_choices_and_take_a_one_grid_sc
 ])
 def test_criterion_options_are_refused_before_any_file(tmp_path, capsys, argv, needle):
     t0 = time.monotonic()
-    _refused(capsys, ["criterion", "--paths", "1", "--out", str(tmp_path / "k"), *argv], needle)
+    paths = [] if "--paths" in argv else ["--paths", "1"]
+    _refused(capsys, ["criterion", *paths, "--out", str(tmp_path / "k"), *argv], needle)
     assert time.monotonic() - t0 < 5 and not (tmp_path / "k").exists()
 
 

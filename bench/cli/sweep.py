@@ -11,7 +11,7 @@ from pathlib import Path
 from bench import ROOT
 from bench.cli.args import csv_list
 from bench.store.table import writable_dir, writable_file
-from bench.sweep.config import load_config
+from bench.sweep.config import COUNT_MAX, load_config
 from paths import fixture_robots
 
 DEFAULT_CONFIG = ROOT / "bench" / "configs" / "default.toml"
@@ -148,10 +148,12 @@ def cmd_run(args) -> int:
     with writing(out):
         run_sweep(cfg, out, resume=args.resume, quiet=args.quiet, executor=args.executor,
                   scheduler=args.scheduler)
-    if default:
-        if latest.is_symlink() or latest.exists():
-            latest.unlink()
-        os.symlink(out.name, latest)
+    if default:  # replaced atomically: two runs ending together never find it half made
+        tmp = results / f".latest-{os.getpid()}"
+        if tmp.is_symlink() or tmp.exists():
+            tmp.unlink()
+        os.symlink(out.name, tmp)
+        os.replace(tmp, latest)
     with writing(report_dir):
         report = write_report(out, report_dir)
     print(f"results: {out / 'results.csv'}\nreport:  {report}")
@@ -221,12 +223,14 @@ def _criterion_options(args) -> tuple[list, list]:
     for i, k in enumerate(kappas):
         if k in kappas[:i]:
             raise ValueError(f"--kappa: {k:g} is listed twice (in {args.kappa!r})")
-    for opt, v, low in (("--paths", args.paths, 1), ("--jobs", args.jobs, 1),
-                        ("--seed", args.seed, 0), ("--ref-grid", args.ref_grid, 2)):
+    for opt, v, low, high in (("--paths", args.paths, 1, COUNT_MAX["instances"]),
+                              ("--jobs", args.jobs, 1, COUNT_MAX["jobs"]),
+                              ("--seed", args.seed, 0, COUNT_MAX["seed"]),
+                              ("--ref-grid", args.ref_grid, 2, None)):
         if v < low:
             raise ValueError(f"{opt} must be at least {low}, got {v}")
-    if args.seed >= 2**63:
-        raise ValueError(f"--seed must be below 2**63, got {args.seed}")
+        if high is not None and v > high:
+            raise ValueError(f"{opt} must be at most {high}, got {v}")
     check_study_memory(pairs, kappas, args.ref_grid, args.robot)
     return pairs, kappas
 

@@ -198,10 +198,17 @@ def load_config(path: str | Path, overrides: dict | None = None) -> Config:
                   limits=_limits(path, raw, fixtures), **common)
 
 
+# the most of each count: beyond them a run would fork without end (jobs) or build its task list
+# for longer than any sweep runs (instances, repeat); the seed is what numpy's generators take
+COUNT_MAX = {"jobs": 256, "instances": 100_000, "repeat": 1000, "seed": 2**63 - 1}
+
+
 def _count(src: _Source, key: str, default: int, low: int) -> int:
     v = src.get(key, default)
-    if not _is_int(v) or v < low:
-        raise ConfigError(f"{src.name(key)} must be a whole number >= {low}, got {v!r}")
+    high = COUNT_MAX.get(key)
+    if not _is_int(v) or v < low or high is not None and v > high:
+        span = f">= {low}" if high is None else f"in {low}..{high}"
+        raise ConfigError(f"{src.name(key)} must be a whole number {span}, got {v!r}")
     return v
 
 

@@ -189,13 +189,15 @@ def _probe(scheduler: str) -> None:
                             "use tcp://HOST:PORT (an SSH tunnel for a remote cluster)")
     try:
         with socket.create_connection((host, port), timeout=CONNECT_TIMEOUT_S) as sock:
-            head = b""
-            while len(head) < 8:
-                chunk = sock.recv(8 - len(head))
-                if not chunk:
-                    raise ExecutorError(f"{where}: closed the connection without a word; not a "
-                                        "dask scheduler")
-                head += chunk
+            end = time.monotonic() + CONNECT_TIMEOUT_S
+            head = _receive(sock, 8, end, where)
+            size = struct.unpack("<Q", head)[0]
+            if size > MAX_HANDSHAKE_BYTES:
+                raise ExecutorError(f"{where}: answered {head!r}..., not a dask scheduler "
+                                    "(an HTTP server or proxy?)")
+            _receive(sock, size, end, where)  # the whole handshake, within the same bound
+    except ExecutorError:
+        raise
     except TimeoutError:
         raise ExecutorError(f"{where}: no answer within {CONNECT_TIMEOUT_S} s (a listener that "
                             "is not a dask scheduler, or one that hangs)") from None
@@ -203,9 +205,22 @@ def _probe(scheduler: str) -> None:
         raise ExecutorError(f"{where}: cannot connect ({e.strerror or e})") from None
     except (OverflowError, ValueError, UnicodeError) as e:  # a port past 65535, a bad host name
         raise ExecutorError(f"{where}: not a scheduler address ({e})") from None
-    if struct.unpack("<Q", head)[0] > MAX_HANDSHAKE_BYTES:
-        raise ExecutorError(f"{where}: answered {head!r}..., not a dask scheduler "
-                            "(an HTTP server or proxy?)")
+
+
+def _receive(sock, n: int, end: float, where: str) -> bytes:
+    """n bytes, or TimeoutError past the monotonic clock `end`."""
+    data = b""
+    while len(data) < n:
+        left = end - time.monotonic()
+        if left <= 0:
+            raise TimeoutError
+        sock.settimeout(left)
+        chunk = sock.recv(min(n - len(data), 1 << 16))
+        if not chunk:
+            raise ExecutorError(f"{where}: closed the connection mid-handshake; not a dask "
+                                "scheduler")
+        data += chunk
+    return data
 
 
 @contextmanager

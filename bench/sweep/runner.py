@@ -92,12 +92,13 @@ def run_sweep(cfg: Config, out_dir: Path, resume: bool = False, quiet: bool = Fa
     writable_dir(out_dir, "--out", files=OUT_FILES, dirs=("profiles",))
     cache_dir = Path(cache_dir) if cache_dir else CACHE
     writable_dir(cache_dir, "the reference cache")
-    if (out_dir / "results.csv").exists() and not resume:
+    # a table with a header only (a run stopped before its first row) holds nothing to keep
+    if has_rows(out_dir / "results.csv") and not resume:
         raise ResultsError(f"{out_dir} already holds results; pass --resume to continue it")
     with contextlib.ExitStack() as stack:
         run = stack.enter_context(executors.executor(executor, scheduler, cfg.jobs, cfg.timeout_s))
         stack.enter_context(exclusive(out_dir))
-        if (out_dir / "results.csv").exists() and not resume:  # written while we waited
+        if has_rows(out_dir / "results.csv") and not resume:  # written while we waited
             raise ResultsError(f"{out_dir} already holds results; pass --resume to continue it")
         meta = _start_meta(cfg, out_dir, resume, executor, scheduler)
         refs = references(cfg, cache_dir, quiet)
@@ -115,7 +116,7 @@ def _same_config(cfg: Config, out_dir: Path, meta: dict | None) -> None:
     no readable meta.json cannot be told apart from another sweep's, so it is refused too."""
     filled = has_rows(out_dir / "results.csv")
     old = (meta or {}).get("config_meaning")
-    if old is None:
+    if not isinstance(old, dict):
         if not filled:
             return
         why = ("has no readable meta.json" if meta is None else
@@ -140,7 +141,7 @@ def _start_meta(cfg: Config, out_dir: Path, resume: bool, executor: str, schedul
         except ValueError:  # unreadable: a table with rows is refused, an empty one starts anew
             meta = None
         _same_config(cfg, out_dir, meta)
-        if meta is not None and "config_meaning" not in meta:  # no rows: started anew
+        if meta is not None and not isinstance(meta.get("config_meaning"), dict):  # no rows
             meta = None
     meta = meta or {
         "git_commit": provenance.git_commit(), "lock_sha256": provenance.lock_hash(),
