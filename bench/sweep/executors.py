@@ -174,14 +174,22 @@ def _probe(scheduler: str) -> None:
     dask scheduler speaks first (its handshake: an 8-byte length, then that many bytes), so a
     listener that stays silent, or answers something else (an HTTP proxy), is refused here, not
     left to a Client that waits forever or allocates the length it read from an HTTP header."""
-    from distributed.comm.addressing import parse_address, parse_host_port
-
     where = f"--scheduler {scheduler}"
+    scheme, _, loc = scheduler.rpartition("://")
+    scheme = scheme or "tcp"
+    if loc.startswith("["):  # [IPv6]:port
+        if "]" not in loc:
+            raise ExecutorError(f"{where}: not a scheduler address (an IPv6 host needs its ])")
+        host, _, rest = loc[1:].partition("]")
+        port = rest[1:] if rest.startswith(":") else ("" if not rest else None)
+    else:
+        host, _, port = loc.partition(":")
     try:
-        scheme, loc = parse_address(scheduler if "://" in scheduler else f"tcp://{scheduler}")
-        host, port = parse_host_port(loc, 8786)
-    except (ValueError, TypeError) as e:
-        raise ExecutorError(f"{where}: not a scheduler address ({e})") from None
+        port = int(port) if port else 8786  # dask's default port
+    except (TypeError, ValueError):
+        raise ExecutorError(f"{where}: not a scheduler address (HOST:PORT)") from None
+    if not host:
+        raise ExecutorError(f"{where}: not a scheduler address (no host)")
     if not isinstance(port, int) or not 0 < port < 65536:
         raise ExecutorError(f"{where}: port {port} is not in 1..65535")
     if scheme not in SCHEMES:
@@ -229,10 +237,10 @@ def dask_client(scheduler: str | None, jobs: int):
     worker processes when no address is given (closed on exit).  A scheduler that cannot be used
     (no answer within CONNECT_TIMEOUT_S, not a dask scheduler, another protocol) is an
     ExecutorError of one line: every way Client() fails is mapped to one."""
+    if scheduler:  # before dask is imported: a bad address is refused at once
+        _probe(scheduler)
     from dask.distributed import Client, LocalCluster
 
-    if scheduler:
-        _probe(scheduler)
     cluster = None if scheduler else LocalCluster(n_workers=max(1, jobs), threads_per_worker=1,
                                                   processes=True, dashboard_address=None)
     try:
