@@ -5,11 +5,13 @@ from __future__ import annotations
 import csv
 import io
 import json
+import zipfile
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from bench import ROOT
 from bench.judge.referee import dense_profile
 from bench.report.common import family, legend_outside, plt, save, solver_styles
 from bench.report.common import fmt as _fmt
@@ -17,7 +19,7 @@ from bench.report.summary import summary_md
 from bench.report.sweep_html import write_sweep_html
 from bench.store.provenance import read_json
 from bench.store.schema import COLUMNS, profile_file, read_results, results_file, write_parquet
-from bench.store.table import ResultsError, warn
+from bench.store.table import ResultsError, warn, writable_dir
 from bench.sweep.runner import make_problem
 
 
@@ -115,8 +117,20 @@ def _profile(results_dir: Path, key: str):
     f = profile_file(results_dir, key)
     if not f.exists():
         return None
-    d = np.load(f)
-    return d["s"], d["sd"], (d["sdd"] if "sdd" in d else None)  # third order keeps its s''
+    try:  # a profile cut off by a kill or a full disk: named, and the plot goes without it
+        with np.load(f) as d:
+            s, sd = np.asarray(d["s"], float), np.asarray(d["sd"], float)
+            sdd = np.asarray(d["sdd"], float) if "sdd" in d else None  # third order keeps its s''
+        if s.ndim != 1 or s.shape != sd.shape or len(s) < 2:
+            raise ValueError(f"arrays of shapes {s.shape} and {sd.shape}")
+        if not (np.isfinite(s).all() and np.isfinite(sd).all()):
+            raise ValueError("values that are not finite")
+        if sdd is not None and (sdd.shape != s.shape or not np.isfinite(sdd).all()):
+            raise ValueError("an s'' that does not match the nodes")
+        return s, sd, sdd
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
+        warn(f"{f}: unreadable profile ({type(e).__name__}: {e}); the plots go without it")
+        return None
 
 
 def best_profiles(df, results_dir, fixture, kappa):
@@ -205,17 +219,49 @@ def gap_vs_grid_fig(df):
     return fig
 
 
+def default_report_dir(results_dir: str | Path) -> Path:
+    """reports/<run> for a run in the checkout's results/ (where `run` puts it), else DIR/report:
+    a report is never written outside the results folder or the --out given."""
+    results_dir = Path(results_dir)
+    if results_dir.resolve().parent == (ROOT / "results").resolve():
+        return ROOT / "reports" / results_dir.name
+    return results_dir / "report"
+
+
+REF_NUMBERS = ("cost", "second_cost", "disagreement", "richardson", "spread")
+
+
+def _references(results_dir: Path, gone: str) -> list[dict]:
+    """references.json's entries; one without a fixture and a kappa is named and left out."""
+    refs = read_json(results_dir / "references.json", list, gone) or []
+    keep = []
+    for i, r in enumerate(refs):
+        try:
+            if not isinstance(r, dict) or not isinstance(r.get("fixture"), str):
+                raise ValueError("no fixture")
+            for k in ("kappa", *REF_NUMBERS):
+                v = r.get(k)
+                if not (v is None and k != "kappa" or isinstance(v, int | float)
+                        and not isinstance(v, bool)):
+                    raise ValueError(f"{k} = {str(v)[:40]!r} is not a number")
+            if not isinstance(r.get("flags", []), list):
+                raise ValueError("flags is not a list")
+            keep.append(r)
+        except (KeyError, TypeError, ValueError) as e:
+            warn(f"{results_dir / 'references.json'}: entry {i + 1}: unusable ({e}); left out")
+    return keep
+
+
 def write_report(results_dir: str | Path, reports_dir: str | Path | None = None) -> Path:
     results_dir = Path(results_dir)
     if not results_file(results_dir).is_file():
         raise ResultsError(f"{results_dir}: no results.csv (nor results.parquet)")
-    out = Path(reports_dir) if reports_dir else results_dir.parent.parent / "reports" / results_dir.name
-    if out.exists() and not out.is_dir():
-        raise ResultsError(f"--out {out}: exists and is not a directory")
+    out = Path(reports_dir) if reports_dir else default_report_dir(results_dir)
+    writable_dir(out, "--out" if reports_dir else "report")
     df = _load(results_dir)
     gone = "the report goes without it"
     meta = read_json(results_dir / "meta.json", dict, gone) or {}
-    refs = read_json(results_dir / "references.json", list, gone) or []
+    refs = _references(results_dir, gone)
     out.mkdir(parents=True, exist_ok=True)
     if df.suite.notna().any():  # a generated suite has a report of its own
         from bench.report.suite import write_suite_report
@@ -227,16 +273,16 @@ def write_report(results_dir: str | Path, reports_dir: str | Path | None = None)
     md = [f"# trajbench report: {results_dir.name}", ""] + summary_md(df)
     md += ["The interactive report (hover, zoom, sortable tables, offline): "
            "[report.html](report.html).", ""]
-    m = meta.get("machine", {})
+    m = meta.get("machine") if isinstance(meta.get("machine"), dict) else {}
     md += [f"Machine: {m.get('cpu', '?')}, {m.get('cores', '?')} cores; commit "
-           f"`{(meta.get('git_commit') or '?')[:10]}`; {meta.get('start', '?')} to {meta.get('end', '?')}."
+           f"`{str(meta.get('git_commit') or '?')[:10]}`; {meta.get('start', '?')} to {meta.get('end', '?')}."
            + (" **Timings were taken in parallel.**" if meta.get("timings_parallel") else ""), ""]
     md += ["Cost is the referee's verified cost (the repaired cost where the profile broke a limit "
            "between nodes); gap = (cost - reference) / reference.", ""]
     md += ["## Reference optima", "", "| fixture | kappa | reference J | second method | its J | "
            "disagreement | Richardson | spread | flag |", "|---|---|---|---|---|---|---|---|---|"]
     for r in refs:
-        flag = "**FLAGGED** " + "; ".join(r["flags"]) if r.get("flagged") else "ok"
+        flag = "**FLAGGED** " + "; ".join(map(str, r.get("flags") or [])) if r.get("flagged") else "ok"
         md.append(f"| {r['fixture']} | {r['kappa']:g} | {_fmt(r.get('cost'), '.6f')} | "
                   f"{r.get('second_method', '')} | {_fmt(r.get('second_cost'), '.6f')} | "
                   f"{_fmt(r.get('disagreement'), '.3%')} | {_fmt(r.get('richardson'), '.6f')} | "

@@ -13,6 +13,8 @@ from __future__ import annotations
 import math
 import multiprocessing as mp
 import multiprocessing.connection as mp_connection
+import socket
+import struct
 import time
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
@@ -21,7 +23,7 @@ from typing import Any
 
 from bench.sweep.lifeline import die_with_parent
 
-CONNECT_TIMEOUT_S = 5  # a live scheduler answers in milliseconds
+CONNECT_TIMEOUT_S = 10  # a live scheduler answers in milliseconds; a remote one may be slow
 
 
 class ExecutorError(ValueError):
@@ -270,23 +272,92 @@ def _differs(field: str, theirs, mine) -> str:
     return f"{field} {theirs} there, {mine} here"
 
 
+SCHEMES = ("tcp",)  # tls:// needs certificates and ucx:// a package trajbench does not take
+MAX_HANDSHAKE_BYTES = 64 * 2**20  # a dask handshake is a few hundred bytes
+
+
+def _probe(scheduler: str) -> None:
+    """Reach the scheduler's socket ourselves first, each step bounded by CONNECT_TIMEOUT_S: a
+    dask scheduler speaks first (its handshake: an 8-byte length, then that many bytes), so a
+    listener that stays silent, or answers something else (an HTTP proxy), is refused here, not
+    left to a Client that waits forever or allocates the length it read from an HTTP header."""
+    where = f"--scheduler {scheduler}"
+    scheme, _, loc = scheduler.rpartition("://")
+    scheme = scheme or "tcp"
+    if loc.startswith("["):  # [IPv6]:port
+        if "]" not in loc:
+            raise ExecutorError(f"{where}: not a scheduler address (an IPv6 host needs its ])")
+        host, _, rest = loc[1:].partition("]")
+        port = rest[1:] if rest.startswith(":") else ("" if not rest else None)
+    else:
+        host, _, port = loc.partition(":")
+    try:
+        port = int(port) if port else 8786  # dask's default port
+    except (TypeError, ValueError):
+        raise ExecutorError(f"{where}: not a scheduler address (HOST:PORT)") from None
+    if not host:
+        raise ExecutorError(f"{where}: not a scheduler address (no host)")
+    if not isinstance(port, int) or not 0 < port < 65536:
+        raise ExecutorError(f"{where}: port {port} is not in 1..65535")
+    if scheme not in SCHEMES:
+        raise ExecutorError(f"{where}: the {scheme}:// protocol is not supported; "
+                            "use tcp://HOST:PORT (an SSH tunnel for a remote cluster)")
+    try:
+        with socket.create_connection((host, port), timeout=CONNECT_TIMEOUT_S) as sock:
+            end = time.monotonic() + CONNECT_TIMEOUT_S
+            head = _receive(sock, 8, end, where)
+            size = struct.unpack("<Q", head)[0]
+            if size > MAX_HANDSHAKE_BYTES:
+                raise ExecutorError(f"{where}: answered {head!r}..., not a dask scheduler "
+                                    "(an HTTP server or proxy?)")
+            _receive(sock, size, end, where)  # the whole handshake, within the same bound
+    except ExecutorError:
+        raise
+    except TimeoutError:
+        raise ExecutorError(f"{where}: no answer within {CONNECT_TIMEOUT_S} s (a listener that "
+                            "is not a dask scheduler, or one that hangs)") from None
+    except OSError as e:
+        raise ExecutorError(f"{where}: cannot connect ({e.strerror or e})") from None
+    except (OverflowError, ValueError, UnicodeError) as e:  # a port past 65535, a bad host name
+        raise ExecutorError(f"{where}: not a scheduler address ({e})") from None
+
+
+def _receive(sock, n: int, end: float, where: str) -> bytes:
+    """n bytes, or TimeoutError past the monotonic clock `end`."""
+    data = b""
+    while len(data) < n:
+        left = end - time.monotonic()
+        if left <= 0:
+            raise TimeoutError
+        sock.settimeout(left)
+        chunk = sock.recv(min(n - len(data), 1 << 16))
+        if not chunk:
+            raise ExecutorError(f"{where}: closed the connection mid-handshake; not a dask "
+                                "scheduler")
+        data += chunk
+    return data
+
+
 @contextmanager
 def dask_client(scheduler: str | None, jobs: int):
     """A client of the cluster at `scheduler`, or of a LocalCluster of `jobs` single-threaded
-    worker processes when no address is given (closed on exit).  A scheduler that does not answer
-    within CONNECT_TIMEOUT_S is an ExecutorError."""
+    worker processes when no address is given (closed on exit).  A scheduler that cannot be used
+    (no answer within CONNECT_TIMEOUT_S, not a dask scheduler, another protocol) is an
+    ExecutorError of one line: every way Client() fails is mapped to one."""
+    if scheduler:  # before dask is imported: a bad address is refused at once
+        _probe(scheduler)
     from dask.distributed import Client, LocalCluster
 
     cluster = None if scheduler else LocalCluster(n_workers=max(1, jobs), threads_per_worker=1,
                                                   processes=True, dashboard_address=None)
     try:
         client = Client(scheduler or cluster, timeout=CONNECT_TIMEOUT_S)
-    except (OSError, TimeoutError, ValueError) as e:
+    except (Exception, MemoryError) as e:  # noqa: BLE001 -- any failure to connect is one line
         if cluster is not None:
             cluster.close()
         first = str(e).splitlines()[0] if str(e) else type(e).__name__
-        raise ExecutorError(f"--scheduler {scheduler}: cannot reach a dask scheduler within "
-                            f"{CONNECT_TIMEOUT_S} s ({first})") from None
+        raise ExecutorError(f"--scheduler {scheduler}: cannot use it as a dask scheduler within "
+                            f"{CONNECT_TIMEOUT_S} s ({type(e).__name__}: {first})") from None
     try:
         yield client
     finally:
