@@ -17,14 +17,14 @@ COPP3's objective value.
 
 from __future__ import annotations
 
-import copp_py as copp
 import numpy as np
 
 from robots.base import PathDynamics
-from solvers.base import Solver, Supports
+from solvers.base import Backend, Solver, Supports
 from solvers.copp import _PathInverseDynamics, _robot
 from solvers.problem import Problem, Solution
 
+copp = Backend("copp_py")
 REL_STOP = 1e-7
 
 
@@ -40,6 +40,7 @@ def _robot3(problem: Problem, dyn: PathDynamics, callback=None):
 
 
 class _Copp3(Solver):
+    backends = ("copp_py",)
     family = "socp"
     supports = Supports(mixed_cost=False, final_time=False, jerk_limits=True)
     params = {"grid": 1000, "passes": 12}

@@ -224,6 +224,7 @@ def _at_points(maps, b: np.ndarray, a: np.ndarray) -> np.ndarray:
 
 class SocpThird(Solver):
     name = "socp3-clarabel"
+    backends = ("clarabel",)
     family = "socp"
     description = ("jerk-limited time-optimal SOCP in (b, a): limits at the referee's points, jerk "
                    "by conservative tangents, re-linearised to a fixed point (Clarabel)")

@@ -31,8 +31,8 @@ def test_limits_reach_every_row_and_the_reference(tmp_path):
         assert (p.v_hi == 1.5).all() and (p.a_hi == 30).all() and (p.a_lo == -30).all()
         # the reference is keyed by the limits: a changed limit is another reference
         assert reference_key(p, 200, 400) != reference_key(make_problem(fx, 1.0), 200, 400)
-    row, _, _ = row_task(tasks[0], 1)
-    default, _, _ = row_task({**tasks[0], "limits": {}}, 1)
+    row = row_task(tasks[0], 1)[0]
+    default = row_task({**tasks[0], "limits": {}}, 1)[0]
     # a tighter velocity limit can only slow the motion down, and it binds here (toppra imposes it
     # at the nodes only, so between them the referee finds it up to about 1 % over)
     assert row["status"] == default["status"] == "optimal"
