@@ -31,6 +31,10 @@ def check_reachable(path: Path, robot: Robot, n: int = 1001) -> None:
         raise PathError(f"{getattr(path, 'source', None) or path.name}: a {space}-space path, but "
                         f"{robot.name} takes {robot.space}-space paths")
     lines = getattr(path, "source_lines", None)
+    width = path(np.zeros(1)).shape[1]
+    if space == "joint" and width != robot.n_joints:
+        raise PathError(f"{getattr(path, 'source', None) or path.name}: {width} joint column(s) "
+                        f"(q1..q{width}), but {robot.name} has {robot.n_joints} joints")
     if lines is not None:  # user file: check each given row first, naming its line
         try:
             with np.errstate(all="ignore"):
@@ -90,13 +94,13 @@ def get_fixture(name: str) -> Path:
 
 
 def load_path(fixture: str | None = None, csv: str | None = None, robot: Robot | None = None,
-              allow_near_singular: bool = False) -> Path:
+              allow_near_singular: bool = False, smooth: float | None = None) -> Path:
     """A fixture by name or a CSV file, checked for reachability (and a user file for its distance
-    to singularities) when a robot is given."""
+    to singularities) when a robot is given; `smooth`: read_path_csv's smoothing tolerance."""
     if (fixture is None) == (csv is None):
         raise PathError("give exactly one of a fixture name or a CSV file")
     try:
-        path = get_fixture(fixture) if fixture is not None else read_path_csv(csv)
+        path = get_fixture(fixture) if fixture is not None else read_path_csv(csv, smooth)
     except PathFileError as e:
         raise PathError(str(e)) from None
     if robot is not None:

@@ -14,6 +14,8 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from paths.base import Path
+from paths.resolution import (NOISE_SHARE, check_near_repeats, file_quanta, noise_ratio, quantum,
+                              smooth_points)
 from paths.textfile import InputFileError, read_text
 
 MAX_COORD = 1e3  # metres: any robot cell; larger values only overflow the kinematics
@@ -45,7 +47,10 @@ class SplinePath(Path):
         return self._sp(s), self._sp(s, 1), self._sp(s, 2)
 
 
-def read_path_csv(filename: str | FilePath) -> SplinePath:
+def read_path_csv(filename: str | FilePath, smooth: float | None = None) -> SplinePath:
+    """The spline through a CSV's rows; `smooth` (same unit as the rows): move the rows onto a
+    smoothing spline within that root-mean-square distance instead of refusing rows whose digits
+    are too coarse for their spacing (paths/resolution.py)."""
     filename = FilePath(filename)
     try:
         text = read_text(filename)
@@ -76,7 +81,7 @@ def read_path_csv(filename: str | FilePath) -> SplinePath:
                             f"{', '.join(unknown) or 'in ' + ','.join(rows[0])}")
     cols = names + (["s"] if "s" in header else [])
     idx = [header.index(c) for c in cols]
-    data, lines = [], []
+    data, lines, quanta = [], [], []
     for lineno, row in enumerate(rows[1:], start=2):
         if not row or all(not c.strip() for c in row):
             continue
@@ -95,8 +100,13 @@ def read_path_csv(filename: str | FilePath) -> SplinePath:
                 raise PathFileError(f"{filename}: line {lineno}: column {c} = {row[i].strip()} {unit} "
                                     f"is out of range (|{c}| <= {MAX_COORD:g} {unit})")
             vals.append(v)
+        extra = [c for c in row[len(header):] if c.strip()]
+        if len(row) > len(header) and extra:
+            raise PathFileError(f"{filename}: line {lineno}: {len(row)} fields for the "
+                                f"{len(header)} columns of the header ({extra[0].strip()!r} extra)")
         data.append(vals)
         lines.append(lineno)
+        quanta.append([quantum(row[i]) for i in idx[: len(names)]])
     if len(data) < 4:
         raise PathFileError(f"{filename}: {len(data)} data row(s); a path needs at least 4")
     arr = np.array(data)
@@ -105,6 +115,12 @@ def read_path_csv(filename: str | FilePath) -> SplinePath:
         if np.allclose(pts[k], pts[k - 1], rtol=0, atol=1e-12):
             raise PathFileError(
                 f"{filename}: line {lines[k]}: point repeats the previous row (line {lines[k - 1]})")
+    quanta = np.array(quanta)
+    k = check_near_repeats(pts)
+    if k is not None:
+        raise PathFileError(f"{filename}: line {lines[k]}: point is "
+                            f"{np.linalg.norm(pts[k] - pts[k - 1]):.3g} {unit} from the previous row "
+                            f"(line {lines[k - 1]}), a near repeat whose direction is noise; remove it")
     s = None
     if "s" in cols:
         s = arr[:, -1]
@@ -113,10 +129,25 @@ def read_path_csv(filename: str | FilePath) -> SplinePath:
         for k in range(1, len(s)):
             if not s[k] > s[k - 1]:
                 raise PathFileError(f"{filename}: line {lines[k]}: s must increase strictly")
+    if smooth is not None:
+        pts = smooth_points(pts, s, smooth)
+    else:
+        _check_resolution(filename, pts, s, quanta, unit)
     path = SplinePath(filename.stem, pts, s, space=space)
     path.source_lines = lines
     path.source = str(filename)
     return path
+
+
+def _check_resolution(filename, pts, s, quanta, unit) -> None:
+    ratio = noise_ratio(pts, s, quanta)
+    if ratio > NOISE_SHARE:
+        step = float(np.median(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
+        raise PathFileError(
+            f"{filename}: rows written to {np.median(file_quanta(quanta)):.3g} {unit} are too coarse for their "
+            f"spacing ({step:.3g} {unit}): rounding alone makes {ratio:.3g}x the curve's own "
+            f"curvature energy (limit {NOISE_SHARE:g}x), so the spline through them is noise; give "
+            "more digits or fewer rows, or smooth them (--smooth)")
 
 
 def write_path_csv(filename, points: np.ndarray, s: np.ndarray | None = None,

@@ -19,8 +19,29 @@ from robots.base import PathDynamics
 from solvers.base import Backend, Solver, Supports
 from solvers.problem import Problem, Solution
 from solvers.socp_common import cost_from_b
+from solvers.status_map import map_status
 
 copp = Backend("copp_py")
+
+# copp-py's Clarabel status enum (copp_py.clarabel.ClarabelSolverStatus, its own spelling
+# ALMOST_SOLVED) -> the suite's status; copp returns a profile even for AlmostSolved, which is
+# therefore `inaccurate`, never `optimal`.  Unknown members are `failed` (solvers/status_map.py).
+COPP_STATUS = {
+    "SOLVED": "optimal", "ALMOST_SOLVED": "inaccurate",
+    "PRIMAL_INFEASIBLE": "infeasible", "ALMOST_PRIMAL_INFEASIBLE": "infeasible",
+    "DUAL_INFEASIBLE": "failed", "ALMOST_DUAL_INFEASIBLE": "failed", "MAX_ITERATIONS": "failed",
+    "MAX_TIME": "timeout", "NUMERICAL_ERROR": "failed", "INSUFFICIENT_PROGRESS": "failed",
+    "CALLBACK_TERMINATED": "failed", "UNSOLVED": "failed",
+}
+# copp-py's exceptions (every CoppError subclass it exports) -> the suite's status.  Its types do
+# not tell infeasibility apart, its messages do ("... due to infeasibility"): `copp_error`.
+COPP_ERRORS = {"CoppError": "failed", "PathError": "failed", "ConstraintError": "failed"}
+
+
+def copp_error(name: str, e: Exception) -> Solution:
+    """A Solution for an exception copp raised: infeasible when copp says so, else by its type."""
+    kind = "infeasible" if "infeasib" in str(e).lower() else map_status(COPP_ERRORS, type(e).__name__)
+    return Solution(name, kind, message=f"copp: {type(e).__name__}: {e}")
 
 
 def _robot(problem: Problem, dyn: PathDynamics, callback=None):
@@ -102,8 +123,7 @@ class CoppRA(Solver):
             a = copp.solver.topp2_ra.solve(
                 copp.solver.topp2_ra.Problem(robot.constraints, (0, N), (0.0, 0.0)))
         except copp.CoppError as e:
-            return Solution(self.name, "infeasible" if "infeas" in str(e).lower() else "failed",
-                            message=f"copp: {e}")
+            return copp_error(self.name, e)
         sd, T = _profile(dyn, a)
         return Solution(self.name, "optimal", s=dyn.s, sd=sd, claimed_cost=T)
 
@@ -130,15 +150,15 @@ class CoppSOCP(Solver):
             res = copp.solver.copp2_socp.solve_expert(
                 copp.solver.copp2_socp.Problem(robot, objectives, (0, N), (0.0, 0.0)))
         except copp.CoppError as e:
-            return Solution(self.name, "infeasible" if "infeas" in str(e).lower() else "failed",
-                            message=f"copp: {e}")
+            return copp_error(self.name, e)
+        raw = str(res.solver_status)
+        kind = map_status(COPP_STATUS, raw)
         a = getattr(res, "a", None)
-        if a is None:
-            status = str(res.solver_status)
-            kind = "infeasible" if "infeas" in status.lower() else "failed"
-            return Solution(self.name, kind, message=f"copp/clarabel: {status}")
+        if a is None or kind not in ("optimal", "inaccurate"):  # no answer to judge
+            return Solution(self.name, "failed" if kind in ("optimal", "inaccurate") else kind,
+                            message=f"copp/clarabel: {raw}" + (", no profile" if a is None else ""))
         sd, T = _profile(dyn, a)
         J, _ = cost_from_b(problem, dyn, sd**2)
-        return Solution(self.name, "optimal", s=dyn.s, sd=sd, claimed_cost=J,
-                        message="" if str(res.solver_status) == "Solved" else str(res.solver_status),
+        return Solution(self.name, kind, s=dyn.s, sd=sd, claimed_cost=J,
+                        message="" if kind == "optimal" else f"copp/clarabel: {raw}",
                         info={"claimed_time": T})

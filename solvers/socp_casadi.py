@@ -6,7 +6,7 @@ c^2 <= b (tight at the optimum because the cost falls as c grows), segment time
 2 ds / (c_k + c_k+1), energy 2 ds |u_k|^2 / 2 / (c_k + c_k+1), the same scaled torque rows at both
 ends of every segment, the same velocity bounds and the same scaling of b and time as the conic
 adapters (`socp_common`).  Convex, so IPOPT's local optimum is the global one.  IPOPT's
-"Solved_To_Acceptable_Level" is reported as `inaccurate`.
+return status goes through IPOPT_STATUS ("Solved_To_Acceptable_Level" is `inaccurate`).
 """
 
 from __future__ import annotations
@@ -17,8 +17,25 @@ from robots.base import PathDynamics
 from solvers.base import Backend, Solver, Supports
 from solvers.problem import Problem, Solution
 from solvers.socp_common import b_upper, cost_from_b, limit_rows, speed_guess, torque_rows
+from solvers.status_map import map_status
 
 ca = Backend("casadi")
+
+# every ApplicationReturnStatus string casadi's IPOPT plugin reports -> the suite's status (the
+# test reads them out of libcasadi_nlpsol_ipopt); unknown ones are `failed`
+IPOPT_STATUS = {
+    "Solve_Succeeded": "optimal",
+    "Solved_To_Acceptable_Level": "inaccurate",  # IPOPT's reduced ("acceptable") tolerances
+    "Feasible_Point_Found": "failed",  # a feasible point, nothing said about optimality
+    "Infeasible_Problem_Detected": "infeasible",
+    "Maximum_CpuTime_Exceeded": "timeout", "Maximum_WallTime_Exceeded": "timeout",
+    **dict.fromkeys((
+        "Search_Direction_Becomes_Too_Small", "Diverging_Iterates", "User_Requested_Stop",
+        "Maximum_Iterations_Exceeded", "Restoration_Failed", "Error_In_Step_Computation",
+        "Not_Enough_Degrees_Of_Freedom", "Invalid_Problem_Definition", "Invalid_Option",
+        "Invalid_Number_Detected", "Unrecoverable_Exception", "NonIpopt_Exception_Thrown",
+        "Insufficient_Memory", "Internal_Error"), "failed"),
+}
 
 
 class SocpCasadi(Solver):
@@ -75,16 +92,20 @@ class SocpCasadi(Solver):
         try:
             sol = opti.solve()
         except RuntimeError as e:
-            status = opti.stats().get("return_status", str(e))
-            kind = "infeasible" if "Infeasible" in status else "failed"
-            return Solution(self.name, kind, message=f"ipopt: {status}")
-        status = opti.stats().get("return_status", "")
+            raw = opti.stats().get("return_status", str(e))
+            kind = map_status(IPOPT_STATUS, raw)
+            # a status that would carry an answer cannot here: casadi raised without one
+            return Solution(self.name, kind if kind not in ("optimal", "inaccurate") else "failed",
+                            message=f"ipopt: {raw}")
+        raw = opti.stats().get("return_status", "")
+        kind = map_status(IPOPT_STATUS, raw)
+        if kind not in ("optimal", "inaccurate"):
+            return Solution(self.name, kind, message=f"ipopt: {raw}")
         bv = np.maximum(np.asarray(sol.value(bt)).ravel() * scale, 0.0)
         bv[0] = bv[-1] = 0.0
         J, Tc = cost_from_b(problem, dyn, bv)
-        exact = status == "Solve_Succeeded"
-        return Solution(self.name, "optimal" if exact else "inaccurate", s=dyn.s, sd=np.sqrt(bv),
-                        claimed_cost=J, message="" if exact else f"ipopt: {status}",
+        return Solution(self.name, kind, s=dyn.s, sd=np.sqrt(bv), claimed_cost=J,
+                        message="" if kind == "optimal" else f"ipopt: {raw}",
                         info={"solver_objective": float(sol.value(obj)) / np.sqrt(scale),
                               "claimed_time": Tc,
                               "iterations": int(opti.stats().get("iter_count", -1))})

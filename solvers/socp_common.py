@@ -32,6 +32,7 @@ import scipy.sparse as sp
 
 from robots.base import PathDynamics
 from solvers.problem import Problem, Solution
+from solvers.status_map import map_status
 
 # Clarabel's settings that matter, in one place (both the direct and the cvxpy adapter use them).
 # The duality-gap tolerances are 1e-6, not Clarabel's 1e-8.  The gap is the sum of s_i z_i over a
@@ -302,20 +303,28 @@ def cost_from_b(problem: Problem, dyn: PathDynamics, b: np.ndarray) -> tuple[flo
     return problem.kappa * T + (1 - problem.kappa) * E, T
 
 
-def clarabel_status(raw: str) -> str:
-    """The suite's status for a Clarabel (or cvxpy-on-Clarabel) outcome."""
-    raw = raw.lower().replace("_", "")
-    if raw in ("solved", "optimal"):
-        return "optimal"
-    if raw in ("almostsolved", "optimalinaccurate"):
-        return "inaccurate"  # only the reduced tolerances were met: judged, never counted optimal
-    if "infeasible" in raw and "dual" not in raw:
-        return "infeasible"
-    return "failed"  # stalls (InsufficientProgress), iteration or time caps, numerical errors
+# Every clarabel.SolverStatus member -> the suite's status (tests/test_hostile_input.py walks the
+# enum; a status missing here is `failed`, never `optimal`: solvers/status_map.py).
+CLARABEL_STATUS = {
+    "Solved": "optimal",
+    "AlmostSolved": "inaccurate",  # only the reduced tolerances were met: judged, never optimal
+    "PrimalInfeasible": "infeasible", "AlmostPrimalInfeasible": "infeasible",  # no profile either
+    # dual infeasible = unbounded: impossible for a cost >= 0, so numerics; MaxIterations a stall
+    "DualInfeasible": "failed", "AlmostDualInfeasible": "failed", "MaxIterations": "failed",
+    "MaxTime": "timeout", "NumericalError": "failed", "InsufficientProgress": "failed",
+    "CallbackTerminated": "failed", "Unsolved": "failed",
+}
 
 
-def solve_socp(name: str, problem: Problem, dyn: PathDynamics, run) -> Solution:
-    """Build, solve with `run(conic) -> (raw status, x, objective)`, and read the answer.
+def clarabel_status(raw) -> str:
+    """The suite's status for a Clarabel outcome (a `clarabel.SolverStatus` or its name)."""
+    return map_status(CLARABEL_STATUS, raw)
+
+
+def solve_socp(name: str, problem: Problem, dyn: PathDynamics, run,
+               status_of=clarabel_status) -> Solution:
+    """Build, solve with `run(conic) -> (raw status, x, objective)`, and read the answer
+    (`status_of` maps the raw status through the backend's table).
 
     Two things the a-priori scales cannot know, each settled by one more solve:
     - the speed of a kappa < 1 optimum: an energy-optimal motion is 3-6x slower than the
@@ -331,10 +340,11 @@ def solve_socp(name: str, problem: Problem, dyn: PathDynamics, run) -> Solution:
       the kappa = 0, N = 800 deadline set under 8 perturbations: 2 and 5 of 96, never both).
     """
     two_phase = problem.tf is not None and problem.kappa < 1
-    sol = _solve_rescaled(name, problem, dyn, run, "none" if two_phase else "le", None)
+    sol = _solve_rescaled(name, problem, dyn, run, "none" if two_phase else "le", None,
+                          status_of)
     if two_phase and sol.has_profile and sol.info["claimed_time"] > problem.tf:
         fastest = _solve_rescaled(name, replace(problem, kappa=1.0, tf=None), dyn, run, "none",
-                                  None)
+                                  None, status_of)
         if fastest.status != "optimal":
             return fastest
         t_min = fastest.info["claimed_time"]
@@ -343,9 +353,10 @@ def solve_socp(name: str, problem: Problem, dyn: PathDynamics, run) -> Solution:
                             f"the time optimum {t_min:.6g} s on this grid")
         speedup = (sol.info["claimed_time"] / problem.tf) ** 2
         free = sol
-        sol = _solve_rescaled(name, problem, dyn, run, "le", _scale_of(free, speedup))
+        sol = _solve_rescaled(name, problem, dyn, run, "le", _scale_of(free, speedup), status_of)
         if sol.status != "optimal":
-            sol = _solve_rescaled(name, problem, dyn, run, "eq", _scale_of(free, speedup))
+            sol = _solve_rescaled(name, problem, dyn, run, "eq", _scale_of(free, speedup),
+                                  status_of)
             sol.info["deadline_as_equality"] = True
         sol.info["deadline_binds"] = True
     return sol
@@ -357,15 +368,16 @@ def _scale_of(sol: Solution, speedup: float = 1.0) -> tuple[np.ndarray, float]:
     return guess, max(sol.claimed_cost, 1e-300) / max(sol.info["claimed_time"], 1e-300)
 
 
-def _solve_rescaled(name, problem, dyn, run, deadline, scale) -> Solution:
+def _solve_rescaled(name, problem, dyn, run, deadline, scale, status_of=clarabel_status
+                    ) -> Solution:
     conic = build_conic(problem, dyn, deadline, scale)
     raw, x, obj = run(conic)
-    sol = socp_solution(name, problem, dyn, conic, clarabel_status(raw), raw, x, obj)
+    sol = socp_solution(name, problem, dyn, conic, status_of(raw), raw, x, obj)
     if sol.status != "optimal" and x is not None and np.all(np.isfinite(x)):
         iterate = socp_solution(name, problem, dyn, conic, "inaccurate", raw, x, obj)
         conic = build_conic(problem, dyn, deadline, _scale_of(iterate))
         raw, x, obj = run(conic)
-        sol = socp_solution(name, problem, dyn, conic, clarabel_status(raw), raw, x, obj)
+        sol = socp_solution(name, problem, dyn, conic, status_of(raw), raw, x, obj)
         sol.info["rescaled"] = True
     return sol
 

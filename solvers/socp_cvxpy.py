@@ -11,8 +11,25 @@ from robots.base import PathDynamics
 from solvers.base import Backend, Solver, Supports
 from solvers.problem import Problem, Solution
 from solvers.socp_common import CLARABEL_SETTINGS, solve_socp
+from solvers.status_map import map_status
 
 cp = Backend("cvxpy")
+
+# every status constant of cvxpy.settings -> the suite's status (cvxpy reports Clarabel's
+# AlmostSolved as optimal_inaccurate); unknown ones are `failed` (solvers/status_map.py)
+CVXPY_STATUS = {
+    "optimal": "optimal",
+    "optimal_inaccurate": "inaccurate",
+    "infeasible": "infeasible", "infeasible_inaccurate": "infeasible",
+    "unbounded": "failed", "unbounded_inaccurate": "failed",  # a cost >= 0 cannot be unbounded
+    "infeasible_or_unbounded": "failed",
+    "user_limit": "failed",  # an iteration or time cap
+    "solver_error": "failed",
+}
+
+
+def cvxpy_status(raw) -> str:
+    return map_status(CVXPY_STATUS, raw)
 
 
 def build(conic):
@@ -41,7 +58,7 @@ class SocpCvxpy(Solver):
     bytes_per_node = 3e4
 
     def _solve(self, problem: Problem, dyn: PathDynamics, grid) -> Solution:
-        return solve_socp(self.name, problem, dyn, run)
+        return solve_socp(self.name, problem, dyn, run, cvxpy_status)
 
 
 def run(conic):
@@ -50,5 +67,5 @@ def run(conic):
     try:
         prob.solve(solver=cp.CLARABEL, **CLARABEL_SETTINGS)
     except cp.SolverError as e:  # cvxpy raises where Clarabel stalls
-        return f"failed ({e})", None, float("nan")
+        return f"solver_error ({e})", None, float("nan")
     return prob.status, x.value, prob.value

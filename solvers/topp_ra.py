@@ -16,8 +16,13 @@ import numpy as np
 from robots.base import PathDynamics
 from solvers.base import Solver, Supports
 from solvers.problem import Problem, Solution
+from solvers.status_map import map_status
 
 logging.getLogger("toppra").setLevel(logging.ERROR)  # its per-call INFO chatter, not its errors
+
+# every toppra ParameterizationReturnCode member -> the suite's status (unknown ones: `failed`)
+TOPPRA_STATUS = {"Ok": "optimal", "FailUncontrollable": "infeasible", "ErrUnknown": "failed",
+                 "ErrShortPath": "failed", "ErrForwardPassFail": "failed"}
 
 
 @cache
@@ -99,10 +104,15 @@ class ToppraSolver(Solver):
         algo = talgo.TOPPRA(constraints, path, gridpoints=dyn.s, solver_wrapper="seidel",
                             parametrizer="ParametrizeConstAccel")
         sdd, sd, _ = algo.compute_parameterization(0.0, 0.0)
-        if sd is None or np.any(~np.isfinite(sd)):
-            code = getattr(algo.problem_data, "return_code", None)
-            return Solution(self.name, "infeasible", message=f"toppra: {code}")
+        code = getattr(algo.problem_data, "return_code", None)
+        kind = map_status(TOPPRA_STATUS, getattr(code, "name", code))
+        if kind != "optimal" or sd is None or np.any(~np.isfinite(sd)):
+            return Solution(self.name, kind if kind != "optimal" else "failed",
+                            message=f"toppra: {code}" + ("" if kind != "optimal" else
+                                                         ", but no finite profile"))
         sd = np.maximum(sd, 0.0)
         T = float(np.sum(2 * np.diff(dyn.s) / np.maximum(sd[:-1] + sd[1:], 1e-300)))
+        if not np.isfinite(T):  # a profile that never arrives is no answer
+            return Solution(self.name, "failed", message=f"toppra: travel time {T} from {code}")
         return Solution(self.name, "optimal", s=dyn.s, sd=sd, claimed_cost=T,
                         info={"discretization": discretization})

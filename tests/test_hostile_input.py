@@ -1,0 +1,142 @@
+"""Silent wrong answers and tracebacks at the solver and input layer: one test per class.
+
+Each test fails on the code before the fix (the commit that adds it says what it used to do)."""
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from solvers.problem import STATUSES
+
+# --- 1. every backend status goes through its backend's table --------------------------------
+
+
+def _backend_statuses():
+    """(backend, table, raw status) for every status each backend package itself defines."""
+    import casadi
+    import clarabel
+    import copp_py
+    import cvxpy.settings as cs
+    from toppra.algorithm.algorithm import ParameterizationReturnCode
+
+    from solvers.copp import COPP_ERRORS, COPP_STATUS
+    from solvers.socp_casadi import IPOPT_STATUS
+    from solvers.socp_common import CLARABEL_STATUS
+    from solvers.socp_cvxpy import CVXPY_STATUS
+    from solvers.topp_ra import TOPPRA_STATUS
+
+    out = [("clarabel", CLARABEL_STATUS, m) for m in dir(clarabel.SolverStatus)
+           if not m.startswith("_")]
+    out += [("copp", COPP_STATUS, m) for m in dir(copp_py.clarabel.ClarabelSolverStatus)
+            if not m.startswith("_")]
+    out += [("copp-errors", COPP_ERRORS, n) for n in dir(copp_py)
+            if isinstance(getattr(copp_py, n), type) and issubclass(getattr(copp_py, n),
+                                                                    copp_py.CoppError)]
+    out += [("cvxpy", CVXPY_STATUS, s) for s in
+            {*cs.SOLUTION_PRESENT, *cs.INF_OR_UNB, *cs.INACCURATE, *cs.ERROR}]
+    out += [("toppra", TOPPRA_STATUS, m.name) for m in ParameterizationReturnCode]
+    # casadi's IPOPT plugin holds IPOPT's ApplicationReturnStatus names as strings
+    lib = next(Path(casadi.__file__).parent.glob("libcasadi_nlpsol_ipopt.so*")).read_bytes()
+    names = set(re.findall(rb"\b((?:[A-Z][a-zA-Z]+_)+[A-Za-z]+)\x00", lib))
+    ipopt = {n.decode() for n in names if n.decode().split("_")[0] in (
+        "Solve", "Solved", "Feasible", "Infeasible", "Search", "Diverging", "User", "Maximum",
+        "Restoration", "Error", "Not", "Invalid", "Unrecoverable", "NonIpopt", "Insufficient",
+        "Internal")}
+    assert {"Solve_Succeeded", "Solved_To_Acceptable_Level"} <= ipopt, "IPOPT names not found"
+    out += [("ipopt", IPOPT_STATUS, n) for n in ipopt]
+    return out
+
+
+def test_every_backend_status_is_in_its_table_and_no_inaccurate_one_is_optimal():
+    from solvers.status_map import known, map_status
+
+    rows = _backend_statuses()
+    assert len({b for b, _, _ in rows}) == 6
+    missing = [(b, raw) for b, table, raw in rows if not known(table, raw)]
+    assert not missing, f"statuses without a row in their backend's table: {missing}"
+    for b, table, raw in rows:
+        st = map_status(table, raw)
+        assert st in STATUSES, (b, raw, st)
+        lowered = raw.lower()
+        if "almost" in lowered or "inaccurate" in lowered or "acceptable" in lowered:
+            assert st != "optimal" and (st == "inaccurate" or "infeas" in lowered
+                                        or "unbounded" in lowered or "dual" in lowered), (b, raw)
+        if st == "optimal":  # exactly one way to be optimal per backend
+            assert lowered.replace("_", "") in ("solved", "optimal", "solvesucceeded", "ok"), (b, raw)
+    # a status no table knows is failed, never optimal
+    assert map_status({"Solved": "optimal"}, "SolvedButDifferently") == "failed"
+
+
+def test_copp_socp_almost_solved_is_inaccurate_end_to_end(robot):
+    """copp-socp at kappa 0.5, N 400 on `line` ends AlmostSolved; it was reported optimal."""
+    from bench.judge.row import solve_and_judge
+    from paths import get_fixture
+    from solvers.problem import Problem
+
+    pr = Problem.make(robot, get_fixture("line"), kappa=0.5)
+    row, sol = solve_and_judge(pr, "copp-socp", "line", warmup=False, grid=400)
+    assert "ALMOST_SOLVED" in sol.message  # copp-py 0.2.3 (the lock) on this problem
+    assert sol.status == "inaccurate" and row["status"] == "inaccurate"
+
+
+# --- 2. rows whose digits are too coarse for their spacing; near repeats ----------------------
+
+
+def _arch_rows(n, fmt):
+    from paths import get_fixture
+
+    pts = get_fixture("arch")(np.linspace(0, 1, n))
+    return "x,y,z\n" + "".join(",".join(fmt % v for v in p) + "\n" for p in pts), pts
+
+
+@pytest.mark.parametrize("n", [1000, 10000])
+def test_dense_rows_rounded_to_a_micrometre_are_refused_and_can_be_smoothed(tmp_path, n):
+    """The arch sampled at 1000 / 10000 rows and written to 1 um: the spline's curvature energy
+    comes from the rounding (measured 10x-5e4x the exact curve's), so the file is refused; the
+    same rows at 12 digits are accepted; smoothed within 1 um they give the exact curvature."""
+    from paths import PathError, load_path
+    from paths.resolution import curvature_energy
+
+    coarse, exact = tmp_path / "um.csv", tmp_path / "fine.csv"
+    coarse.write_text(_arch_rows(n, "%.6f")[0])
+    text, pts = _arch_rows(n, "%.12f")
+    exact.write_text(text)
+    with pytest.raises(PathError, match=r"um\.csv: rows written to 1e-06 m are too coarse"):
+        load_path(csv=str(coarse))
+    fine = load_path(csv=str(exact))
+    e_exact = curvature_energy(fine.knots, fine.points)
+    smooth = load_path(csv=str(coarse), smooth=1e-6)
+    assert np.sqrt(np.mean(np.sum((smooth.points - pts) ** 2, 1))) < 2e-6
+    assert curvature_energy(smooth.knots, smooth.points) == pytest.approx(e_exact, rel=0.02)
+
+
+def test_a_row_repeated_with_a_tiny_offset_is_refused_with_its_line(tmp_path):
+    from paths import PathError, load_path
+
+    text, pts = _arch_rows(40, "%.12f")
+    lines = text.splitlines()
+    lines.insert(11, ",".join("%.12f" % (v + 1e-11) for v in pts[9]))  # after row 10 (line 11)
+    f = tmp_path / "rep.csv"
+    f.write_text("\n".join(lines) + "\n")
+    with pytest.raises(PathError, match=r"rep\.csv: line 12: point is 1\.\d+e-11 m from the "
+                                        r"previous row \(line 11\), a near repeat"):
+        load_path(csv=str(f))
+
+
+# --- 4. extra fields in a row; a joint-space file of the wrong width ---------------------------
+
+
+def test_extra_fields_and_a_wrong_joint_count_name_the_file_and_line(tmp_path):
+    from paths import PathError, load_path
+    from robots import get_robot
+
+    f = tmp_path / "extra.csv"
+    f.write_text("x,y,z\n0,0,-0.40\n0.02,0.01,-0.41,7\n0.04,0.01,-0.42\n0.06,0,-0.42\n")
+    with pytest.raises(PathError, match=r"extra\.csv: line 3: 4 fields for the 3 columns"):
+        load_path(csv=str(f))
+    g = tmp_path / "three.csv"
+    g.write_text("q1,q2,q3\n0,0,0.1\n0.1,0.1,0.2\n0.2,0.1,0.3\n0.3,0.2,0.4\n")
+    with pytest.raises(PathError, match=r"three\.csv: 3 joint column\(s\) .* ur5 has 6 joints"):
+        load_path(csv=str(g), robot=get_robot("ur5"))
