@@ -53,19 +53,41 @@ def check_reachable(path: Path, robot: Robot, n: int = 1001) -> None:
 
 
 def check_singularities(path: Path, robot: Robot, n: int = 1001) -> None:
-    """Raise PathError at the first of n samples where a singularity measure of `robot` drops below
-    its floor (the same floors the random corpus keeps): near a singularity the path dynamics
-    blow up, and a solver's answer there means nothing."""
+    """Raise PathError at the first point where a singularity measure of `robot` drops below its
+    floor (the same floors the random corpus keeps): near a singularity the path dynamics blow
+    up, and a solver's answer there means nothing.  A user file's rows are checked first (naming
+    the line), then n uniform samples and, for a spline, three points inside every interval
+    between rows: a row placed between the uniform samples was missed by them."""
+    where = getattr(path, "source", None) or f"fixture {path.name!r}"
+    lines = getattr(path, "source_lines", None)
+    if lines is not None:
+        bad = _below_floor(robot, path.points)
+        if bad:
+            i, measure, value, floor = bad
+            raise PathError(f"{where}: line {lines[i]}: point {_point(path.points[i], path.space)} "
+                            f"is near a singularity of {robot.name}: {measure} = {value:.4g} < "
+                            f"{floor:g} (--allow-near-singular accepts it)")
     s = np.linspace(0, 1, n)
+    knots = getattr(path, "knots", None)
+    if knots is not None:  # the spline between the rows, at 1/4, 1/2, 3/4 of every interval
+        h = np.diff(knots)
+        s = np.unique(np.concatenate([s, *(knots[:-1] + f * h for f in (0.25, 0.5, 0.75))]))
     p = path(s)
+    bad = _below_floor(robot, p)
+    if bad:
+        i, measure, value, floor = bad
+        raise PathError(f"{where}: point at s = {s[i]:.6g}, {_point(p[i], path.space)}, is "
+                        f"near a singularity of {robot.name}: {measure} = {value:.4g} < "
+                        f"{floor:g} (--allow-near-singular accepts it)")
+
+
+def _below_floor(robot: Robot, p: np.ndarray):
+    """(index, measure, value, floor) of the first point below a singularity floor, or None."""
     for measure, (values, floor) in robot.singularity_margins(p).items():
         bad = np.flatnonzero(~(values >= floor))
         if bad.size:
-            i = bad[0]
-            where = getattr(path, "source", None) or f"fixture {path.name!r}"
-            raise PathError(f"{where}: point at s = {s[i]:.4f}, {_point(p[i], path.space)}, is "
-                            f"near a singularity of {robot.name}: {measure} = {values[i]:.4g} < "
-                            f"{floor:g} (--allow-near-singular accepts it)")
+            return int(bad[0]), measure, float(values[bad[0]]), floor
+    return None
 
 
 ALL_FIXTURES = {**FIXTURES, **ARM_FIXTURES}

@@ -212,7 +212,7 @@ def test_a_path_to_a_stretched_leg_is_refused_unless_allowed(tmp_path, capsys, r
     det_d, _ = robot.singularity_measures(np.array([[0, 0, -0.5467]]))
     assert det_d[0] < 0.1 * robot.MIN_DET_D  # the point really is near-singular
     _refused(capsys, ["solve", "--solver", "copp-ra", "--path-csv", str(f)],
-             str(f), "near a singularity", "s = 0.", "|det D|")
+             str(f), "line 5: point (0.0000, 0.0000, -0.5467) m", "near a singularity", "|det D|")
     capsys.readouterr()
     assert main(["solve", "--solver", "copp-ra", "--grid", "50", "--path-csv", str(f),
                  "--allow-near-singular", "--json"]) == 0

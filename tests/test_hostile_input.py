@@ -140,3 +140,32 @@ def test_extra_fields_and_a_wrong_joint_count_name_the_file_and_line(tmp_path):
     g.write_text("q1,q2,q3\n0,0,0.1\n0.1,0.1,0.2\n0.2,0.1,0.3\n0.3,0.2,0.4\n")
     with pytest.raises(PathError, match=r"three\.csv: 3 joint column\(s\) .* ur5 has 6 joints"):
         load_path(csv=str(g), robot=get_robot("ur5"))
+
+
+# --- 3. a near-singular row between the uniform samples ----------------------------------------
+
+
+def test_a_near_singular_row_between_the_samples_is_refused(tmp_path, robot):
+    """A dip to |det D| = 0.0055 (floor 0.15) whose rows all lie between two of the 1001 uniform
+    samples (the s column compresses it into 5e-4 around s = 0.5005): it was accepted."""
+    from paths import PathError, check_singularities, load_path, write_path_csv
+
+    u = np.linspace(0, 1, 2001)
+    pts = np.stack([-0.06 + 0.12 * u, 0 * u, -0.45 - 0.095 * np.exp(-((u - 0.5) / 0.02) ** 2)], 1)
+    uu = np.linspace(0, 1, 200001)
+    g = 1 - (1 - 5e-3) * np.exp(-((uu - 0.5) / 0.06) ** 2)  # ds/du: small around the dip
+    G = np.concatenate([[0], np.cumsum((g[1:] + g[:-1]) / 2 * np.diff(uu))])
+    s = np.interp(u, uu, G / G[-1])
+    s = s + 0.002 * s * (1 - s)  # the dip to s = 0.5005, between the samples 0.500 and 0.501
+    f = tmp_path / "dip.csv"
+    write_path_csv(f, pts, s)
+    low = robot.singularity_measures(pts[1000:1001])[0][0]
+    assert low < 0.1 * robot.MIN_DET_D
+    path = load_path(csv=str(f), robot=robot, allow_near_singular=True)
+    grid = path(np.linspace(0, 1, 1001))
+    assert robot.singularity_measures(grid)[0].min() > robot.MIN_DET_D  # the samples miss it
+    with pytest.raises(PathError, match=r"dip\.csv: line \d+: point .* near a singularity"):
+        load_path(csv=str(f), robot=robot)
+    path.source_lines = None  # the spline between the rows is checked too, not the rows alone
+    with pytest.raises(PathError, match=r"dip\.csv: point at s = 0\.500\d+, .* near a singularity"):
+        check_singularities(path, robot)
