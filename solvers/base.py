@@ -72,6 +72,13 @@ class Solver(ABC):
         cells = (grid + 1) * (nv or 0)
         return (cls.bytes_per_node * (grid + 1) + cls.bytes_per_cell * cells) * max(1.0, n_joints / 3)
 
+    @classmethod
+    def work_estimate(cls, grid: int, nv: int | None = None) -> float:
+        """Transitions a dynamic program examines (pairs of levels on adjacent nodes): grid nv^2
+        for a DP over speed levels (bytes_per_cell > 0), 0 for the others (their work grows
+        like their memory, which is checked)."""
+        return float(grid) * (nv or 0) ** 2 if cls.bytes_per_cell else 0.0
+
     def grid_nodes(self, problem: Problem, grid: int, **_) -> np.ndarray:
         return problem.grid(grid)
 

@@ -215,6 +215,11 @@ class IterativeDP(Solver):
     bytes_per_node = 1.2e4  # the interior check at 8 points per segment (measured 8 kB/node)
     bytes_per_cell = 120
 
+    @classmethod
+    def work_estimate(cls, grid: int, nv: int | None = None) -> float:
+        """Every pass may run on the final grid, with nv + 2 levels a node (the optimum and top)."""
+        return float(cls.params["passes"]) * grid * ((nv or cls.params["nv"]) + 2) ** 2
+
     def check_params(self, params: dict) -> dict:
         full = super().check_params(params)
         if not isinstance(full["passes"], int | np.integer) or full["passes"] < 1:

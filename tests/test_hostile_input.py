@@ -169,3 +169,39 @@ def test_a_near_singular_row_between_the_samples_is_refused(tmp_path, robot):
     path.source_lines = None  # the spline between the rows is checked too, not the rows alone
     with pytest.raises(PathError, match=r"dip\.csv: point at s = 0\.500\d+, .* near a singularity"):
         check_singularities(path, robot)
+
+
+# --- 5. memory under the process's own limit; compute budget for the dynamic programs --------
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_a_process_memory_limit_is_respected_before_allocating():
+    """copp-ra at grid 500000 under ulimit -v 2.5 GB: the guard counted physical RAM only and
+    the solve died of a MemoryError traceback."""
+    import resource
+    import subprocess
+    import sys
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_AS, (int(2.5 * 2**30), int(2.5 * 2**30)))
+
+    res = subprocess.run([sys.executable, "-m", "bench", "solve", "--fixture", "arch", "--solver",
+                          "copp-ra", "--grid", "500000"], cwd=ROOT, capture_output=True, text=True,
+                         preexec_fn=limit, timeout=600)
+    err = res.stderr.strip()
+    assert res.returncode == 2, err[-2000:]
+    assert len(err.splitlines()) == 1 and "ulimit -v" in err and "GB (estimate)" in err, err
+
+
+@pytest.mark.parametrize("solver, grid, nv", [("idp", None, 100000), ("shin", 100, 20000),
+                                              ("singh-modified", 200, 5000)])
+def test_a_dynamic_program_past_the_work_budget_is_refused(solver, grid, nv):
+    from bench.judge.row import WORK_BUDGET, MemoryLimitError, check_memory
+    from solvers import REGISTRY
+
+    assert REGISTRY[solver].work_estimate(grid or 400, nv) > WORK_BUDGET
+    with pytest.raises(MemoryLimitError, match=rf"{solver} at grid \d+ x nv {nv} takes about "
+                                               r"\S+ transitions \(estimate\), over the budget"):
+        check_memory(solver, grid, nv)
+    check_memory(solver, grid, 40)  # the same grid at a sane nv is fine

@@ -4,12 +4,18 @@ from __future__ import annotations
 
 import math
 import os
+import resource
 
 from bench.judge.referee import BYTES_PER_NODE, judge
 from solvers import REGISTRY, get_solver
 from solvers.problem import Problem, Solution
 
-MEMORY_SHARE = 0.25  # a row may use at most this share of the machine's memory
+MEMORY_SHARE = 0.25  # a row may use at most this share of the machine's memory ...
+PROCESS_SHARE = 0.8  # ... and of what its address-space limit (ulimit -v) leaves free
+# The dynamic programs' work, in transitions (pairs of speed levels on adjacent nodes, each checked
+# against every limit): shin and singh measured 6e6 transitions/s on the 2-core reference machine
+# under load, so 1e9 is a few minutes; the defaults are below 2e6.
+WORK_BUDGET = 1e9
 
 
 class MemoryLimitError(ValueError):
@@ -20,20 +26,54 @@ def machine_memory() -> int:
     return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
 
 
+def process_room() -> float:
+    """Bytes this process may still map under its address-space limits (RLIMIT_AS, RLIMIT_DATA),
+    inf without one: a limit counts the interpreter and its libraries already mapped."""
+    room = math.inf
+    for lim in (resource.RLIMIT_AS, resource.RLIMIT_DATA):
+        soft = resource.getrlimit(lim)[0]
+        if soft != resource.RLIM_INFINITY:
+            room = min(room, soft - _mapped_bytes())
+    return max(room, 0.0)
+
+
+def _mapped_bytes() -> int:
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmSize:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return 0
+
+
 def check_memory(solver_name: str, grid: int | None, nv: int | None = None, n_joints: int = 3,
                  where: str = "") -> None:
     """Refuse, before anything is allocated, a solve (and its judging) whose estimated peak memory
-    exceeds MEMORY_SHARE of this machine's."""
+    exceeds MEMORY_SHARE of this machine's or PROCESS_SHARE of what the process limit leaves, or
+    whose dynamic program would take more than WORK_BUDGET transitions."""
     cls = REGISTRY[solver_name]
     grid = grid or cls.params.get("grid", 100)
     nv = nv or cls.params.get("nv")
+    size = f"grid {grid}" + (f" x nv {nv}" if nv else "")
     need = cls.memory_estimate(grid, nv, n_joints) + BYTES_PER_NODE * (grid + 1) * max(1, n_joints / 3)
     have = machine_memory()
     if need > MEMORY_SHARE * have:
-        size = f"grid {grid}" + (f" x nv {nv}" if nv else "")
         raise MemoryLimitError(f"{where}{solver_name} at {size} needs about {need / 2**30:.1f} GB "
                                f"(estimate), over {MEMORY_SHARE:.0%} of this machine's "
                                f"{have / 2**30:.1f} GB; choose a smaller grid")
+    room = process_room()
+    if need > PROCESS_SHARE * room:
+        raise MemoryLimitError(f"{where}{solver_name} at {size} needs about {need / 2**30:.2f} GB "
+                               f"(estimate), over {PROCESS_SHARE:.0%} of the {room / 2**30:.2f} GB "
+                               "this process's memory limit (ulimit -v) leaves; choose a smaller "
+                               "grid")
+    work = cls.work_estimate(grid, nv)
+    if work > WORK_BUDGET:
+        raise MemoryLimitError(f"{where}{solver_name} at {size} takes about {work:.2g} transitions "
+                               f"(estimate), over the budget of {WORK_BUDGET:.0e}; choose a smaller "
+                               "grid or nv")
 
 
 def row_from_solution(problem: Problem, sol: Solution, fixture: str) -> dict:
