@@ -16,8 +16,17 @@ BREAK_EPS = 1e-11  # one-sided evaluation offset at path breakpoints
 STATUSES = ("optimal", "inaccurate", "infeasible", "failed", "unsupported", "timeout")
 
 
+# A limit far from the robot's own scale makes the problem numerically meaningless (vmax = 1e-300
+# gave toppra and shin "optimal" with an infinite time, shin's levels NaN): each limit's magnitude
+# must lie within LIMIT_RANGE times the robot's default for it (torque, velocity), or, for limits
+# without a default (acceleration, jerk), within ABSOLUTE_RANGE in SI units.
+LIMIT_RANGE = (1e-6, 1e6)
+ABSOLUTE_RANGE = (1e-6, 1e9)
+
+
 def _limits(name: str, n: int, hi, lo, default_hi=None):
     """(lo, hi) per joint from one number or n numbers each; lo defaults to -hi."""
+    scale = None if default_hi is None else np.broadcast_to(np.abs(np.asarray(default_hi, float)), (n,))
     hi = default_hi if hi is None else hi
     if hi is None:
         return None, None
@@ -26,8 +35,23 @@ def _limits(name: str, n: int, hi, lo, default_hi=None):
     if not (np.all(np.isfinite(hi)) and np.all(np.isfinite(lo))) or np.any(hi <= 0) or np.any(lo >= 0):
         raise ValueError(f"{name} limits must be finite with lower < 0 < upper, got lower "
                          f"{lo.tolist()}, upper {hi.tolist()}")
+    _check_range(name, lo, hi, scale)
     lo.flags.writeable = hi.flags.writeable = False
     return lo, hi
+
+
+def _check_range(name: str, lo: np.ndarray, hi: np.ndarray, scale) -> None:
+    rng = ABSOLUTE_RANGE if scale is None else LIMIT_RANGE
+    base = np.ones_like(hi) if scale is None else scale
+    for side, v in (("upper", hi), ("lower", lo)):
+        bad = np.flatnonzero((np.abs(v) < rng[0] * base) | (np.abs(v) > rng[1] * base))
+        if bad.size:
+            j = bad[0]
+            span = (f"{rng[0] * base[j]:.3g}..{rng[1] * base[j]:.3g} ({rng[0]:g} to {rng[1]:g} "
+                    f"times the robot's default {base[j]:g})" if scale is not None
+                    else f"{rng[0]:g}..{rng[1]:g} (SI units)")
+            raise ValueError(f"{name} limit of joint {j + 1}: {side} {v[j]:g} is outside the "
+                             f"meaningful range {span}")
 
 
 def velocity_bound(dq: np.ndarray, v_lo: np.ndarray, v_hi: np.ndarray) -> np.ndarray:

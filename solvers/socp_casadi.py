@@ -15,6 +15,7 @@ import numpy as np
 
 from robots.base import PathDynamics
 from solvers.base import Backend, Solver, Supports
+from solvers.deadline import below_minimum, time_optimal
 from solvers.problem import Problem, Solution
 from solvers.socp_common import b_upper, cost_from_b, limit_rows, speed_guess, torque_rows
 from solvers.status_map import map_status
@@ -48,6 +49,14 @@ class SocpCasadi(Solver):
     bytes_per_node = 2.1e4
 
     def _solve(self, problem: Problem, dyn: PathDynamics, grid) -> Solution:
+        if problem.tf is not None:  # the time optimum first (solvers/deadline.py)
+            fastest = self._ipopt(time_optimal(problem), dyn)
+            verdict = below_minimum(self.name, problem.tf, fastest)
+            if verdict is not None or problem.kappa == 1:
+                return verdict or fastest
+        return self._ipopt(problem, dyn)
+
+    def _ipopt(self, problem: Problem, dyn: PathDynamics) -> Solution:
         N = len(dyn.s) - 1
         ds = np.diff(dyn.s)
         ub = b_upper(problem, dyn)

@@ -25,12 +25,13 @@ it over as it is; the cvxpy adapter states the very same rows through cvxpy.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
 
 from robots.base import PathDynamics
+from solvers.deadline import below_minimum, time_optimal
 from solvers.problem import Problem, Solution
 from solvers.status_map import map_status
 
@@ -339,18 +340,17 @@ def solve_socp(name: str, problem: Problem, dyn: PathDynamics, run,
       as an equality T = tf (it binds): the two forms stall on different problems (measured on
       the kappa = 0, N = 800 deadline set under 8 perturbations: 2 and 5 of 96, never both).
     """
+    if problem.tf is not None and problem.kappa == 1:  # solvers/deadline.py
+        sol = _solve_rescaled(name, time_optimal(problem), dyn, run, "none", None, status_of)
+        return below_minimum(name, problem.tf, sol) or sol
     two_phase = problem.tf is not None and problem.kappa < 1
     sol = _solve_rescaled(name, problem, dyn, run, "none" if two_phase else "le", None,
                           status_of)
     if two_phase and sol.has_profile and sol.info["claimed_time"] > problem.tf:
-        fastest = _solve_rescaled(name, replace(problem, kappa=1.0, tf=None), dyn, run, "none",
-                                  None, status_of)
-        if fastest.status != "optimal":
-            return fastest
-        t_min = fastest.info["claimed_time"]
-        if t_min > problem.tf:  # exact on this grid: the time optimum itself is too slow
-            return Solution(name, "infeasible", message=f"deadline tf = {problem.tf:.6g} s is below "
-                            f"the time optimum {t_min:.6g} s on this grid")
+        fastest = _solve_rescaled(name, time_optimal(problem), dyn, run, "none", None, status_of)
+        verdict = below_minimum(name, problem.tf, fastest)
+        if verdict is not None or fastest.status != "optimal":
+            return verdict or fastest
         speedup = (sol.info["claimed_time"] / problem.tf) ** 2
         free = sol
         sol = _solve_rescaled(name, problem, dyn, run, "le", _scale_of(free, speedup), status_of)

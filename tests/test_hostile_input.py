@@ -205,3 +205,46 @@ def test_a_dynamic_program_past_the_work_budget_is_refused(solver, grid, nv):
                                                r"\S+ transitions \(estimate\), over the budget"):
         check_memory(solver, grid, nv)
     check_memory(solver, grid, 40)  # the same grid at a sane nv is fine
+
+
+# --- 7. limits far outside the robot's scale ---------------------------------------------------
+
+
+@pytest.mark.parametrize("kw, needle", [
+    ({"vmax": 1e-300}, "velocity limit of joint 1: upper 1e-300"),
+    ({"vmax": 2.0, "vmin": -1e9}, "velocity limit of joint 1: lower -1e+09"),
+    ({"tau_max": [1.0, 1e300, 1.0]}, "torque limit of joint 2: upper 1e+300"),
+    ({"amax": 1e-12}, "acceleration limit of joint 1: upper 1e-12"),
+])
+def test_a_limit_outside_the_documented_range_is_refused(robot, kw, needle):
+    """vmax = 1e-300 gave toppra and shin `optimal` with an infinite time (shin's levels NaN)."""
+    from paths import get_fixture
+    from solvers.problem import LIMIT_RANGE, Problem
+
+    with pytest.raises(ValueError, match=re.escape(needle) + ".* outside the meaningful range"):
+        Problem.make(robot, get_fixture("arch"), **kw)
+    # the ends of the range are accepted: the range is what the docs say
+    lo, hi = LIMIT_RANGE
+    for v in (lo * 1.001 * robot.default_vmax, hi * 0.999 * robot.default_vmax):
+        Problem.make(robot, get_fixture("arch"), vmax=v)
+
+
+# --- 6. a deadline below any feasible time ----------------------------------------------------
+
+
+@pytest.mark.parametrize("solver", ["socp-clarabel", "socp-cvxpy", "socp-casadi"])
+@pytest.mark.parametrize("kappa, tf", [(1.0, 0.05), (1.0, 1e-300), (0.5, 1e-300)])
+def test_a_deadline_below_the_minimum_time_is_infeasible_with_the_reason(robot, solver, kappa, tf):
+    """kappa = 1, tf = 0.05 s ended `failed` (InsufficientProgress); tf = 1e-300 `failed` for
+    cvxpy and casadi.  The minimum time on arch is ~0.095 s (N = 100): both are below it."""
+    from bench.judge.row import solve_and_judge
+    from paths import get_fixture
+    from solvers.problem import Problem
+
+    pr = Problem.make(robot, get_fixture("arch"), kappa=kappa, tf=tf)
+    row, sol = solve_and_judge(pr, solver, "arch", warmup=False, grid=100)
+    assert sol.status == "infeasible", (sol.status, sol.message)
+    t_min = float(re.search(r"the minimum time is (\S+) s", sol.message).group(1))
+    free, _ = solve_and_judge(Problem.make(robot, get_fixture("arch")), solver, "arch",
+                              warmup=False, grid=100)
+    assert t_min == pytest.approx(free["travel_time"], rel=1e-3) and t_min > tf
