@@ -248,3 +248,33 @@ def test_a_deadline_below_the_minimum_time_is_infeasible_with_the_reason(robot, 
     free, _ = solve_and_judge(Problem.make(robot, get_fixture("arch")), solver, "arch",
                               warmup=False, grid=100)
     assert t_min == pytest.approx(free["travel_time"], rel=1e-3) and t_min > tf
+
+
+# --- 8. a peer's weakness at extreme limit scales shows in the gap ------------------------------
+
+
+def test_copp_ra_at_a_tiny_velocity_limit_shows_in_the_judged_gap(robot):
+    """arch at vmax = 1e-4 rad/s: copp-ra answers `optimal` and feasible at ~24,015 s where the
+    reference (socp-clarabel, confirmed by toppra) is ~17,081 s.  That is copp-ra's own answer, not
+    patched: the row's gap, computed as a sweep computes it, must say so.  At 1e-3 it agrees."""
+    import types
+
+    from bench.judge.optimum import get_reference
+    from bench.judge.row import solve_and_judge
+    from bench.sweep.runner import _finish
+    from paths import get_fixture
+    from solvers.problem import Problem
+
+    task = {"solver": "copp-ra", "fixture": "arch", "kappa": 1.0, "grid": 400, "nv": None,
+            "tol": None}
+    gaps = {}
+    for vmax in (1e-4, 1e-3):
+        pr = Problem.make(robot, get_fixture("arch"), vmax=vmax)
+        ref = get_reference(pr, "arch", 400, 400, None)
+        assert not ref["flagged"], ref["flags"]  # the reference's two methods agree
+        row, _ = solve_and_judge(pr, "copp-ra", "arch", warmup=False, grid=400)
+        gaps[vmax] = _finish(row, task, {("arch", 1.0): ref}, types.SimpleNamespace(jobs=1))
+    slow = gaps[1e-4]
+    assert slow["status"] == "optimal" and slow["feasible"]  # copp-ra's claim, left as it is
+    assert slow["gap"] > 0.01, slow["gap"]  # measured +40.6 %
+    assert abs(gaps[1e-3]["gap"]) < 1e-3, gaps[1e-3]["gap"]
