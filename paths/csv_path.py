@@ -14,8 +14,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from paths.base import Path
-from paths.resolution import (NOISE_SHARE, check_near_repeats, file_quanta, noise_ratio, quantum,
-                              smooth_points)
+from paths.resolution import NOISE_SHARE, check_near_repeats, file_quanta, noise_ratio, quantum, smooth_points
 from paths.textfile import InputFileError, read_text
 
 MAX_COORD = 1e3  # metres: any robot cell; larger values only overflow the kinematics
@@ -100,8 +99,7 @@ def read_path_csv(filename: str | FilePath, smooth: float | None = None) -> Spli
                 raise PathFileError(f"{filename}: line {lineno}: column {c} = {row[i].strip()} {unit} "
                                     f"is out of range (|{c}| <= {MAX_COORD:g} {unit})")
             vals.append(v)
-        extra = [c for c in row[len(header):] if c.strip()]
-        if len(row) > len(header) and extra:
+        if extra := [c for c in row[len(header):] if c.strip()]:  # trailing empty fields: fine
             raise PathFileError(f"{filename}: line {lineno}: {len(row)} fields for the "
                                 f"{len(header)} columns of the header ({extra[0].strip()!r} extra)")
         data.append(vals)
@@ -115,12 +113,6 @@ def read_path_csv(filename: str | FilePath, smooth: float | None = None) -> Spli
         if np.allclose(pts[k], pts[k - 1], rtol=0, atol=1e-12):
             raise PathFileError(
                 f"{filename}: line {lines[k]}: point repeats the previous row (line {lines[k - 1]})")
-    quanta = np.array(quanta)
-    k = check_near_repeats(pts)
-    if k is not None:
-        raise PathFileError(f"{filename}: line {lines[k]}: point is "
-                            f"{np.linalg.norm(pts[k] - pts[k - 1]):.3g} {unit} from the previous row "
-                            f"(line {lines[k - 1]}), a near repeat whose direction is noise; remove it")
     s = None
     if "s" in cols:
         s = arr[:, -1]
@@ -129,25 +121,32 @@ def read_path_csv(filename: str | FilePath, smooth: float | None = None) -> Spli
         for k in range(1, len(s)):
             if not s[k] > s[k - 1]:
                 raise PathFileError(f"{filename}: line {lines[k]}: s must increase strictly")
-    if smooth is not None:
-        pts = smooth_points(pts, s, smooth)
-    else:
-        _check_resolution(filename, pts, s, quanta, unit)
+    pts = _checked_rows(filename, pts, s, np.array(quanta), lines, unit, smooth)
     path = SplinePath(filename.stem, pts, s, space=space)
     path.source_lines = lines
     path.source = str(filename)
     return path
 
 
-def _check_resolution(filename, pts, s, quanta, unit) -> None:
+def _checked_rows(filename, pts, s, quanta, lines, unit, smooth):
+    """The rows, refused if one nearly repeats the previous one or if their digits are too coarse
+    for their spacing (paths/resolution.py) -- or, with `smooth`, moved onto a smoothing spline."""
+    k = check_near_repeats(pts)
+    if k is not None:
+        raise PathFileError(f"{filename}: line {lines[k]}: point is "
+                            f"{np.linalg.norm(pts[k] - pts[k - 1]):.3g} {unit} from the previous row "
+                            f"(line {lines[k - 1]}), a near repeat whose direction is noise; remove it")
+    if smooth is not None:
+        return smooth_points(pts, s, smooth)
     ratio = noise_ratio(pts, s, quanta)
     if ratio > NOISE_SHARE:
         step = float(np.median(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
         raise PathFileError(
-            f"{filename}: rows written to {np.median(file_quanta(quanta)):.3g} {unit} are too coarse for their "
-            f"spacing ({step:.3g} {unit}): rounding alone makes {ratio:.3g}x the curve's own "
-            f"curvature energy (limit {NOISE_SHARE:g}x), so the spline through them is noise; give "
-            "more digits or fewer rows, or smooth them (--smooth)")
+            f"{filename}: rows written to {np.median(file_quanta(quanta)):.3g} {unit} are too "
+            f"coarse for their spacing ({step:.3g} {unit}): rounding alone makes {ratio:.3g}x the "
+            f"curve's own curvature energy (limit {NOISE_SHARE:g}x), so the spline through them is "
+            "noise; give more digits or fewer rows, or smooth them (--smooth)")
+    return pts
 
 
 def write_path_csv(filename, points: np.ndarray, s: np.ndarray | None = None,

@@ -56,12 +56,17 @@ def knots(points: np.ndarray, s: np.ndarray | None) -> np.ndarray:
 
 
 def file_quanta(quanta: np.ndarray) -> np.ndarray:
-    """Each value's quantum, capped at the finest one the file's non-integer values show: "0" or
-    "-0.4" beside "0.123456" is rounded to 1e-6 like its neighbours (a writer drops trailing
-    zeros), not to 1 or 0.1."""
-    quanta = np.asarray(quanta, float)
-    frac = quanta[(quanta > 0) & (quanta < 1)]
-    return np.minimum(quanta, frac.min()) if frac.size else quanta
+    """Each value's quantum, capped at its column's median over values with a fractional part:
+    "-0.4" among values written "0.123456" was rounded like them (a writer that drops trailing
+    zeros, %g, wrote it so), not to 0.1, and "0" not to 1; a value finer than the median keeps its
+    own (6 significant digits of 1.23456e-05 are 1e-10)."""
+    quanta = np.asarray(quanta, float).copy()
+    for j in range(quanta.shape[1]):
+        col = quanta[:, j]
+        frac = col[(col > 0) & (col < 1)]
+        if frac.size:
+            quanta[:, j] = np.minimum(col, np.median(frac))
+    return quanta
 
 
 def check_near_repeats(points: np.ndarray) -> int | None:
