@@ -54,3 +54,23 @@ def test_a_sweep_toml_states_boundary_speeds_and_jerk(tmp_path):
     cfg = load_config(f)
     p = make_problem("line", 1.0, cfg.limits)
     assert p.sd_start == 0.5 and (p.j_hi == 3000).all()
+
+
+def test_smooth_rescues_a_path_written_too_coarsely(tmp_path, capsys):
+    """The arch at 1000 rows written to 1 um is refused; with --smooth 1e-6 its time-optimal
+    answer is the exact curve's (unsmoothed, such a file gave 35-1000x the exact time)."""
+    import numpy as np
+
+    from paths import get_fixture
+
+    pts = get_fixture("arch")(np.linspace(0, 1, 1000))
+    f = tmp_path / "um.csv"
+    f.write_text("x,y,z\n" + "".join(",".join(f"{v:.6f}" for v in p) + "\n" for p in pts))
+    assert main(["solve", "--path-csv", str(f), "--solver", "toppra", "--grid", "200"]) == 2
+    assert "too coarse" in capsys.readouterr().err
+    code, row = _solve(capsys, "--path-csv", str(f), "--solver", "toppra", "--grid", "200",
+                       "--smooth", "1e-6")
+    _, exact = _solve(capsys, "--fixture", "arch", "--solver", "toppra", "--grid", "200")
+    assert code == 0 and row["status"] == "optimal"
+    assert row["cost"] == pytest.approx(exact["cost"], rel=0.01)
+    assert main(["solve", "--fixture", "arch", "--solver", "toppra", "--smooth", "1e-6"]) == 2

@@ -46,6 +46,9 @@ def add_commands(sub) -> None:
     s.add_argument("--json", action="store_true")
     s.add_argument("--allow-near-singular", action="store_true",
                    help="accept a --path-csv that comes closer to a singularity than the margins")
+    s.add_argument("--smooth", type=positive_float, default=None, metavar="TOL",
+                   help="fit a --path-csv whose rows are too coarse for their spacing by a smoothing "
+                        "spline within TOL (root mean square, the file's units) of the rows")
 
 
 def cmd_list(args) -> int:
@@ -80,10 +83,12 @@ def cmd_list(args) -> int:
 
 
 def build_problem(args) -> Problem:
+    if args.smooth is not None and args.path_csv is None:
+        raise ValueError("--smooth applies to a --path-csv, not to a fixture")
     if args.robot == "kinematic":  # sized by the path: one joint per q column
         if args.path_csv is None:
             raise ValueError("--robot kinematic takes a joint-space --path-csv (header q1,...,qn)")
-        path = load_path(csv=args.path_csv)
+        path = load_path(csv=args.path_csv, smooth=args.smooth)
         if path.space != "joint":
             raise ValueError(f"{args.path_csv}: --robot kinematic needs a joint-space path "
                              "(header q1,...,qn)")
@@ -91,7 +96,7 @@ def build_problem(args) -> Problem:
     else:
         robot = get_robot(args.robot or (fixture_robot(args.fixture) if args.fixture else "delta"))
     path = load_path(fixture=args.fixture, csv=args.path_csv, robot=robot,
-                     allow_near_singular=args.allow_near_singular)
+                     allow_near_singular=args.allow_near_singular, smooth=args.smooth)
     n = robot.n_joints
     for opt in ("tau_max", "tau_min", "vmax", "vmin", "amax", "amin", "jmax", "jmin"):
         v = getattr(args, opt)
