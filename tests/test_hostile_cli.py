@@ -12,7 +12,6 @@ import sys
 import threading
 import time
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -70,8 +69,8 @@ def one_row():
     """A real result row (copp-ra on arch, N = 50) and its profile, as the sweep writes them."""
     task = {"solver": "copp-ra", "fixture": "arch", "kappa": 1.0, "grid": 50, "nv": None,
             "tol": None}
-    row, s, sd = row_task(task, 1)
-    return _finish(row, task, {}, SimpleNamespace(jobs=1)), s, sd
+    row, s, sd, _ = row_task(task, 1)
+    return _finish(row, task, {}, False), s, sd
 
 
 def _results_dir(path: Path, one_row, meta: dict | None = None) -> Path:

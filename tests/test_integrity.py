@@ -228,7 +228,7 @@ def test_a_meaningless_timeout_is_refused(tiny_cfg, tmp_path, capsys, value):
 
 def answer_after(task, repeat):  # the row of a test: its answer comes after task["delay"] s
     time.sleep(task["delay"])
-    return {"status": "optimal", "message": ""}, None, None
+    return {"status": "optimal", "message": ""}, None, None, None
 
 
 def _one_row(delay: float, timeout: float) -> dict:

@@ -115,7 +115,7 @@ def answer_or_hang(task, repeat):  # a row's work in its child: answer at once, 
         import threading
 
         threading.Event().wait()  # no one sets it: only the runner's limit ends this row
-    return {"status": "optimal", "message": ""}, None, None
+    return {"status": "optimal", "message": ""}, None, None, None
 
 
 def test_a_hanging_run_is_recorded_as_timeout_and_the_sweep_goes_on():
