@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from paths.arm_fixtures import ARM_FIXTURE_ROBOT, ARM_FIXTURES
-from paths.base import FunctionPath, Path
+from paths.base import FunctionPath, GeometricPath
 from paths.csv_path import PathFileError, SplinePath, read_path_csv, write_path_csv
 from paths.fixtures import FIXTURES, FIXTURES_ROBOT
 from robots.base import Robot, UnreachableError
@@ -24,7 +24,7 @@ def _why(e: UnreachableError, space: str) -> str:
     return f": {e}" if space == "joint" else ""
 
 
-def check_reachable(path: Path, robot: Robot, n: int = 1001) -> None:
+def check_reachable(path: GeometricPath, robot: Robot, n: int = 1001) -> None:
     """Raise PathError naming the first unreachable point (CSV row, or s value) of `path`."""
     space = getattr(path, "space", "cartesian")
     if space != robot.space:
@@ -52,7 +52,7 @@ def check_reachable(path: Path, robot: Robot, n: int = 1001) -> None:
                         f"is unreachable for {robot.name}{_why(e, space)}") from None
 
 
-def check_singularities(path: Path, robot: Robot, n: int = 1001) -> None:
+def check_singularities(path: GeometricPath, robot: Robot, n: int = 1001) -> None:
     """Raise PathError at the first point where a singularity measure of `robot` drops below its
     floor (the same floors the random corpus keeps): near a singularity the path dynamics blow
     up, and a solver's answer there means nothing.  A user file's rows are checked first (naming
@@ -108,7 +108,7 @@ def fixture_robot(name: str) -> str:
         raise PathError(f"unknown fixture {name!r}; valid: {', '.join(ALL_FIXTURES)}") from None
 
 
-def get_fixture(name: str) -> Path:
+def get_fixture(name: str) -> GeometricPath:
     try:
         return ALL_FIXTURES[name]()
     except KeyError:
@@ -116,7 +116,7 @@ def get_fixture(name: str) -> Path:
 
 
 def load_path(fixture: str | None = None, csv: str | None = None, robot: Robot | None = None,
-              allow_near_singular: bool = False, smooth: float | None = None) -> Path:
+              allow_near_singular: bool = False, smooth: float | None = None) -> GeometricPath:
     """A fixture by name or a CSV file, checked for reachability (and a user file for its distance
     to singularities) when a robot is given; `smooth`: read_path_csv's smoothing tolerance."""
     if (fixture is None) == (csv is None):
@@ -132,6 +132,6 @@ def load_path(fixture: str | None = None, csv: str | None = None, robot: Robot |
     return path
 
 
-__all__ = ["ALL_FIXTURES", "ARM_FIXTURES", "FIXTURES", "FunctionPath", "Path", "PathError",
+__all__ = ["ALL_FIXTURES", "ARM_FIXTURES", "FIXTURES", "FunctionPath", "GeometricPath", "PathError",
            "SplinePath", "check_reachable", "check_singularities", "fixture_robot", "fixture_robots",
            "get_fixture", "load_path", "read_path_csv", "write_path_csv"]

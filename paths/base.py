@@ -8,7 +8,7 @@ from abc import ABC, abstractmethod
 import numpy as np
 
 
-class Path(ABC):
+class GeometricPath(ABC):
     name: str = "path"
     # "cartesian": p(s) is the plate position (N, 3), through the robot's inverse kinematics;
     # "joint": p(s) is q(s) itself (N, n), for a robot that takes joint-space paths
@@ -41,7 +41,7 @@ class Path(ABC):
         return np.round(np.concatenate([p, dp, ddp]), 12).tobytes()
 
 
-class FunctionPath(Path):
+class FunctionPath(GeometricPath):
     """A path given by vectorised callables p, p', p'' and optionally p''' (then it is C3)."""
 
     def __init__(self, name, p, dp, ddp, dddp=None):

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.interpolate import make_interp_spline
 
-from paths.base import Path
+from paths.base import GeometricPath
 
 NAME = "copp-spline"
 NAME3 = "copp-spline3"  # with jerk limits
@@ -40,7 +40,7 @@ PUBLISHED3 = [
 ]
 
 
-class QuinticPath(Path):
+class QuinticPath(GeometricPath):
     """The quintic interpolating spline through joint-space waypoints at uniform s in [0, 1],
     at rest (zero q' and q'') at both ends."""
 

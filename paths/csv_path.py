@@ -8,12 +8,12 @@ from __future__ import annotations
 
 import csv
 import math
-from pathlib import Path as FilePath
+from pathlib import Path
 
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from paths.base import Path
+from paths.base import GeometricPath
 from paths.resolution import NOISE_SHARE, check_near_repeats, file_quanta, noise_ratio, quantum, smooth_points
 from paths.textfile import InputFileError, read_text
 
@@ -24,7 +24,7 @@ class PathFileError(InputFileError):
     pass
 
 
-class SplinePath(Path):
+class SplinePath(GeometricPath):
     """Natural cubic spline through points (Cartesian, or joint vectors with space="joint"),
     parameter normalised to [0, 1]."""
 
@@ -52,11 +52,11 @@ class SplinePath(Path):
         return self._sp(np.clip(np.asarray(s, float), 0, 1), 3)
 
 
-def read_path_csv(filename: str | FilePath, smooth: float | None = None) -> SplinePath:
+def read_path_csv(filename: str | Path, smooth: float | None = None) -> SplinePath:
     """The spline through a CSV's rows; `smooth` (same unit as the rows): move the rows onto a
     smoothing spline within that root-mean-square distance instead of refusing rows whose digits
     are too coarse for their spacing (paths/resolution.py)."""
-    filename = FilePath(filename)
+    filename = Path(filename)
     try:
         text = read_text(filename)
     except InputFileError as e:

@@ -4,17 +4,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from paths.base import FunctionPath, Path
+from paths.base import FunctionPath, GeometricPath
 
 
-def line() -> Path:
+def line() -> GeometricPath:
     a, b = np.array([-0.10, -0.05, -0.40]), np.array([0.10, 0.08, -0.33])
     return FunctionPath("line", lambda s: a + np.outer(s, b - a),
                         lambda s: np.tile(b - a, (len(s), 1)),
                         lambda s: np.zeros((len(s), 3)), lambda s: np.zeros((len(s), 3)))
 
 
-def arch() -> Path:
+def arch() -> GeometricPath:
     """Pick-and-place gate, the paper's Example 1 kind."""
     x0, x1, y0, y1 = -0.12, 0.12, -0.04, 0.06
     h, z0 = 0.06, -0.40
@@ -37,7 +37,7 @@ def arch() -> Path:
     return FunctionPath("arch", p, dp, ddp, dddp)
 
 
-def spring() -> Path:
+def spring() -> GeometricPath:
     """The paper's Example 2: a 3D spring, two turns of radius 5 cm rising 6 cm."""
     r, w = 0.05, 4 * np.pi
 
@@ -56,7 +56,7 @@ def spring() -> Path:
     return FunctionPath("spring", p, dp, ddp, dddp)
 
 
-class PiecewisePath(Path):
+class PiecewisePath(GeometricPath):
     """Lines and circular arcs in a plane, parametrised proportional to arc length."""
 
     def __init__(self, name: str, pieces: list[tuple]):
@@ -109,7 +109,7 @@ class PiecewisePath(Path):
         return p, dp, ddp, d3p
 
 
-def adept() -> Path:
+def adept() -> GeometricPath:
     """Adept cycle one way: up 25 mm, across 305 mm, down 25 mm, corners blended (r = 10 mm)."""
     x0, x1, z0, h, R = -0.1525, 0.1525, -0.40, 0.025, 0.010
     ex, ez = np.array([1.0, 0, 0]), np.array([0, 0, 1.0])

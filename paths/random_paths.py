@@ -11,7 +11,7 @@ path with the same curve and parametrisation.
 
 from __future__ import annotations
 
-from pathlib import Path as FilePath
+from pathlib import Path
 
 import numpy as np
 
@@ -59,10 +59,10 @@ def random_corpus(n: int, seed: int, robot: Robot) -> list[SplinePath]:
     return [random_path(seed, i, robot) for i in range(n)]
 
 
-def save_corpus(paths: list[SplinePath], folder: str | FilePath, samples: int = 201) -> list[FilePath]:
+def save_corpus(paths: list[SplinePath], folder: str | Path, samples: int = 201) -> list[Path]:
     """One CSV per path: `samples` points with their s, so the file reads back as the same curve
     with the same parametrisation (a user CSV needs >= 4 rows; a corpus path may have 3 waypoints)."""
-    folder = FilePath(folder)
+    folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     s = np.linspace(0, 1, samples)
     files = []
@@ -73,8 +73,8 @@ def save_corpus(paths: list[SplinePath], folder: str | FilePath, samples: int = 
     return files
 
 
-def load_corpus(folder: str | FilePath) -> list[SplinePath]:
-    return [read_path_csv(f) for f in sorted(FilePath(folder).glob("*.csv"))]
+def load_corpus(folder: str | Path) -> list[SplinePath]:
+    return [read_path_csv(f) for f in sorted(Path(folder).glob("*.csv"))]
 
 
 JOINT_MARGIN = 0.25  # joint-space waypoints stay this share of each joint's range inside its limits

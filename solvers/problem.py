@@ -8,7 +8,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from paths.base import Path
+from paths.base import GeometricPath
 from robots.base import PathDynamics, Robot
 
 BREAK_EPS = 1e-11  # one-sided evaluation offset at path breakpoints
@@ -98,7 +98,7 @@ class Problem:
     """
 
     robot: Robot
-    path: Path
+    path: GeometricPath
     tau_lo: np.ndarray | None
     tau_hi: np.ndarray | None
     v_lo: np.ndarray
@@ -115,7 +115,7 @@ class Problem:
     sd_end: float = 0.0
 
     @classmethod
-    def make(cls, robot: Robot, path: Path, tau_max=None, vmax=None, kappa: float = 1.0,
+    def make(cls, robot: Robot, path: GeometricPath, tau_max=None, vmax=None, kappa: float = 1.0,
              tf: float | None = None, name: str | None = None, tau_min=None, vmin=None,
              amax=None, amin=None, jmax=None, jmin=None, sd_start: float = 0.0,
              sd_end: float = 0.0) -> Problem:

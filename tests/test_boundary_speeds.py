@@ -11,7 +11,7 @@ import pytest
 from bench.judge.referee import judge
 from bench.judge.row import solve_and_judge
 from paths import get_fixture
-from paths.base import Path
+from paths.base import GeometricPath
 from paths.csv_path import SplinePath
 from robots import Delta, Kinematic
 from solvers import REGISTRY, get_solver
@@ -161,7 +161,7 @@ def test_boundary_speed_over_the_velocity_limit(solver):
                                                                                 "inaccurate")
 
 
-class Bowl(Path):
+class Bowl(GeometricPath):
     """One joint, q = L s^2: q' = 0 at s = 0 (no velocity limit there), q'' = 2 L everywhere."""
 
     name, space = "bowl", "joint"

@@ -13,7 +13,7 @@ from bench.judge.optimum import get_reference
 from bench.judge.row import solve_and_judge
 from bench.sweep.config import ConfigError, load_config
 from paths import PathError, check_reachable, get_fixture, load_path
-from paths.base import Path as GeometricPath
+from paths.base import GeometricPath
 from paths.random_paths import random_joint_path
 from robots import get_robot
 from solvers.problem import Problem

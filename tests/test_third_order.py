@@ -10,8 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from paths.base import FunctionPath
-from paths.base import Path as GeometricPath
+from paths.base import FunctionPath, GeometricPath
 from paths.copp_spline import instance
 from paths.fixtures import FIXTURES
 from robots.delta import Delta
