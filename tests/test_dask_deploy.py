@@ -19,8 +19,9 @@ import pytest
 from bench.criterion.study import CRITERION, TIMING_COLUMNS
 from bench.store.schema import RESULTS
 from bench.store.table import read_table
+from bench.sweep.cluster import dask_map
 from bench.sweep.config import load_config
-from bench.sweep.executors import Done, ExecutorError, Failed, Started, dask_map
+from bench.sweep.executors import Done, ExecutorError, Failed, Started
 from bench.sweep.runner import run_sweep
 
 ROOT = Path(__file__).resolve().parent.parent

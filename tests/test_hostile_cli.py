@@ -21,8 +21,9 @@ from bench.cli import sweep as cli_sweep
 from bench.criterion.study import _resume, run_study
 from bench.store.schema import RESULTS, read_rows, task_key
 from bench.store.table import ResultsError, repair_table, write_table
+from bench.sweep.cluster import dask_client
 from bench.sweep.config import load_config
-from bench.sweep.executors import ExecutorError, dask_client
+from bench.sweep.executors import ExecutorError
 from bench.sweep.runner import _finish, row_task, run_sweep
 from solvers import REGISTRY
 

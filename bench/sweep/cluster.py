@@ -1,0 +1,280 @@
+"""The dask.distributed side of bench.sweep.executors: reaching a scheduler (one line for every way
+it can fail), checking that every worker runs the driver's environment, and `dask_map`, which
+yields the same events as the local executor and turns a lost scheduler into one line."""
+
+from __future__ import annotations
+
+import math
+import socket
+import struct
+import time
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
+
+from bench.sweep.executors import Done, ExecutorError, Failed, Started, Task
+
+CONNECT_TIMEOUT_S = 10  # a live scheduler answers in milliseconds; a remote one may be slow
+
+
+def dask_map(fn: Callable, tasks: Iterable[Task], client, jobs: int = 1,
+             timeout_s: float = math.inf) -> Iterator[Started | Done | Failed]:
+    """The same on a dask.distributed cluster, with at most max(jobs, 2 x the cluster's threads)
+    tasks submitted at once, so a long study never floods the scheduler.
+
+    A worker that dies (SIGKILL, a lost node) costs nothing: the scheduler re-runs its tasks on
+    the others, and each task yields one event.  A lost scheduler is an ExecutorError naming its
+    address (what was written stays; --resume continues).  A result computed by a worker whose
+    environment differs from this process's is refused before it is yielded (`check_workers`).
+    A task past the limit is cancelled and recorded as `timeout`; dask cannot kill a running
+    task, so a truly hung solver keeps that worker busy -- the local executor can, and is the
+    default."""
+    from dask.distributed import wait
+
+    address = _address(client)
+    threads = sum(w.get("nthreads", 1) for w in _call(client.scheduler_info, address)["workers"]
+                  .values())
+    bound = max(jobs, 2 * threads, 1)
+    checked = check_workers(client)
+    queue, running = list(tasks), {}  # future -> (key, start)
+    try:
+        while queue or running:
+            while queue and len(running) < bound:
+                key, args = queue.pop(0)
+                running[_call(client.submit, address, fn, *args, pure=False)] = (key, time.monotonic())
+                yield Started(key)
+            try:
+                _call(wait, address, list(running), timeout=0.5, return_when="FIRST_COMPLETED")
+            except TimeoutError:  # nothing finished in this half second: check the limits
+                pass
+            _alive(client, address)
+            for fut, (key, t0) in list(running.items()):
+                if fut.done():
+                    event = _outcome(client, address, fut, key, checked)
+                elif time.monotonic() - t0 > timeout_s:
+                    fut.cancel()
+                    event = Failed(key, "timeout", f"no answer within {timeout_s:g} s")
+                else:
+                    continue
+                del running[fut]
+                yield event
+    finally:
+        if client.status == "running":  # a lost scheduler cannot be asked to cancel
+            for fut in running:
+                fut.cancel()
+
+
+# A client that lost its scheduler says "connecting" while it retries; one that has not found it
+# again within this grace is reported, not waited on for ever.
+SCHEDULER_GRACE_S = 10.0
+
+
+def _address(client) -> str:
+    return getattr(client.scheduler, "address", None) or str(client.scheduler)
+
+
+def _lost(address: str, why: str) -> ExecutorError:
+    return ExecutorError(f"--scheduler {address}: lost the dask scheduler mid-run ({why}); the rows "
+                         "written so far are kept, --resume continues the run")
+
+
+def _call(f, address: str, *args, **kw):
+    """f(*args, **kw), a broken connection to the scheduler being an ExecutorError."""
+    from asyncio import CancelledError
+
+    from distributed.comm import CommClosedError
+
+    try:
+        return f(*args, **kw)
+    except TimeoutError:  # an OSError, but wait()'s "nothing finished yet"
+        raise
+    except CancelledError:  # the client cancels every future when it loses the scheduler
+        raise _lost(address, "connection closed") from None
+    except (CommClosedError, ConnectionError, BrokenPipeError) as e:
+        raise _lost(address, type(e).__name__) from None
+    except OSError as e:
+        raise _lost(address, str(e).splitlines()[0] if str(e) else type(e).__name__) from None
+
+
+def _alive(client, address: str) -> None:
+    """Raise when the client has been without its scheduler for SCHEDULER_GRACE_S."""
+    deadline = time.monotonic() + SCHEDULER_GRACE_S
+    while client.status != "running":
+        if client.status in ("closing", "closed", "failed") or time.monotonic() > deadline:
+            raise _lost(address, f"client {client.status}")
+        time.sleep(0.2)
+
+
+def _outcome(client, address: str, fut, key, checked: set) -> Done | Failed:
+    """A finished future's event; its value only when the worker holding it passed the check.
+    What fn raised (an OSError among them) is the task's failure, not a lost connection."""
+    if fut.status == "cancelled":  # the client cancels every future when it loses the scheduler
+        raise _lost(address, "connection closed")
+    if fut.status != "finished":  # "error": fn raised, or its task killed too many workers
+        e = _call(fut.exception, address)
+        return Failed(key, "failed", f"{type(e).__name__}: {e}")
+    holders = _call(client.who_has, address, [fut]).get(fut.key, ())
+    new = [w for w in holders if w not in checked]
+    if new:
+        checked |= check_workers(client, new)
+    return Done(key, _call(fut.result, address))
+
+
+def environment() -> dict:
+    """What must be the same on the driver and every worker for their rows to share one table:
+    the trajbench commit, the lock it was installed from, the installed versions."""
+    from bench.store import provenance
+
+    return {"git_commit": provenance.git_commit(), "lock_sha256": provenance.lock_hash(),
+            "versions": provenance.versions()}
+
+
+def check_workers(client, workers: list[str] | None = None) -> set[str]:
+    """The addresses of `workers` (all: None) once each has shown the driver's environment; one
+    that differs, or cannot tell, is an ExecutorError naming it and what differs.  Each piece is
+    asked through bench.store.provenance's own functions, which any trajbench checkout has."""
+    from bench.store import provenance
+
+    address = _address(client)
+    mine = environment()
+    theirs: dict[str, dict] = {}
+    for field, f in (("git_commit", provenance.git_commit), ("lock_sha256", provenance.lock_hash),
+                     ("versions", provenance.versions)):
+        try:
+            got = _call(client.run, address, f, workers=workers)
+        except ExecutorError:
+            raise
+        except Exception as e:  # noqa: BLE001 -- its checkout lacks what this one has
+            raise ExecutorError(f"--scheduler {address}: a worker cannot report its environment "
+                                f"({type(e).__name__}: {e}); refused") from None
+        for w, v in got.items():
+            theirs.setdefault(w, {})[field] = v
+    for w, env in sorted(theirs.items()):
+        for field, value in mine.items():
+            if env.get(field) != value:
+                raise ExecutorError(f"--scheduler {address}: worker {w} runs another environment "
+                                    f"({_differs(field, env.get(field), value)}); refused, rows of "
+                                    "two environments are never mixed in one table")
+    return set(theirs)
+
+
+def _differs(field: str, theirs, mine) -> str:
+    if field == "versions":
+        pkg = next(k for k in sorted(set(theirs or {}) | set(mine)) if (theirs or {}).get(k) != mine.get(k))
+        return f"{pkg} {(theirs or {}).get(pkg)} there, {mine.get(pkg)} here"
+    return f"{field} {theirs} there, {mine} here"
+
+
+SCHEMES = ("tcp",)  # tls:// needs certificates and ucx:// a package trajbench does not take
+MAX_HANDSHAKE_BYTES = 64 * 2**20  # a dask handshake is a few hundred bytes
+
+
+def _probe(scheduler: str) -> None:
+    """Reach the scheduler's socket ourselves first, each step bounded by CONNECT_TIMEOUT_S: a
+    dask scheduler speaks first (its handshake: an 8-byte length, then that many bytes), so a
+    listener that stays silent, or answers something else (an HTTP proxy), is refused here, not
+    left to a Client that waits forever or allocates the length it read from an HTTP header."""
+    where = f"--scheduler {scheduler}"
+    scheme, _, loc = scheduler.rpartition("://")
+    scheme = scheme or "tcp"
+    if loc.startswith("["):  # [IPv6]:port
+        if "]" not in loc:
+            raise ExecutorError(f"{where}: not a scheduler address (an IPv6 host needs its ])")
+        host, _, rest = loc[1:].partition("]")
+        port = rest[1:] if rest.startswith(":") else ("" if not rest else None)
+    else:
+        host, _, port = loc.partition(":")
+    try:
+        port = int(port) if port else 8786  # dask's default port
+    except (TypeError, ValueError):
+        raise ExecutorError(f"{where}: not a scheduler address (HOST:PORT)") from None
+    if not host:
+        raise ExecutorError(f"{where}: not a scheduler address (no host)")
+    if not isinstance(port, int) or not 0 < port < 65536:
+        raise ExecutorError(f"{where}: port {port} is not in 1..65535")
+    if scheme not in SCHEMES:
+        raise ExecutorError(f"{where}: the {scheme}:// protocol is not supported; "
+                            "use tcp://HOST:PORT (an SSH tunnel for a remote cluster)")
+    try:
+        with socket.create_connection((host, port), timeout=CONNECT_TIMEOUT_S) as sock:
+            end = time.monotonic() + CONNECT_TIMEOUT_S
+            head = _receive(sock, 8, end, where)
+            size = struct.unpack("<Q", head)[0]
+            if size > MAX_HANDSHAKE_BYTES:
+                raise ExecutorError(f"{where}: answered {head!r}..., not a dask scheduler "
+                                    "(an HTTP server or proxy?)")
+            _receive(sock, size, end, where)  # the whole handshake, within the same bound
+    except ExecutorError:
+        raise
+    except TimeoutError:
+        raise ExecutorError(f"{where}: no answer within {CONNECT_TIMEOUT_S} s (a listener that "
+                            "is not a dask scheduler, or one that hangs)") from None
+    except OSError as e:
+        raise ExecutorError(f"{where}: cannot connect ({e.strerror or e})") from None
+    except (OverflowError, ValueError, UnicodeError) as e:  # a port past 65535, a bad host name
+        raise ExecutorError(f"{where}: not a scheduler address ({e})") from None
+
+
+def _receive(sock, n: int, end: float, where: str) -> bytes:
+    """n bytes, or TimeoutError past the monotonic clock `end`."""
+    data = b""
+    while len(data) < n:
+        left = end - time.monotonic()
+        if left <= 0:
+            raise TimeoutError
+        sock.settimeout(left)
+        chunk = sock.recv(min(n - len(data), 1 << 16))
+        if not chunk:
+            raise ExecutorError(f"{where}: closed the connection mid-handshake; not a dask "
+                                "scheduler")
+        data += chunk
+    return data
+
+
+@contextmanager
+def dask_client(scheduler: str | None, jobs: int):
+    """A client of the cluster at `scheduler`, or of a LocalCluster of `jobs` single-threaded
+    worker processes when no address is given (closed on exit).  A scheduler that cannot be used
+    (no answer within CONNECT_TIMEOUT_S, not a dask scheduler, another protocol) is an
+    ExecutorError of one line: every way Client() fails is mapped to one."""
+    if scheduler:  # before dask is imported: a bad address is refused at once
+        _probe(scheduler)
+    from dask.distributed import Client, LocalCluster
+
+    cluster = None if scheduler else LocalCluster(n_workers=max(1, jobs), threads_per_worker=1,
+                                                  processes=True, dashboard_address=None)
+    try:
+        client = Client(scheduler or cluster, timeout=CONNECT_TIMEOUT_S)
+    except (Exception, MemoryError) as e:  # noqa: BLE001 -- any failure to connect is one line
+        if cluster is not None:
+            cluster.close()
+        first = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise ExecutorError(f"--scheduler {scheduler}: cannot use it as a dask scheduler within "
+                            f"{CONNECT_TIMEOUT_S} s ({type(e).__name__}: {first})") from None
+    try:
+        yield client
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+@contextmanager
+def quiet(prefix: str):
+    """Loggers `prefix` and below at CRITICAL for the duration (dask's configuration gives some of
+    them levels of their own, set when it is imported: so after the import)."""
+    import importlib
+    import logging
+
+    importlib.import_module(prefix)
+
+    logs = [logging.getLogger(prefix)] + [logging.getLogger(n) for n in
+                                          list(logging.root.manager.loggerDict)
+                                          if n.startswith(prefix + ".")]
+    levels = [log.level for log in logs]
+    for log in logs:
+        log.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        for log, level in zip(logs, levels, strict=True):
+            log.setLevel(level)
