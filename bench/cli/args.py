@@ -8,34 +8,28 @@ import argparse
 import numpy as np
 
 
-def positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if v < 2:
-        raise argparse.ArgumentTypeError(f"must be at least 2, got {v}")
-    return v
+def _typed(conv, ok, want: str, why):
+    """An argparse type: `conv(text)`, refused with one line unless `ok(value)`."""
+
+    def parse(text: str):
+        try:
+            v = conv(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {want}, got {text!r}") from None
+        if not ok(v):
+            raise argparse.ArgumentTypeError(why(v))
+        return v
+
+    return parse
 
 
-def positive_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not v > 0:
-        raise argparse.ArgumentTypeError(f"must be positive, got {v}")
-    return v
-
-
-def kappa(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {text!r}") from None
-    if not 0 <= v <= 1:
-        raise argparse.ArgumentTypeError(f"kappa must lie in [0, 1], got {v}")
-    return v
+positive_int = _typed(int, lambda v: v >= 2, "a whole number", lambda v: f"must be at least 2, got {v}")
+positive_float = _typed(float, lambda v: v > 0, "a number", lambda v: f"must be positive, got {v}")
+kappa = _typed(float, lambda v: 0 <= v <= 1, "a number in [0, 1]",
+               lambda v: f"kappa must lie in [0, 1], got {v}")
+# a boundary path speed
+path_speed = _typed(float, lambda v: np.isfinite(v) and v >= 0, "a number >= 0",
+                    lambda v: f"must be finite and >= 0, got {v}")
 
 
 def limit_values(sign: float):
@@ -76,14 +70,3 @@ def param_value(text: str):
         except ValueError:
             pass
     return text
-
-
-def path_speed(text: str) -> float:
-    """A boundary path speed: a finite number >= 0."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}") from None
-    if not (np.isfinite(v) and v >= 0):
-        raise argparse.ArgumentTypeError(f"must be finite and >= 0, got {v}")
-    return v
