@@ -21,7 +21,7 @@ import numpy as np
 
 from robots.base import PathDynamics
 from solvers.base import Backend, Solver, Supports
-from solvers.copp import _PathInverseDynamics, _robot
+from solvers.copp import _PathInverseDynamics, _robot, copp_error
 from solvers.problem import Problem, Solution
 
 copp = Backend("copp_py")
@@ -61,14 +61,15 @@ class _Copp3(Solver):
             a_lin = np.asarray(copp.solver.topp2_ra.solve(copp.solver.topp2_ra.Problem(
                 robot.constraints, (0, N), (0.0, 0.0))), float).ravel()
         except copp.CoppError as e:
-            return Solution(self.name, "infeasible" if "infeas" in str(e).lower() else "failed",
-                            message=f"copp TOPP2-RA seed: {e}")
-        b_lin, history, best, note = None, [], None, ""
+            sol = copp_error(self.name, e)
+            sol.message = f"TOPP2-RA seed: {sol.message}"
+            return sol
+        b_lin, history, best, failure = None, [], None, None
         for _ in range(passes):
             try:
                 prof, cost = self._run(self._problem(robot, a_lin, b_lin), robot)
             except copp.CoppError as e:
-                note = f"copp: {e}"
+                failure = copp_error(self.name, e)
                 break
             T = float(copp.interpolation.s_to_t_topp3(dyn.s, prof)[0])
             history.append(T)
@@ -77,13 +78,14 @@ class _Copp3(Solver):
             if len(history) > 1 and abs(history[-2] - T) <= REL_STOP * T:
                 break
         if best is None:
-            kind = "infeasible" if "infeas" in note.lower() else "failed"
-            return Solution(self.name, kind, message=note, info={"passes": 0})
+            failure.info["passes"] = 0
+            return failure
         prof, cost = best
         converged = len(history) > 1 and abs(history[-2] - history[-1]) <= REL_STOP * history[-1]
         a, b = np.asarray(prof.a, float), np.asarray(prof.b, float)
         sd = np.sqrt(np.maximum(a, 0.0))
-        msg = "" if converged else (note or f"no fixed point after {len(history)} pass(es)")
+        msg = "" if converged else (failure.message if failure else
+                                    f"no fixed point after {len(history)} pass(es)")
         return Solution(self.name, "optimal" if converged else "inaccurate", s=dyn.s, sd=sd,
                         sdd=b.copy(), claimed_cost=cost if cost is not None else history[-1],
                         message=msg,
