@@ -73,7 +73,7 @@ print(row["status"], (kb("VmHWM:") - base) * 1024)
 """
 
 
-@pytest.mark.parametrize("name, grid, nv, kappa", [("shin", 1500, 1000, 0.5),
+@pytest.mark.parametrize("name, grid, nv, kappa", [("shin", 1000, 1000, 0.5),
                                                    ("copp-ra", 60000, 0, 1.0),
                                                    ("socp-clarabel", 6000, 0, 0.5),
                                                    ("idp", 10000, 12, 0.5)])

@@ -78,11 +78,11 @@ def test_more_passes_and_a_finer_grid_get_closer(robot, reference, problems):
     assert gaps[0] > 0.01 and gaps[3] < 0.001, gaps
 
 
-@pytest.mark.parametrize("params, needle", [({"shrink": 0.0}, "shrink must lie in (0, 1]"),
-                                            ({"passes": 0}, "passes must be an integer >= 1"),
+@pytest.mark.parametrize("params, needle", [({"shrink": 0.0}, "shrink must be a number in (0, 1]"),
+                                            ({"passes": 0}, "passes must be a whole number >= 1"),
                                             ({"grid_schedule": (4, 2)}, "ending in 1"),
                                             ({"grid_schedule": (2, 4, 1)}, "descending"),
-                                            ({"tol": -1.0}, "tol must be >= 0"),
+                                            ({"tol": -1.0}, "tol must be a number in [0, 1)"),
                                             ({"refine": -1}, "refine must be an integer >= 0"),
                                             ({"refine": 1.5}, "refine must be an integer >= 0"),
                                             ({"refine_tol": -1e-4}, "refine_tol must be >= 0")])
