@@ -257,7 +257,7 @@ second_grid = 400
 [solvers.copp-ra]
 grids = [50]
 [solvers.shin]
-grids = [[3000, 3000]]
+grids = [[1000, 1000]]  # minutes of work, and within the DP work budget (1e9 transitions)
 """
 
 
@@ -341,5 +341,5 @@ def test_an_unreachable_scheduler_fails_fast_with_one_line_and_no_file(tiny_cfg,
     assert res.returncode == 2
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and "tcp://127.0.0.1:1" in lines[0], res.stderr
-    assert "cannot reach a dask scheduler within" in lines[0], lines[0]
+    assert "--scheduler tcp://127.0.0.1:1: cannot connect" in lines[0], lines[0]
     assert not out.exists()
