@@ -29,9 +29,15 @@ def test_socp_outcomes_survive_rounding(robot, fixture, kappa, grid):
                 warnings.simplefilter("ignore")
                 row, _ = solve_and_judge(pr, solver, fixture, grid=grid, warmup=False)
                 again, _ = solve_and_judge(other, solver, fixture, grid=grid, warmup=False)
+            if solver == "copp-socp":
+                # the peer, judged as it is: its Clarabel ends AlmostSolved or Solved depending on
+                # rounding on some problems (line, kappa 0.5, N 400), so only its answer is held
+                # to the margin, not its status -- ours are held to both
+                if row["cost"] is not None and again["cost"] is not None:
+                    assert again["cost"] == pytest.approx(row["cost"], rel=1e-6), solver
+                continue
             assert_same_outcome(row, again)
-            if solver != "copp-socp":  # ours must succeed too; copp is judged as it is
-                assert row["status"] == "optimal", (solver, row["message"])
+            assert row["status"] == "optimal", (solver, row["message"])
 
 
 def test_the_perturbation_is_real(robot):

@@ -122,17 +122,16 @@ def test_a_hanging_run_is_recorded_as_timeout_and_the_sweep_goes_on():
     """One row never answers, the next answers at once: the first is a timeout, the second is
     still run and recorded.  No work is timed: the limit (5 s) only has to outlast a child that
     answers immediately, and nothing waits for anything but the runner's own events."""
-    from bench.sweep.config import Config
-    from bench.sweep.runner import _local_rows
+    from bench.sweep.executors import Done, Failed, local_map
 
-    cfg = Config(fixtures=[], kappas=[], solvers={}, repeat=1, timeout_s=5.0)
-    cfg.jobs = 1  # one after the other: the second row starts only once the first is given up
-    tasks = [{"hang": True, "i": 0}, {"hang": False, "i": 1}]
-    done = [(t["i"], res[0]) for t, res in _local_rows(cfg, tasks, work=answer_or_hang)
-            if t is not None]
-    assert [i for i, _ in done] == [0, 1]
-    assert done[0][1]["status"] == "timeout" and "no answer within 5 s" in done[0][1]["message"]
-    assert done[1][1]["status"] == "optimal"
+    tasks = [(0, ({"hang": True}, 1)), (1, ({"hang": False}, 1))]
+    # one after the other (jobs 1): the second row starts only once the first is given up
+    done = [ev for ev in local_map(answer_or_hang, tasks, jobs=1, timeout_s=5.0)
+            if isinstance(ev, Done | Failed)]
+    assert [ev.key for ev in done] == [0, 1]
+    assert isinstance(done[0], Failed) and done[0].status == "timeout"
+    assert "no answer within 5 s" in done[0].message
+    assert isinstance(done[1], Done) and done[1].value[0]["status"] == "optimal"
 
 
 @pytest.mark.parametrize("text, needle", [
