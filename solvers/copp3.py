@@ -46,11 +46,14 @@ class _Copp3(Solver):
     params = {"grid": 1000, "passes": 12}
     bytes_per_node = 3e4
 
-    def _problem(self, robot, a_lin, b_lin):
-        raise NotImplementedError
+    topp3 = ""  # the copp_py.solver module of a TOPP3 adapter: topp3_socp or topp3_lp
 
-    def _run(self, problem_, robot):
-        raise NotImplementedError
+    def _problem(self, robot, a_lin, b_lin):
+        module = getattr(copp.solver, self.topp3)
+        return module.Problem(robot.constraints, a_lin, b_linearization=b_lin)
+
+    def _run(self, pr, robot):
+        return getattr(copp.solver, self.topp3).solve(pr), None
 
     def _solve(self, problem: Problem, dyn: PathDynamics, grid, passes) -> Solution:
         if not (isinstance(passes, int) and passes >= 1):
@@ -100,23 +103,13 @@ class _Copp3(Solver):
 class CoppTopp3SOCP(_Copp3):
     name = "copp-topp3-socp"
     description = "copp-py TOPP3-SOCP: jerk rows linearised at TOPP2-RA, re-linearised (Clarabel)"
-
-    def _problem(self, robot, a_lin, b_lin):
-        return copp.solver.topp3_socp.Problem(robot.constraints, a_lin, b_linearization=b_lin)
-
-    def _run(self, pr, robot):
-        return copp.solver.topp3_socp.solve(pr), None
+    topp3 = "topp3_socp"
 
 
 class CoppTopp3LP(_Copp3):
     name = "copp-topp3-lp"
     description = "copp-py TOPP3-LP: jerk rows linearised at TOPP2-RA, re-linearised (Clarabel)"
-
-    def _problem(self, robot, a_lin, b_lin):
-        return copp.solver.topp3_lp.Problem(robot.constraints, a_lin, b_linearization=b_lin)
-
-    def _run(self, pr, robot):
-        return copp.solver.topp3_lp.solve(pr), None
+    topp3 = "topp3_lp"
 
 
 class CoppCopp3SOCP(_Copp3):
