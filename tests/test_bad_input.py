@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_check import refused
 
 from bench.cli import main
 from bench.judge.row import BYTES_PER_NODE, MemoryLimitError, check_memory, machine_memory
@@ -20,21 +21,13 @@ ROOT = Path(__file__).resolve().parent.parent
 ARCH_CSV = "x,y,z\n0,0,-0.40\n0.02,0.01,-0.41\n0.04,0.01,-0.42\n0.06,0,-0.42\n"
 
 
-def _refused(capsys, argv, *needles):
-    capsys.readouterr()
-    assert main(argv) == 2, argv
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and err.startswith("trajbench: error:"), err
-    for n in needles:
-        assert n in err, err
-    return err
 
 
 # --- 8. memory: estimated before anything is allocated -----------------------------------------
 @pytest.mark.parametrize("argv", [["--solver", "shin", "--grid", "200000", "--nv", "5000"],
                                   ["--solver", "copp-ra", "--grid", "1000000000"]])
 def test_a_problem_too_large_for_the_machine_is_refused_with_the_estimate(capsys, argv):
-    _refused(capsys, ["solve", "--fixture", "arch", *argv], "GB (estimate)", "25%")
+    refused(capsys, ["solve", "--fixture", "arch", *argv], "GB (estimate)", "25%")
 
 
 def test_a_config_grid_too_large_is_refused_at_load(tmp_path):
@@ -154,14 +147,14 @@ def test_bad_config_keys_types_and_repeats_are_refused_naming_the_key(tmp_path, 
     ("--jobs", "0", "--jobs must be a whole number in 1..256"),
 ])
 def test_bad_run_options_are_refused_naming_the_option(capsys, tmp_path, option, value, needle):
-    _refused(capsys, ["run", "--config", str(ROOT / "bench" / "configs" / "baseline.toml"),
+    refused(capsys, ["run", "--config", str(ROOT / "bench" / "configs" / "baseline.toml"),
                       "--out", str(tmp_path / "o"), option, value], needle)
     assert not (tmp_path / "o").exists()
 
 
 # --- 12. the smaller items ---------------------------------------------------------------------------
-def test_an_empty_fixture_name_is_refused(capsys):
-    _refused(capsys, ["solve", "--solver", "copp-ra", "--fixture", ""], "unknown fixture ''")
+def test_an_empty_fixture_name_isrefused(capsys):
+    refused(capsys, ["solve", "--solver", "copp-ra", "--fixture", ""], "unknown fixture ''")
 
 
 def test_a_utf8_bom_csv_reads_like_the_same_file_without_it(tmp_path, capsys):
@@ -181,25 +174,25 @@ def test_a_utf8_bom_csv_reads_like_the_same_file_without_it(tmp_path, capsys):
 def test_non_utf8_and_huge_coordinates_name_the_file_and_line(tmp_path, capsys):
     latin = tmp_path / "latin.csv"
     latin.write_bytes(ARCH_CSV.replace("0.06,0,", "0.06,0,\xb5").encode("latin-1"))
-    _refused(capsys, ["solve", "--solver", "copp-ra", "--path-csv", str(latin)],
+    refused(capsys, ["solve", "--solver", "copp-ra", "--path-csv", str(latin)],
              f"{latin}: line 5: not UTF-8 text")
     big = tmp_path / "big.csv"
     big.write_text(ARCH_CSV.replace("0.04,0.01", "1e300,0.01"))
-    _refused(capsys, ["solve", "--solver", "copp-ra", "--path-csv", str(big)],
+    refused(capsys, ["solve", "--solver", "copp-ra", "--path-csv", str(big)],
              f"{big}: line 4: column x = 1e300 m is out of range")
     toml = tmp_path / "latin.toml"
     toml.write_bytes(b"# \xb5\n" + GOOD.encode())
-    _refused(capsys, ["run", "--config", str(toml)], f"{toml}: line 1: not UTF-8 text")
+    refused(capsys, ["run", "--config", str(toml)], f"{toml}: line 1: not UTF-8 text")
 
 
-def test_report_onto_an_existing_file_or_from_nothing_is_refused(tmp_path, capsys):
+def test_report_onto_an_existing_file_or_from_nothing_isrefused(tmp_path, capsys):
     run = tmp_path / "run"
     run.mkdir()
-    _refused(capsys, ["report", str(run)], "no results.csv")
+    refused(capsys, ["report", str(run)], "no results.csv")
     (run / "results.csv").write_text((ROOT / "results" / "baseline.csv").read_text())
     target = tmp_path / "taken"
     target.write_text("mine")
-    _refused(capsys, ["report", str(run), "--out", str(target)], "exists and is not a directory")
+    refused(capsys, ["report", str(run), "--out", str(target)], "exists and is not a directory")
     assert target.read_text() == "mine"
 
 
@@ -211,7 +204,7 @@ def test_a_path_to_a_stretched_leg_is_refused_unless_allowed(tmp_path, capsys, r
     write_path_csv(f, np.array([[0, 0, -0.40], [0, 0, -0.45], [0, 0, -0.50], [0, 0, -0.5467]]))
     det_d, _ = robot.singularity_measures(np.array([[0, 0, -0.5467]]))
     assert det_d[0] < 0.1 * robot.MIN_DET_D  # the point really is near-singular
-    _refused(capsys, ["solve", "--solver", "copp-ra", "--path-csv", str(f)],
+    refused(capsys, ["solve", "--solver", "copp-ra", "--path-csv", str(f)],
              str(f), "line 5: point (0.0000, 0.0000, -0.5467) m", "near a singularity", "|det D|")
     capsys.readouterr()
     assert main(["solve", "--solver", "copp-ra", "--grid", "50", "--path-csv", str(f),

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_check import refused
 
 from bench.cli import main
 from bench.cli import sweep as cli_sweep
@@ -41,14 +42,6 @@ grids = {grids}
 """
 
 
-def _refused(capsys, argv, *needles) -> str:
-    capsys.readouterr()
-    assert main(argv) == 2, argv
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and err.startswith("trajbench: error:"), err
-    for n in needles:
-        assert n in err, err
-    return err
 
 
 def _one_line(res: subprocess.CompletedProcess, *needles) -> None:
@@ -103,7 +96,7 @@ def test_a_resume_with_another_configuration_is_refused_naming_the_keys(tmp_path
         run_sweep(a, out, resume=True, quiet=True, cache_dir=tmp_path / "cache")
 
 
-def test_a_study_table_without_its_study_json_or_beyond_its_paths_is_refused(tmp_path):
+def test_a_study_table_without_its_study_json_or_beyond_its_paths_isrefused(tmp_path):
     out = tmp_path / "study"
     out.mkdir()
     (out / "criterion.csv").write_text("path,kappa\n0,1\n")
@@ -157,18 +150,18 @@ def test_an_unwritable_out_is_refused_before_any_work(tmp_path, capsys, where, n
         out.mkdir()
         (out / "profiles").write_text("")
     t0 = time.monotonic()
-    _refused(capsys, ["run", "--config", str(cfg), "--out", str(out), "--quiet"], needle)
+    refused(capsys, ["run", "--config", str(cfg), "--out", str(out), "--quiet"], needle)
     assert time.monotonic() - t0 < 10  # refused before the references (minutes on this grid)
     assert not (tmp_path / "run" / "results.csv").exists()
 
 
-def test_an_immutable_folder_a_cache_file_and_bad_write_targets_are_refused(tmp_path, capsys):
+def test_an_immutable_folder_a_cache_file_and_bad_write_targets_arerefused(tmp_path, capsys):
     cfg = _config(tmp_path)
     ro = tmp_path / "ro"
     ro.mkdir()
     if subprocess.run(["chattr", "+i", str(ro)], capture_output=True).returncode == 0:
         try:  # read-only even for root
-            _refused(capsys, ["run", "--config", str(cfg), "--out", str(ro / "x"), "--quiet"],
+            refused(capsys, ["run", "--config", str(cfg), "--out", str(ro / "x"), "--quiet"],
                      "cannot write in", str(ro))
         finally:
             subprocess.run(["chattr", "-i", str(ro)], check=True)
@@ -177,10 +170,10 @@ def test_an_immutable_folder_a_cache_file_and_bad_write_targets_are_refused(tmp_
         run_sweep(load_config(cfg), tmp_path / "o", quiet=True, cache_dir=tmp_path / "cache")
     assert not (tmp_path / "o").exists()
     t0 = time.monotonic()
-    _refused(capsys, ["baseline", "--write", "/proc/nope/x.csv"], "--write", "/proc")
-    _refused(capsys, ["baseline", "--write", str(tmp_path)], "--write", "is a directory")
+    refused(capsys, ["baseline", "--write", "/proc/nope/x.csv"], "--write", "/proc")
+    refused(capsys, ["baseline", "--write", str(tmp_path)], "--write", "is a directory")
     assert time.monotonic() - t0 < 10  # before the baseline sweep (minutes), not after it
-    _refused(capsys, ["criterion", "--paths", "1", "--save-corpus", str(tmp_path / "cache"),
+    refused(capsys, ["criterion", "--paths", "1", "--save-corpus", str(tmp_path / "cache"),
                       "--out", str(tmp_path / "s")], "--save-corpus", "not a directory")
     assert not (tmp_path / "s").exists()
 
@@ -216,7 +209,7 @@ def test_report_takes_damaged_side_files_and_writes_only_where_told(tmp_path, on
     assert "unreadable profile (BadZipFile" in err
     assert (src / "report" / "report.md").exists()  # DIR/report, never DIR/../../reports
     assert not (tmp_path / "reports").exists()
-    _refused(capsys, ["report", str(src), "--out", "/proc/trajbench-x"], "--out", "/proc")
+    refused(capsys, ["report", str(src), "--out", "/proc/trajbench-x"], "--out", "/proc")
 
 
 # --- 5. dask addresses --------------------------------------------------------------------------
@@ -281,7 +274,7 @@ def test_a_silent_listener_and_an_http_answer_are_one_line_within_the_connect_ti
 @pytest.mark.parametrize("value", ["3e6", "1e7", "1e308", "86401"])
 def test_a_timeout_beyond_a_day_is_refused_before_any_file(tmp_path, capsys, value):
     cfg = _config(tmp_path)
-    _refused(capsys, ["run", "--config", str(cfg), "--out", str(tmp_path / "o"), "--timeout",
+    refused(capsys, ["run", "--config", str(cfg), "--out", str(tmp_path / "o"), "--timeout",
                       value, "--quiet"], "--timeout", "86400")
     assert not (tmp_path / "o").exists()
 
@@ -294,7 +287,7 @@ def test_a_timeout_beyond_a_day_is_refused_before_any_file(tmp_path, capsys, val
 ])
 def test_counts_beyond_their_maximum_are_refused_before_any_file(tmp_path, capsys, argv, needle):
     cfg = [] if "--suite" in argv else ["--config", str(_config(tmp_path))]
-    _refused(capsys, ["run", *cfg, "--out", str(tmp_path / "o"), "--quiet", *argv], needle)
+    refused(capsys, ["run", *cfg, "--out", str(tmp_path / "o"), "--quiet", *argv], needle)
     assert not (tmp_path / "o").exists()
 
 
@@ -314,7 +307,7 @@ def test_counts_beyond_their_maximum_are_refused_before_any_file(tmp_path, capsy
     (["--solver", "toppra", "--param", "discretization=exact"], "discretization must be one"),
 ])
 def test_a_bad_solver_parameter_is_an_input_error_not_a_failed_row(capsys, argv, needle):
-    _refused(capsys, ["solve", "--fixture", "arch", "--grid", "20", "--nv", "10", *argv]
+    refused(capsys, ["solve", "--fixture", "arch", "--grid", "20", "--nv", "10", *argv]
              if REGISTRY[argv[1]].family == "dp" else ["solve", "--fixture", "arch", "--grid",
                                                         "20", *argv], needle)
 
@@ -352,7 +345,7 @@ def test_the_parameter_rules_name_the_solvers_own_choices_and_take_a_one_grid_sc
 def test_criterion_options_are_refused_before_any_file(tmp_path, capsys, argv, needle):
     t0 = time.monotonic()
     paths = [] if "--paths" in argv else ["--paths", "1"]
-    _refused(capsys, ["criterion", *paths, "--out", str(tmp_path / "k"), *argv], needle)
+    refused(capsys, ["criterion", *paths, "--out", str(tmp_path / "k"), *argv], needle)
     assert time.monotonic() - t0 < 5 and not (tmp_path / "k").exists()
 
 
