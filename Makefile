@@ -39,7 +39,7 @@ mutate: $(STAMP)
 
 # Refresh the committed optimality-gap baseline deliberately.
 baseline: $(STAMP)
-	$(PY) -m bench baseline --write results/baseline.csv
+	$(PY) -m bench baseline --write results/baseline.csv --write-robustness results/robustness_baseline.csv
 
 # Re-resolve every pin from pyproject.toml (needs the network); commit the new lock with the change.
 # One universal lock: the same pins on every OS, per Python minor version.  The build backend

@@ -122,48 +122,72 @@ def test_physically_impossible_values_are_refused(tmp_path, capsys, col, value, 
 
 
 # --- `bench baseline` end to end -----------------------------------------------------------------
+ROBUST_BASELINE = ROOT / "results" / "robustness_baseline.csv"
+
+
 @pytest.fixture(scope="module")
 def fresh(tmp_path_factory):
-    """`python -m bench baseline --write` once (the small baseline sweep, ~1-2 min)."""
-    out = tmp_path_factory.mktemp("baseline") / "fresh.csv"
-    res = subprocess.run([sys.executable, "-m", "bench", "baseline", "--write", str(out)],
-                         cwd=ROOT, capture_output=True, text=True)
+    """`python -m bench baseline --write --write-robustness` once (the small baseline sweep and
+    the robustness subset, ~2-3 min): (sweep rows, robustness rows)."""
+    d = tmp_path_factory.mktemp("baseline")
+    out, robust = d / "fresh.csv", d / "fresh-robust.csv"
+    res = subprocess.run([sys.executable, "-m", "bench", "baseline", "--write", str(out),
+                          "--write-robustness", str(robust)], cwd=ROOT, capture_output=True,
+                         text=True)
     assert res.returncode == 0, res.stderr
-    assert f"baseline written to {out}" in res.stdout
-    return out
+    assert f"baseline: rows written to {out}" in res.stdout
+    assert f"robustness_baseline: rows written to {robust}" in res.stdout
+    return out, robust
 
 
-def test_baseline_write_stores_every_row_of_the_committed_baseline(fresh):
-    assert {r["key"] for r in read_rows(fresh)} == {r["key"] for r in read_rows(BASELINE)}
+def test_baseline_write_stores_every_row_of_the_committed_baselines(fresh):
+    for new, old in zip(fresh, (BASELINE, ROBUST_BASELINE), strict=True):
+        assert {r["key"] for r in read_rows(new)} == {r["key"] for r in read_rows(old)}
 
 
 @pytest.fixture
 def swept(fresh, tmp_path, monkeypatch):
-    """The command itself, its sweep replaced by the rows `fresh` already holds."""
+    """The command itself, its two sweeps replaced by the rows `fresh` already holds."""
     import bench.sweep.runner as runner
 
     def run_sweep(cfg, out, **_):
         out.mkdir(parents=True)
-        (out / "results.csv").write_bytes(fresh.read_bytes())
+        (out / "results.csv").write_bytes(fresh[cfg.suite == "robustness"].read_bytes())
         return out
 
     monkeypatch.setattr(runner, "run_sweep", run_sweep)
 
 
-def test_baseline_exits_0_on_an_equal_table(fresh, swept, capsys):
-    assert main(["baseline", "--against", str(fresh)]) == 0
+def _gate(against, robust) -> list[str]:
+    return ["baseline", "--against", str(against), "--against-robustness", str(robust)]
+
+
+def test_baseline_exits_0_on_equal_tables(fresh, swept, capsys):
+    assert main(_gate(*fresh)) == 0
     assert "WORSE" not in capsys.readouterr().out
 
 
 def test_baseline_exits_1_on_a_worsened_row(fresh, swept, tmp_path, capsys):
     """A copy of the sweep's table whose toppra row claims a gap 1 % smaller than the sweep
     gives: the sweep is worse than that baseline by 1 %, in that row only."""
-    gap = float(next(r for r in read_rows(fresh) if r["key"] == OPT)["gap"])
-    against = write(tmp_path / "better.csv", {OPT: {"gap": gap - 0.01}}, src=fresh)
-    assert main(["baseline", "--against", str(against)]) == 1
+    gap = float(next(r for r in read_rows(fresh[0]) if r["key"] == OPT)["gap"])
+    against = write(tmp_path / "better.csv", {OPT: {"gap": gap - 0.01}}, src=fresh[0])
+    assert main(_gate(against, fresh[1])) == 1
     out = capsys.readouterr()
     assert f"{OPT}: gap" in out.err and "worse than the baseline" in out.err
     assert sum("WORSE" in line for line in out.out.splitlines()) == 1
+
+
+def test_baseline_exits_1_when_a_solver_loses_a_robustness_case(fresh, swept, tmp_path, capsys):
+    """A robustness baseline in which a row the run gets wrong was correct: that case is lost."""
+    rows = read_rows(fresh[1])
+    wrong = next(r for r in rows if r["correct"] != "True" and r["status"] != "unsupported")
+    against = write(tmp_path / "robust.csv", {wrong["key"]: {"correct": "True",
+                                                             "outcome": "correct"}},
+                    src=fresh[1])
+    assert main(_gate(fresh[0], against)) == 1
+    err = capsys.readouterr().err
+    assert f"{wrong['key']}: case lost ({wrong['outcome']})" in err
 
 
 # --- what compare refuses, and what it prints ----------------------------------------------------

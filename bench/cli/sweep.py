@@ -16,8 +16,10 @@ from paths import fixture_robots
 
 DEFAULT_CONFIG = ROOT / "bench" / "configs" / "default.toml"
 BASELINE_CONFIG = ROOT / "bench" / "configs" / "baseline.toml"
+ROBUST_BASELINE_CONFIG = ROOT / "bench" / "configs" / "robustness_baseline.toml"
 SUITE_CONFIGS = {"copp-spline": ROOT / "bench" / "configs" / "copp_spline.toml",
-                 "copp-spline3": ROOT / "bench" / "configs" / "copp_spline3.toml"}
+                 "copp-spline3": ROOT / "bench" / "configs" / "copp_spline3.toml",
+                 "robustness": ROOT / "bench" / "configs" / "robustness.toml"}
 
 
 @contextmanager
@@ -50,9 +52,12 @@ def add_commands(sub) -> None:
     r.add_argument("--suite", choices=list(SUITE_CONFIGS),
                    help="a generated benchmark in place of the fixtures (default config "
                         "bench/configs/copp_spline.toml; copp-spline3 adds per-joint jerk limits "
-                        "50 U(0.9, 1.1), bench/configs/copp_spline3.toml)")
+                        "50 U(0.9, 1.1), bench/configs/copp_spline3.toml; robustness: named "
+                        "failure cases with expected outcomes, bench/configs/robustness.toml)")
     r.add_argument("--instances", type=int, help="suite instances (default 100)")
     r.add_argument("--seed", type=int, help="suite seed (default 0)")
+    r.add_argument("--cases", help="the robustness suite's cases to run, comma separated (default "
+                                   "all)")
     r.add_argument("--robot", choices=fixture_robots(),
                    help="run that robot's fixtures (of the config's list, or all it has)")
     r.add_argument("--quiet", action="store_true")
@@ -92,6 +97,12 @@ def add_commands(sub) -> None:
     b = sub.add_parser("baseline", help="run the small baseline sweep; compare or --write it")
     b.add_argument("--write", metavar="CSV", help="store the sweep's rows as the new baseline")
     b.add_argument("--against", default=str(ROOT / "results" / "baseline.csv"))
+    b.add_argument("--write-robustness", metavar="CSV",
+                   help="store the robustness subset's rows as its new baseline")
+    b.add_argument("--against-robustness",
+                   default=str(ROOT / "results" / "robustness_baseline.csv"),
+                   help="the robustness subset's baseline: a case one of its solvers got right "
+                        "and gets wrong now fails the gate")
     b.add_argument("--tol-gap", type=float, default=0.002)
 
 
@@ -135,6 +146,7 @@ def cmd_run(args) -> int:
                  "kappas": csv_list(args.kappas, float, "--kappas"),
                  "repeat": args.repeat, "jobs": args.jobs, "timeout_s": args.timeout,
                  "suite": args.suite, "instances": args.instances, "seed": args.seed,
+                 "cases": csv_list(args.cases, option="--cases"),
                  "robot": args.robot}
     config = args.config or (SUITE_CONFIGS[args.suite] if args.suite else DEFAULT_CONFIG)
     cfg = load_config(config, overrides)  # rejected here, before anything runs
@@ -185,29 +197,46 @@ def new_run_dir(results: Path) -> Path:
 
 
 def cmd_baseline(args) -> int:
-    import shutil
+    """The baseline sweep against --against, and the robustness subset against
+    --against-robustness: exit 1 when either is worse (or, with --write / --write-robustness,
+    store that part's rows instead of comparing it)."""
     import tempfile
 
-    from bench.store.compare import check_tolerance, compare, format_table
-    from bench.sweep.runner import run_sweep
+    from bench.store.compare import check_tolerance
 
     check_tolerance(args.tol_gap)
-    if args.write:  # checked before the sweep, not after it
-        writable_file(args.write, "--write")
-    cfg = load_config(BASELINE_CONFIG)
+    for option in ("write", "write_robustness"):  # checked before the sweeps, not after them
+        if getattr(args, option, None):
+            writable_file(getattr(args, option), "--" + option.replace("_", "-"))
+    failed = False
     with tempfile.TemporaryDirectory() as tmp:
-        out = run_sweep(cfg, Path(tmp) / "baseline", quiet=True, save_profiles=False)
-        if args.write:
-            with writing(args.write):
-                shutil.copy(out / "results.csv", args.write)
-            print(f"baseline written to {args.write}")
-            return 0
-        rows, worse = compare(args.against, out, args.tol_gap)
-    print(format_table(rows))
+        for config, write, against, name in (
+                (BASELINE_CONFIG, args.write, args.against, "baseline"),
+                (ROBUST_BASELINE_CONFIG, getattr(args, "write_robustness", None),
+                 getattr(args, "against_robustness", None), "robustness")):
+            failed |= _baseline_part(config, write, against, Path(tmp) / name, args.tol_gap)
+    return 1 if failed else 0
+
+
+def _baseline_part(config: Path, write, against, out: Path, tol: float) -> bool:
+    """One part of the gate; True when it is worse than its baseline."""
+    import shutil
+
+    from bench.store.compare import compare, format_table
+    from bench.sweep.runner import run_sweep
+
+    run = run_sweep(load_config(config), out, quiet=True, save_profiles=False)
+    if write:
+        with writing(write):
+            shutil.copy(run / "results.csv", write)
+        print(f"{config.stem}: rows written to {write}")
+        return False
+    rows, worse = compare(against, run, tol)
+    print(f"{config.stem} against {against}:\n{format_table(rows)}")
     if worse:
-        print("\nworse than the baseline:\n  " + "\n  ".join(worse), file=sys.stderr)
-        return 1
-    return 0
+        print(f"\n{config.stem}: worse than the baseline:\n  " + "\n  ".join(worse),
+              file=sys.stderr)
+    return bool(worse)
 
 
 def _criterion_options(args) -> tuple[list, list]:

@@ -263,14 +263,23 @@ def write_report(results_dir: str | Path, reports_dir: str | Path | None = None)
     meta = read_json(results_dir / "meta.json", dict, gone) or {}
     refs = _references(results_dir, gone)
     out.mkdir(parents=True, exist_ok=True)
+    if df.suite.eq("robustness").any():  # named cases with expected outcomes
+        from bench.report.robustness import write_robustness_report
+
+        return write_robustness_report(df[df.suite.eq("robustness")], out, results_dir.name,
+                                       html_header=(meta, results_dir))
     if df.suite.notna().any():  # a generated suite has a report of its own
         from bench.report.suite import write_suite_report
 
         return write_suite_report(df[df.suite.notna()], out, results_dir.name,
                                   html_header=(meta, results_dir))
+    from bench.report.robustness import latest_robustness, robustness_md
+
+    robust = latest_robustness(results_dir.parent)
     write_sweep_html(df, results_dir, out, meta, refs,
-                     lambda fx, kappa: best_profiles(df, results_dir, fx, kappa))
+                     lambda fx, kappa: best_profiles(df, results_dir, fx, kappa), robust)
     md = [f"# trajbench report: {results_dir.name}", ""] + summary_md(df)
+    md += robustness_md(robust, df.solver.unique())
     md += ["The interactive report (hover, zoom, sortable tables, offline): "
            "[report.html](report.html).", ""]
     m = meta.get("machine") if isinstance(meta.get("machine"), dict) else {}

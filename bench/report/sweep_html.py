@@ -123,9 +123,10 @@ def profile_figures(got, fixture: str, kappa: float) -> list[go.Figure]:
     return [fig, phase]
 
 
-def heat_tables(df: pd.DataFrame) -> tuple[str, str]:
+def heat_tables(df: pd.DataFrame, robust: dict | None = None) -> tuple[str, str]:
     """Solver x (fixture, kappa): the best gap of the solver's optimal rows, and the median compute
-    time of all its rows; sortable, coloured on a log scale."""
+    time of all its rows; sortable, coloured on a log scale.  `robust` ({solver: (correct, run)},
+    the newest robustness suite's) adds a column to the gaps."""
     cols = [(fx, k) for fx in df.fixture.unique() for k in sorted(df.kappa.unique(), reverse=True)
             if ((df.fixture == fx) & (df.kappa == k)).any()]
     heads = ["solver"] + [f"{fx} k={k:g}" for fx, k in cols]
@@ -146,9 +147,14 @@ def heat_tables(df: pd.DataFrame) -> tuple[str, str]:
             else:
                 ms = float(t.median()) * 1e3
                 t_row.append((f"{ms:.3g}", repr(ms), H.heat(ms, 1.0, 1e4)))
+        if robust is not None:
+            k, n = robust.get(name, (0, 0))
+            g_row.append((f"{k}/{n}" if n else "not run", repr(k / n) if n else "",
+                          H.heat(1 - k / n, 0.01, 1.0) if n else "background:#eee"))
         gaps.append(g_row)
         times.append(t_row)
-    return H.table(heads, gaps), H.table(heads, times)
+    return (H.table(heads + (["robustness (cases correct)"] if robust is not None else []), gaps),
+            H.table(heads, times))
 
 
 def rows_table(sub: pd.DataFrame) -> str:
@@ -170,8 +176,9 @@ FLAGS_NOTE = ('<p class="legend-flags note">Rows: <span>ok: optimal, feasible as
 
 
 def write_sweep_html(df: pd.DataFrame, results_dir: Path, out: Path, meta: dict, refs: list,
-                     profiles) -> Path:
-    """`profiles(fixture, kappa)` gives best_profiles' answer (bench.report.sweep)."""
+                     profiles, robust: tuple[dict, str] | None = None) -> Path:
+    """`profiles(fixture, kappa)` gives best_profiles' answer (bench.report.sweep); `robust` the
+    newest robustness run's counts and where they come from (bench.report.robustness)."""
     page = H.Page(f"trajbench report: {results_dir.name}")
     H.header(page, meta, out, results_dir)
     page.p("Cost is the referee's verified cost (the repaired cost where the profile broke a limit "
@@ -188,8 +195,11 @@ def write_sweep_html(df: pd.DataFrame, results_dir: Path, out: Path, meta: dict,
     page.add(H.table(["fixture", "kappa", "best verified J", "reached by", "fastest within 0.1 %",
                       "its compute (ms)"], summ, left=2))
     page.h(2, "Reference optima").add(H.references_table(refs))
-    gaps, times = heat_tables(df)
+    gaps, times = heat_tables(df, robust[0] if robust else None)
     page.h(2, "Best gap per solver and fixture (optimal rows; click a header to sort)").add(gaps)
+    page.p("Robustness: cases of the robustness suite answered correctly, from "
+           + (robust[1] if robust else "no run yet") + " (trajbench run --suite robustness).",
+           "note")
     page.h(2, "Median compute time per solver and fixture (ms)").add(times)
     page.add(FLAGS_NOTE)
     sty = H.styles(df.solver.unique())

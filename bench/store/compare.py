@@ -84,7 +84,8 @@ def compare(a: str | Path, b: str | Path, tol_gap: float = 0.002) -> tuple[list[
     else (whatever A's repair); a row becomes failed, timeout, infeasible or inaccurate; a feasible
     row becomes infeasible (status unchanged); the gap grows by more than tol_gap or is lost; or,
     where either gap is missing (suite rows have none), the verified cost grows by more than
-    tol_gap relative, or is lost.  A row of A missing from B is worse too."""
+    tol_gap relative, or is lost; a robustness row that was correct is not.  A row of A missing
+    from B is worse too."""
     check_tolerance(tol_gap)
     A, B = _load(a, "A"), _load(b, "B")
     rows, worse = [], []
@@ -113,6 +114,8 @@ def _why_worse(ra: dict, rb: dict, row: dict, tol: float) -> list[str]:
         why.append(f"status {sa} -> {sb}")
     if row["feasible_a"] and not row["feasible_b"]:
         why.append("became infeasible")
+    if str(ra.get("correct")) == "True" and str(rb.get("correct")) != "True":
+        why.append(f"case lost ({rb.get('outcome') or 'no outcome'})")
     ga, gb, ca, cb = row["gap_a"], row["gap_b"], row["cost_a"], row["cost_b"]
     if ga is not None and gb is not None:
         if gb - ga > tol + ROUNDING:

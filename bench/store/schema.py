@@ -12,13 +12,14 @@ COLUMNS = ["key", "solver", "fixture", "grid", "nv", "kappa", "status", "message
            "cost", "reference_cost", "gap", "travel_time", "feasible", "max_torque_ratio",
            "max_velocity_ratio", "max_accel_ratio", "max_jerk_ratio", "repair_scale", "compute_s", "setup_s",
            "repeats", "parallel", "ref_joint", "criterion_joint", "best_joint", "abs_diff_sums_deg",
-           "joint_costs_verified", "suite", "instance", "seed", "tol"]
+           "joint_costs_verified", "suite", "instance", "seed", "tol", "case", "expected", "outcome",
+           "correct"]
 JSON_COLUMNS = {"abs_diff_sums_deg", "joint_costs_verified"}
 FLOAT_COLUMNS = ["claimed_cost", "cost", "reference_cost", "gap", "travel_time", "max_torque_ratio",
                  "max_velocity_ratio", "max_accel_ratio", "max_jerk_ratio", "repair_scale", "compute_s",
                  "setup_s", "tol"]
 INT_COLUMNS = ["repeats", "ref_joint", "criterion_joint", "best_joint", "instance", "seed"]
-BOOL_COLUMNS = ["feasible", "parallel"]
+BOOL_COLUMNS = ["feasible", "parallel", "correct"]
 
 
 def task_key(t: dict) -> str:

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from bench.judge.row import check_memory
+from bench.sweep import robustness
 from paths import ALL_FIXTURES, FIXTURES, copp_spline, fixture_robot, fixture_robots, get_fixture
 from paths.textfile import InputFileError, read_text
 from robots import get_robot
@@ -44,6 +45,7 @@ class Config:
     seed: int = 0
     tols: dict[str, list] = field(default_factory=dict)  # name -> stopping tolerances (a row each)
     limits: dict = field(default_factory=dict)  # Problem.make keywords: tau_max, vmax, ...
+    cases: list[str] = field(default_factory=list)  # the robustness suite's cases to run
 
     def meaning(self) -> dict:
         """What the rows of a run depend on (not how it is run: repeat, jobs, timeout), as JSON
@@ -52,7 +54,7 @@ class Config:
             "fixtures": self.fixtures, "kappas": [float(k) for k in self.kappas],
             "solvers": self.solvers, "tols": self.tols, "reference_grid": self.reference_grid,
             "second_grid": self.second_grid, "limits": self.limits, "suite": self.suite,
-            "instances": self.instances, "seed": self.seed}, sort_keys=True))
+            "instances": self.instances, "seed": self.seed, "cases": self.cases}, sort_keys=True))
 
     def meaning_hash(self) -> str:
         return hashlib.sha256(json.dumps(self.meaning(), sort_keys=True).encode()).hexdigest()
@@ -67,6 +69,8 @@ class Config:
 
     def tasks(self) -> list[dict]:
         out = []
+        if self.suite == robustness.NAME:
+            return self._case_tasks()
         if self.suite:
             for i in range(self.instances):
                 for name, grid, nv, tol in self._variants():
@@ -84,10 +88,27 @@ class Config:
         return out
 
 
+    def _case_tasks(self) -> list[dict]:
+        """A row per case and solver: the case's own stations where it states them (a DP keeps
+        its levels per station), the solver's grid otherwise."""
+        out = []
+        for name in self.cases:
+            case = robustness.CASES[name]
+            for solver, grid, nv, tol in self._variants():
+                if solver in case.skip:
+                    continue
+                out.append({"solver": solver, "fixture": robustness.PREFIX + name, "kappa": 1.0,
+                            "grid": case.grid or grid, "nv": nv, "tol": tol,
+                            "suite": self.suite, "case": name})
+        return out
+
+
 TOP_KEYS = {"fixtures", "kappas", "repeat", "timeout_s", "jobs", "reference", "solvers", "robot",
             "limits"}
 SUITE_KEYS = {"suite", "instances", "seed", "repeat", "timeout_s", "jobs", "solvers"}
-SUITES = {copp_spline.NAME: copp_spline.JOINTS, copp_spline.NAME3: copp_spline.JOINTS}  # -> joints
+CASE_KEYS = {"suite", "cases", "repeat", "timeout_s", "jobs", "solvers", "reference"}
+SUITES = {copp_spline.NAME: copp_spline.JOINTS, copp_spline.NAME3: copp_spline.JOINTS,  # -> joints
+          robustness.NAME: robustness.JOINTS}
 REFERENCE_KEYS = {"grid", "second_grid"}
 SOLVER_KEYS = {"grids", "tols"}
 # Problem.make's keywords: the limits, and the boundary path speeds (s' at s = 0 and s = 1)
@@ -176,11 +197,16 @@ def load_config(path: str | Path, overrides: dict | None = None) -> Config:
         raise ConfigError(f"{path}: {e}") from None
     src = _Source(path, raw, {k: v for k, v in (overrides or {}).items() if v is not None})
     suite = src.get("suite")
-    _unknown(path, raw, SUITE_KEYS if suite is not None else TOP_KEYS)
+    _unknown(path, raw, TOP_KEYS if suite is None else CASE_KEYS if suite == robustness.NAME
+             else SUITE_KEYS)
     solvers, tols = _solvers(src)
     common = {"repeat": _count(src, "repeat", 1 if suite else 3, 1), "jobs": _count(src, "jobs", 1, 1),
               "timeout_s": timeout_value(src.get("timeout_s", 60), src.name("timeout_s", "--timeout")),
               "source": str(path), "raw": raw}
+    if suite == robustness.NAME:
+        return _case_config(src, solvers, tols, common)
+    if "cases" in src.overrides:
+        raise ConfigError("--cases applies to the robustness suite only (--suite robustness)")
     if suite is not None:
         joints = _suite_joints(src, suite)
         _memory(path, solvers, joints)
@@ -265,6 +291,32 @@ def _memory(path: Path, solvers: dict, joints: int) -> None:
         for g in grids:
             grid, nv = (g[0], g[1]) if is_dp(name) else (g, None)
             check_memory(name, grid, nv, joints, where=f"{path}: solvers.{name}.grids: ")
+
+
+def _case_config(src: _Source, solvers: dict, tols: dict, common: dict) -> Config:
+    """The robustness suite: its cases (all unless `cases` / --cases names some), each case's
+    own stations checked against this machine's memory."""
+    _suite_joints(src, robustness.NAME)
+    for key in ("instances", "seed"):
+        if key in src.overrides:
+            raise ConfigError(f"--{key} does not apply to the robustness suite (it has named cases)")
+    where = src.name("cases")
+    cases = _list_of(where, src.get("cases", list(robustness.CASES)), lambda c: isinstance(c, str),
+                     "a case name")
+    for c in cases:
+        if c not in robustness.CASES:
+            raise ConfigError(f"{where}: unknown case {c!r}; valid: {', '.join(robustness.CASES)}")
+    _no_repeats(where, cases)
+    for name, grids in solvers.items():
+        for c in cases:
+            case = robustness.CASES[c]
+            for g in grids if name not in case.skip else ():
+                nv = g[1] if is_dp(name) else None
+                check_memory(name, case.grid or (g[0] if is_dp(name) else g), nv,
+                             robustness.JOINTS, where=f"{src.path}: case {c}, solvers.{name}: ")
+    ref_grid, second = _reference(src.path, src.raw)
+    return Config(fixtures=[], kappas=[1.0], solvers=solvers, suite=robustness.NAME, cases=cases,
+                  reference_grid=ref_grid, second_grid=second, tols=tols, **common)
 
 
 def _suite_joints(src: _Source, suite) -> int:

@@ -20,6 +20,7 @@ import numpy as np
 
 from bench import ROOT
 from bench.judge.optimum import get_reference
+from bench.judge.outcome import expected_text, outcome
 from bench.store import provenance
 from bench.store.schema import (
     JSON_COLUMNS,
@@ -38,7 +39,7 @@ from bench.store.table import (
     repair_table,
     writable_dir,
 )
-from bench.sweep import executors
+from bench.sweep import executors, robustness
 from bench.sweep.config import Config
 from bench.sweep.executors import Done, Started
 from bench.sweep.progress import Progress
@@ -54,7 +55,11 @@ OUT_FILES = ("results.csv", "results.csv.tmp", "results.parquet", "meta.json", "
 
 def make_problem(fixture: str, kappa: float, limits: dict | None = None) -> Problem:
     """A named fixture on its robot (the DELTA's, a serial arm's) with the sweep's limits (the
-    robot's defaults where none are stated), or an instance of a generated suite by its name."""
+    robot's defaults where none are stated), an instance of a generated suite by its name, or a
+    robustness case (robust:<case>)."""
+    case = robustness.case_of(fixture)
+    if case is not None:
+        return case.problem()
     for parse, jerk in ((copp_spline.parse_fixture, False), (copp_spline.parse_fixture3, True)):
         inst = parse(fixture)
         if inst is not None:
@@ -85,6 +90,8 @@ def references(cfg: Config, cache_dir: Path, quiet: bool = False) -> dict:
     """The reference optimum per (fixture, kappa); none for a suite, whose gaps are to the best
     verified answer per instance (bench.report.suite)."""
     refs = {}
+    if cfg.suite == robustness.NAME:
+        return _expected(cfg, cache_dir, quiet)
     if cfg.suite:
         return refs
     for fx in cfg.fixtures:
@@ -94,6 +101,24 @@ def references(cfg: Config, cache_dir: Path, quiet: bool = False) -> dict:
                       flush=True)
             refs[(fx, kappa)] = get_reference(make_problem(fx, kappa, cfg.limits), fx,
                                               cfg.reference_grid, cfg.second_grid, cache_dir)
+    return refs
+
+
+def _expected(cfg: Config, cache_dir: Path, quiet: bool) -> dict:
+    """Each robustness case's expected outcome, as a reference entry: its closed form, its cached
+    fine-grid reference, or none (infeasible)."""
+    refs = {}
+    for name in cfg.cases:
+        case, fx = robustness.CASES[name], robustness.PREFIX + name
+        if case.expect == "reference":
+            if not quiet:
+                print(f"reference: case {name} ...", file=sys.stderr, flush=True)
+            ref = get_reference(case.problem(), fx, cfg.reference_grid, cfg.second_grid, cache_dir)
+        else:
+            ref = {"cost": case.time, "method": "closed form" if case.expect == "time" else
+                   "infeasible (a proof: solvers.feasibility)", "flagged": False, "flags": []}
+        refs[(fx, 1.0)] = {**ref, "fixture": fx, "kappa": 1.0, "expect": case.expect,
+                           "tol": case.tol}
     return refs
 
 
@@ -196,7 +221,8 @@ def _rows(cfg: Config, out_dir: Path, run, refs: dict, quiet: bool, save_profile
                     progress.show(_label(t))
                     continue
                 row, s, sd, sdd = ev.value if isinstance(ev, Done) else \
-                    ({"status": ev.status, "message": ev.message}, None, None, None)
+                    ({"status": ev.status, "message": ev.message,
+                      "crashed": ev.status == "failed"}, None, None, None)
                 if save_profiles and s is not None:  # a third-order profile keeps its s''
                     extra = {} if sdd is None else {"sdd": sdd}
                     np.savez(profile_file(out_dir, task_key(t)), s=s, sd=sd, **extra)
@@ -216,6 +242,7 @@ def _label(t: dict) -> str:
 
 def _finish(row: dict, task: dict, refs: dict, parallel: bool) -> dict:
     task = {k: v for k, v in task.items() if k != "limits"}
+    crashed = bool(row.pop("crashed", False))  # raised or died, not a solver's own "failed"
     row = {**task, **{k: v for k, v in row.items() if v is not None or k not in task}}
     row["key"] = task_key(task)
     ref = refs.get((task["fixture"], task["kappa"]), {})
@@ -224,6 +251,9 @@ def _finish(row: dict, task: dict, refs: dict, parallel: bool) -> dict:
     cost = row.get("cost")
     row["gap"] = (cost - rc) / rc if (cost is not None and rc) else None
     row["parallel"] = parallel  # timed beside other rows: jobs > 1, or on a cluster
+    if "expect" in ref:  # a robustness case: did the row give its expected outcome?
+        row["expected"] = expected_text(ref["expect"], rc, ref["tol"])
+        row["outcome"], row["correct"] = outcome(row, ref["expect"], rc, ref["tol"], crashed)
     if row.get("message"):  # one line per row: a traceback's newlines would split it
         row["message"] = " ".join(str(row["message"]).split())
     for k in JSON_COLUMNS:

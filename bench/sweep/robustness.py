@@ -1,0 +1,153 @@
+"""The robustness suite: named problems from the failure reports users keep filing against time-law
+solvers, each with the outcome a correct solver must give.
+
+A case is one problem (robot, path, limits; kappa = 1, rest to rest unless it says otherwise), the
+grid it is solved on, and its expected outcome:
+
+- `time`: a closed-form minimum time (paths.stress), proven, so a verified cost below it is wrong;
+- `reference`: the fine-grid reference optimum (bench.judge.optimum), computed and cached as the
+  sweep's references are;
+- `infeasible`: no motion exists, and the reason is a proof (solvers.feasibility).
+
+The public reports each case stands for are cited in docs/robustness.md.  `outcome` (bench.judge
+.outcome) turns a judged row and its case into correct or one of the failure marks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from paths import get_fixture
+from paths.base import FunctionPath
+from paths.fixtures import PiecewisePath
+from paths.stress import line_limits, out_and_back, straight, trapezoid_time, turning_point
+from robots import Kinematic, get_robot
+from solvers.problem import Problem
+
+NAME = "robustness"
+PREFIX = "robust:"  # a case's fixture name in results.csv: robust:<case>
+JOINTS = 3  # the most joints of any case (the memory check)
+# the exact DPs' work grows with stations x levels^2: 20 000 stations is past any row time limit
+EXACT_DPS = ("singh", "singh-modified", "singh-all", "shin")
+
+
+@dataclass(frozen=True)
+class Case:
+    name: str
+    build: object  # () -> Problem
+    expect: str  # "time", "reference" or "infeasible"
+    # how far (relative) the verified cost may exceed the expected one: a start and a stop at rest
+    # cost up to 2/N of the travel time on N segments (s' grows from zero across the first and
+    # last segment), so 5 % at N = 100 (room for a DP's levels), 20 % at N = 10, 1 % at 20 000
+    tol: float = 0.0
+    grid: int | None = None  # its own segments (a DP's stations); None: the solver's grid
+    time: float | None = None  # the closed form, for expect == "time"
+    what: str = ""  # one line: what the case stresses
+    source: str = ""  # the public reports it stands for (docs/robustness.md says what they are)
+    skip: tuple[str, ...] = field(default=())  # solvers it is too big for (stated in the docs)
+
+    def problem(self) -> Problem:
+        return self.build()
+
+
+def _one_joint(name, dq, v=1.0, a=1.0, **kw) -> Problem:
+    return Problem.make(Kinematic(len(np.atleast_1d(dq))), straight(name, dq), vmax=v, amax=a, **kw)
+
+
+def _delta(path, **limits) -> Problem:
+    return Problem.make(get_robot("delta"), path, **limits)
+
+
+def _line_time(dq, v, a, back: bool = False) -> float:
+    V, A = line_limits(dq, v, a)
+    return (2 if back else 1) * trapezoid_time(1.0, V, A)
+
+
+def _delta_line(name, a, b) -> FunctionPath:
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    z = lambda s: np.zeros((len(s), 3))  # noqa: E731
+    return FunctionPath(name, lambda s: a + np.outer(s, b - a), lambda s: np.tile(b - a, (len(s), 1)),
+                        z, z)
+
+
+def _sharp_corner() -> PiecewisePath:
+    """An L in the horizontal plane, its corner blended by a 2 mm arc: the curvature jumps from 0
+    to 500 1/m and back, at two joins."""
+    z, R = -0.40, 0.002
+    ex, ey = np.array([1.0, 0, 0]), np.array([0, 1.0, 0])
+    return PiecewisePath("corner", [
+        ("line", np.array([-0.10, -0.05, z]), np.array([0.05 - R, -0.05, z])),
+        ("arc", np.array([0.05 - R, -0.05 + R, z]), R, ex, ey, -np.pi / 2, 0.0),
+        ("line", np.array([0.05, -0.05 + R, z]), np.array([0.05, 0.10, z]))])
+
+
+def _gravity_bound() -> Problem:
+    """The arch with every torque limit at 90 % of what the worst joint needs to hold the plate
+    still at s = 0: the start at rest is impossible."""
+    robot, path = get_robot("delta"), get_fixture("arch")
+    p, dp, ddp = path.evaluate(np.array([0.0]))
+    g = np.abs(robot.path_dynamics(p, dp, ddp).g[0])
+    return _delta(path, tau_max=0.9 * float(g.max()))
+
+
+_DQ3 = np.array([0.8, -0.5, 0.3])  # rad: a three-joint straight line, joint 1 binding
+_V3, _A3 = np.array([1.0, 1.2, 0.9]), np.array([2.0, 3.0, 2.5])
+
+def _cusp() -> Problem:
+    return Problem.make(Kinematic(3), out_and_back("cusp", _DQ3), vmax=_V3, amax=_A3)
+
+
+def _turning() -> Problem:
+    return Problem.make(Kinematic(2), turning_point("turn", 1.0, 0.6), vmax=1.0, amax=2.0)
+
+
+def _arch(**limits) -> Problem:
+    return _delta(get_fixture("arch"), **limits)
+
+
+_REACH = ("reach", [0, 0, -0.40], [0, 0, -0.521])
+CASES = {c.name: c for c in [
+    Case("tiny-path", lambda: _one_joint("tiny", 1e-5, a=1e6), "time", 0.05,
+         time=trapezoid_time(1e-5, 1.0, 1e6), source="toppra #104",
+         what="a path 1e-5 rad long: s' reaches 1e5 and s'' 1e11"),
+    Case("long-path", lambda: _one_joint("long", 1e3), "time", 0.05,
+         time=trapezoid_time(1e3, 1.0, 1.0), source="toppra #104 (scale, the other way)",
+         what="a path 1e3 rad long, 1e3 times the fixtures'"),
+    Case("velocity-only", lambda: _one_joint("vel", _DQ3, _V3, 100 * _A3), "time", 0.05,
+         time=_line_time(_DQ3, _V3, 100 * _A3), source="moveit2 #2600",
+         what="acceleration limits 100x: only velocity binds, s'' jumps at both ends"),
+    Case("cusp", _cusp, "time", 0.05, time=_line_time(_DQ3, _V3, _A3, back=True),
+         source="toppra #44, Drake PR #15964",
+         what="every joint reverses at once at s = 1/2, where q' = 0"),
+    Case("turning-point", _turning, "reference", 0.05, source="toppra #44",
+         what="joint 2 reverses at s = 1/2 while joint 1 moves on"),
+    Case("sparse-10", _arch, "reference", 0.20, grid=10, source="toppra #51, #16, #198",
+         what="the arch on 10 segments: limits must hold between far-apart nodes"),
+    Case("sparse-20", _arch, "reference", 0.10, grid=20, source="toppra #51, #16, #150",
+         what="the arch on 20 segments"),
+    Case("sharp-corner", lambda: _delta(_sharp_corner()), "reference", 0.05,
+         source="toppra #56, moveit2 #3565, #3778",
+         what="an L blended by a 2 mm arc: the curvature jumps to 500 1/m"),
+    Case("near-singular", lambda: _delta(_delta_line(*_REACH)), "reference", 0.05,
+         source="Drake PR #15964", what="a line down to |det S| = 0.21 (the floor is 0.20)"),
+    Case("torque-only", lambda: _arch(vmax=1e3), "reference", 0.05, source="toppra #198, #150",
+         what="velocity limits 50x the default: only torque binds"),
+    Case("gravity-over-limit", _gravity_bound, "infeasible", source="toppra #226, #80, #113",
+         what="torque limits at 90 % of the torque that holds the start pose still"),
+    Case("start-speed-over-limit", lambda: _one_joint("fast-start", 1.0, sd_start=1.5),
+         "infeasible", source="toppra #226, #33, #166",
+         what="s'(0) = 1.5 moves the joint at 1.5 rad/s against a 1 rad/s limit"),
+    Case("stations-20000", _arch, "reference", 0.01, grid=20000, skip=EXACT_DPS,
+         source="Drake #20619", what="the arch on 20 000 segments"),
+    Case("tiny-velocity-limit", lambda: _arch(vmax=1e-4), "reference", 0.05, source="toppra #104",
+         what="velocity limits 2e5 times below the default (a motion of hours)"),
+]}
+
+
+def case_of(fixture: str) -> Case | None:
+    """The case a results row's fixture names (robust:<case>), or None."""
+    if isinstance(fixture, str) and fixture.startswith(PREFIX):
+        return CASES.get(fixture[len(PREFIX):])
+    return None

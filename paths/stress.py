@@ -1,0 +1,77 @@
+"""Joint-space paths built to stress a time-law solver, each with a motion whose optimum is known.
+
+Every path here is q(s) = q0 + dq * r(s) for a scalar profile r, possibly with a second joint on its
+own profile, and is C-infinity (c3 = True).  With one shared profile the joints move along a
+straight line in joint space, so on a robot with only velocity and acceleration limits the
+minimum time follows in closed form from the path-space limits V = min_j v_j / |dq_j| and
+A = min_j a_j / |dq_j| (`trapezoid_time`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from paths.base import GeometricPath
+
+
+class ProfilePath(GeometricPath):
+    """q(s) = q0 + sum_k dq_k r_k(s): each r_k a polynomial in s (numpy coefficients, highest
+    first), its derivatives exact."""
+
+    space = "joint"
+    c3 = True
+
+    def __init__(self, name: str, q0, terms: list[tuple[np.ndarray, np.ndarray]]):
+        self.name, self.q0 = name, np.asarray(q0, float)
+        self.terms = [(np.asarray(dq, float), np.poly1d(coef)) for dq, coef in terms]
+
+    def _derivative(self, s, order: int) -> np.ndarray:
+        s = np.asarray(s, float)
+        out = np.zeros((len(s), len(self.q0))) + (self.q0 if order == 0 else 0.0)
+        for dq, r in self.terms:
+            out += np.outer(r.deriv(order)(s) if order else r(s), dq)
+        return out
+
+    def evaluate(self, s):
+        s = np.clip(np.asarray(s, float), 0, 1)
+        return tuple(self._derivative(s, k) for k in range(3))
+
+    def third(self, s):
+        return self._derivative(np.clip(np.asarray(s, float), 0, 1), 3)
+
+
+def straight(name: str, dq) -> ProfilePath:
+    """From 0 to dq along a straight line, r(s) = s."""
+    dq = np.atleast_1d(np.asarray(dq, float))
+    return ProfilePath(name, np.zeros_like(dq), [(dq, [1.0, 0.0])])
+
+
+def out_and_back(name: str, dq) -> ProfilePath:
+    """A cusp: out to dq at s = 1/2 and back along the same line, r(s) = 4 s (1 - s).  Every joint
+    reverses at once, where q'(1/2) = 0: the velocity limits allow any s' there, only the
+    acceleration q'' s'^2 bounds it."""
+    dq = np.atleast_1d(np.asarray(dq, float))
+    return ProfilePath(name, np.zeros_like(dq), [(dq, [-4.0, 4.0, 0.0])])
+
+
+def turning_point(name: str, forward: float, reverse: float) -> ProfilePath:
+    """Joint 1 moves on (r = s) while joint 2 goes out and back (r = 4 s (1 - s)): joint 2
+    reverses at s = 1/2 while joint 1 keeps moving."""
+    return ProfilePath(name, np.zeros(2), [(np.array([forward, 0.0]), [1.0, 0.0]),
+                                           (np.array([0.0, reverse]), [-4.0, 4.0, 0.0])])
+
+
+def trapezoid_time(distance: float, v: float, a: float) -> float:
+    """Minimum time to move `distance` from rest to rest at speed <= v and |acceleration| <= a:
+    the trapezoid when it reaches v, the triangle when it does not."""
+    if distance >= v * v / a:
+        return distance / v + v / a
+    return 2.0 * float(np.sqrt(distance / a))
+
+
+def line_limits(dq, vmax, amax) -> tuple[float, float]:
+    """The path-space limits (V, A) of a straight joint-space line 0 -> dq, r(s) = s."""
+    dq = np.abs(np.atleast_1d(np.asarray(dq, float)))
+    moving = dq > 0
+    return (float(np.min(np.broadcast_to(vmax, dq.shape)[moving] / dq[moving])),
+            float(np.min(np.broadcast_to(amax, dq.shape)[moving] / dq[moving])))
