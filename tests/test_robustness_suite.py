@@ -174,3 +174,24 @@ def test_the_report_has_the_case_by_solver_table(quick, tmp_path):
         assert f"**{k}/{len(cfg.cases)}**" in counts
     assert (tmp_path / "robustness.png").stat().st_size > 5000
     assert (tmp_path / "report.html").exists()
+
+
+def test_the_main_report_counts_each_solvers_correct_cases(quick, tmp_path):
+    """A sweep's report beside a robustness run (same results folder): each solver's count."""
+    import shutil
+
+    from bench.report.sweep import write_report
+
+    results = tmp_path / "results"
+    shutil.copytree(quick, results / "robust", ignore=shutil.ignore_patterns("report"))
+    (results / "sweep").mkdir()
+    shutil.copy(ROOT / "results" / "baseline.csv", results / "sweep" / "results.csv")
+    md = write_report(results / "sweep", tmp_path / "report").read_text()
+    line = next(x for x in md.splitlines() if x.startswith("Robustness (cases correct, run robust"))
+    rows = read_rows(quick / "results.csv")
+    for solver in ("idp", "toppra", "socp-clarabel"):
+        k = sum(r["correct"] == "True" for r in rows if r["solver"] == solver)
+        assert f"{solver} {k}/{len(load_config(QUICK).cases)}" in line
+    assert "copp-ra not run" in line  # in the sweep, not in the robustness subset
+    html = (tmp_path / "report" / "report.html").read_text()
+    assert "robustness (cases correct)" in html
