@@ -184,7 +184,7 @@ def _sweep(levels, b, valid, lo, hi, lo_e, hi_e, ds, D, alpha, beta, kappa,
     N = N1 - 1
     V = np.full(nv, np.inf)
     for j in range(nv):
-        if valid[N, j] and levels[N, j] == 0.0:
+        if valid[N, j]:  # `bellman` leaves valid only the end's level (its boundary speed)
             V[j] = 0.0
     ptr = np.zeros((N, nv), dtype=np.int32)
     Vn = np.empty(nv)
@@ -292,6 +292,30 @@ def no_interior(N: int):
     return np.zeros((N, 0)), z, z, z, np.zeros(0), np.zeros((N, 0))
 
 
+# A boundary speed exactly on the velocity-limit curve is allowed with this relative slack, the
+# pre-check's (solvers/feasibility.py), so the two never disagree on a speed at the cap.
+BOUNDARY_SLACK = 1e-9
+
+
+def boundary_levels(problem: Problem, dyn: PathDynamics, levels: np.ndarray, valid: np.ndarray):
+    """The start and end level sets: at node 0 (node N) the one level the motion can have, the
+    exact boundary speed sd_start (sd_end), in place of the nearest level (the row still ascends),
+    valid when within the velocity limits (BOUNDARY_SLACK).  Rest to rest: level 0, as before.
+    Exact, not rounded to a level, so the answer's end speeds are the problem's.  Returns copies
+    (levels C-contiguous, valid)."""
+    levels = np.array(levels, dtype=float, order="C")
+    valid = np.array(valid, dtype=bool, order="C")
+    vlc = problem.speed_limit(dyn)
+    for node, v in ((0, float(problem.sd_start)), (len(levels) - 1, float(problem.sd_end))):
+        row = levels[node]
+        i = int(np.searchsorted(row, v))
+        j = i - 1 if i == len(row) or (i > 0 and v - row[i - 1] <= row[i] - v) else i
+        row[j] = v
+        valid[node] = False
+        valid[node, j] = v <= vlc[node] * (1 + BOUNDARY_SLACK)
+    return levels, valid
+
+
 def bellman(problem: Problem, dyn: PathDynamics, levels: np.ndarray, valid: np.ndarray,
             D: np.ndarray, alpha: np.ndarray, beta: np.ndarray, loop_joints: np.ndarray,
             check: str = "interior", interior_velocity: bool = True, search: bool = True,
@@ -310,7 +334,7 @@ def bellman(problem: Problem, dyn: PathDynamics, levels: np.ndarray, valid: np.n
     """
     if check not in CHECKS:
         raise ValueError(f"check must be one of {', '.join(CHECKS)}, got {check!r}")
-    levels = np.ascontiguousarray(levels, dtype=float)
+    levels, valid = boundary_levels(problem, dyn, levels, valid)
     if np.any(np.diff(levels, axis=1) < 0):
         raise ValueError("speed levels must ascend at every node")  # the sweep's early exit
     b = levels**2
@@ -336,7 +360,7 @@ def bellman(problem: Problem, dyn: PathDynamics, levels: np.ndarray, valid: np.n
         stats["transitions"] = int(visits)  # transitions whose s'' was tested
         stats["interior_exact"] = int(exact)  # point-by-point interior checks
         stats["interior_sure"] = int(sure)  # interior checks the interval settled alone
-    start = np.flatnonzero(valid[0] & (levels[0] == 0))
+    start = np.flatnonzero(valid[0])
     if len(start) == 0 or not np.isfinite(V[start[0]]):
         return np.inf, None
     j = [int(start[0])]

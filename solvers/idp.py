@@ -3,9 +3,11 @@
 A plain (s, s') DP spends most of its levels where no profile can go and resolves the rest coarsely,
 so it lands 2-5 % above the optimum at 80 x 80.  `idp` runs a short series of small DPs instead:
 
-1. **Band.**  At every node of a grid, the largest speed any profile from rest to rest can have there
-   under constant s'' per segment: the controllable set (backward from rest at the end) intersected
-   with the reachable set (forward from rest at the start), within the velocity-limit curve.  Each
+1. **Band.**  At every node of a grid, the largest speed any profile between the boundary speeds
+   (rest to rest by default) can have there under constant s'' per segment: the controllable set
+   (backward from the end's speed) intersected with the reachable set (forward from the start's),
+   within the velocity-limit curve; the start and end level sets are the exact boundary speeds
+   (`dp_core.boundary_levels`).  Each
    node's bound is a two-variable feasibility question in (s'_k^2, s'_k+1^2), answered exactly by
    bisection because the feasible set is convex (`_reach`, compiled).  It keeps the same limits
    as the interior-checked sweep (node rows, interior rows and velocities), so it contains every
@@ -131,30 +133,32 @@ def _largest(k, cap, forward, rows, inside, ds, lo, hi):  # pragma: no cover -- 
 
 
 @numba.njit(cache=True)
-def _reach(rows, inside, ds, cap):  # pragma: no cover -- compiled
-    """Per node, the largest squared speed on a rest-to-rest profile with constant s'' per segment
-    that keeps every limit at the nodes and the interior points: backward controllability from
-    b_N = 0, then forward reachability from b_0 = 0 within it.  cap: the velocity-limit curve
-    squared.  Returns (N+1,), -1 where nothing fits."""
+def _reach(rows, inside, ds, cap, b0, bN):  # pragma: no cover -- compiled
+    """Per node, the largest squared speed on a profile from b_0 to b_N (the squared boundary
+    speeds) with constant s'' per segment that keeps every limit at the nodes and the interior
+    points: backward controllability from b_N, then forward reachability from b_0 within it.
+    cap: the velocity-limit curve squared.  Returns (N+1,), -1 where nothing fits."""
     N = ds.shape[0]
     bc = np.empty(N + 1)
-    bc[N] = 0.0
-    for k in range(N - 1, -1, -1):
-        bc[k] = -1.0 if bc[k + 1] < 0.0 else _largest(k, cap[k], False, rows, inside, ds[k], 0.0,
+    bc[N] = bN
+    for k in range(N - 1, -1, -1):  # the end's other node is b_N exactly, the others [0, bc]
+        lo = bN if k == N - 1 else 0.0
+        bc[k] = -1.0 if bc[k + 1] < 0.0 else _largest(k, cap[k], False, rows, inside, ds[k], lo,
                                                       bc[k + 1])
     top = np.empty(N + 1)
-    top[0] = 0.0 if bc[0] >= 0.0 else -1.0
+    top[0] = b0 if bc[0] >= b0 else -1.0
     for k in range(N):
         if top[k] < 0.0 or bc[k + 1] < 0.0:
             top[k + 1] = -1.0
         else:  # the other end (the start) anywhere in [0, top_k]: a superset, so a safe bound
-            top[k + 1] = _largest(k, bc[k + 1], True, rows, inside, ds[k], 0.0, top[k])
+            top[k + 1] = _largest(k, bc[k + 1], True, rows, inside, ds[k], b0 if k == 0 else 0.0,
+                                  top[k])
     return top
 
 
 def reachable_top(problem: Problem, dyn: PathDynamics, inside) -> np.ndarray:
-    """The band's top at every node of `dyn` (path speed s', (N+1,)): no profile from rest to rest
-    with constant s'' per segment that meets the limit rows at the nodes and at the interior points
+    """The band's top at every node of `dyn` (path speed s', (N+1,)): no profile between the
+    problem's boundary speeds with constant s'' per segment that meets the limit rows at the nodes and at the interior points
     `inside` (as `dp_core.interior_rows` gives them) is faster there.  Where the bound finds no
     profile at all (a limit broken at rest), the velocity-limit curve instead."""
     rows = problem.limit_rows(dyn)
@@ -163,7 +167,8 @@ def reachable_top(problem: Problem, dyn: PathDynamics, inside) -> np.ndarray:
     cap = np.where(np.isfinite(vlc), vlc, VLC_CAP) ** 2
     pick = np.ascontiguousarray
     top2 = _reach(tuple(pick(x, dtype=float) for x in (rows.a, rows.b, rows.c, e.a, e.b, e.c, rows.h)),
-                  tuple(inside), np.diff(dyn.s), cap)
+                  tuple(inside), np.diff(dyn.s), cap, float(problem.sd_start) ** 2,
+                  float(problem.sd_end) ** 2)
     if np.any(top2 < 0):
         return np.sqrt(cap)
     return np.sqrt(top2)
@@ -252,7 +257,7 @@ class IterativeDP(Solver):
     name = "idp"
     family = "dp"
     description = "iterative DP: passes over a shrinking, reachability-bounded band, grid refined"
-    supports = Supports(mixed_cost=True, final_time=False)
+    supports = Supports(mixed_cost=True, final_time=False, boundary_speeds=True)
     # grid: the final grid's segments; nv: speed levels spread over each node's band (the previous
     # optimum and the top are added); passes: the most passes in all, the last on the final grid;
     # shrink: the band's half-width factor per pass; grid_schedule: the grids, as divisors of grid

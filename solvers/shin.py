@@ -20,7 +20,7 @@ class ShinDP(Solver):
     name = "shin"
     family = "dp"
     description = "Shin & McKay 1986 DP over (s, s'), constant s'' per segment"
-    supports = Supports(mixed_cost=True, final_time=False)
+    supports = Supports(mixed_cost=True, final_time=False, boundary_speeds=True)
     params = {"grid": 80, "nv": 80, "check": "interior"}
     bytes_per_cell = 120
 

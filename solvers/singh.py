@@ -135,7 +135,7 @@ def singh_dp(problem: Problem, dyn: PathDynamics, ref: int, nv: int, all_joints:
 
 class _SinghBase(Solver):
     family = "dp"
-    supports = Supports(mixed_cost=True, final_time=False)
+    supports = Supports(mixed_cost=True, final_time=False, boundary_speeds=True)
     params = {"grid": 80, "nv": 80, "ref_joint": None, "turn_floor": TURN_FLOOR, "check": "interior",
               "segment_time": "eq15", "level_top": None}
     bytes_per_cell = 70

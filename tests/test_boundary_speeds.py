@@ -22,6 +22,7 @@ L = 4.0  # rad: q = L s, so s' = 1 is 4 rad/s of the joint
 A_UP, A_DOWN = 5.0, 3.0  # rad/s^2: the joint accelerates at 5 and brakes at 3 (limits [-3, 5])
 N = 400
 TAKERS = [name for name, cls in REGISTRY.items() if cls.supports.boundary_speeds]
+DPS = [name for name in TAKERS if REGISTRY[name].family == "dp"]  # speed levels: their own bound
 REST_ONLY = [name for name in REGISTRY if name not in TAKERS]
 
 
@@ -65,7 +66,7 @@ CASES = {"cruise": (2.0, 1.0, 0.5, 2), "triangle": (5.0, 1.5, 3.0, 1),
          "start at the cap": (2.0, 2.0, 0.0, 1)}
 
 
-@pytest.mark.parametrize("solver", TAKERS)
+@pytest.mark.parametrize("solver", [name for name in TAKERS if name not in DPS])
 @pytest.mark.parametrize("case", list(CASES))
 def test_trapezoid_with_boundary_speeds(solver, case):
     """The referee's time against the closed form: never below it (beyond the solvers' 1e-6), and
@@ -81,6 +82,60 @@ def test_trapezoid_with_boundary_speeds(solver, case):
     excess = row["cost"] - exact
     assert -1e-6 * exact <= excess <= grid_excess(kinks) + 1e-6 * exact, (excess, exact)
     assert row["max_accel_ratio"] <= 1 + 1e-3 and row["max_velocity_ratio"] <= 1 + 1e-3
+
+
+DP_GRID, DP_NV = 40, 600
+# idp as one plain DP over [0, the band's top] at each node: the bound below is for that
+DP_PARAMS = {"idp": {"passes": 1, "grid_schedule": (1,), "refine": 0}}
+
+
+def level_bound(vmax, v0, v1, n=DP_GRID, nv=DP_NV):
+    """The most a DP with nv joint-speed levels spaced at most vmax / (nv - 1) (shin, the singh
+    family, and idp's band [0, top_k] with top_k <= vmax) and the exact boundary speeds at the
+    ends can add to the trapezoid's time on n segments.  Two adjacent levels differ in v^2 by at
+    most delta = 2 vmax dv.  From v0 exactly, the highest level with v_k+1^2 <= v_k^2 + 2 a dq
+    (dq = L / n) gains at least 2 a dq - delta per segment, so these forward levels F_k lie above
+    the trapezoid accelerating at a' = a - delta / (2 dq); likewise backward levels B_k from v1
+    braking at d'.  min(F, B) is a path through the levels that keeps every limit (where it
+    switches from F to B, s'' lies between B's and F's own), and the cruise level vmax is a level.
+    So the DP's optimum is at most the grid time of the trapezoid with a', d' (sampled at the
+    nodes, which min(F, B) dominates), i.e. its closed form plus its `grid_excess`."""
+    dq = L / n
+    dv = vmax / (nv - 1)
+    loss = 2 * vmax * dv / (2 * dq)
+    slow, kinks = trapezoid(vmax, v0, v1, a_up=A_UP - loss, a_down=A_DOWN - loss)
+    return slow + grid_excess(kinks, n, 2 * (A_UP - loss) / L) - trapezoid(vmax, v0, v1)[0]
+
+
+@pytest.mark.parametrize("solver", DPS)
+@pytest.mark.parametrize("case", list(CASES))
+def test_trapezoid_with_boundary_speeds_for_the_dps(solver, case):
+    """The DPs' start and end level sets hold the exact boundary speeds: the referee's time is the
+    closed form's or above it by no more than the levels and the grid can lose (`level_bound`:
+    0.31-2.8 % at 40 segments x 600 levels; measured 0.07-0.74 %).  A DP that rounds the boundary
+    speed to a level fails the ends check; one that starts faster beats the closed form."""
+    vmax, v0, v1, _ = CASES[case]
+    exact, _ = trapezoid(vmax, v0, v1)
+    row, sol = solve_and_judge(kinematic(vmax, v0, v1), solver, "straight", warmup=False,
+                               grid=DP_GRID, nv=DP_NV, **DP_PARAMS.get(solver, {}))
+    assert row["status"] == "optimal" and row["feasible"] and row["repair_scale"] == 1.0, row
+    assert sol.sd[0] * L == pytest.approx(v0, rel=1e-12) and sol.sd[-1] * L == pytest.approx(
+        v1, rel=1e-12, abs=1e-15)
+    excess = row["cost"] - exact
+    assert -1e-9 * exact <= excess <= level_bound(vmax, v0, v1), (excess, exact)
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_idp_with_boundary_speeds_at_its_defaults(case):
+    """idp as it runs (band passes, grid refinement) at 400 segments: exact end speeds, feasible,
+    never below the closed form; its band passes have no a-priori bound, measured <= 5.1e-6
+    relative above it, so 1e-4 here."""
+    vmax, v0, v1, _ = CASES[case]
+    exact, _ = trapezoid(vmax, v0, v1)
+    row, sol = solve_and_judge(kinematic(vmax, v0, v1), "idp", "straight", warmup=False, grid=N)
+    assert row["status"] == "optimal" and row["feasible"], row
+    assert sol.sd[0] * L == pytest.approx(v0, rel=1e-12)
+    assert -1e-9 * exact <= row["cost"] - exact <= 1e-4 * exact
 
 
 def test_the_grid_bound_is_not_loose():
