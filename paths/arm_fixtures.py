@@ -1,11 +1,16 @@
-"""Named joint-space fixtures for the serial arms (issue 11): rest-to-rest natural cubic splines
-through waypoints (rad) inside each arm's joint limits, chord-length parametrised like a user's
-joint-space CSV path."""
+"""Named joint-space fixtures for the serial arms: rest-to-rest natural cubic splines through
+waypoints (rad) inside each arm's joint limits, chord-length parametrised like a user's joint-space
+CSV path; and a `-jerk` variant for jerk limits, the quintic spline through the same waypoints.
+
+A cubic spline is only C2 (its third derivative jumps at every knot), so a jerk limit is refused
+on it; the quintic (`paths.copp_spline.QuinticPath`: C4, at rest with q' = q'' = 0 at both ends,
+waypoints at uniform s) is the same reach with a third derivative that exists everywhere."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from paths.copp_spline import QuinticPath
 from paths.csv_path import SplinePath
 
 WAYPOINTS = {
@@ -20,11 +25,15 @@ WAYPOINTS = {
                               [1.0, 0.0, 0.5, -1.6, 0.5, 2.1, 1.3],
                               [1.4, -0.4, 0.2, -2.0, 0.2, 1.7, 1.6]]),
 }
+JERK = {"ur5-reach-jerk": "ur5-reach"}  # the C3 variant -> the fixture whose waypoints it takes
 
 
-def arm_fixture(name: str) -> SplinePath:
+def arm_fixture(name: str) -> SplinePath | QuinticPath:
+    if name in JERK:
+        return QuinticPath(name, np.array(WAYPOINTS[JERK[name]][1], float))
     return SplinePath(name, np.array(WAYPOINTS[name][1], float), space="joint")
 
 
-ARM_FIXTURES = {name: (lambda n=name: arm_fixture(n)) for name in WAYPOINTS}
+ARM_FIXTURES = {name: (lambda n=name: arm_fixture(n)) for name in [*WAYPOINTS, *JERK]}
 ARM_FIXTURE_ROBOT = {name: robot for name, (robot, _) in WAYPOINTS.items()}
+ARM_FIXTURE_ROBOT.update({name: ARM_FIXTURE_ROBOT[base] for name, base in JERK.items()})

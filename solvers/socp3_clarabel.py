@@ -1,14 +1,13 @@
-"""socp3-clarabel: time-optimal under joint jerk limits, a sequence of convex restrictions.
+"""socp3-clarabel: J(kappa) under joint jerk limits, a sequence of convex restrictions.
 
 Variables at the nodes: b = s'^2 and a = s'' (scaled by B, a typical b), the profile being the one
 third-order representation (docs/third_order.md): s'' linear in s between moving nodes, so
 b_k+1 - b_k = ds_k (a_k + a_k+1); on the two rest segments constant path jerk in time, so
 b_1 = 3/2 ds_0 a_1 (and mirrored at the end), rest to rest with a = 0 at both ends.
 
-Between nodes: at a fixed fraction of a segment (in s on a moving segment, in time on a rest
-one) s'' and s'^2 are affine in the segment's node values, so every torque, acceleration and
-velocity row is imposed exactly at the referee's own points (both ends + 8 Gauss-Legendre points
-per segment; `interior=False`: ends only), as linear rows.
+Between nodes: every torque, acceleration and velocity row is imposed exactly at the referee's own
+points (both ends + 8 Gauss-Legendre points per segment; `interior=False`: ends only), as linear
+rows (solvers/socp3_rows.py).
 
 Jerk.  At every such point the joint jerk is sqrt(B) g with B a squared speed and g affine
 (q' s''' / s' + 3 q'' s'' + q''' s'^2, see bench.judge.third): nonlinear.  g <= j / sqrt(B) is a
@@ -16,14 +15,21 @@ convex bound in B, so its tangent at a reference B_ref lies below it:
     g <= j / (2 sqrt(B_ref)) (3 - B / B_ref)   implies   sqrt(B) g <= j  (and likewise for j_lo),
 a linear row that is *conservative* (every answer keeps the jerk limit wherever it is imposed)
 and exact at B = B_ref.  Pass 1 takes B_ref from the second-order optimum (socp-clarabel on the
-same grid); each next pass re-linearises at the previous answer, which stays feasible, so the
-time never increases (a convex-concave sequence; it stops at a stationary point of the nonconvex
-problem, not necessarily its global optimum).  Passes stop when the time changes by less than
-1e-7 relative, or after `passes`.
+same grid and kappa); each next pass re-linearises at the previous answer, which stays feasible,
+so the cost never increases (a convex-concave sequence; it stops at a stationary point of the
+nonconvex problem, not necessarily its global optimum).  Passes stop when the cost changes by
+less than 1e-7 relative, or after `passes`.
 
-Time: 2 ds / (s'_k + s'_k+1) per moving segment and 3 ds / s'_1 on a rest segment (exact there),
-through cones c_k^2 <= b_k and d sigma >= w^2 as in socp_common; the claimed time is then
-recomputed in the representation itself (Gauss-Legendre in s), never read off the objective.
+Cost: per segment dt (kappa + (1 - kappa) mean of sum u^2 at its two ends), dt = 2 ds / (s'_k +
+s'_k+1) on moving segments and 3 ds / s'_1 on a rest segment, through one rotated cone per
+segment as in socp_conic (time and energy share it).  The claimed cost is then recomputed in the
+representation itself (Gauss-Legendre), never read off the objective.
+
+Row screening (speed: Clarabel's time grows with the rows, ~30 per point).  Each pass first
+solves with only the rows whose slack at the reference profile is below SCREEN of their size;
+the answer is then checked against *every* row, and rows it breaks are added and the pass is
+solved again.  A relaxation's optimum that keeps every row is the full problem's optimum, so the
+answer is the same; `screen=False` solves with every row.
 """
 
 from __future__ import annotations
@@ -36,136 +42,24 @@ import scipy.sparse as sp
 from robots.base import PathDynamics
 from solvers.base import Solver, Supports
 from solvers.problem import BREAK_EPS, Problem, Solution
-from solvers.socp_clarabel import solve_conic
-from solvers.socp_common import clarabel_status, solve_socp
-from solvers.socp_conic import Conic
+from solvers.socp3_rows import (JerkRows, end_torques, equalities, fractions, limit_block,
+                                point_maps)
+from solvers.socp_clarabel import clarabel, solve_conic
+from solvers.socp_common import CLARABEL_SETTINGS, clarabel_status, solve_socp
+from solvers.socp_conic import Conic, cost_scale
 
-POINTS = 8  # Gauss-Legendre points per segment: the referee's
 REL_STOP = 1e-7
+SCREEN = 0.1  # rows with slack below this fraction of their terms' size enter a pass
+VIOLATION = 1e-9  # relative: a screened-out row broken by more than this enters, and it re-solves
+MAX_ROUNDS = 6  # screening rounds per pass before every row is imposed
 
 
-def fractions(interior: bool) -> np.ndarray:
-    if not interior:
-        return np.array([0.0, 1.0])
-    x = 0.5 * (np.polynomial.legendre.leggauss(POINTS)[0] + 1)
-    return np.concatenate([[0.0], x, [1.0]])
-
-
-def point_maps(s: np.ndarray, frac: np.ndarray):
-    """Per segment k and point p: its s, and the coefficients on (b_k, a_k, b_k+1, a_k+1), each
-    (K, F, 4), of s'' (S), s'^2 (Bq), the squared speed Bj that the jerk is sqrt(Bj) g with, and
-    of the three parts of g = q' J + 3 q'' G2 + q''' G3."""
-    ds = np.diff(s)
-    K = len(ds)
-    xi, d = frac[None, :], ds[:, None]
-    S, Bq, J = (np.zeros((K, len(frac), 4)) for _ in range(3))
-    S[:, :, 1], S[:, :, 3] = 1 - xi, xi
-    Bq[:, :, 0], Bq[:, :, 1], Bq[:, :, 3] = 1.0, d * (2 * xi - xi**2), d * xi**2
-    J[:, :, 1], J[:, :, 3] = -1 / d, 1 / d  # ds''/ds: the jerk's s''' / s'
-    Bj, G2, G3 = Bq.copy(), S.copy(), Bq.copy()
-    sp_ = s[:-1, None] + d * xi
-    for k, start in ((0, True), (K - 1, False)):  # rest segments: constant path jerk in time
-        u = frac if start else 1 - frac  # time fraction from the rest node
-        ib, ia = (2, 3) if start else (0, 1)  # the moving node's b and a
-        for X in (S, Bq, Bj, J, G2, G3):
-            X[k] = 0.0
-        S[k, :, ia], Bq[k, :, ib], Bj[k, :, ib] = u, u**4, 1.0
-        # jerk = s'_node (q' a / (3 ds) + 3 q'' u^3 a + q''' u^6 b), mirrored at the end
-        J[k, :, ia] = (1 if start else -1) / (3 * ds[k])
-        G2[k, :, ia], G3[k, :, ib] = u**3, u**6
-        sp_[k] = s[0] + ds[0] * u**3 if start else s[-1] - ds[-1] * u**3
-    sp_[:, 0], sp_[:, -1] = s[:-1], s[1:]
-    return sp_, dict(S=S, Bq=Bq, Bj=Bj, J=J, G2=G2, G3=G3)
-
-
-def _entries(coef: np.ndarray, per_row: np.ndarray, row0: int):
-    """(rows, local index, values) of rows r = row0 + (k, p, i) flattened with value
-    sum_l coef[k, p, l] per_row[k, p, i] x_l; zeros dropped."""
-    K, F, m = per_row.shape
-    val = coef[:, :, None, :] * per_row[..., None]  # (K, F, m, 4)
-    row = row0 + np.broadcast_to(np.arange(K * F * m).reshape(K, F, m, 1), val.shape)
-    loc = np.broadcast_to(np.arange(4), val.shape)
-    seg = np.broadcast_to(np.arange(K).reshape(K, 1, 1, 1), val.shape)
-    keep = val != 0
-    return row[keep], seg[keep], loc[keep], val[keep]
-
-
-class Rows:
-    """Linear rows A x <= rhs on x = (b_1..b_N-1, a_1..a_N-1) (unscaled), built block by block."""
-
-    def __init__(self, N: int):
-        self.N, self.ni, self.parts, self.rhs, self.n = N, N - 1, [], [], 0
-
-    def add(self, terms, rhs: np.ndarray):
-        """terms: list of (coef (K, F, 4), per_row (K, F, m)) summed; rhs (K, F, m)."""
-        for coef, per_row in terms:
-            row, seg, loc, val = _entries(coef, per_row, self.n)
-            node = seg + loc // 2  # locals: b_k, a_k, b_k+1, a_k+1
-            inner = (node >= 1) & (node <= self.N - 1)  # b and a are zero at the two rest nodes
-            col = np.where(loc % 2 == 0, node - 1, self.ni + node - 1)
-            self.parts.append((row[inner], col[inner], val[inner]))
-        self.rhs.append(np.asarray(rhs, float).ravel())
-        self.n += self.rhs[-1].size
-
-    def matrix(self, nx: int) -> sp.csr_matrix:
-        r, c, v = (np.concatenate([p[i] for p in self.parts]) for i in range(3))
-        return sp.csr_matrix((v, (r, c)), shape=(self.n, nx))
-
-
-def limit_block(problem: Problem, dyn: PathDynamics, maps, K: int, F: int, cap: float,
-                B_ref=None):
-    """All point rows <= rhs: torque/acceleration rows both ways, velocities, b >= 0 and, with a
-    reference Bj (K, F), the tangent jerk rows."""
-    rows = Rows(K)
-    lim = problem.limit_rows(dyn)
-    S, Bq = maps["S"], maps["Bq"]
-    if len(lim.h):
-        r = len(lim.h)
-        A, Bc, C = (x.reshape(K, F, r) / lim.h for x in (lim.a, lim.b, lim.c))
-        rows.add([(S, A), (Bq, Bc)], 1 - C)
-        rows.add([(S, -A), (Bq, -Bc)], 1 + C)
-    vlc = problem.speed_limit(dyn).reshape(K, F, 1)
-    # rows that cannot bind are dropped: near an end where q' -> 0 a speed cap of 1e15 beside
-    # rows of O(1) stalled Clarabel (a third-order b stays below the second-order optimum, the
-    # pointwise largest feasible b, so a cap 100x above its largest value never binds)
-    fin = np.isfinite(vlc) & (vlc**2 <= cap)
-    rows.add([(Bq, fin.astype(float))], np.where(fin, vlc**2, 0.0))
-    rows.add([(Bq, -np.ones((K, F, 1)))], np.zeros((K, F, 1)))
-    if B_ref is not None and problem.j_hi is not None:
-        n = problem.robot.n_joints
-        sh = (K, F, n)
-        dq, ddq, dddq = (x.reshape(sh) for x in (dyn.dq, dyn.ddq, dyn.dddq))
-        Bb = B_ref[..., None]
-        for jl, sign in ((problem.j_hi, 1.0), (-problem.j_lo, -1.0)):
-            w = sign * 2 * np.sqrt(Bb) / jl  # (2 sqrt(B_ref) / j) g + Bj / B_ref <= 3
-            rows.add([(maps["J"], w * dq), (maps["G2"], 3 * w * ddq), (maps["G3"], w * dddq),
-                      (maps["Bj"], np.broadcast_to(1 / Bb, sh))], np.full(sh, 3.0))
-    return rows
-
-
-def equalities(s: np.ndarray) -> Rows:
-    """The representation: b_k+1 - b_k - ds (a_k + a_k+1) = 0, and the rest segments' laws."""
-    ds = np.diff(s)
-    K = len(ds)
-    c = np.zeros((K, 1, 4))
-    c[:, 0] = np.stack([-np.ones(K), -ds, np.ones(K), -ds], 1)
-    c[0, 0] = [0.0, 0.0, 1.0, -1.5 * ds[0]]
-    c[-1, 0] = [1.0, 1.5 * ds[-1], 0.0, 0.0]
-    rows = Rows(K)
-    rows.add([(c, np.ones((K, 1, 1)))], np.zeros((K, 1, 1)))
-    return rows
-
-
-def build(problem: Problem, s: np.ndarray, dyn: PathDynamics, maps, B: float, b_guess,
-          B_ref) -> Conic:
-    """min sum d_k  s.t. the equalities, the point rows, c_k^2 <= bt_k and d_k sigma_k >= w_k^2;
-    columns bt (N-1) | at (N-1) | c (N-1) | d (N); bt = b / B, at = a / B."""
-    K, F = maps["S"].shape[:2]
-    ni = K - 1
-    nx = 3 * ni + K
-    eq = equalities(s).matrix(nx) * B
-    blk = limit_block(problem, dyn, maps, K, F, 100 * float(b_guess.max()), B_ref)
-    ineq, rhs = blk.matrix(nx) * B, np.concatenate(blk.rhs)
+def _cones(s: np.ndarray, b_guess, B: float, ni: int, nx: int, kappa: float, J0: float, torq):
+    """The speed cones c_k^2 <= bt_k and per segment one rotated cone d_k sigma_k >= w2_k (kappa +
+    (1 - kappa) (|u_start|^2 + |u_end|^2) / 2) / J0 (w2 = 2 ds, 3 ds on a rest segment), balanced
+    as (lam d + sigma / lam, lam d - sigma / lam, 2 w...); torq = (A_u, g_u) of the end torques.
+    Returns (A, b, soc_blocks)."""
+    K = len(s) - 1
     mu = np.maximum(b_guess[1:-1] / B, 1e-6)
     kn = np.arange(ni)
     r3 = 3 * kn
@@ -173,8 +67,6 @@ def build(problem: Problem, s: np.ndarray, dyn: PathDynamics, maps, B: float, b_
                             (np.concatenate([r3, r3 + 1, r3 + 2]),
                              np.concatenate([kn, 2 * ni + kn, kn]))), shape=(3 * ni, nx))
     b_c = np.stack([mu, np.zeros(ni), -mu], 1).ravel()
-    # d_k sigma_k >= w_k^2, balanced as (lam d)(sigma / lam): (lam d + sigma/lam, lam d -
-    # sigma/lam, 2 w); sigma = c_k + c_k+1 (one node on a rest segment, where w^2 = 3 ds)
     ds = np.diff(s)
     w2 = 2 * ds
     w2[0], w2[-1] = 3 * ds[0], 3 * ds[-1]
@@ -182,25 +74,107 @@ def build(problem: Problem, s: np.ndarray, dyn: PathDynamics, maps, B: float, b_
     sig = sq[:-1] + sq[1:]
     sig[0], sig[-1] = sq[1], sq[-2]
     lam = np.sqrt(sig / (w2 / sig))
-    r, c, v = [], [], []
-    for k in range(K):
-        base = 3 * k
-        for node in (k, k + 1):
-            if 1 <= node <= K - 1:
-                r += [base, base + 1]
-                c += [2 * ni + node - 1] * 2
-                v += [-1 / lam[k], 1 / lam[k]]
-        r += [base, base + 1]
-        c += [3 * ni + k] * 2
-        v += [-lam[k], -lam[k]]
-    cone_t = sp.csr_matrix((v, (r, c)), shape=(3 * K, nx))
-    b_t = np.stack([np.zeros(K), np.zeros(K), 2 * np.sqrt(w2)], 1).ravel()
-    q = np.zeros(nx)
-    q[3 * ni:] = 1.0 / np.sqrt(B)
-    A = sp.vstack([eq, ineq, cone_c, cone_t]).tocsc()
-    bvec = np.concatenate([np.zeros(eq.shape[0]), rhs, b_c, b_t])
-    return Conic(q=q, A=A, b=bvec, n_zero=eq.shape[0], n_nonneg=ineq.shape[0],
-                 soc_blocks=[(3, ni + K)], B=B, J0=1.0, n_inner=ni)
+    k = np.arange(K)
+    st, en = k[k >= 1], k[k <= K - 2]  # segments with an interior start / end node
+    rows = np.concatenate([3 * st, 3 * st + 1, 3 * en, 3 * en + 1, 3 * k, 3 * k + 1])
+    cols = np.concatenate([2 * ni + st - 1] * 2 + [2 * ni + en] * 2 + [3 * ni + k] * 2)
+    vals = np.concatenate([-1 / lam[st], 1 / lam[st], -1 / lam[en], 1 / lam[en], -lam, -lam])
+    cone_t = sp.csr_matrix((vals, (rows, cols)), shape=(3 * K, nx))
+    b_t = np.stack([np.zeros(K), np.zeros(K), 2 * np.sqrt(w2 * kappa / J0)], 1).ravel()
+    if kappa == 1:
+        return sp.vstack([cone_c, cone_t]), np.concatenate([b_c, b_t]), [(3, ni + K)]
+    A_u, g_u = torq
+    m = A_u.shape[0] // K  # 2 n torques per segment
+    e = np.repeat(2 * np.sqrt(w2 * (1 - kappa) / (2 * J0)), m)
+    E = -sp.diags(e) @ A_u * B
+    order = np.concatenate([np.arange(3 * K).reshape(K, 3), 3 * K + np.arange(m * K).reshape(K, m)],
+                           1).ravel()
+    A = sp.vstack([cone_t, E]).tocsr()[order]
+    bv = np.concatenate([b_t, e * g_u])[order]
+    return sp.vstack([cone_c, A]), np.concatenate([b_c, bv]), [(3, ni), (3 + m, K)]
+
+
+def _solve_conic(conic: Conic):
+    """Clarabel with the suite's settings; a solve that fails (`failed`: InsufficientProgress,
+    NumericalError) once more with Clarabel's own KKT regularisation, 1e-8 instead of the suite's
+    1e-10 -- near kappa = 1 the energy entries of the cones are ~sqrt(1 - kappa) of the time's,
+    and at kappa = 0.999 on arch every pass ended InsufficientProgress at 1e-10, none at 1e-8."""
+    raw, x, obj = solve_conic(conic)
+    if clarabel_status(raw) != "failed":
+        return raw, x, obj
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    for k, v in {**CLARABEL_SETTINGS, "static_regularization_constant": 1e-8}.items():
+        setattr(settings, k, v)
+    cones = [clarabel.ZeroConeT(conic.n_zero), clarabel.NonnegativeConeT(conic.n_nonneg)]
+    for dim, count in conic.soc_blocks:
+        cones += [clarabel.SecondOrderConeT(dim)] * count
+    n = len(conic.q)
+    sol = clarabel.DefaultSolver(sp.csc_matrix((n, n)), conic.q, conic.A, conic.b, cones,
+                                 settings).solve()
+    return str(sol.status), sol.x, sol.obj_val
+
+
+class _Fixed:
+    """What one solve's passes share: the equalities, the rows that do not depend on the
+    linearisation (scaled by B), the end torques and the cost scale J0."""
+
+    def __init__(self, problem: Problem, s, dyn: PathDynamics, pdyn: PathDynamics, maps, B, cap):
+        K, F = maps["S"].shape[:2]
+        self.K, self.F, self.ni, self.B = K, F, K - 1, B
+        self.nx = 3 * self.ni + K
+        self.eq = equalities(s).matrix(self.nx) * B
+        blk = limit_block(problem, pdyn, maps, K, F, cap)
+        self.G, self.h = blk.matrix(self.nx) * B, np.concatenate(blk.rhs)
+        # the velocity rows (the second last block) stay in every screened solve: they bound b, so
+        # a relaxation is never unbounded however far its answer moves from the reference
+        ends = np.cumsum([0] + [len(r) for r in blk.rhs])
+        self.always = np.zeros(len(self.h), bool)
+        self.always[ends[-3]: ends[-2]] = True
+        self.kappa = float(problem.kappa)
+        self.J0 = cost_scale(problem, dyn, B)
+        self.torq = None
+        if self.kappa < 1:
+            tq = end_torques(problem, pdyn, maps, K, F)
+            self.torq = (tq.matrix(self.nx), np.concatenate(tq.rhs))
+
+
+def _solve_pass(fx: _Fixed, s, b_guess, G, h, x_ref, screen: bool):
+    """One linearised problem, min J s.t. G x <= h and the rest, with row screening around x_ref
+    (G's first rows are fx.G's): (raw status, x or None, {"rows": imposed rows, "rounds": solves}).
+    A screened solve that does not end `optimal` or `inaccurate` is solved again with every row,
+    so screening never changes a status."""
+    A_c, b_c, socs = _cones(s, b_guess, fx.B, fx.ni, fx.nx, fx.kappa, fx.J0, fx.torq)
+    q = np.zeros(fx.nx)
+    q[3 * fx.ni:] = fx.J0 / np.sqrt(fx.B)
+    absG = abs(G)
+
+    def loose(x):  # rows with room: slack above SCREEN of the size of their terms
+        return h - G @ x > SCREEN * (np.abs(h) + absG @ np.abs(x))
+
+    keep = ~loose(x_ref) if screen else np.ones(len(h), bool)
+    keep[: len(fx.always)] |= fx.always
+    raw, x, obj, rounds = "", None, np.nan, 0
+    for rounds in range(1, MAX_ROUNDS + 2):
+        if rounds == MAX_ROUNDS + 1:
+            keep[:] = True  # screening did not settle: every row
+        A = sp.vstack([fx.eq, G[keep], A_c]).tocsc()
+        conic = Conic(q=q, A=A, b=np.concatenate([np.zeros(fx.eq.shape[0]), h[keep], b_c]),
+                      n_zero=fx.eq.shape[0], n_nonneg=int(keep.sum()), soc_blocks=socs, B=fx.B,
+                      J0=fx.J0, n_inner=fx.ni)
+        raw, x, obj = _solve_conic(conic)
+        if clarabel_status(raw) not in ("optimal", "inaccurate") or x is None:
+            x = None
+            if keep.all():
+                break
+            keep[:] = True  # a screened solve that failed: every row, once
+            continue
+        x = np.asarray(x, float)
+        broken = (G @ x - h > VIOLATION * (np.abs(h) + absG @ np.abs(x))) & ~keep
+        if not broken.any():
+            break
+        keep |= broken | ~loose(x)
+    return raw, x, {"rows": int(keep.sum()), "rounds": rounds, "objective": obj}
 
 
 def profile_time(s: np.ndarray, b: np.ndarray, a: np.ndarray) -> float:
@@ -216,77 +190,126 @@ def profile_time(s: np.ndarray, b: np.ndarray, a: np.ndarray) -> float:
     return float(dt.sum())
 
 
+def profile_energy(problem: Problem, s, b, a, maps, pdyn: PathDynamics) -> float:
+    """The integral of sum (tau / tau_max)^2 dt in the representation: 8-point Gauss-Legendre in s
+    (dt = ds / s') on moving segments, in time on the rest segments; maps and pdyn at
+    `fractions(True)`, whose inner points are those Gauss points."""
+    K, F = maps["S"].shape[:2]
+    n = problem.robot.n_joints
+    loc = np.stack([b[:-1], a[:-1], b[1:], a[1:]], 1)
+    acc, sq = (np.einsum("kpl,kl->kp", maps[m], loc)[:, 1:-1, None] for m in ("S", "Bq"))
+    m, c, g = (x.reshape(K, F, n)[:, 1:-1] for x in (pdyn.m, pdyn.c, pdyn.g))
+    u2 = (((m * acc + c * sq + g) / problem.tau_max) ** 2).sum(2)  # (K, 8)
+    w = 0.5 * np.polynomial.legendre.leggauss(F - 2)[1]
+    ds = np.diff(s)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        e = ds * (w * u2 / np.sqrt(np.maximum(sq[..., 0], 1e-300))).sum(1)
+    for k, node in ((0, 1), (K - 1, K - 1)):  # time fractions: dt = 3 ds / s'_node
+        e[k] = 3 * ds[k] / np.sqrt(b[node]) * (w * u2[k]).sum()
+    return float(e.sum())
+
+
 def _at_points(maps, b: np.ndarray, a: np.ndarray) -> np.ndarray:
     """Bj at every point (K, F) for node values b, a."""
     loc = np.stack([b[:-1], a[:-1], b[1:], a[1:]], 1)  # (K, 4)
     return np.einsum("kpl,kl->kp", maps["Bj"], loc)
 
 
+def _settled(history, screening, kappa: float) -> bool:
+    """The fixed point: the cost changed by less than REL_STOP; with an energy term also when the
+    solver's own objective changed by less than its relative gap tolerance -- near an energy
+    optimum (flat in the speed) the recomputed cost of two answers equal to that tolerance
+    differs by ~1e-5, so it would never settle to 1e-7 (measured on arch, kappa = 0)."""
+    if abs(history[-2] - history[-1]) <= REL_STOP * history[-1]:
+        return True
+    o1, o2 = screening[-2]["objective"], screening[-1]["objective"]
+    return kappa < 1 and abs(o1 - o2) <= CLARABEL_SETTINGS["tol_gap_rel"] * abs(o2)
+
+
+def _pack(fx: _Fixed, b: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """The variable vector of node values b, a (the cone columns left at 0: no row reads them)."""
+    x = np.zeros(fx.nx)
+    x[: fx.ni], x[fx.ni: 2 * fx.ni] = b[1:-1] / fx.B, a[1:-1] / fx.B
+    return x
+
+
 class SocpThird(Solver):
     name = "socp3-clarabel"
     backends = ("clarabel",)
     family = "socp"
-    description = ("jerk-limited time-optimal SOCP in (b, a): limits at the referee's points, jerk "
-                   "by conservative tangents, re-linearised to a fixed point (Clarabel)")
-    supports = Supports(mixed_cost=False, final_time=False, jerk_limits=True)
-    params = {"grid": 400, "passes": 12, "interior": True}
+    description = ("jerk-limited J(kappa) SOCP in (b, a): limits at the referee's points, jerk by "
+                   "conservative tangents, re-linearised to a fixed point (Clarabel)")
+    supports = Supports(mixed_cost=True, final_time=False, jerk_limits=True)
+    params = {"grid": 400, "passes": 12, "interior": True, "screen": True}
     bytes_per_node = 2e5
 
-    def _solve(self, problem: Problem, dyn: PathDynamics, grid, passes, interior) -> Solution:
+    def _solve(self, problem: Problem, dyn: PathDynamics, grid, passes, interior,
+               screen=True) -> Solution:
         if not (isinstance(passes, int) and passes >= 1):
             raise ValueError(f"{self.name}: passes must be an integer >= 1, got {passes!r}")
         s = dyn.s
         if len(s) < 4:
             raise ValueError(f"{self.name}: needs at least 3 segments")
-        frac = fractions(bool(interior))
-        sp_, maps = point_maps(s, frac)
-        s_eval = sp_.copy()
-        if problem.path.breakpoints:
-            s_eval[:, 0] += BREAK_EPS
-            s_eval[:, -1] -= BREAK_EPS
-        pdyn = problem.dynamics(np.clip(s_eval.ravel(), 0.0, 1.0))
         second = solve_socp("socp-clarabel", replace(problem, j_lo=None, j_hi=None), dyn,
                             solve_conic)
         if second.status != "optimal":
             return Solution(self.name, second.status,
                             message=f"second-order seed: {second.message}")
+        frac = fractions(bool(interior))
+        maps, pdyn = self._points(problem, s, frac)
         b_ref = second.sd**2
         B = float(np.median(b_ref[1:-1]))
-        # the seed's b linear in s per segment (its own representation), at the points
+        fx = _Fixed(problem, s, dyn, pdyn, maps, B, 100 * float(b_ref.max()))
+        energy = (maps, pdyn) if interior else self._points(problem, s, fractions(True))
+        # the seed: b linear in s per segment (its own representation), a its mean slope at a node
+        slope = np.diff(b_ref) / (2 * np.diff(s))
+        x_ref = _pack(fx, b_ref, np.r_[0.0, 0.5 * (slope[:-1] + slope[1:]), 0.0])
         Bj_ref = b_ref[:-1, None] + (b_ref[1:] - b_ref[:-1])[:, None] * frac[None]
         Bj_ref[0], Bj_ref[-1] = b_ref[1], b_ref[-2]
-        history, best, raw = [], None, ""
+        history, times, screening, best, raw = [], [], [], None, ""
         jerk = problem.j_hi is not None
+        rows3 = JerkRows(problem, pdyn, maps, fx.K, fx.F, fx.nx) if jerk else None
         for _ in range(passes if jerk else 1):
-            floor = 1e-9 * float(Bj_ref.max())
-            conic = build(problem, s, pdyn, maps, B, b_ref, np.maximum(Bj_ref, floor))
-            raw, x = self._run(conic)
-            if clarabel_status(raw) not in ("optimal", "inaccurate") or x is None:
+            G, h = fx.G, fx.h
+            if jerk:
+                Mj, hj = rows3.at(np.maximum(Bj_ref, 1e-9 * float(Bj_ref.max())))
+                G, h = sp.vstack([G, Mj * B]).tocsr(), np.r_[h, hj]
+            raw, x, st = _solve_pass(fx, s, b_ref, G, h, x_ref, bool(screen))
+            screening.append(st)
+            if x is None:
                 break
-            ni = len(s) - 2
+            ni = fx.ni
             b = np.concatenate([[0.0], np.maximum(x[:ni], 0.0) * B, [0.0]])
             a = np.concatenate([[0.0], x[ni: 2 * ni] * B, [0.0]])
             T = profile_time(s, b, a)
-            history.append(T)
+            J = T if fx.kappa == 1 else fx.kappa * T + (1 - fx.kappa) * profile_energy(
+                problem, s, b, a, *energy)
+            history.append(J)
+            times.append(T)
             best = (b, a, clarabel_status(raw))
-            if len(history) > 1 and abs(history[-2] - T) <= REL_STOP * T:
+            if len(history) > 1 and _settled(history, screening, fx.kappa):
                 break
-            b_ref, Bj_ref = b, _at_points(maps, b, a)
+            b_ref, Bj_ref, x_ref = b, _at_points(maps, b, a), _pack(fx, b, a)
         if best is None:
             return Solution(self.name, clarabel_status(raw), message=f"clarabel: {raw}",
-                            info={"passes": len(history)})
+                            info={"passes": len(history), "screening": screening})
         b, a, status = best
-        converged = not jerk or (len(history) > 1 and abs(history[-2] - history[-1])
-                                 <= REL_STOP * history[-1])
+        converged = not jerk or (len(history) > 1 and _settled(history, screening, fx.kappa))
         if status == "optimal" and not converged:
             status = "inaccurate"
         msg = "" if converged else f"no fixed point after {len(history)} pass(es)"
         return Solution(self.name, status, s=s, sd=np.sqrt(b), sdd=a, claimed_cost=history[-1],
-                        message=msg, info={"passes": len(history), "pass_times": history,
-                                           "claimed_time": history[-1], "converged": converged,
-                                           "interior": bool(interior)})
+                        message=msg, info={"passes": len(history), "pass_costs": history,
+                                           "pass_times": times, "claimed_time": times[-1],
+                                           "converged": converged, "interior": bool(interior),
+                                           "screening": screening})
 
     @staticmethod
-    def _run(conic: Conic):
-        raw, x, _ = solve_conic(conic)
-        return raw, None if x is None else np.asarray(x, float)
+    def _points(problem: Problem, s: np.ndarray, frac: np.ndarray):
+        """(maps, dynamics) at the fractions frac of every segment (just inside a breakpoint)."""
+        sp_, maps = point_maps(s, frac)
+        s_eval = sp_.copy()
+        if problem.path.breakpoints:
+            s_eval[:, 0] += BREAK_EPS
+            s_eval[:, -1] -= BREAK_EPS
+        return maps, problem.dynamics(np.clip(s_eval.ravel(), 0.0, 1.0))

@@ -124,3 +124,49 @@ def samples(problem: Problem, s, sd, sdd, points: int = 8) -> dict:
                 tau=dyn.m * a[:, None] + dyn.c * (v**2)[:, None] + dyn.g, qd=dyn.dq * v[:, None],
                 weights=wtime.ravel(), x=rows.a * a[:, None] + rows.b * (v**2)[:, None],
                 c=rows.c, h=rows.h, kind=rows.kind, jerk=jerk)
+
+
+# The jerk reference (wired into bench/judge/optimum.py for problems with jerk limits).  Our
+# socp3-clarabel imposes every row at the referee's points, copp's TOPP3/COPP3 at the stations
+# only, so copp's claimed cost is a relaxation's (below ours, by 0.085 % at 1000 segments and
+# 0.43 % at 400 on copp-spline3, 3e-6 on the DELTA arch at 40): a reference more than
+# AGREEMENT3 above copp's claim, or more than 1e-6 below it, is flagged.
+AGREEMENT3 = 1e-2
+
+
+def compute_jerk_reference(problem: Problem, fixture: str, grid: int) -> dict:
+    """The reference optimum of a jerk-limited problem, in optimum.compute_reference's form:
+    socp3-clarabel at `grid` (certified by the referee: every row at its points), its ladder at
+    grid / 4 and grid / 2, cross-checked against copp's own claim on the same grid
+    (copp-topp3-socp at kappa = 1, copp-copp3-socp's verified J otherwise: its claim is a
+    surrogate objective, 1-30 % off)."""
+    from bench.judge.optimum import richardson  # lazily: optimum imports the referee, which
+    from bench.judge.row import solve_and_judge  # imports this module
+
+    fine = [solve_and_judge(problem, "socp3-clarabel", fixture, grid=g, warmup=False)[0]
+            for g in (grid // 4, grid // 2, grid)]
+    kappa1 = problem.kappa == 1
+    second_name = "copp-topp3-socp" if kappa1 else "copp-copp3-socp"
+    row2, sol2 = solve_and_judge(problem, second_name, fixture, grid=grid, warmup=False)
+    sc = (sol2.claimed_cost if kappa1 else row2["cost"]) if sol2.has_profile else None
+    main = fine[-1]
+    cost = main["cost"]
+    ok = main["status"] == "optimal" and main["feasible"] and cost is not None
+    rich, order = richardson(*(r["cost"] or np.nan for r in fine)) if ok else (None, None)
+    disagreement = (cost - sc) / sc if ok and sc else None
+    flags = []
+    if not ok:
+        flags.append(f"fine socp3 not usable: {main['status']} {main.get('message', '')}")
+    if disagreement is None or not -1e-6 <= disagreement <= AGREEMENT3:
+        flags.append(f"{second_name} disagrees with socp3-clarabel by "
+                     f"{'n/a' if disagreement is None else f'{disagreement:+.3%}'}")
+    values = [v for v in (cost, sc, rich) if v is not None]
+    return {
+        "fixture": fixture, "kappa": problem.kappa, "cost": cost if ok else None,
+        "method": f"socp3-clarabel N={grid}", "status": main["status"], "feasible": main["feasible"],
+        "second_method": f"{second_name} N={grid}", "second_cost": sc,
+        "disagreement": disagreement, "richardson": rich, "richardson_order": order,
+        "ladder": [r["cost"] for r in fine],
+        "spread": (max(values) - min(values)) / min(values) if values else None,
+        "flagged": bool(flags), "flags": flags,
+    }
