@@ -94,24 +94,32 @@ def _cones(s: np.ndarray, b_guess, B: float, ni: int, nx: int, kappa: float, J0:
     return sp.vstack([cone_c, A]), np.concatenate([b_c, bv]), [(3, ni), (3 + m, K)]
 
 
+# Clarabel's iterative refinement of each KKT solve, to 1e-13 relative by default, was 40 % of a
+# pass's solve at 1000 segments; refined to 1e-10 the answers agree to 1e-9 (measured on
+# copp-spline3).  A solve that does not end `optimal` with it is solved again with the suite's own
+# settings, then (if `failed`) with Clarabel's own KKT regularisation, 1e-8 instead of the suite's
+# 1e-10: near kappa = 1 the energy entries of the cones are ~sqrt(1 - kappa) of the time's, and at
+# kappa = 0.999 on arch every pass ended InsufficientProgress at 1e-10, none at 1e-8.
+ATTEMPTS = ({"iterative_refinement_reltol": 1e-10, "iterative_refinement_abstol": 1e-10}, {},
+            {"static_regularization_constant": 1e-8})
+
+
 def _solve_conic(conic: Conic):
-    """Clarabel with the suite's settings; a solve that fails (`failed`: InsufficientProgress,
-    NumericalError) once more with Clarabel's own KKT regularisation, 1e-8 instead of the suite's
-    1e-10 -- near kappa = 1 the energy entries of the cones are ~sqrt(1 - kappa) of the time's,
-    and at kappa = 0.999 on arch every pass ended InsufficientProgress at 1e-10, none at 1e-8."""
-    raw, x, obj = solve_conic(conic)
-    if clarabel_status(raw) != "failed":
-        return raw, x, obj
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    for k, v in {**CLARABEL_SETTINGS, "static_regularization_constant": 1e-8}.items():
-        setattr(settings, k, v)
+    """(raw status, x, objective) of Clarabel on a `Conic`, through ATTEMPTS until `optimal`."""
     cones = [clarabel.ZeroConeT(conic.n_zero), clarabel.NonnegativeConeT(conic.n_nonneg)]
     for dim, count in conic.soc_blocks:
         cones += [clarabel.SecondOrderConeT(dim)] * count
     n = len(conic.q)
-    sol = clarabel.DefaultSolver(sp.csc_matrix((n, n)), conic.q, conic.A, conic.b, cones,
-                                 settings).solve()
+    for i, over in enumerate(ATTEMPTS):
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        for k, v in {**CLARABEL_SETTINGS, **over}.items():
+            setattr(settings, k, v)
+        sol = clarabel.DefaultSolver(sp.csc_matrix((n, n)), conic.q, conic.A, conic.b, cones,
+                                     settings).solve()
+        status = clarabel_status(str(sol.status))
+        if status == "optimal" or (i == 1 and status != "failed"):
+            break
     return str(sol.status), sol.x, sol.obj_val
 
 
