@@ -25,10 +25,11 @@ test: $(STAMP)
 lint: $(STAMP)
 	$(PY) -m ruff check .
 
-# Speed comparison side by side in one process (pytest-benchmark), and reports/speed_idp.md (idp
-# against the convex solvers at matched accuracy); not part of `make test`.
+# Speed comparison side by side in one process (pytest-benchmark), reports/speed_idp.md (idp
+# against the convex solvers at matched accuracy) and reports/speed_third.md (socp3-clarabel
+# against copp-topp3-socp); not part of `make test`.
 bench-speed: $(STAMP)
-	$(PY) -m pytest tests/speed/test_speed.py --benchmark-enable -p no:cacheprovider
+	$(PY) -m pytest tests/speed/test_speed.py tests/speed/test_speed_third.py --benchmark-enable -p no:cacheprovider
 
 # Mutation testing (mutmut) of the judge, compare, the DP core, idp, the conic builder and the
 # DELTA's path dynamics, each against its own tests, in scratch copies under $(MUTATE_DIR); hours

@@ -18,6 +18,7 @@ from pathlib import Path
 from bench.judge.row import check_memory
 from bench.sweep import robustness
 from paths import ALL_FIXTURES, FIXTURES, copp_spline, fixture_robot, fixture_robots, get_fixture
+from paths.arm_fixtures import JERK
 from paths.textfile import InputFileError, read_text
 from robots import get_robot
 from solvers import REGISTRY
@@ -340,7 +341,8 @@ def _fixtures(src: _Source) -> list[str]:
     if robot is None:
         listed = src.get("fixtures", list(FIXTURES))
     else:
-        mine = [f for f in ALL_FIXTURES if fixture_robot(f) == robot]
+        # a robot's jerk variants (quintic paths for jerk limits) only when listed by name
+        mine = [f for f in ALL_FIXTURES if fixture_robot(f) == robot and f not in JERK]
         listed = src.get("fixtures", mine)
         if "robot" in src.overrides and "fixtures" not in src.overrides and "fixtures" in src.raw:
             listed = [f for f in listed if f in mine] or mine if isinstance(listed, list) else listed
