@@ -93,6 +93,7 @@ PARAM_RULES = {
     "passes": _whole(1),
     "shrink": _number(0, 1, low_open=True),
     "tol": _number(0, 1, high_open=True),
+    "interior": _whole(0),  # limit rows at that many points inside every segment (socp_conic)
     "grid_schedule": _numbers(_whole(1), "whole divisors of the grid, descending, ending in 1"),
 }
 

@@ -14,6 +14,16 @@ from robots.base import PathDynamics, Robot
 BREAK_EPS = 1e-11  # one-sided evaluation offset at path breakpoints
 # `inaccurate`: the solver met only its reduced tolerances; its profile is judged, never optimal
 STATUSES = ("optimal", "inaccurate", "infeasible", "failed", "unsupported", "timeout")
+# The referee samples every segment at JUDGE_POINTS Gauss-Legendre points (in time) besides its two
+# ends; a solver that imposes its limits between nodes takes the same fractions (in s), so the
+# fractions live here, where both may read them (solvers never import the referee).
+JUDGE_POINTS = 8
+
+
+def gauss_fractions(points: int = JUDGE_POINTS) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Legendre nodes and weights on [0, 1] (the referee's interior points per segment)."""
+    x, w = np.polynomial.legendre.leggauss(points)
+    return 0.5 * (x + 1), 0.5 * w
 
 
 # A limit far from the robot's own scale makes the problem numerically meaningless (vmax = 1e-300

@@ -19,6 +19,7 @@ from solvers.deadline import below_minimum, time_optimal
 from solvers.problem import Problem, Solution
 from solvers.socp_common import cost_from_b
 from solvers.socp_conic import b_upper, boundary_b, limit_rows, speed_guess, torque_rows
+from solvers.socp_interior import INTERIOR_DEFAULT, interior_points
 from solvers.status_map import map_status
 
 ca = Backend("casadi")
@@ -46,18 +47,19 @@ class SocpCasadi(Solver):
     family = "socp"
     description = "Verscheure 2009 problem modelled in casadi, solved by IPOPT"
     supports = Supports(mixed_cost=True, final_time=True, boundary_speeds=True)
-    params = {"grid": 400}
+    params = {"grid": 400, "interior": INTERIOR_DEFAULT}
     bytes_per_node = 2.1e4
 
-    def _solve(self, problem: Problem, dyn: PathDynamics, grid) -> Solution:
+    def _solve(self, problem: Problem, dyn: PathDynamics, grid, interior) -> Solution:
+        it = interior_points(problem, dyn, interior)
         if problem.tf is not None:  # the time optimum first (solvers/deadline.py)
-            fastest = self._ipopt(time_optimal(problem), dyn)
+            fastest = self._ipopt(time_optimal(problem), dyn, it)
             verdict = below_minimum(self.name, problem.tf, fastest)
             if verdict is not None or problem.kappa == 1:
                 return verdict or fastest
-        return self._ipopt(problem, dyn)
+        return self._ipopt(problem, dyn, it)
 
-    def _ipopt(self, problem: Problem, dyn: PathDynamics) -> Solution:
+    def _ipopt(self, problem: Problem, dyn: PathDynamics, it=None) -> Solution:
         N = len(dyn.s) - 1
         ds = np.diff(dyn.s)
         ub = b_upper(problem, dyn)
@@ -96,6 +98,16 @@ class SocpCasadi(Solver):
         if ws.numel():
             opti.subject_to(opti.bounded(-1, ca.vec(ws), 1))
             opti.subject_to(opti.bounded(-1, ca.vec(we), 1))
+        for p in range(0 if it is None else len(it.phi)):  # the same rows inside every segment
+            bp = (1 - it.phi[p]) * bt[:-1] + it.phi[p] * bt[1:]  # s'^2 / scale: linear in s
+            r = it.A.shape[2]
+            if r:
+                wp = ca.repmat(a, 1, r) * it.A[:, p] + ca.repmat(scale * bp, 1, r) * it.Bc[:, p] \
+                    + it.C[:, p]
+                opti.subject_to(opti.bounded(-1, ca.vec(wp), 1))
+            fin = np.flatnonzero(np.isfinite(it.ub[:, p]))
+            if fin.size:
+                opti.subject_to(bp[fin.tolist()] <= it.ub[fin, p] / scale)
         if problem.tf is not None:
             opti.subject_to(T / (problem.tf * np.sqrt(scale)) <= 1)
         # start inside: a slow, feasible-looking profile, 10 % of the velocity-limit curve

@@ -12,6 +12,7 @@ from robots.base import PathDynamics
 from solvers.base import Backend, Solver, Supports
 from solvers.problem import Problem, Solution
 from solvers.socp_common import CLARABEL_SETTINGS, solve_socp
+from solvers.socp_interior import INTERIOR_DEFAULT
 
 clarabel = Backend("clarabel")
 
@@ -38,8 +39,8 @@ class SocpClarabel(Solver):
     family = "socp"
     description = "Verscheure 2009 SOCP in (a, b), written directly to Clarabel's API"
     supports = Supports(mixed_cost=True, final_time=True, boundary_speeds=True)
-    params = {"grid": 400}
+    params = {"grid": 400, "interior": INTERIOR_DEFAULT}
     bytes_per_node = 2.3e4
 
-    def _solve(self, problem: Problem, dyn: PathDynamics, grid) -> Solution:
-        return solve_socp(self.name, problem, dyn, solve_conic)
+    def _solve(self, problem: Problem, dyn: PathDynamics, grid, interior) -> Solution:
+        return solve_socp(self.name, problem, dyn, solve_conic, interior=interior)

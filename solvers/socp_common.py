@@ -9,6 +9,7 @@ from robots.base import PathDynamics
 from solvers.deadline import below_minimum, time_optimal
 from solvers.problem import Problem, Solution
 from solvers.socp_conic import Conic, boundary_b, build_conic, torque_rows
+from solvers.socp_interior import Interior, interior_points
 from solvers.status_map import map_status
 
 # Clarabel's settings that matter, in one place (both the direct and the cvxpy adapter use them).
@@ -71,9 +72,10 @@ def clarabel_status(raw) -> str:
 
 
 def solve_socp(name: str, problem: Problem, dyn: PathDynamics, run,
-               status_of=clarabel_status) -> Solution:
+               status_of=clarabel_status, interior: int = 0) -> Solution:
     """Build, solve with `run(conic) -> (raw status, x, objective)`, and read the answer
-    (`status_of` maps the raw status through the backend's table).
+    (`status_of` maps the raw status through the backend's table); `interior` > 0 imposes every
+    limit at that many points inside each segment too (socp_conic.Interior), evaluated once here.
 
     Two things the a-priori scales cannot know, each settled by one more solve:
     - the speed of a kappa < 1 optimum: an energy-optimal motion is 3-6x slower than the
@@ -88,23 +90,26 @@ def solve_socp(name: str, problem: Problem, dyn: PathDynamics, run,
       as an equality T = tf (it binds): the two forms stall on different problems (measured on
       the kappa = 0, N = 800 deadline set under 8 perturbations: 2 and 5 of 96, never both).
     """
+    it = interior_points(problem, dyn, interior)
     if problem.tf is not None and problem.kappa == 1:  # solvers/deadline.py
-        sol = _solve_rescaled(name, time_optimal(problem), dyn, run, "none", None, status_of)
+        sol = _solve_rescaled(name, time_optimal(problem), dyn, run, "none", None, status_of, it)
         return below_minimum(name, problem.tf, sol) or sol
     two_phase = problem.tf is not None and problem.kappa < 1
     sol = _solve_rescaled(name, problem, dyn, run, "none" if two_phase else "le", None,
-                          status_of)
+                          status_of, it)
     if two_phase and sol.has_profile and sol.info["claimed_time"] > problem.tf:
-        fastest = _solve_rescaled(name, time_optimal(problem), dyn, run, "none", None, status_of)
+        fastest = _solve_rescaled(name, time_optimal(problem), dyn, run, "none", None, status_of,
+                                  it)
         verdict = below_minimum(name, problem.tf, fastest)
         if verdict is not None or fastest.status != "optimal":
             return verdict or fastest
         speedup = (sol.info["claimed_time"] / problem.tf) ** 2
         free = sol
-        sol = _solve_rescaled(name, problem, dyn, run, "le", _scale_of(free, speedup), status_of)
+        sol = _solve_rescaled(name, problem, dyn, run, "le", _scale_of(free, speedup), status_of,
+                              it)
         if sol.status != "optimal":
             sol = _solve_rescaled(name, problem, dyn, run, "eq", _scale_of(free, speedup),
-                                  status_of)
+                                  status_of, it)
             sol.info["deadline_as_equality"] = True
         sol.info["deadline_binds"] = True
     return sol
@@ -116,14 +121,14 @@ def _scale_of(sol: Solution, speedup: float = 1.0) -> tuple[np.ndarray, float]:
     return guess, max(sol.claimed_cost, 1e-300) / max(sol.info["claimed_time"], 1e-300)
 
 
-def _solve_rescaled(name, problem, dyn, run, deadline, scale, status_of=clarabel_status
-                    ) -> Solution:
-    conic = build_conic(problem, dyn, deadline, scale)
+def _solve_rescaled(name, problem, dyn, run, deadline, scale, status_of=clarabel_status,
+                    it: Interior | None = None) -> Solution:
+    conic = build_conic(problem, dyn, deadline, scale, it)
     raw, x, obj = run(conic)
     sol = socp_solution(name, problem, dyn, conic, status_of(raw), raw, x, obj)
     if sol.status != "optimal" and x is not None and np.all(np.isfinite(x)):
         iterate = socp_solution(name, problem, dyn, conic, "inaccurate", raw, x, obj)
-        conic = build_conic(problem, dyn, deadline, _scale_of(iterate))
+        conic = build_conic(problem, dyn, deadline, _scale_of(iterate), it)
         raw, x, obj = run(conic)
         sol = socp_solution(name, problem, dyn, conic, status_of(raw), raw, x, obj)
         sol.info["rescaled"] = True

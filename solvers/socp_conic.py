@@ -33,6 +33,7 @@ import scipy.sparse as sp
 
 from robots.base import PathDynamics
 from solvers.problem import Problem
+from solvers.socp_interior import Interior, interior_rows
 
 
 def torque_rows(problem: Problem, dyn: PathDynamics):
@@ -226,11 +227,16 @@ def _affine(fr: _Frame, Ms, Cs, Gs, Me, Ce, Ge):
     return sparse_rows(ent, (N * 2 * r, fr.nx)), w0
 
 
-def _linear_rows(fr: _Frame, W, w0, ub: np.ndarray, tf: float | None, deadline: str):
+def _linear_rows(fr: _Frame, W, w0, ub: np.ndarray, tf: float | None, deadline: str,
+                 it: Interior | None = None):
     """The zero block (a binding deadline) and the nonnegative one: -1 <= w <= 1, bt <= ub / B
-    where finite, c >= 0, the deadline."""
+    where finite, c >= 0, the deadline; with `it` the rows and velocities inside the segments."""
     ni, nx, N = fr.ni, fr.nx, fr.N
     nn_A, nn_b = [W, -W], [1.0 - w0, 1.0 + w0]
+    if it is not None:
+        Wi, wi0, V, v = interior_rows(fr, it)
+        nn_A += [Wi, -Wi, V]
+        nn_b += [1.0 - wi0, 1.0 + wi0, v]
     fin = np.flatnonzero(np.isfinite(ub[1:-1]))
     nn_A.append(sp.csr_matrix((np.ones(len(fin)), (np.arange(len(fin)), fin)), shape=(len(fin), nx)))
     nn_b.append(ub[1:-1][fin] / fr.B)
@@ -301,9 +307,11 @@ def _cost_cones(fr: _Frame, kappa: float, n: int, U, u0, J0: float):
 
 
 def build_conic(problem: Problem, dyn: PathDynamics, deadline: str = "le",
-                scale: tuple[np.ndarray, float] | None = None) -> Conic:
+                scale: tuple[np.ndarray, float] | None = None,
+                interior: Interior | None = None) -> Conic:
     """The problem's rows.  `deadline`: "le" T <= tf, "eq" T = tf (where it is known to bind),
-    "none" no final time; `scale` = (b guess, J0) replaces the a-priori guesses (`solve_socp`)."""
+    "none" no final time; `scale` = (b guess, J0) replaces the a-priori guesses (`solve_socp`);
+    `interior` adds every limit inside the segments (solvers.socp_interior)."""
     if len(dyn.s) - 1 < 2:
         raise ValueError("an SOCP needs at least 2 segments")
     ub = b_upper(problem, dyn)
@@ -321,7 +329,7 @@ def build_conic(problem: Problem, dyn: PathDynamics, deadline: str = "le",
         same = all(x.shape == y.shape and np.array_equal(x, y) for x, y in zip(limits, energy,
                                                                                strict=True))
         U, u0 = (W, w0) if same else _affine(fr, *energy)
-    zero_A, zero_b, nn_A, nn_b = _linear_rows(fr, W, w0, ub, tf, deadline)
+    zero_A, zero_b, nn_A, nn_b = _linear_rows(fr, W, w0, ub, tf, deadline, interior)
     # second-order cones, each written s = b - A x with s_0 >= |s_1:|
     J0 = J0 or cost_scale(problem, dyn, fr.B)
     cones = [_speed_cones(fr), _cost_cones(fr, kappa, problem.robot.n_joints, U, u0, J0)]

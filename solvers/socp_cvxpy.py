@@ -11,6 +11,7 @@ from robots.base import PathDynamics
 from solvers.base import Backend, Solver, Supports
 from solvers.problem import Problem, Solution
 from solvers.socp_common import CLARABEL_SETTINGS, solve_socp
+from solvers.socp_interior import INTERIOR_DEFAULT
 from solvers.status_map import map_status
 
 cp = Backend("cvxpy")
@@ -54,11 +55,11 @@ class SocpCvxpy(Solver):
     family = "socp"
     description = "Verscheure 2009 SOCP in (a, b), modelled in cvxpy, solved by Clarabel"
     supports = Supports(mixed_cost=True, final_time=True, boundary_speeds=True)
-    params = {"grid": 400}
+    params = {"grid": 400, "interior": INTERIOR_DEFAULT}
     bytes_per_node = 3e4
 
-    def _solve(self, problem: Problem, dyn: PathDynamics, grid) -> Solution:
-        return solve_socp(self.name, problem, dyn, run, cvxpy_status)
+    def _solve(self, problem: Problem, dyn: PathDynamics, grid, interior) -> Solution:
+        return solve_socp(self.name, problem, dyn, run, cvxpy_status, interior)
 
 
 def run(conic):

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bench.judge import third
-from solvers.problem import BREAK_EPS, Problem
+from solvers.problem import BREAK_EPS, JUDGE_POINTS, Problem, gauss_fractions
 
 TOL = 1e-3  # a ratio up to 1 + TOL counts as within limits
 # an end speed matches the problem's within END_ATOL + END_RTOL * (the profile's top speed): an
@@ -87,7 +87,7 @@ def _segment_times(s, sd):
         return np.where(den > 0, 2 * ds / den, np.inf)
 
 
-def reconstruct(problem: Problem, s: np.ndarray, sd: np.ndarray, points: int = 8,
+def reconstruct(problem: Problem, s: np.ndarray, sd: np.ndarray, points: int = JUDGE_POINTS,
                 sdd: np.ndarray | None = None) -> Samples:
     s, sd = np.asarray(s, float), np.asarray(sd, float)
     if sdd is not None:
@@ -100,8 +100,7 @@ def reconstruct(problem: Problem, s: np.ndarray, sd: np.ndarray, points: int = 8
         raise ValueError("profile stops inside the path (a segment with zero speed at both ends)")
     b = sd**2
     a = np.diff(b) / (2 * np.diff(s))  # constant path acceleration per segment
-    xi, wi = np.polynomial.legendre.leggauss(points)
-    xi, wi = 0.5 * (xi + 1), 0.5 * wi
+    xi, wi = gauss_fractions(points)
     tau_loc = np.concatenate([[0.0], xi, [1.0]])  # local time fractions: ends + interior
     w_loc = np.concatenate([[0.0], wi, [0.0]])
     T = dt[:, None] * tau_loc[None, :]  # (K, P) time into each segment
@@ -178,7 +177,7 @@ def _end_mismatch(problem: Problem, sd: np.ndarray, tol: float) -> str:
 
 
 
-def judge(problem: Problem, s: np.ndarray, sd: np.ndarray, points: int = 8,
+def judge(problem: Problem, s: np.ndarray, sd: np.ndarray, points: int = JUDGE_POINTS,
           sdd: np.ndarray | None = None) -> Verdict:
     """`sdd` (s'' at the nodes) makes it a third-order profile (bench.judge.third)."""
     s, sd = np.asarray(s, float), np.asarray(sd, float)
@@ -251,6 +250,6 @@ def _jerk_ratio(problem: Problem, smp: Samples) -> float:
     return float(np.max(third.jerk_ratio(problem, smp.jerk)))
 
 
-def dense_profile(problem: Problem, s, sd, points: int = 8, sdd=None) -> Samples:
+def dense_profile(problem: Problem, s, sd, points: int = JUDGE_POINTS, sdd=None) -> Samples:
     """For plots: the referee's samples of a profile (torques against time)."""
     return reconstruct(problem, s, sd, points, sdd)
