@@ -338,7 +338,9 @@ class IterativeDP(Solver):
                 if widened:
                     guide = None  # lost in a widened band too: start again over all of it
                 else:
-                    widened, width = True, w / shrink**2  # too narrow around the guide: widen it
+                    # too narrow around the guide: widen it (w is on this grid, the guide and
+                    # its width on s_prev's, which differs right after a grid change)
+                    widened, width = True, np.interp(s_prev, s, w) / shrink**2
                 continue
             widened = False
             final = n == N

@@ -1,0 +1,101 @@
+"""Limits between nodes: the SOCPs with `interior=k` against `interior=0`, verified cost and time.
+
+    PYTHONPATH=$PWD python tests/speed/interior_table.py [--paths 20] [--solvers socp-clarabel,...]
+
+N = 400 on the six default fixtures and the first `--paths` paths of the random DELTA corpus
+(seed 0), kappa in {1, 0.5}.  Every answer goes through the referee; the verified cost is the cost
+after its repair (the cost itself when no repair was needed).  Prints the markdown table of
+docs/robustness.md ("Limits between nodes") and writes every row to --csv.  A measurement, not a
+test: times are this machine's, one solve each, no warm-up beyond the first problem.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+
+import numpy as np
+
+from bench.judge.referee import judge
+from bench.sweep.runner import make_problem
+from paths.random_paths import random_path
+from robots import get_robot
+from solvers import get_solver
+from solvers.problem import Problem
+from solvers.socp_interior import INTERIOR_DEFAULT
+
+FIXTURES = ("line", "arch", "spring", "adept", "ur5-reach", "panda-reach")
+
+
+def problems(n_paths: int):
+    for fx in FIXTURES:
+        for kappa in (1.0, 0.5):
+            yield "fixtures", fx, make_problem(fx, kappa)
+    delta = get_robot("delta")
+    for i in range(n_paths):
+        path = random_path(0, i, delta)
+        for kappa in (1.0, 0.5):
+            yield "random", path.name, Problem.make(delta, path, kappa=kappa)
+
+
+def measure(solvers, n_paths, ks, grid=400):
+    rows = []
+    get_solver(solvers[0]).solve(make_problem("line", 1.0), grid=grid)  # imports, JIT
+    for group, name, pr in problems(n_paths):
+        for sv in solvers:
+            if group == "random" and sv == "socp-casadi" and n_paths > 5:
+                continue
+            for k in ks:
+                sol = get_solver(sv).solve(pr, warmup=False, grid=grid, interior=k)
+                v = judge(pr, sol.s, sol.sd) if sol.has_profile else None
+                rows.append(dict(group=group, case=name, kappa=pr.kappa, solver=sv, interior=k,
+                                 status=sol.status, repair=v.repair_scale if v else 0.0,
+                                 verified=v.verified_cost if v else float("inf"),
+                                 worst=max(v.max_torque_ratio, v.max_velocity_ratio) if v else 0,
+                                 time=sol.compute_s))
+                print(rows[-1], file=sys.stderr, flush=True)
+    return rows
+
+
+def table(rows, ks):
+    k0, k1 = ks
+    out = ["| solver | set | κ | problems | repaired k=0 / k=%d | verified cost k=%d vs 0: mean, "
+           "min, max | worst repair k=0 | time k=0 | time k=%d |" % (k1, k1, k1),
+           "|---|---|---|---|---|---|---|---|---|"]
+    keys = sorted({(r["solver"], r["group"], r["kappa"]) for r in rows},
+                  key=lambda t: (t[0], t[1], -t[2]))
+    for sv, grp, kap in keys:
+        sel = [r for r in rows if (r["solver"], r["group"], r["kappa"]) == (sv, grp, kap)]
+        a = {r["case"]: r for r in sel if r["interior"] == k0}
+        b = {r["case"]: r for r in sel if r["interior"] == k1}
+        cases = sorted(set(a) & set(b))
+        rel = np.array([b[c]["verified"] / a[c]["verified"] - 1 for c in cases]) * 100
+        rep = [sum(d[c]["repair"] < 1 for c in cases) for d in (a, b)]
+        worst = min(a[c]["repair"] for c in cases)
+        ta = np.median([a[c]["time"] for c in cases])
+        tb = np.median([b[c]["time"] for c in cases])
+        out.append(f"| {sv} | {grp} | {kap:g} | {len(cases)} | {rep[0]} / {rep[1]} | "
+                   f"{rel.mean():+.4f} %, {rel.min():+.4f} %, {rel.max():+.4f} % | "
+                   f"{1 - worst:.2%} | {ta:.2f} s | {tb:.2f} s ({tb / ta:.1f}x) |")
+    return "\n".join(out)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--paths", type=int, default=20)
+    ap.add_argument("--solvers", default="socp-clarabel,socp-cvxpy,socp-casadi")
+    ap.add_argument("--interior", type=int, default=INTERIOR_DEFAULT)
+    ap.add_argument("--csv", default="interior_table.csv")
+    args = ap.parse_args()
+    ks = (0, args.interior)
+    rows = measure(args.solvers.split(","), args.paths, ks)
+    with open(args.csv, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    print(table(rows, ks))
+
+
+if __name__ == "__main__":
+    main()
