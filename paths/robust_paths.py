@@ -20,7 +20,7 @@ from paths.base import GeometricPath
 from robots.delta import Delta
 
 S0 = 0.50137  # between nodes 200 and 201 of a 400-segment grid, off their fixed interior points
-EPS = 4e-4  # the reversal's rounding: a sixth of a 400-segment grid's segment
+EPS = 1e-4  # the reversal's rounding: a 25th of a 400-segment grid's segment
 Q_MID = np.array([0.2477, 0.2477, 0.2477])  # DELTA joints (rad) at the plate (0, 0, -0.38) m
 
 

@@ -19,6 +19,7 @@ import numba
 import numpy as np
 
 from robots.base import PathDynamics
+from solvers.interior_peaks import peak_fractions
 from solvers.problem import LimitRows, Problem, velocity_bound
 
 
@@ -260,20 +261,31 @@ def interior_rows(problem: Problem, s: np.ndarray, loop_joints: np.ndarray, velo
     Returns (theta (N, M), a, b, c (N, M, r), h (r,), vb (N, M)): at s_k + theta[k, m] ds_k the row
     a s'' + b s'^2 + c lies within +-h and s'^2 <= vb, with s'^2 linear in s on the segment
     (constant s'') -- so the DP's answer holds between nodes as well, where the referee looks, and
-    needs no repair."""
+    needs no repair.  Where a row's s'^2 coefficient peaks sharply between those points (a turning
+    point, a cusp) the peak is found (solvers.interior_peaks) and M = points + 1: every segment
+    gets one more point, the peak where there is one, else a repeat of its first point."""
     return segment_interior_rows(problem, s[:-1], s[1:], loop_joints, velocity, points)
 
 
 def segment_interior_rows(problem: Problem, s0: np.ndarray, s1: np.ndarray,
                           loop_joints: np.ndarray, velocity: bool, points: int = INTERIOR_POINTS):
     """`interior_rows` of the segments [s0[k], s1[k]] (any segments, not only a grid's)."""
-    theta = (np.arange(points) + 0.5) / points
-    ds = np.asarray(s1, float) - np.asarray(s0, float)
-    si = np.asarray(s0, float)[:, None] + theta[None, :] * ds[:, None]
-    d = problem.dynamics(si.ravel())
+    s0, s1 = np.asarray(s0, float), np.asarray(s1, float)
+    ds = s1 - s0
+    N = len(ds)
+    theta = np.tile((np.arange(points) + 0.5) / points, (N, 1))
+    d = problem.dynamics((s0[:, None] + theta * ds[:, None]).ravel())
     rows = problem.limit_rows(d)
+    if len(rows.h):  # a sharp peak between the fixed points: check it there too (interior_peaks)
+        peak = peak_fractions(problem, s0, s1, theta,
+                              (np.abs(rows.b) / rows.h).max(axis=1).reshape(N, points))
+        got = np.isfinite(peak)
+        if got.any():  # one more point per segment: the peak, or a repeat of the first point
+            theta = np.column_stack([theta, np.where(got, peak, theta[:, 0])])
+            d = problem.dynamics((s0[:, None] + theta * ds[:, None]).ravel())
+            rows = problem.limit_rows(d)
     sel = np.flatnonzero(np.isin(np.asarray(rows.joint, dtype=int), loop_joints))
-    N, M = len(ds), points
+    M = theta.shape[1]
     shape = (N, M, len(sel))
     a, b, c = (np.ascontiguousarray(x[:, sel]).reshape(shape) for x in (rows.a, rows.b, rows.c))
     if velocity:
@@ -282,7 +294,7 @@ def segment_interior_rows(problem: Problem, s0: np.ndarray, s1: np.ndarray,
         vb = np.ascontiguousarray((lim**2).reshape(N, M) * (1 + 1e-12))
     else:
         vb = np.full((N, M), np.inf)
-    return (np.ascontiguousarray(np.tile(theta, (N, 1))), a, b, c,
+    return (np.ascontiguousarray(theta), a, b, c,
             np.ascontiguousarray(rows.h[sel], dtype=float), vb)
 
 

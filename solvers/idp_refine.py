@@ -72,10 +72,24 @@ def split(problem, dyn: PathDynamics, segs: np.ndarray):
     return d, halves
 
 
+def _same_width(inside, M: int = 0):
+    """Interior arrays with at least M points per segment, padded with repeats of the first point
+    (one grid's may have a peak point more than another's: dp_core.segment_interior_rows)."""
+    pad = M - inside[0].shape[1]
+    if pad <= 0:
+        return inside
+
+    def widen(x):
+        return np.concatenate([x, np.repeat(x[:, :1], pad, axis=1)], axis=1)
+    return (*(widen(x) for x in inside[:4]), inside[4], widen(inside[5]))
+
+
 def refined_inside(problem, joints, inside, dyn_new: PathDynamics, s_old: np.ndarray,
                    segs: np.ndarray, halves):
     """Interior rows of the split grid: the new halves evaluated, every other segment's reused."""
     fresh = segment_interior_rows(problem, *halves, joints, True)
+    M = max(inside[0].shape[1], fresh[0].shape[1])
+    inside, fresh = _same_width(inside, M), _same_width(fresh, M)
     keep = np.setdiff1d(np.arange(len(s_old) - 1), segs)
     starts = np.concatenate([s_old[keep], halves[0]])
     order = np.argsort(starts, kind="stable")

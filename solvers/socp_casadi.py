@@ -98,16 +98,18 @@ class SocpCasadi(Solver):
         if ws.numel():
             opti.subject_to(opti.bounded(-1, ca.vec(ws), 1))
             opti.subject_to(opti.bounded(-1, ca.vec(we), 1))
-        for p in range(0 if it is None else len(it.phi)):  # the same rows inside every segment
-            bp = (1 - it.phi[p]) * bt[:-1] + it.phi[p] * bt[1:]  # s'^2 / scale: linear in s
+        for p in range(0 if it is None else it.phi.shape[1]):  # the rows inside every segment
+            on = np.flatnonzero(it.use[:, p]).tolist()  # a peak point only where there is one
+            ph = ca.DM(it.phi[on, p])
+            bp = (1 - ph) * bt[:-1][on] + ph * bt[1:][on]  # s'^2 / scale: linear in s
             r = it.A.shape[2]
             if r:
-                wp = ca.repmat(a, 1, r) * it.A[:, p] + ca.repmat(scale * bp, 1, r) * it.Bc[:, p] \
-                    + it.C[:, p]
+                wp = ca.repmat(a[on], 1, r) * it.A[on, p] + ca.repmat(scale * bp, 1, r) \
+                    * it.Bc[on, p] + it.C[on, p]
                 opti.subject_to(opti.bounded(-1, ca.vec(wp), 1))
-            fin = np.flatnonzero(np.isfinite(it.ub[:, p]))
+            fin = np.flatnonzero(np.isfinite(it.ub[on, p]))
             if fin.size:
-                opti.subject_to(bp[fin.tolist()] <= it.ub[fin, p] / scale)
+                opti.subject_to(bp[fin.tolist()] <= it.ub[on, p][fin] / scale)
         if problem.tf is not None:
             opti.subject_to(T / (problem.tf * np.sqrt(scale)) <= 1)
         # start inside: a slow, feasible-looking profile, 10 % of the velocity-limit curve

@@ -17,6 +17,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from robots.base import PathDynamics
+from solvers.interior_peaks import peak_fractions
 from solvers.problem import JUDGE_POINTS, Problem, gauss_fractions
 
 INTERIOR_DEFAULT = JUDGE_POINTS  # `interior=k`: the limit rows at k points inside every segment
@@ -29,30 +30,44 @@ def _sparse(entries, shape):
 
 @dataclass
 class Interior:
-    """The limit rows at k points inside every segment, s = s_k + phi_p ds_k (Gauss-Legendre, the
-    referee's fractions).  On a segment s'' = a_k is constant and s'^2 = (1 - phi) b_k + phi b_k+1
-    (s'^2 is linear in s), so each row, with its a, b, c evaluated at the interior s, is linear in
-    the segment's variables: w = A a_k + Bc s'^2 + C with |w| <= 1 (scaled like `limit_rows`), and
-    the joint velocities are s'^2 <= ub."""
+    """The limit rows at points inside every segment, s = s_k + phi[k, p] ds_k (the referee's
+    Gauss-Legendre fractions, and where a row peaks sharply between them one more point there:
+    solvers.interior_peaks).  On a segment s'' = a_k is constant and s'^2 = (1 - phi) b_k + phi
+    b_k+1 (s'^2 is linear in s), so each row, with its a, b, c evaluated at the interior s, is
+    linear in the segment's variables: w = A a_k + Bc s'^2 + C with |w| <= 1 (scaled like
+    `limit_rows`), and the joint velocities are s'^2 <= ub.  Points where `use` is False are
+    padding (a segment without a peak) and are not imposed."""
 
-    phi: np.ndarray  # (P,)
+    phi: np.ndarray  # (N, P)
     A: np.ndarray  # (N, P, r) each
     Bc: np.ndarray
     C: np.ndarray
     ub: np.ndarray  # (N, P): the velocity-limit curve squared (inf where no joint moves)
+    use: np.ndarray  # (N, P) bool
 
 
 def interior_points(problem: Problem, dyn: PathDynamics, k: int) -> Interior | None:
-    """The exact path dynamics at k Gauss-Legendre fractions of every segment (None for k = 0)."""
+    """The exact path dynamics at k Gauss-Legendre fractions of every segment, and at the peak
+    of a sharp row (None for k = 0)."""
     if k <= 0:
         return None
-    phi = gauss_fractions(k)[0]
-    s = dyn.s[:-1, None] + phi[None, :] * np.diff(dyn.s)[:, None]
-    d = problem.dynamics(s.ravel())
+    N, ds = len(dyn.s) - 1, np.diff(dyn.s)
+    phi = np.tile(gauss_fractions(k)[0], (N, 1))
+    use = np.ones((N, k), bool)
+    d = problem.dynamics((dyn.s[:-1, None] + phi * ds[:, None]).ravel())
     rows = problem.limit_rows(d)
-    N, r = len(dyn.s) - 1, len(rows.h)
-    A, Bc, C = ((x / rows.h).reshape(N, k, r) for x in (rows.a, rows.b, rows.c))
-    return Interior(phi, A, Bc, C, (problem.speed_limit(d) ** 2).reshape(N, k))
+    if len(rows.h):
+        peak = peak_fractions(problem, dyn.s[:-1], dyn.s[1:], phi,
+                              (np.abs(rows.b) / rows.h).max(axis=1).reshape(N, k))
+        got = np.isfinite(peak)
+        if got.any():
+            phi = np.column_stack([phi, np.where(got, peak, 0.5)])
+            use = np.column_stack([use, got])
+            d = problem.dynamics((dyn.s[:-1, None] + phi * ds[:, None]).ravel())
+            rows = problem.limit_rows(d)
+    P, r = phi.shape[1], len(rows.h)
+    A, Bc, C = ((x / rows.h).reshape(N, P, r) for x in (rows.a, rows.b, rows.c))
+    return Interior(phi, A, Bc, C, (problem.speed_limit(d) ** 2).reshape(N, P), use)
 
 
 def interior_rows(fr, it: Interior):
@@ -60,22 +75,24 @@ def interior_rows(fr, it: Interior):
     and the velocity rows V x <= v where finite, linear in (bt_k, bt_k+1) with b = B bt and
     a_k = B (bt_k+1 - bt_k) / (2 ds_k); the fixed end values bt_fix go into w0 and v."""
     N, P, r = it.A.shape
-    phi = it.phi[None, :, None]
+    phi = it.phi[:, :, None]
     alpha = it.A * (fr.B / (2 * fr.ds))[:, None, None]
     c0 = (-alpha + it.Bc * fr.B * (1 - phi), alpha + it.Bc * fr.B * phi)  # on bt_k, bt_k+1
     fix0, fix1 = fr.bt_fix[:-1, None, None], fr.bt_fix[1:, None, None]
-    w0 = (it.C + c0[0] * fix0 + c0[1] * fix1).ravel()
+    w0 = it.C + c0[0] * fix0 + c0[1] * fix1
     row = np.arange(N * P * r).reshape(N, P, r)
     vrow = np.arange(N * P).reshape(N, P)
-    fin = np.isfinite(it.ub)
-    v = np.where(fin, it.ub / fr.B - (1 - it.phi) * fr.bt_fix[:-1, None]
-                 - it.phi * fr.bt_fix[1:, None], 0.0)
-    ent, vent = [(np.zeros(0, int),) * 2 + (np.zeros(0),)], [(np.zeros(0, int),) * 2 + (np.zeros(0),)]
+    fin = np.isfinite(it.ub) & it.use
+    v = it.ub / fr.B - (1 - it.phi) * fr.bt_fix[:-1, None] - it.phi * fr.bt_fix[1:, None]
+    empty = (np.zeros(0, int), np.zeros(0, int), np.zeros(0))
+    ent, vent = [empty], [empty]
     for kk, coef, vw in ((fr.k, c0[0], 1 - it.phi), (fr.k + 1, c0[1], it.phi)):
-        inner = (kk >= 1) & (kk <= N - 1)
-        ent.append((row[inner].ravel(), np.repeat(fr.col_bt(kk[inner]), P * r), coef[inner].ravel()))
-        sel = inner[:, None] & fin
-        vent.append((vrow[sel], np.broadcast_to(fr.col_bt(kk)[:, None], (N, P))[sel],
-                     np.broadcast_to(vw, (N, P))[sel]))
+        inner = ((kk >= 1) & (kk <= N - 1))[:, None] & it.use
+        cols = np.broadcast_to(fr.col_bt(kk)[:, None], (N, P))
+        ent.append((row[inner].ravel(), np.repeat(cols[inner], r), coef[inner].ravel()))
+        sel = inner & fin
+        vent.append((vrow[sel], cols[sel], vw[sel]))
+    keep = np.repeat(it.use.ravel(), r)
+    W = _sparse(ent, (N * P * r, fr.nx))[np.flatnonzero(keep)]
     V = _sparse(vent, (N * P, fr.nx))[np.flatnonzero(fin.ravel())]
-    return _sparse(ent, (N * P * r, fr.nx)), w0, V, v[fin]
+    return W, w0.ravel()[keep], V, v[fin]
