@@ -19,7 +19,7 @@ import numba
 import numpy as np
 
 from robots.base import PathDynamics
-from solvers.interior_peaks import peak_fractions
+from solvers.interior_peaks import rows_with_peaks
 from solvers.problem import LimitRows, Problem, velocity_bound
 
 
@@ -270,32 +270,20 @@ def interior_rows(problem: Problem, s: np.ndarray, loop_joints: np.ndarray, velo
 def segment_interior_rows(problem: Problem, s0: np.ndarray, s1: np.ndarray,
                           loop_joints: np.ndarray, velocity: bool, points: int = INTERIOR_POINTS):
     """`interior_rows` of the segments [s0[k], s1[k]] (any segments, not only a grid's)."""
-    s0, s1 = np.asarray(s0, float), np.asarray(s1, float)
-    ds = s1 - s0
-    N = len(ds)
-    theta = np.tile((np.arange(points) + 0.5) / points, (N, 1))
-    d = problem.dynamics((s0[:, None] + theta * ds[:, None]).ravel())
-    rows = problem.limit_rows(d)
-    if len(rows.h):  # a sharp peak between the fixed points: check it there too (interior_peaks)
-        peak = peak_fractions(problem, s0, s1, theta,
-                              (np.abs(rows.b) / rows.h).max(axis=1).reshape(N, points))
-        got = np.isfinite(peak)
-        if got.any():  # one more point per segment: the peak, or a repeat of the first point
-            theta = np.column_stack([theta, np.where(got, peak, theta[:, 0])])
-            d = problem.dynamics((s0[:, None] + theta * ds[:, None]).ravel())
-            rows = problem.limit_rows(d)
-    sel = np.flatnonzero(np.isin(np.asarray(rows.joint, dtype=int), loop_joints))
-    M = theta.shape[1]
-    shape = (N, M, len(sel))
-    a, b, c = (np.ascontiguousarray(x[:, sel]).reshape(shape) for x in (rows.a, rows.b, rows.c))
+    theta = np.tile((np.arange(points) + 0.5) / points, (len(s0), 1))
+    # where a row peaks sharply between the fixed points it is checked there too (interior_peaks)
+    theta, a, b, c, h, dq, joint, _ = rows_with_peaks(problem, s0, s1, theta)
+    sel = np.flatnonzero(np.isin(np.asarray(joint, dtype=int), loop_joints))
+    N, M = theta.shape
+    a, b, c = (np.ascontiguousarray(x[:, :, sel]) for x in (a, b, c))
     if velocity:
-        lim = velocity_bound(d.dq[:, loop_joints], problem.v_lo[loop_joints],
+        lim = velocity_bound(dq[:, :, loop_joints].reshape(N * M, -1), problem.v_lo[loop_joints],
                              problem.v_hi[loop_joints]).min(axis=1)
         vb = np.ascontiguousarray((lim**2).reshape(N, M) * (1 + 1e-12))
     else:
         vb = np.full((N, M), np.inf)
     return (np.ascontiguousarray(theta), a, b, c,
-            np.ascontiguousarray(rows.h[sel], dtype=float), vb)
+            np.ascontiguousarray(h[sel], dtype=float), vb)
 
 
 def no_interior(N: int):

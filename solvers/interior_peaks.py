@@ -63,5 +63,40 @@ def peak_fractions(problem: Problem, s0: np.ndarray, s1: np.ndarray, theta: np.n
         best = x[np.arange(len(ks)), j]
         step = (hi - lo)[:, 0] / (SCAN - 1)
         lo[:, 0], hi[:, 0] = np.maximum(best - step, 0.0), np.minimum(best + step, 1.0)
+    # a largest value at a segment's end is a node's, which every check holds already
+    best[(best <= 2e-9) | (best >= 1 - 2e-9)] = np.nan
     out[ks] = best
     return out
+
+
+def sample_rows(problem: Problem, s0: np.ndarray, s1: np.ndarray, theta: np.ndarray):
+    """The limit rows and joint velocities q' at s0_k + theta[k, m] (s1_k - s0_k): a, b, c
+    (N, M, r), h (r,), dq (N, M, n), kind and joint of each row."""
+    N, M = theta.shape
+    d = problem.dynamics((s0[:, None] + theta * (s1 - s0)[:, None]).ravel())
+    rows = problem.limit_rows(d)
+    r = len(rows.h)
+    a, b, c = (x.reshape(N, M, r) for x in (rows.a, rows.b, rows.c))
+    return a, b, c, rows.h, d.dq.reshape(N, M, -1), rows.joint
+
+
+def rows_with_peaks(problem: Problem, s0: np.ndarray, s1: np.ndarray, theta: np.ndarray):
+    """`sample_rows` at theta (N, M), and where a row peaks sharply between those points one
+    more column: the peak's fraction, elsewhere a repeat of the first point (its values copied).
+    Returns (theta, a, b, c, h, dq, joint, peak) with peak (N,) bool (None: no column added)."""
+    s0, s1 = np.asarray(s0, float), np.asarray(s1, float)
+    a, b, c, h, dq, joint = sample_rows(problem, s0, s1, theta)
+    if not len(h):
+        return theta, a, b, c, h, dq, joint, None
+    frac = peak_fractions(problem, s0, s1, theta, (np.abs(b) / h).max(axis=2))
+    got = np.isfinite(frac)
+    if not got.any():
+        return theta, a, b, c, h, dq, joint, None
+    extra = [x[:, :1].copy() for x in (theta, a, b, c, dq)]
+    new = sample_rows(problem, s0[got], s1[got], frac[got][:, None])
+    extra[0][got, 0] = frac[got]
+    for x, y in zip(extra[1:], (new[0], new[1], new[2], new[4]), strict=True):
+        x[got] = y
+    theta, a, b, c, dq = (np.concatenate([x, y], axis=1) for x, y in
+                          zip((theta, a, b, c, dq), extra, strict=True))
+    return theta, a, b, c, h, dq, joint, got

@@ -17,8 +17,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from robots.base import PathDynamics
-from solvers.interior_peaks import peak_fractions
-from solvers.problem import JUDGE_POINTS, Problem, gauss_fractions
+from solvers.interior_peaks import rows_with_peaks
+from solvers.problem import JUDGE_POINTS, Problem, gauss_fractions, velocity_bound
 
 INTERIOR_DEFAULT = JUDGE_POINTS  # `interior=k`: the limit rows at k points inside every segment
 
@@ -51,24 +51,16 @@ def interior_points(problem: Problem, dyn: PathDynamics, k: int) -> Interior | N
     of a sharp row (None for k = 0)."""
     if k <= 0:
         return None
-    N, ds = len(dyn.s) - 1, np.diff(dyn.s)
+    N = len(dyn.s) - 1
     phi = np.tile(gauss_fractions(k)[0], (N, 1))
-    use = np.ones((N, k), bool)
-    d = problem.dynamics((dyn.s[:-1, None] + phi * ds[:, None]).ravel())
-    rows = problem.limit_rows(d)
-    if len(rows.h):
-        peak = peak_fractions(problem, dyn.s[:-1], dyn.s[1:], phi,
-                              (np.abs(rows.b) / rows.h).max(axis=1).reshape(N, k))
-        got = np.isfinite(peak)
-        if got.any():
-            phi = np.column_stack([phi, np.where(got, peak, 0.5)])
-            use = np.column_stack([use, got])
-            d = problem.dynamics((dyn.s[:-1, None] + phi * ds[:, None]).ravel())
-            rows = problem.limit_rows(d)
-    P, r = phi.shape[1], len(rows.h)
-    A, Bc, C = ((x / rows.h).reshape(N, P, r) for x in (rows.a, rows.b, rows.c))
-    return Interior(phi, A, Bc, C, (problem.speed_limit(d) ** 2).reshape(N, P), use)
-
+    phi, A, Bc, C, h, dq, _, peak = rows_with_peaks(problem, dyn.s[:-1], dyn.s[1:], phi)
+    use = np.ones(phi.shape, bool)
+    if peak is not None:
+        use[:, -1] = peak
+    P = phi.shape[1]
+    # the velocity-limit curve (Problem.speed_limit) at every point
+    vlc = velocity_bound(dq.reshape(N * P, -1), problem.v_lo, problem.v_hi).min(axis=1)
+    return Interior(phi, A / h, Bc / h, C / h, (vlc**2).reshape(N, P), use)
 
 def interior_rows(fr, it: Interior):
     """`it`'s rows in the columns of socp_conic's frame `fr`: W x + w0 (segment k, point p, row i)
