@@ -2,8 +2,9 @@
 
     PYTHONPATH=$PWD python tests/speed/interior_table.py [--paths 20] [--solvers socp-clarabel,...]
 
-N = 400 on the six default fixtures and the first `--paths` paths of the random DELTA corpus
-(seed 0), kappa in {1, 0.5}.  Every answer goes through the referee; the verified cost is the cost
+N = 400 on the six default fixtures, the two sharp paths of paths/robust_paths.py (turning point,
+cusp) and the first `--paths` paths of the random DELTA corpus (seed 0; socp-casadi on the first 5
+only: it is slow), kappa in {1, 0.5}.  Every answer goes through the referee; the verified cost is the cost
 after its repair (the cost itself when no repair was needed).  Prints the markdown table of
 docs/robustness.md ("Limits between nodes") and writes every row to --csv.  A measurement, not a
 test: times are this machine's, one solve each, no warm-up beyond the first problem.
@@ -20,6 +21,7 @@ import numpy as np
 from bench.judge.referee import judge
 from bench.sweep.runner import make_problem
 from paths.random_paths import random_path
+from paths.robust_paths import cusp_path, turning_point_path
 from robots import get_robot
 from solvers import get_solver
 from solvers.problem import Problem
@@ -33,6 +35,10 @@ def problems(n_paths: int):
         for kappa in (1.0, 0.5):
             yield "fixtures", fx, make_problem(fx, kappa)
     delta = get_robot("delta")
+    for build in (turning_point_path, cusp_path):  # sharp: a q'' peak far narrower than a segment
+        for kappa in (1.0, 0.5):
+            path = build()
+            yield "sharp", path.name, Problem.make(delta, path, kappa=kappa)
     for i in range(n_paths):
         path = random_path(0, i, delta)
         for kappa in (1.0, 0.5):
@@ -44,7 +50,7 @@ def measure(solvers, n_paths, ks, grid=400):
     get_solver(solvers[0]).solve(make_problem("line", 1.0), grid=grid)  # imports, JIT
     for group, name, pr in problems(n_paths):
         for sv in solvers:
-            if group == "random" and sv == "socp-casadi" and n_paths > 5:
+            if group == "random" and sv == "socp-casadi" and int(name[-4:]) >= 5:
                 continue
             for k in ks:
                 sol = get_solver(sv).solve(pr, warmup=False, grid=grid, interior=k)
@@ -60,8 +66,8 @@ def measure(solvers, n_paths, ks, grid=400):
 
 def table(rows, ks):
     k0, k1 = ks
-    out = ["| solver | set | κ | problems | repaired k=0 / k=%d | verified cost k=%d vs 0: mean, "
-           "min, max | worst repair k=0 | time k=0 | time k=%d |" % (k1, k1, k1),
+    out = [f"| solver | set | κ | problems | repaired k=0 / k={k1} | verified cost k={k1} vs 0: "
+           f"mean, min, max | worst repair k=0 | time k=0 | time k={k1} |",
            "|---|---|---|---|---|---|---|---|---|"]
     keys = sorted({(r["solver"], r["group"], r["kappa"]) for r in rows},
                   key=lambda t: (t[0], t[1], -t[2]))
@@ -71,12 +77,13 @@ def table(rows, ks):
         b = {r["case"]: r for r in sel if r["interior"] == k1}
         cases = sorted(set(a) & set(b))
         rel = np.array([b[c]["verified"] / a[c]["verified"] - 1 for c in cases]) * 100
+        fmt = "{:+.4f} %" if np.abs(rel).max() < 10 else "{:+.1f} %"
         rep = [sum(d[c]["repair"] < 1 for c in cases) for d in (a, b)]
         worst = min(a[c]["repair"] for c in cases)
         ta = np.median([a[c]["time"] for c in cases])
         tb = np.median([b[c]["time"] for c in cases])
         out.append(f"| {sv} | {grp} | {kap:g} | {len(cases)} | {rep[0]} / {rep[1]} | "
-                   f"{rel.mean():+.4f} %, {rel.min():+.4f} %, {rel.max():+.4f} % | "
+                   f"{', '.join(fmt.format(x) for x in (rel.mean(), rel.min(), rel.max()))} | "
                    f"{1 - worst:.2%} | {ta:.2f} s | {tb:.2f} s ({tb / ta:.1f}x) |")
     return "\n".join(out)
 
