@@ -35,18 +35,23 @@ def _sharpness(problem: Problem, s: np.ndarray) -> np.ndarray:
 
 
 def bumpy(f: np.ndarray) -> np.ndarray:
-    """Segments (rows of f, samples in order along the segment) whose samples do not lie on a
-    smooth curve: some sample off its neighbours' mean by more than BUMP of the row's largest."""
+    """Segments whose samples f (N, M) or (N, M, r) -- M in order along the segment, r rows each
+    read apart -- do not lie on smooth curves: some sample off its neighbours' mean by more than
+    BUMP of the segment's largest |f|, or of the median segment's largest where that is more (a
+    segment where every row is near zero has no peak worth a point).  Signed and per row, so
+    neither a row crossing zero nor the largest row changing makes a kink."""
+    f = f if f.ndim == 3 else f[:, :, None]
     if f.shape[1] < 3:
         return np.zeros(len(f), bool)
-    off = np.abs(f[:, 1:-1] - 0.5 * (f[:, :-2] + f[:, 2:]))
-    return off.max(axis=1) > BUMP * np.abs(f).max(axis=1)
+    off = np.abs(f[:, 1:-1] - 0.5 * (f[:, :-2] + f[:, 2:])).max(axis=(1, 2))
+    top = np.abs(f).max(axis=(1, 2))
+    return off > BUMP * np.maximum(top, np.median(top))
 
 
 def peak_fractions(problem: Problem, s0: np.ndarray, s1: np.ndarray, theta: np.ndarray,
                    b_scaled: np.ndarray) -> np.ndarray:
     """Per segment [s0_k, s1_k], the fraction in (0, 1) where max |b| / h peaks, for the segments
-    whose samples at `theta` (N, M, ascending) with values b_scaled = max |b| / h (N, M) are bumpy;
+    whose samples at `theta` (N, M, ascending) with values b_scaled = b / h (N, M, r) are bumpy;
     NaN for the others (nothing to add)."""
     out = np.full(len(s0), np.nan)
     ks = np.flatnonzero(bumpy(b_scaled))
@@ -88,7 +93,7 @@ def rows_with_peaks(problem: Problem, s0: np.ndarray, s1: np.ndarray, theta: np.
     a, b, c, h, dq, joint = sample_rows(problem, s0, s1, theta)
     if not len(h):
         return theta, a, b, c, h, dq, joint, None
-    frac = peak_fractions(problem, s0, s1, theta, (np.abs(b) / h).max(axis=2))
+    frac = peak_fractions(problem, s0, s1, theta, b / h)
     got = np.isfinite(frac)
     if not got.any():
         return theta, a, b, c, h, dq, joint, None
