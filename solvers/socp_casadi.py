@@ -48,7 +48,7 @@ class SocpCasadi(Solver):
     description = "Verscheure 2009 problem modelled in casadi, solved by IPOPT"
     supports = Supports(mixed_cost=True, final_time=True, boundary_speeds=True)
     params = {"grid": 400, "interior": INTERIOR_DEFAULT}
-    bytes_per_node = 2.1e4
+    bytes_per_node = 7.3e4  # measured 58 kB a node with interior=8 (17 kB with 0), +25 %
 
     def _solve(self, problem: Problem, dyn: PathDynamics, grid, interior) -> Solution:
         it = interior_points(problem, dyn, interior)
