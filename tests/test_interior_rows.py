@@ -113,3 +113,14 @@ def test_a_bad_interior_value_exits_2_with_one_line(capsys, value, why):
 def test_interior_zero_is_the_node_only_problem():
     pr = make_problem("arch", 1.0)
     assert interior_points(pr, pr.grid_dynamics(20), 0) is None
+
+
+@pytest.mark.parametrize("fixture", ["arch", "adept"])
+def test_more_rows_never_lower_the_cost(fixture):
+    """The interior rows only add constraints to the node-only problem: its optimum is a lower
+    bound (to the solver's gap, 1e-6), and the rows inside a segment do bind somewhere."""
+    pr = make_problem(fixture, 1.0)
+    j0 = get_solver("socp-clarabel").solve(pr, warmup=False, interior=0).claimed_cost
+    j8 = get_solver("socp-clarabel").solve(pr, warmup=False).claimed_cost
+    assert j8 >= j0 * (1 - 1e-6)
+    assert j8 > j0 * (1 + 1e-7)

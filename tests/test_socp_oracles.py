@@ -39,9 +39,12 @@ def variants(robot, fixture: str, kappa: float) -> dict[str, Problem]:
 
 
 def solve(pr: Problem, name: str, fixture: str) -> dict:
+    """The peers impose the limits at the nodes only, so ours are compared on that problem:
+    `interior=0` (their default adds rows inside the segments; test_interior_rows.py)."""
+    params = {"interior": 0} if name in SOCPS else {}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # cvxpy's 'may be inaccurate': the status says it
-        row, _ = solve_and_judge(pr, name, fixture, grid=N, warmup=False)
+        row, _ = solve_and_judge(pr, name, fixture, grid=N, warmup=False, **params)
     assert row["status"] == "optimal" and row["feasible"] is not None, (name, row["message"])
     return row
 
