@@ -7,12 +7,16 @@ coefficient b -- M q'' + q'^T C q' -- rises to its peak between two fixed points
 breaks the limit there (paths/robust_paths.py builds such paths: 25-250 % over on the DELTA).
 
 `peak_fractions` finds those segments from the samples the caller already has, at no extra cost
-for a smooth path: a sample of f = max_rows |b| / h that stands out of the straight line through
-its two neighbours by more than BUMP of f's largest value in the segment is a feature the fixed
-points do not resolve (a smooth f leaves second differences ~ f'' h^2, orders below that).  Only
-those segments are scanned: SCAN points, then ROUNDS of zooming in on the largest by SCAN points
-each, to a fraction's resolution ~(2 / SCAN)^(ROUNDS + 1), and the peak's fraction is returned so
-the caller checks or imposes every row there as well.
+for a smooth path: a sample of some row's b / h that stands out of the straight line through its
+two neighbours by more than BUMP of the segment's largest |b| / h is a feature the fixed points do
+not resolve (a smooth row leaves second differences ~ b'' h^2, orders below that).  Only those
+segments are scanned for the largest max_rows |b| / h: SCAN points, then ROUNDS of zooming in on
+the largest by SCAN points each, to a fraction's resolution ~(2 / SCAN)^(ROUNDS + 1); the peak's
+fraction is returned so the caller checks or imposes every row there as well (none when the
+largest value is at a segment end: a node, checked anyway).
+
+Not a proof: a peak so narrow that its tails do not reach the nearest fixed point is invisible to
+any sampling check, the referee's included.
 """
 
 from __future__ import annotations
