@@ -20,7 +20,7 @@ import numpy as np
 
 from robots.base import PathDynamics
 from solvers.feasibility import infeasible_reason
-from solvers.problem import Problem, Solution
+from solvers.problem import JUDGE_POINTS, Problem, Solution
 
 
 # --- the rule of every solver parameter besides grid/nv, by name (the same name means the same
@@ -78,6 +78,14 @@ def _numbers(kind, what: str):
     return rule
 
 
+def _points_inside(v):
+    """`interior`: how many points inside each segment the limit rows hold at (solvers.
+    socp_interior); socp3-clarabel's True / False are the referee's points / none."""
+    if isinstance(v, bool | np.bool_):
+        return JUDGE_POINTS if v else 0
+    return _whole(0)(v)
+
+
 def _optional(rule):
     return lambda v: None if v is None else rule(v)
 
@@ -93,7 +101,7 @@ PARAM_RULES = {
     "passes": _whole(1),
     "shrink": _number(0, 1, low_open=True),
     "tol": _number(0, 1, high_open=True),
-    "interior": _whole(0),  # limit rows at that many points inside every segment (socp_conic)
+    "interior": _points_inside,  # limit rows at that many points inside every segment
     "grid_schedule": _numbers(_whole(1), "whole divisors of the grid, descending, ending in 1"),
 }
 
