@@ -22,6 +22,7 @@ import numpy as np
 from paths import get_fixture
 from paths.base import FunctionPath
 from paths.fixtures import PiecewisePath
+from paths.robust_paths import cusp_path, turning_point_path
 from paths.stress import line_limits, out_and_back, straight, trapezoid_time, turning_point
 from robots import Kinematic, get_robot
 from solvers.problem import Problem
@@ -40,12 +41,14 @@ class Case:
     expect: str  # "time", "reference" or "infeasible"
     # how far (relative) the verified cost may exceed the expected one: a start and a stop at rest
     # cost up to 2/N of the travel time on N segments (s' grows from zero across the first and
-    # last segment), so 5 % at N = 100 (room for a DP's levels), 20 % at N = 10, 1 % at 20 000
+    # last segment), so 5 % at N = 100 (room for a DP's levels), 20 % at N = 10, 1 % at 20 000; a
+    # sharp feature inside a segment slows all of it (a loss falling as 1/N): 10 % at N = 400
     tol: float = 0.0
     grid: int | None = None  # its own segments (a DP's stations); None: the solver's grid
     time: float | None = None  # the closed form, for expect == "time"
     what: str = ""  # one line: what the case stresses
     source: str = ""  # the public reports it stands for (docs/robustness.md says what they are)
+    ref_grid: int | None = None  # its reference's grid, where the sweep's is too fine to solve
     skip: tuple[str, ...] = field(default=())  # solvers it is too big for (stated in the docs)
 
     def problem(self) -> Problem:
@@ -123,11 +126,17 @@ CASES = {c.name: c for c in [
          what="every joint reverses at once at s = 1/2, where q' = 0"),
     Case("turning-point", _turning, "reference", 0.05, source="toppra #44",
          what="joint 2 reverses at s = 1/2 while joint 1 moves on"),
+    Case("delta-turning-point", lambda: _delta(turning_point_path()), "reference", 0.10, grid=400,
+         source="toppra #44", what="DELTA: joint 1 reverses at s = 0.50137 while joints 2 and 3 "
+         "move on; q'' peaks over 1e-4 of s"),
+    Case("delta-cusp", lambda: _delta(cusp_path()), "reference", 0.10, grid=400, ref_grid=800,
+         source="toppra #44, Drake PR #15964",
+         what="DELTA: all three joints reverse at s = 0.50137 at once"),
     Case("sparse-10", _arch, "reference", 0.20, grid=10, source="toppra #51, #16, #198",
          what="the arch on 10 segments: limits must hold between far-apart nodes"),
     Case("sparse-20", _arch, "reference", 0.10, grid=20, source="toppra #51, #16, #150",
          what="the arch on 20 segments"),
-    Case("sharp-corner", lambda: _delta(_sharp_corner()), "reference", 0.05,
+    Case("sharp-corner", lambda: _delta(_sharp_corner()), "reference", 0.10, grid=400,
          source="toppra #56, moveit2 #3565, #3778",
          what="an L blended by a 2 mm arc: the curvature jumps to 500 1/m"),
     Case("near-singular", lambda: _delta(_delta_line(*_REACH)), "reference", 0.05,

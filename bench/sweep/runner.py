@@ -113,7 +113,8 @@ def _expected(cfg: Config, cache_dir: Path, quiet: bool) -> dict:
         if case.expect == "reference":
             if not quiet:
                 print(f"reference: case {name} ...", file=sys.stderr, flush=True)
-            ref = get_reference(case.problem(), fx, cfg.reference_grid, cfg.second_grid, cache_dir)
+            ref = get_reference(case.problem(), fx, case.ref_grid or cfg.reference_grid,
+                                cfg.second_grid, cache_dir)
         else:
             ref = {"cost": case.time, "method": "closed form" if case.expect == "time" else
                    "infeasible (a proof: solvers.feasibility)", "flagged": False, "flags": []}
