@@ -20,16 +20,24 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 WORK = Path(os.environ.get("MUTATE_DIR", "/tmp/trajbench-mutate"))
-TARGETS = {  # name: (module, the tests that judge it)
+TARGETS = {  # name: (module, the tests that judge it), each selection a few seconds a mutant
     # the referee: its hand-computed cases (the fixture-wide bisections take 20 s a mutant)
     "referee": ("bench/judge/referee.py", ["tests/test_repair.py", "tests/test_referee.py", "-k",
                                            "not fixture"]),
     "compare": ("bench/store/compare.py", ["tests/test_compare.py", "-k", "not baseline_"]),
-    "dp_core": ("solvers/dp_core.py", ["tests/test_solvers.py", "-k", "dp"]),
-    "idp": ("solvers/idp.py", ["tests/test_idp.py", "tests/test_idp_oracles.py"]),
-    "socp_common": ("solvers/socp_common.py", ["tests/test_socp_oracles.py"]),
+    # the exhaustive small-grid sweeps and the convergence tests (not the 8-10 s fixture sweeps)
+    "dp_core": ("solvers/dp_core.py", ["tests/test_dp_exact.py", "tests/test_solvers.py", "-k",
+                                       "sweep or converges or fixed_levels"]),
+    "idp": ("solvers/idp.py", ["tests/test_idp.py", "tests/test_idp_oracles.py", "-k",
+                               "not fine_grid_optimum and not refinement_brings"]),
+    # the conic builder against copp's own solvers and the one-joint closed forms
+    "socp_conic": ("solvers/socp_conic.py", ["tests/test_socp_oracles.py", "tests/test_constraints.py",
+                                             "-k", "socp-clarabel and not 0.2 or bind"]),
     "path_dynamics": ("robots/delta.py", ["tests/test_robot.py"]),
 }
+NICE = os.environ.get("MUTATE_NICE", "15")  # the machine is shared: others' work comes first
+CHILDREN = os.environ.get("MUTATE_CHILDREN", "2")
+SAMPLE = os.environ.get("MUTATE_SAMPLE", "")  # last digits of the mutants to check; all when empty
 KILLED = {"killed", "timeout", "segfault"}  # a mutant that hangs or crashes a test is caught too
 NOT_RUN = {"skipped", "not checked", "check was interrupted by user", "suspicious"}
 
@@ -58,7 +66,10 @@ def run(name: str) -> dict:
     module, tests = TARGETS[name]
     work = scratch(name, module, tests)
     mutmut = [sys.executable, "-m", "mutmut"]
-    subprocess.run(["nice", "-n", "5", *mutmut, "run", "--max-children", "2"], cwd=work, check=False)
+    # a deterministic sample: the mutants whose number ends in one of these digits ("05" = 20 %)
+    sample = [f"*[{SAMPLE}]"] if SAMPLE else []
+    subprocess.run(["nice", "-n", NICE, *mutmut, "run", "--max-children", CHILDREN, *sample], cwd=work,
+                   check=False)
     out = subprocess.run([*mutmut, "results", "--all", "true"], cwd=work, capture_output=True,
                          text=True, check=True).stdout
     status = {}
@@ -87,7 +98,8 @@ def main(argv: list[str]) -> int:
               f" = {r['score']:.1%}  (not run: {len(r['not_run'])}; in {r['work']})")
         for m in r["survived"]:
             print(f"    survived: {m}")
-    (WORK / "summary.json").write_text(json.dumps(results, indent=1))
+    for r in results:  # one file per target, so that runs of single targets do not overwrite others
+        (WORK / f"summary-{r['target']}.json").write_text(json.dumps(r, indent=1))
     return 0
 
 

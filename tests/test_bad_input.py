@@ -41,9 +41,12 @@ def test_a_config_grid_too_large_is_refused_at_load(tmp_path):
 
 
 # The peak is read from /proc/self/status (VmHWM) after resetting it through clear_refs: the
-# getrusage maximum survives exec and so starts at the (large) pytest parent's size.
+# getrusage maximum survives exec and so starts at the (large) pytest parent's size.  The child
+# locks its pages as they are touched (mlockall, MCL_ONFAULT: nothing is pre-faulted), so that no
+# page of its own can be swapped or reclaimed and faulted in again: the peak is then this process's
+# own memory, whatever the other processes on the machine use.
 _PEAK = """
-import sys
+import ctypes, os, sys
 from bench.judge.row import solve_and_judge
 from solvers.problem import Problem
 from paths import get_fixture
@@ -58,6 +61,10 @@ name, grid, nv = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
 p = Problem.make(get_robot("delta"), get_fixture("arch"), kappa=float(sys.argv[4]))
 small, big = ({"nv": 20}, {"nv": nv}) if nv else ({}, {})
 solve_and_judge(p, name, "arch", grid=20, warmup=False, **small)
+libc = ctypes.CDLL(None, use_errno=True)
+if libc.mlockall(1 | 2 | 4) != 0:  # MCL_CURRENT | MCL_FUTURE | MCL_ONFAULT
+    print("unlocked", os.strerror(ctypes.get_errno()).replace(" ", "_"))
+    sys.exit()
 with open("/proc/self/clear_refs", "w") as f:
     f.write("5")  # resets VmHWM to the current RSS
 base = kb("VmRSS:")
@@ -77,6 +84,9 @@ def test_the_memory_estimate_bounds_the_measured_peak(name, grid, nv, kappa):
     res = subprocess.run([sys.executable, "-c", _PEAK, name, str(grid), str(nv), str(kappa)],
                          cwd=ROOT, capture_output=True, text=True, timeout=600)
     status, peak = res.stdout.split()
+    if status == "unlocked":
+        pytest.skip(f"mlockall refused ({peak}): an unlocked peak would depend on the memory other "
+                    "processes use (raise ulimit -l or run with CAP_IPC_LOCK)")
     assert status == "optimal", res.stderr
     estimate = REGISTRY[name].memory_estimate(grid, nv or None) + BYTES_PER_NODE * (grid + 1)
     assert int(peak) <= estimate <= 4 * int(peak), (int(peak), estimate)

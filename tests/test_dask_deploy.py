@@ -247,12 +247,12 @@ def test_a_lost_scheduler_stops_the_run_and_resume_finishes_it(deploy, cfg_file,
     try:
         _when_rows_written(run, out / "results.csv")
         d.kill(d.scheduler)
-        t0 = time.monotonic()
+        # the event is the run's own exit (HANG_S only guards a hang): that it stopped because the
+        # scheduler was lost, not by finishing, is the exit status, its message and the rows left
         _, err = run.communicate(timeout=HANG_S)
-        took = time.monotonic() - t0
     finally:
         run.kill()
-    assert run.returncode == 2 and took < 30, (took, err)
+    assert run.returncode == 2, err
     lines = err.strip().splitlines()
     assert len(lines) == 1 and d.address in lines[0] and "lost" in lines[0], err
     kept = _keyed(out / "results.csv")  # whole rows only, each once

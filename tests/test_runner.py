@@ -1,10 +1,10 @@
 """The sweep runner: baseline regression gate, compare, resume after a kill, timeouts, bad configs."""
 
 import csv
+import select
 import shutil
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -82,23 +82,54 @@ grids = [100]
 """
 
 
+# The run to be killed, held after its `n`-th row: the row is fsynced, then the writer waits on an
+# event nobody sets, so the kill lands between two rows however fast or loaded the machine is.
+_HELD = """
+import contextlib, sys, threading
+import bench.sweep.runner as runner
+from bench.cli import main
+
+real = runner.appender
+
+
+@contextlib.contextmanager
+def held(file, table):
+    with real(file, table) as add:
+        written = []
+
+        def add_then_hold(rows):
+            add(rows)
+            written.extend(rows)
+            if len(written) >= int(sys.argv[1]):
+                print("held", flush=True)
+                threading.Event().wait()
+        yield add_then_hold
+
+
+runner.appender = held
+sys.exit(main(sys.argv[2:]))
+"""
+HANG_S = 300  # a guard against a hung run, not a timing
+
+
 def test_interrupted_sweep_resumes_without_losing_rows(tmp_path):
     cfg_file = tmp_path / "small.toml"
     cfg_file.write_text(SMALL)
     out = tmp_path / "run"
-    cmd = [sys.executable, "-m", "bench", "run", "--config", str(cfg_file), "--out", str(out),
-           "--quiet"]
-    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline:
-        if len(read_rows(out / "results.csv")) >= 3:
-            break
-        time.sleep(0.05)
-    proc.kill()
-    proc.wait()
+    argv = ["run", "--config", str(cfg_file), "--out", str(out), "--quiet"]
+    cmd = [sys.executable, "-m", "bench", *argv]
+    proc = subprocess.Popen([sys.executable, "-c", _HELD, "3", *argv], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        ready, _, _ = select.select([proc.stdout], [], [], HANG_S)
+        line = proc.stdout.readline() if ready else ""
+    finally:
+        proc.kill()
+        proc.wait()
+    assert line == "held\n", proc.stderr.read()
     before = read_rows(out / "results.csv")
     total = len(load_config(cfg_file).tasks())
-    assert 3 <= len(before) < total, "the kill came too late to test resuming"
+    assert len(before) == 3 < total
     with open(out / "results.csv", "a") as f:  # as if the kill had come in the middle of a write
         f.write("copp-ra|line|1|100|,copp-ra,li")
     res = subprocess.run(cmd + ["--resume"], cwd=ROOT, capture_output=True, text=True)

@@ -46,15 +46,27 @@ def solve(pr: Problem, name: str, fixture: str) -> dict:
     return row
 
 
+_REFS: dict = {}
+
+
+def reference(robot, fixture: str, kappa: float, variant: str, name: str) -> dict:
+    """copp's answer, once per problem (each SOCP is its own test case, so that one can be run
+    alone, as `make mutate` does)."""
+    key = (fixture, kappa, variant, name)
+    if key not in _REFS:
+        _REFS[key] = solve(variants(robot, fixture, kappa)[variant], name, fixture)
+    return _REFS[key]
+
+
 @pytest.mark.parametrize("fixture", ["line", "arch"])
 @pytest.mark.parametrize("variant", ["default", "asym-torque", "accel"])
-def test_time_optimal_socps_meet_copp_ra_on_the_same_grid(robot, fixture, variant):
+@pytest.mark.parametrize("name", SOCPS)
+def test_time_optimal_socps_meet_copp_ra_on_the_same_grid(robot, fixture, variant, name):
     pr = variants(robot, fixture, 1.0)[variant]
-    ref = solve(pr, "copp-ra", fixture)
-    for name in SOCPS:
-        row = solve(pr, name, fixture)
-        assert row["cost"] == pytest.approx(ref["cost"], rel=TOL_TIME), (name, row["cost"] / ref["cost"] - 1)
-        assert row["max_torque_ratio"] == pytest.approx(ref["max_torque_ratio"], abs=1e-3), name
+    ref = reference(robot, fixture, 1.0, variant, "copp-ra")
+    row = solve(pr, name, fixture)
+    assert row["cost"] == pytest.approx(ref["cost"], rel=TOL_TIME), row["cost"] / ref["cost"] - 1
+    assert row["max_torque_ratio"] == pytest.approx(ref["max_torque_ratio"], abs=1e-3)
 
 
 MIXED = [(f, v) for f in ("line", "arch", "spring") for v in ("default", "asym-torque", "accel")
@@ -63,12 +75,12 @@ MIXED = [(f, v) for f in ("line", "arch", "spring") for v in ("default", "asym-t
 
 @pytest.mark.parametrize("fixture, variant", MIXED)
 @pytest.mark.parametrize("kappa", [0.2, 0.5])
-def test_mixed_cost_socps_meet_copp_socp_on_the_same_grid(robot, fixture, kappa, variant):
+@pytest.mark.parametrize("name", SOCPS)
+def test_mixed_cost_socps_meet_copp_socp_on_the_same_grid(robot, fixture, kappa, variant, name):
     pr = variants(robot, fixture, kappa)[variant]
-    ref = solve(pr, "copp-socp", fixture)
-    for name in SOCPS:
-        row = solve(pr, name, fixture)
-        assert row["cost"] == pytest.approx(ref["cost"], rel=TOL_MIXED), (name, row["cost"] / ref["cost"] - 1)
+    ref = reference(robot, fixture, kappa, variant, "copp-socp")
+    row = solve(pr, name, fixture)
+    assert row["cost"] == pytest.approx(ref["cost"], rel=TOL_MIXED), row["cost"] / ref["cost"] - 1
 
 
 def test_the_acceleration_rows_bind(robot):
