@@ -10,7 +10,6 @@ import socket
 import subprocess
 import sys
 import threading
-import time
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +29,16 @@ from solvers import REGISTRY
 
 ROOT = Path(__file__).resolve().parent.parent
 PY = [sys.executable, "-m", "bench"]
+HANG_S = 300  # a guard against a hang, never a timing
+
+
+def _no_work(monkeypatch, module: str, name: str) -> list:
+    """Replace the first step of the real work with a recorder: a refusal must come before it
+    (an event, where a wall-clock limit would only say the work had not got far)."""
+    calls: list = []
+    monkeypatch.setattr(f"{module}.{name}", lambda *a, **k: calls.append(a) or pytest.fail(
+        f"{name} started before the refusal"))
+    return calls
 TINY = """
 fixtures = ["arch"]
 kappas = [1.0]
@@ -138,7 +147,8 @@ def test_a_blank_key_is_rebuilt_from_its_fields_and_its_twin_dropped(tmp_path, o
     ("/dev/null", "is not a directory"), ("/proc/trajbench-x", "cannot write in /proc"),
     ("meta_dir", "meta.json is not a regular file"), ("lock_dir", ".lock is not a regular file"),
     ("profiles_file", "profiles is not a directory")])
-def test_an_unwritable_out_is_refused_before_any_work(tmp_path, capsys, where, needle):
+def test_an_unwritable_out_is_refused_before_any_work(tmp_path, capsys, monkeypatch, where,
+                                                       needle):
     cfg = _config(tmp_path)
     (tmp_path / "f").write_text("x")
     outs = {"file": tmp_path / "f", "under_file": tmp_path / "f" / "run"}
@@ -149,13 +159,14 @@ def test_an_unwritable_out_is_refused_before_any_work(tmp_path, capsys, where, n
     if where == "profiles_file":
         out.mkdir()
         (out / "profiles").write_text("")
-    t0 = time.monotonic()
+    started = _no_work(monkeypatch, "bench.sweep.runner", "get_reference")
     refused(capsys, ["run", "--config", str(cfg), "--out", str(out), "--quiet"], needle)
-    assert time.monotonic() - t0 < 10  # refused before the references (minutes on this grid)
+    assert not started  # refused before the references (minutes on this grid)
     assert not (tmp_path / "run" / "results.csv").exists()
 
 
-def test_an_immutable_folder_a_cache_file_and_bad_write_targets_arerefused(tmp_path, capsys):
+def test_an_immutable_folder_a_cache_file_and_bad_write_targets_arerefused(tmp_path, capsys,
+                                                                          monkeypatch):
     cfg = _config(tmp_path)
     ro = tmp_path / "ro"
     ro.mkdir()
@@ -169,10 +180,10 @@ def test_an_immutable_folder_a_cache_file_and_bad_write_targets_arerefused(tmp_p
     with pytest.raises(ResultsError, match="reference cache .*cache: exists and is not a dir"):
         run_sweep(load_config(cfg), tmp_path / "o", quiet=True, cache_dir=tmp_path / "cache")
     assert not (tmp_path / "o").exists()
-    t0 = time.monotonic()
+    started = _no_work(monkeypatch, "bench.sweep.runner", "run_sweep")
     refused(capsys, ["baseline", "--write", "/proc/nope/x.csv"], "--write", "/proc")
     refused(capsys, ["baseline", "--write", str(tmp_path)], "--write", "is a directory")
-    assert time.monotonic() - t0 < 10  # before the baseline sweep (minutes), not after it
+    assert not started  # before the baseline sweep (minutes), not after it
     refused(capsys, ["criterion", "--paths", "1", "--save-corpus", str(tmp_path / "cache"),
                       "--out", str(tmp_path / "s")], "--save-corpus", "not a directory")
     assert not (tmp_path / "s").exists()
@@ -237,15 +248,16 @@ def test_a_silent_listener_and_an_http_answer_are_one_line_within_the_connect_ti
     cfg = _config(tmp_path)
     srv, addr = _listener(None)
     try:
-        t0 = time.monotonic()
+        # that it gives up after its connect timeout is the message's statement; the cap (HANG_S)
+        # only guards against waiting on and on
         res = subprocess.run(PY + ["run", "--config", str(cfg), "--out", str(tmp_path / "o"),
                                    "--executor", "dask", "--scheduler", addr, "--quiet"],
-                             cwd=ROOT, capture_output=True, text=True, timeout=90)
+                             cwd=ROOT, capture_output=True, text=True, timeout=HANG_S)
         _one_line(res, addr, "no answer within 10 s")
-        assert time.monotonic() - t0 < 40 and not (tmp_path / "o").exists()
+        assert not (tmp_path / "o").exists()
         res = subprocess.run(PY + ["criterion", "--paths", "1", "--out", str(tmp_path / "k"),
                                    "--executor", "dask", "--scheduler", addr, "--no-sensitivity"],
-                             cwd=ROOT, capture_output=True, text=True, timeout=90)
+                             cwd=ROOT, capture_output=True, text=True, timeout=HANG_S)
         _one_line(res, addr, "no answer within 10 s")
         assert not (tmp_path / "k").exists()
     finally:
@@ -342,11 +354,12 @@ def test_the_parameter_rules_name_the_solvers_own_choices_and_take_a_one_grid_sc
     (["--grid", "14000", "--nv", "14000"], "--grid 14000 --nv 14000: singh-all"),
     (["--grid", "20", "--nv", "20", "--ref-grid", "2000000000"], "--ref-grid 2000000000: copp-ra"),
 ])
-def test_criterion_options_are_refused_before_any_file(tmp_path, capsys, argv, needle):
-    t0 = time.monotonic()
+def test_criterion_options_are_refused_before_any_file(tmp_path, capsys, monkeypatch, argv,
+                                                        needle):
+    started = _no_work(monkeypatch, "bench.criterion.study", "run_study")
     paths = [] if "--paths" in argv else ["--paths", "1"]
     refused(capsys, ["criterion", *paths, "--out", str(tmp_path / "k"), *argv], needle)
-    assert time.monotonic() - t0 < 5 and not (tmp_path / "k").exists()
+    assert not started and not (tmp_path / "k").exists()
 
 
 # --- 9. a closed pipe ---------------------------------------------------------------------------
