@@ -22,8 +22,12 @@ ROOT = Path(__file__).resolve().parent.parent
 WORK = Path(os.environ.get("MUTATE_DIR", "/tmp/trajbench-mutate"))
 TARGETS = {  # name: (module, the tests that judge it), each selection a few seconds a mutant
     # the referee: its hand-computed cases (the fixture-wide bisections take 20 s a mutant)
-    "referee": ("bench/judge/referee.py", ["tests/test_repair.py", "tests/test_referee.py", "-k",
-                                           "not fixture"]),
+    # and the referee's cases in the boundary-speed and third-order files
+    "referee": ("bench/judge/referee.py", [
+        "tests/test_repair.py", "tests/test_referee.py", "tests/test_verdicts.py",
+        "tests/test_boundary_speeds.py", "tests/test_third_order.py", "-k",
+        "not fixture and (test_repair or test_referee or test_verdicts or by_hand or no_repair_at"
+        " or referee_jerk or jerk_repair or outside_the_repr)"]),
     "compare": ("bench/store/compare.py", ["tests/test_compare.py", "-k", "not baseline_"]),
     # the exhaustive small-grid sweeps and the convergence tests (not the 8-10 s fixture sweeps)
     "dp_core": ("solvers/dp_core.py", ["tests/test_dp_exact.py", "tests/test_solvers.py", "-k",
@@ -38,6 +42,7 @@ TARGETS = {  # name: (module, the tests that judge it), each selection a few sec
 NICE = os.environ.get("MUTATE_NICE", "15")  # the machine is shared: others' work comes first
 CHILDREN = os.environ.get("MUTATE_CHILDREN", "2")
 SAMPLE = os.environ.get("MUTATE_SAMPLE", "")  # last digits of the mutants to check; all when empty
+NAMES = os.environ.get("MUTATE_NAMES", "")  # a file of mutant names to check instead
 KILLED = {"killed", "timeout", "segfault"}  # a mutant that hangs or crashes a test is caught too
 NOT_RUN = {"skipped", "not checked", "check was interrupted by user", "suspicious"}
 
@@ -68,6 +73,8 @@ def run(name: str) -> dict:
     mutmut = [sys.executable, "-m", "mutmut"]
     # a deterministic sample: the mutants whose number ends in one of these digits ("05" = 20 %)
     sample = [f"*[{SAMPLE}]"] if SAMPLE else []
+    if NAMES:  # a re-run of named mutants only (one a line: the survivors of an earlier run)
+        sample = Path(NAMES).read_text().split()
     subprocess.run(["nice", "-n", NICE, *mutmut, "run", "--max-children", CHILDREN, *sample], cwd=work,
                    check=False)
     out = subprocess.run([*mutmut, "results", "--all", "true"], cwd=work, capture_output=True,

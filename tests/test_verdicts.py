@@ -1,0 +1,162 @@
+"""The referee's verdict, field by field, on profiles whose every number is known by hand: one joint
+moving L rad along a straight joint-space path (q = L s), so q' = L, the joint speed is L s' and a
+cruise at s' = v takes 1 / v.  Each case is a branch of `judge`: a profile stopping inside the
+path, malformed arrays, the end-speed tolerance, a missed deadline, a fixed boundary speed beyond
+a limit (not repaired), a mixed cost (affine in kappa) and a robot without dynamics."""
+
+import math
+
+import numpy as np
+import pytest
+
+from bench.judge.referee import END_RTOL, TOL, judge
+from paths.csv_path import SplinePath
+from robots import Kinematic
+from solvers.problem import Problem
+
+L = 4.0
+INF = float("inf")
+
+
+def straight() -> SplinePath:
+    return SplinePath("straight", np.linspace(0, L, 5)[:, None], space="joint")
+
+
+def problem(vmax=2.0, v0=0.0, v1=0.0, **kw) -> Problem:
+    return Problem.make(Kinematic(1), straight(), vmax=vmax, sd_start=v0, sd_end=v1, **kw)
+
+
+def cruise(v: float, n: int = 41, rest: bool = True):
+    s = np.linspace(0, 1, n)
+    sd = np.full(n, v)
+    if rest:
+        sd[0] = sd[-1] = 0.0
+    return s, sd
+
+
+def test_a_profile_that_stops_inside_the_path_is_unusable_in_every_field():
+    s, sd = cruise(0.2)
+    sd[10] = sd[11] = 0.0  # a segment with zero speed at both ends: it never ends
+    v = judge(problem(), s, sd)
+    assert (v.travel_time, v.cost, v.repaired_cost, v.repaired_time) == (INF, INF, INF, INF)
+    assert math.isnan(v.max_torque_ratio) and math.isnan(v.max_velocity_ratio)
+    assert v.feasible is False and v.repair_scale == 0.0 and v.verified_cost == INF
+    assert v.rest_to_rest is True and v.ends_match is True
+    assert "stops inside the path" in v.message
+    # the same with ends the problem does not fix: still judged, and the ends are named
+    w = judge(problem(v0=0.5, v1=0.5), s, sd)
+    assert w.ends_match is False and w.rest_to_rest is True and w.travel_time == INF
+
+
+def test_two_nodes_are_a_profile_and_malformed_arrays_are_refused_one_by_one():
+    assert judge(problem(), np.array([0.0, 1.0]), np.zeros(2)).travel_time == INF  # judged, no raise
+    shaped = "a profile needs matching 1-D arrays s and sd with at least 2 nodes"
+    for s, sd in ((np.zeros((2, 3)), np.zeros((2, 3))),  # 2-D, same shape
+                  (np.linspace(0, 1, 3), np.zeros(4)),  # 1-D, lengths differ
+                  (np.zeros(1), np.zeros(1))):  # one node
+        with pytest.raises(ValueError) as e:
+            judge(problem(), s, sd)
+        assert str(e.value) == shaped
+    nodes = "profile nodes must increase strictly from s = 0 to s = 1"
+    for s in ([0.0, 0.5, 0.5, 1.0], [0.01, 0.5, 0.7, 1.0], [0.0, 0.5, 0.7, 0.99]):
+        with pytest.raises(ValueError) as e:
+            judge(problem(), np.array(s), np.zeros(4))
+        assert str(e.value) == nodes
+    with pytest.raises(ValueError, match="finite and non-negative"):
+        judge(problem(), np.linspace(0, 1, 4), np.array([0.0, 0.1, np.nan, 0.0]))
+
+
+def test_the_end_speed_tolerance_scales_with_the_top_speed():
+    """An end speed within END_RTOL of the profile's top speed (or of the fixed boundary speed)
+    matches; twice that does not."""
+    top = 0.4
+    for off, match in ((0.5, True), (2.0, False)):
+        s, sd = cruise(top)
+        sd[0] = sd[-1] = off * END_RTOL * top  # a rest end, left a little above zero
+        v = judge(problem(), s, sd)
+        assert v.ends_match is match and v.rest_to_rest is match, off
+        v0 = 0.45  # a fixed (moving) boundary speed, the profile's top
+        s, sd = cruise(v0, rest=False)
+        sd[0] = v0 * (1 + off * END_RTOL)
+        v = judge(problem(v0=v0, v1=v0), s, sd)
+        assert v.ends_match is match and v.rest_to_rest is False, off
+
+
+def test_a_wrong_start_and_end_are_both_named():
+    s, sd = cruise(0.3)
+    v = judge(problem(v0=0.25, v1=0.125), s, sd)
+    assert v.message.split("; ") == [
+        "profile starts at s' = 0, the problem fixes sd_start = 0.25",
+        "profile ends at s' = 0, the problem fixes sd_end = 0.125"]
+    assert v.feasible is False and v.repair_scale == 0.0 and v.verified_cost == INF
+
+
+def test_a_deadline_counts_within_the_tolerance_and_is_named_when_missed():
+    v = 0.4  # cruise at the boundary speed: T = 1 / v exactly
+    s, sd = cruise(v, rest=False)
+    T = 1 / v
+    ok = judge(problem(v0=v, v1=v, tf=T / (1 + TOL / 2)), s, sd)  # over tf, within the tolerance
+    assert ok.feasible is True and ok.message == ""
+    late = judge(problem(v0=v, v1=v, tf=T / (1 + 2 * TOL)), s, sd)
+    assert late.feasible is False and late.ends_match is True
+    assert late.message.startswith(f"misses the deadline: T = {T:.6g} s > tf = ")
+    # a wrong start and the deadline: both, in that order
+    bad = judge(problem(v0=2 * v, v1=v, tf=T / (1 + 2 * TOL)), s, sd)
+    parts = bad.message.split("; ")
+    assert len(parts) == 2 and parts[0].startswith("profile starts") and parts[1].startswith("misses")
+
+
+def test_beyond_a_limit_at_a_fixed_boundary_speed_every_field_and_the_worst_ratio():
+    """A cruise at s' = v with the problem's end speeds v: T = 1 / v, joint speed L v, 10 % over
+    the velocity limit -- reported, not repaired (a scale would change the boundary speeds)."""
+    vmax = 2.0
+    v = 1.1 * vmax / L
+    s, sd = cruise(v, rest=False)
+    r = judge(problem(vmax=vmax, v0=v, v1=v), s, sd)
+    assert r.travel_time == pytest.approx(1 / v, rel=1e-12) and r.cost == r.travel_time
+    assert r.max_velocity_ratio == pytest.approx(1.1, rel=1e-12) and math.isnan(r.max_torque_ratio)
+    assert r.feasible is False and r.repair_scale == 0.0
+    assert (r.repaired_cost, r.repaired_time) == (INF, INF)
+    assert r.rest_to_rest is False and r.ends_match is True
+    assert math.isnan(r.max_accel_ratio) and math.isnan(r.max_jerk_ratio)
+    assert r.message.startswith("beyond a limit (worst ratio 1.1); not repaired")
+    assert "sd_start = 0.55, sd_end = 0.55" in r.message
+    # the worst ratio is an acceleration row's when that is the largest: a ramp from v to 2 v over
+    # the middle segment, s'' = ((2v)^2 - v^2) / (2 ds), against amax / L
+    s = np.linspace(0, 1, 41)
+    sd = np.where(s < 0.5 - 1e-9, 0.2, 0.4)
+    acc = L * (0.4**2 - 0.2**2) / (2 * (s[1] - s[0]))
+    r = judge(problem(vmax=10.0, v0=0.2, v1=0.4, amax=acc / 3), s, sd)
+    assert r.max_accel_ratio == pytest.approx(3.0, rel=1e-9)
+    assert r.message.startswith("beyond a limit (worst ratio 3); not repaired")
+    assert r.max_velocity_ratio == pytest.approx(0.16, rel=1e-12)
+
+
+def test_within_limits_a_fixed_boundary_speed_is_feasible_as_given():
+    v = 0.4
+    s, sd = cruise(v, rest=False)
+    r = judge(problem(v0=v, v1=v), s, sd)
+    assert r.feasible is True and r.repair_scale == 1.0 and r.message == ""
+    assert r.repaired_cost == r.cost == r.travel_time == pytest.approx(1 / v, rel=1e-12)
+    assert r.repaired_time == r.travel_time and r.rest_to_rest is False
+
+
+def test_without_dynamics_time_is_the_cost_and_an_energy_term_is_nan():
+    s, sd = cruise(0.3)
+    r = judge(problem(kappa=1.0), s, sd)
+    assert r.cost == r.travel_time and math.isfinite(r.cost)
+    assert math.isnan(judge(problem(kappa=0.5), s, sd).cost)
+
+
+def test_the_mixed_cost_is_affine_in_kappa(robot):
+    """J(kappa) = kappa T + (1 - kappa) E: J(1) is the travel time, J(1/2) the mean of J(0) and
+    J(1), J(1/4) three quarters of J(0) plus a quarter of J(1)."""
+    from paths import get_fixture
+
+    s = np.linspace(0, 1, 81)
+    sd = 2.0 * np.sin(np.pi * s) ** 0.5
+    J = {k: judge(Problem.make(robot, get_fixture("arch"), kappa=k), s, sd) for k in (0, .25, .5, 1)}
+    assert J[1].cost == J[1].travel_time
+    assert J[0].cost > 0 and J[0].cost != pytest.approx(J[1].cost, rel=0.05)
+    assert J[0.5].cost == pytest.approx((J[0].cost + J[1].cost) / 2, rel=1e-12)
+    assert J[0.25].cost == pytest.approx(0.75 * J[0].cost + 0.25 * J[1].cost, rel=1e-12)
