@@ -160,3 +160,47 @@ def test_the_mixed_cost_is_affine_in_kappa(robot):
     assert J[0].cost > 0 and J[0].cost != pytest.approx(J[1].cost, rel=0.05)
     assert J[0.5].cost == pytest.approx((J[0].cost + J[1].cost) / 2, rel=1e-12)
     assert J[0.25].cost == pytest.approx(0.75 * J[0].cost + 0.25 * J[1].cost, rel=1e-12)
+
+
+def _segment_profile(s):
+    return 3.0 * np.sin(np.pi * s) ** 0.7  # rest to rest, far from any limit's shape
+
+
+def test_the_samples_torques_rows_and_path_accelerations_from_the_dynamics_alone(robot):
+    """At every sample: s'' is the segment's constant (s'_k+1^2 - s'_k^2) / (2 ds); the torque is
+    PathDynamics.torque at the sample's own s; the torque ratio is |tau - centre| / half-width."""
+    from bench.judge.referee import reconstruct
+    from paths import get_fixture
+
+    pr = Problem.make(robot, get_fixture("arch"), tau_max=[30, 35, 40], tau_min=[-20, -35, -50])
+    s = np.linspace(0, 1, 31)
+    sd = _segment_profile(s)
+    smp = reconstruct(pr, s, sd)
+    seg = np.repeat(np.diff(sd**2) / (2 * np.diff(s)), len(smp.s) // (len(s) - 1))
+    np.testing.assert_allclose(smp.sdd, seg, rtol=1e-12)
+    tau = pr.dynamics(smp.s).torque(seg, smp.sd**2)
+    np.testing.assert_allclose(smp.tau, tau, rtol=1e-9, atol=1e-9)
+    centre, half = (pr.tau_hi + pr.tau_lo) / 2, (pr.tau_hi - pr.tau_lo) / 2
+    v = judge(pr, s, sd)
+    assert v.max_torque_ratio == pytest.approx(np.max(np.abs(tau - centre) / half), rel=1e-9)
+
+
+def test_at_a_breakpoint_each_segment_sees_its_own_side(robot):
+    """adept's curvature jumps at its breakpoints: the segment that ends there is evaluated from
+    the left, the one that starts there from the right (the dynamics a hair either side)."""
+    from bench.judge.referee import reconstruct
+    from paths import get_fixture
+
+    path = get_fixture("adept")
+    pr = Problem.make(robot, path)
+    s = np.unique(np.r_[np.linspace(0, 1, 41), path.breakpoints])
+    sd = _segment_profile(s)
+    smp = reconstruct(pr, s, sd)
+    P = len(smp.s) // (len(s) - 1)
+    for b in path.breakpoints:
+        k = int(np.flatnonzero(np.isclose(s, b, rtol=0, atol=1e-15))[0])
+        for i, side in ((k * P - 1, -1), (k * P, 1)):  # the end of segment k-1, the start of k
+            near = pr.dynamics(np.array([b + side * 1e-8])).torque(smp.sdd[i:i + 1], smp.sd[i:i + 1]**2)
+            far = pr.dynamics(np.array([b - side * 1e-8])).torque(smp.sdd[i:i + 1], smp.sd[i:i + 1]**2)
+            assert np.max(np.abs(far - near)) > 1e-3 * np.max(np.abs(near))  # the jump is real
+            np.testing.assert_allclose(smp.tau[i], near[0], rtol=1e-5, atol=1e-6)
