@@ -37,7 +37,10 @@ TARGETS = {  # name: (module, the tests that judge it), each selection a few sec
     # the conic builder against copp's own solvers and the one-joint closed forms
     "socp_conic": ("solvers/socp_conic.py", ["tests/test_socp_oracles.py", "tests/test_constraints.py",
                                              "-k", "socp-clarabel and not 0.2 or bind"]),
-    "path_dynamics": ("robots/delta.py", ["tests/test_robot.py"]),
+    # the DELTA's kinematics and dynamics against finite differences and power balance
+    "path_dynamics": ("robots/delta.py", ["tests/test_robot.py", "tests/test_third_order.py",
+                                          "tests/test_bad_input.py", "-k",
+                                          "test_robot or delta_third or singularity_margins"]),
 }
 NICE = os.environ.get("MUTATE_NICE", "15")  # the machine is shared: others' work comes first
 CHILDREN = os.environ.get("MUTATE_CHILDREN", "2")
