@@ -303,7 +303,10 @@ def _start_slow_run(tmp_path):
     pytest.fail("the slow row never started")
 
 
-def _all_gone(pids, within=10.0) -> bool:
+HANG_S = 240  # a guard against a hang, not a timing: a loaded machine may take long to reap
+
+
+def _all_gone(pids, within=HANG_S) -> bool:
     deadline = time.monotonic() + within
     while time.monotonic() < deadline:
         if not any(_alive(p) for p in pids):
@@ -323,7 +326,7 @@ def test_kill_9_of_the_runner_takes_its_children_down(tmp_path):
 def test_ctrl_c_stops_with_one_line_exit_130_and_a_valid_table(tmp_path):
     proc, out, kids = _start_slow_run(tmp_path)
     proc.send_signal(signal.SIGINT)
-    assert proc.wait(timeout=30) == 130
+    assert proc.wait(timeout=HANG_S) == 130
     err = proc.stderr.read().strip()
     assert err.splitlines() == ["trajbench: interrupted; the rows finished so far are kept"], err
     assert len(store.read_table(out / "results.csv", RESULTS, strict=True)) == 1
