@@ -42,7 +42,7 @@ def test_a_profile_that_stops_inside_the_path_is_unusable_in_every_field():
     assert math.isnan(v.max_torque_ratio) and math.isnan(v.max_velocity_ratio)
     assert v.feasible is False and v.repair_scale == 0.0 and v.verified_cost == INF
     assert v.rest_to_rest is True and v.ends_match is True
-    assert "stops inside the path" in v.message
+    assert v.message == "profile stops inside the path (a segment with zero speed at both ends)"
     # the same with ends the problem does not fix: still judged, and the ends are named
     w = judge(problem(v0=0.5, v1=0.5), s, sd)
     assert w.ends_match is False and w.rest_to_rest is True and w.travel_time == INF
@@ -62,8 +62,9 @@ def test_two_nodes_are_a_profile_and_malformed_arrays_are_refused_one_by_one():
         with pytest.raises(ValueError) as e:
             judge(problem(), np.array(s), np.zeros(4))
         assert str(e.value) == nodes
-    with pytest.raises(ValueError, match="finite and non-negative"):
+    with pytest.raises(ValueError) as e:
         judge(problem(), np.linspace(0, 1, 4), np.array([0.0, 0.1, np.nan, 0.0]))
+    assert str(e.value) == "path speeds must be finite and non-negative"
 
 
 def test_the_end_speed_tolerance_scales_with_the_top_speed():
@@ -89,6 +90,7 @@ def test_a_wrong_start_and_end_are_both_named():
         "profile starts at s' = 0, the problem fixes sd_start = 0.25",
         "profile ends at s' = 0, the problem fixes sd_end = 0.125"]
     assert v.feasible is False and v.repair_scale == 0.0 and v.verified_cost == INF
+    assert (v.repaired_cost, v.repaired_time) == (INF, INF)
 
 
 def test_a_deadline_counts_within_the_tolerance_and_is_named_when_missed():
@@ -104,6 +106,7 @@ def test_a_deadline_counts_within_the_tolerance_and_is_named_when_missed():
     bad = judge(problem(v0=2 * v, v1=v, tf=T / (1 + 2 * TOL)), s, sd)
     parts = bad.message.split("; ")
     assert len(parts) == 2 and parts[0].startswith("profile starts") and parts[1].startswith("misses")
+    assert bad.feasible is False and bad.ends_match is False
 
 
 def test_beyond_a_limit_at_a_fixed_boundary_speed_every_field_and_the_worst_ratio():
@@ -204,3 +207,72 @@ def test_at_a_breakpoint_each_segment_sees_its_own_side(robot):
             far = pr.dynamics(np.array([b - side * 1e-8])).torque(smp.sdd[i:i + 1], smp.sd[i:i + 1]**2)
             assert np.max(np.abs(far - near)) > 1e-3 * np.max(np.abs(near))  # the jump is real
             np.testing.assert_allclose(smp.tau[i], near[0], rtol=1e-5, atol=1e-6)
+
+
+def test_a_repaired_verdict_keeps_the_profile_as_given(robot):
+    """A rest-to-rest cruise 10 % over the velocity limit: time and cost are the profile's own (by
+    hand), the repair scales it by 1 / 1.1 and its time by 1.1; at kappa = 1/2 the repaired cost is
+    the cost of the scaled profile judged afresh."""
+    from paths import get_fixture
+
+    vmax, N = 2.0, 40
+    v = 1.1 * vmax / L
+    s, sd = cruise(v, n=N + 1)
+    T = (N - 2) / N / v + 2 * (2 / N / v)  # the two end segments ramp at constant s''
+    r = judge(problem(vmax=vmax), s, sd)
+    assert r.travel_time == pytest.approx(T, rel=1e-12) and r.cost == r.travel_time
+    assert r.rest_to_rest is True and r.feasible is False
+    assert r.repair_scale == pytest.approx(1 / 1.1, rel=1e-12)
+    assert r.repaired_time == pytest.approx(1.1 * T, rel=1e-12) and r.repaired_cost == r.repaired_time
+    pr = Problem.make(robot, get_fixture("arch"), kappa=0.5)
+    s = np.linspace(0, 1, 81)
+    sd = 40 * np.sin(np.pi * s)  # far beyond the limits
+    r = judge(pr, s, sd)
+    assert 0 < r.repair_scale < 1
+    again = judge(pr, s, r.repair_scale * sd)
+    assert r.repaired_cost == pytest.approx(again.cost, rel=1e-12)
+    assert r.repaired_time == pytest.approx(again.travel_time, rel=1e-12)
+
+
+def test_one_fixed_boundary_speed_is_enough_to_forbid_the_repair():
+    v = 1.1 * 2.0 / L
+    s, sd = cruise(v, rest=False)
+    sd[-1] = 0.0  # starts at the fixed speed v, ends at rest
+    r = judge(problem(vmax=2.0, v0=v, v1=0.0), s, sd)
+    assert r.ends_match is True and r.rest_to_rest is False
+    assert r.repair_scale == 0.0 and r.message.startswith("beyond a limit")
+    # and a missed deadline comes first in the message
+    r = judge(problem(vmax=2.0, v0=v, v1=0.0, tf=0.5 / v), s, sd)
+    parts = r.message.split("; ")
+    assert parts[0].startswith("misses the deadline") and parts[1].startswith("beyond a limit")
+
+
+def test_why_no_scale_repairs_it_is_said(robot):
+    from paths import get_fixture
+
+    pr = Problem.make(robot, get_fixture("line"), tau_max=0.3)  # below gravity's holding torque
+    s = np.linspace(0, 1, 41)
+    r = judge(pr, s, 0.5 * np.sin(np.pi * s))
+    assert r.repair_scale == 0.0 and (r.repaired_cost, r.repaired_time) == (INF, INF)
+    assert r.message == "gravity alone exceeds a torque limit: no speed scale repairs it"
+    assert r.rest_to_rest is True and r.travel_time < INF
+
+
+def test_jerk_limits_judge_a_third_order_profile_and_refuse_a_second_order_one():
+    from test_third_order import _profile, _quintic_problem
+
+    from bench.judge.referee import dense_profile
+
+    s, sd, sdd = _profile(60)
+    free = judge(_quintic_problem(vmax=10.0, amax=100.0, jmax=1e4), s, sd, sdd=sdd)
+    j_peak = free.max_jerk_ratio * 1e4
+    pr = _quintic_problem(vmax=10.0, amax=100.0, jmax=j_peak / 1.5)  # 50 % over: not within
+    r = judge(pr, s, sd, sdd=sdd)
+    assert r.feasible is False and r.max_jerk_ratio == pytest.approx(1.5, rel=1e-9)
+    second = judge(pr, s, sd)  # no s'': s'' jumps at the nodes, no scale bounds the jerk
+    assert second.max_jerk_ratio == INF and second.repair_scale == 0.0
+    assert second.message == "a second-order profile under jerk limits: s'' jumps at the nodes"
+    smp = dense_profile(pr, s, sd, sdd=sdd)  # the plots see the third-order reading
+    assert smp.jerk is not None
+    # 8 Gauss points and both ends a segment by default, as many as asked for otherwise
+    assert len(dense_profile(pr, s, sd, points=3, sdd=sdd).t) * 10 == len(smp.t) * 5
