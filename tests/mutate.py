@@ -35,8 +35,9 @@ TARGETS = {  # name: (module, the tests that judge it), each selection a few sec
     "idp": ("solvers/idp.py", ["tests/test_idp.py", "tests/test_idp_oracles.py", "-k",
                                "not fine_grid_optimum and not refinement_brings"]),
     # the conic builder against copp's own solvers and the one-joint closed forms
-    "socp_conic": ("solvers/socp_conic.py", ["tests/test_socp_oracles.py", "tests/test_constraints.py",
-                                             "-k", "socp-clarabel and not 0.2 or bind"]),
+    "socp_conic": ("solvers/socp_conic.py", [
+        "tests/test_socp_oracles.py", "tests/test_constraints.py", "tests/test_boundary_speeds.py",
+        "-k", "socp-clarabel and (not 0.2 or deadline or trapezoid) or bind"]),
     # the DELTA's kinematics and dynamics against finite differences and power balance
     "path_dynamics": ("robots/delta.py", ["tests/test_robot.py", "tests/test_third_order.py",
                                           "tests/test_bad_input.py", "-k",

@@ -43,6 +43,9 @@ def solve(pr: Problem, name: str, fixture: str) -> dict:
         warnings.simplefilter("ignore")  # cvxpy's 'may be inaccurate': the status says it
         row, _ = solve_and_judge(pr, name, fixture, grid=N, warmup=False)
     assert row["status"] == "optimal" and row["feasible"] is not None, (name, row["message"])
+    if name in SOCPS:  # what the solver claims is what the referee measures on its profile
+        tol = TOL_TIME if pr.kappa == 1 else 1e-3  # (the energy's quadrature differs: 5e-5)
+        assert row["claimed_cost"] == pytest.approx(row["cost"], rel=tol), (name, row["message"])
     return row
 
 
@@ -88,3 +91,36 @@ def test_the_acceleration_rows_bind(robot):
     free = solve(variants(robot, "arch", 1.0)["default"], "copp-ra", "arch")
     row = solve(variants(robot, "arch", 1.0)["accel"], "socp-clarabel", "arch")
     assert row["cost"] > free["cost"] * 1.01 and row["max_accel_ratio"] == pytest.approx(1, abs=1e-3)
+
+
+@pytest.mark.parametrize("name", SOCPS)
+def test_a_binding_deadline_is_met_exactly(robot, name):
+    """kappa = 1/2 on the line: the free optimum takes T_free; a deadline at 0.9 T_free binds (the
+    convex cost falls as the motion slows towards T_free), so the answer arrives at tf exactly,
+    costs more than the free one, and a deadline at 1.5 T_free changes nothing."""
+    free = reference(robot, "line", 0.5, "default", "copp-socp")
+    path = get_fixture("line")
+    for factor, binds in ((0.9, True), (1.5, False)):
+        tf = factor * free["travel_time"]
+        row = solve(Problem.make(robot, path, kappa=0.5, tf=tf), name, "line")
+        assert row["feasible"] and row["travel_time"] <= tf * (1 + 1e-6)
+        if binds:
+            assert row["travel_time"] == pytest.approx(tf, rel=1e-4)
+            assert row["cost"] > free["cost"] * (1 + 1e-4)
+        else:
+            assert row["cost"] == pytest.approx(free["cost"], rel=TOL_MIXED)
+
+
+@pytest.mark.parametrize("name", SOCPS)
+def test_a_deadline_at_kappa_1_is_met_or_refused_against_copp_ra(robot, name):
+    """The time optimum T_min (copp-ra) is the fastest motion: a deadline above it changes
+    nothing, one below it leaves no feasible motion."""
+    fastest = reference(robot, "line", 1.0, "default", "copp-ra")
+    path = get_fixture("line")
+    row = solve(Problem.make(robot, path, tf=1.1 * fastest["travel_time"]), name, "line")
+    assert row["cost"] == pytest.approx(fastest["cost"], rel=TOL_TIME)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        row, _ = solve_and_judge(Problem.make(robot, path, tf=0.9 * fastest["travel_time"]), name,
+                                 "line", grid=N, warmup=False)
+    assert row["status"] == "infeasible", row["message"]
