@@ -186,6 +186,10 @@ def test_the_samples_torques_rows_and_path_accelerations_from_the_dynamics_alone
     centre, half = (pr.tau_hi + pr.tau_lo) / 2, (pr.tau_hi - pr.tau_lo) / 2
     v = judge(pr, s, sd)
     assert v.max_torque_ratio == pytest.approx(np.max(np.abs(tau - centre) / half), rel=1e-9)
+    # sample by sample, not only the worst one (near rest, where gravity alone decides it)
+    assert smp.kind == ("torque",) * 3
+    np.testing.assert_allclose(np.abs(smp.x + smp.c) / smp.h, np.abs(tau - centre) / half,
+                               rtol=1e-9, atol=1e-12)
 
 
 def test_at_a_breakpoint_each_segment_sees_its_own_side(robot):
