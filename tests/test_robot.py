@@ -98,6 +98,7 @@ def test_path_derivatives_match_finite_differences(problems):
         d = pr.dynamics(s)
         qp = (pr.dynamics(s + h).q - pr.dynamics(s - h).q) / (2 * h)
         qpp = (pr.dynamics(s + h).dq - pr.dynamics(s - h).dq) / (2 * h)
+        np.testing.assert_array_equal(d.s, s)  # the samples carry their own path parameters
         np.testing.assert_allclose(d.dq, qp, atol=1e-6)
         np.testing.assert_allclose(d.ddq, qpp, atol=1e-4 * max(1, np.abs(d.ddq).max()))
 
