@@ -65,3 +65,20 @@ def test_the_band_top_bounds_copp_ra_and_the_socp_on_the_same_grid(random_proble
         assert np.all(sol.sd <= top * (1 + 1e-6) + 1e-9), (name, kappa, np.max(sol.sd / top))
         if kappa == 1.0:  # not loose: the time optimum rides close under the top everywhere
             assert np.max(np.abs(sol.sd - top) / np.maximum(top, 1e-9)) < 1e-2, name
+
+
+@pytest.mark.parametrize("kappa, tol", [(1.0, 1e-9), (0.5, 2e-2)])
+def test_idp_claims_what_the_referee_measures(random_problems, kappa, tol):
+    """The cost idp claims is the referee's on its profile: to rounding at kappa = 1 (both use
+    dt = 2 ds / (s'_k + s'_k+1)), to the energy's quadrature otherwise (the DP averages u^2 at the
+    two ends, the referee integrates it at 8 Gauss points)."""
+    pr = random_problems[0]
+    pr = Problem(**{**vars(pr), "kappa": kappa})
+    row, sol = solve_and_judge(pr, "idp", "random", grid=40, nv=12, warmup=False)
+    assert sol.solver == "idp" and row["status"] == "optimal" and row["feasible"], row["message"]
+    assert row["claimed_cost"] == pytest.approx(row["cost"], rel=tol)
+
+
+def test_the_work_estimate_takes_the_default_levels():
+    idp = type(get_solver("idp"))
+    assert idp.work_estimate(200) == idp.work_estimate(200, idp.params["nv"]) > 0
