@@ -20,16 +20,34 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 WORK = Path(os.environ.get("MUTATE_DIR", "/tmp/trajbench-mutate"))
-TARGETS = {  # name: (module, the tests that judge it)
+TARGETS = {  # name: (module, the tests that judge it), each selection a few seconds a mutant
     # the referee: its hand-computed cases (the fixture-wide bisections take 20 s a mutant)
-    "referee": ("bench/judge/referee.py", ["tests/test_repair.py", "tests/test_referee.py", "-k",
-                                           "not fixture"]),
+    # and the referee's cases in the boundary-speed and third-order files
+    "referee": ("bench/judge/referee.py", [
+        "tests/test_repair.py", "tests/test_referee.py", "tests/test_verdicts.py",
+        "tests/test_boundary_speeds.py", "tests/test_third_order.py", "-k",
+        "not fixture and (test_repair or test_referee or test_verdicts or by_hand or no_repair_at"
+        " or referee_jerk or jerk_repair or outside_the_repr)"]),
     "compare": ("bench/store/compare.py", ["tests/test_compare.py", "-k", "not baseline_"]),
-    "dp_core": ("solvers/dp_core.py", ["tests/test_solvers.py", "-k", "dp"]),
-    "idp": ("solvers/idp.py", ["tests/test_idp.py", "tests/test_idp_oracles.py"]),
-    "socp_common": ("solvers/socp_common.py", ["tests/test_socp_oracles.py"]),
-    "path_dynamics": ("robots/delta.py", ["tests/test_robot.py"]),
+    # the exhaustive small-grid sweeps and the convergence tests (not the 8-10 s fixture sweeps)
+    "dp_core": ("solvers/dp_core.py", ["tests/test_dp_exact.py", "tests/test_dp_check.py",
+                                       "tests/test_solvers.py", "-k",
+                                       "sweep or converges or fixed_levels or test_dp_check"]),
+    "idp": ("solvers/idp.py", ["tests/test_idp.py", "tests/test_idp_oracles.py", "-k",
+                               "not fine_grid_optimum and not refinement_brings"]),
+    # the conic builder against copp's own solvers and the one-joint closed forms
+    "socp_conic": ("solvers/socp_conic.py", [
+        "tests/test_socp_oracles.py", "tests/test_constraints.py", "tests/test_boundary_speeds.py",
+        "-k", "socp-clarabel and (not 0.2 or deadline or trapezoid) or bind"]),
+    # the DELTA's kinematics and dynamics against finite differences and power balance
+    "path_dynamics": ("robots/delta.py", ["tests/test_robot.py", "tests/test_third_order.py",
+                                          "tests/test_bad_input.py", "-k",
+                                          "test_robot or delta_third or singularity_margins"]),
 }
+NICE = os.environ.get("MUTATE_NICE", "15")  # the machine is shared: others' work comes first
+CHILDREN = os.environ.get("MUTATE_CHILDREN", "2")
+SAMPLE = os.environ.get("MUTATE_SAMPLE", "")  # last digits of the mutants to check; all when empty
+NAMES = os.environ.get("MUTATE_NAMES", "")  # a file of mutant names to check instead
 KILLED = {"killed", "timeout", "segfault"}  # a mutant that hangs or crashes a test is caught too
 NOT_RUN = {"skipped", "not checked", "check was interrupted by user", "suspicious"}
 
@@ -58,7 +76,12 @@ def run(name: str) -> dict:
     module, tests = TARGETS[name]
     work = scratch(name, module, tests)
     mutmut = [sys.executable, "-m", "mutmut"]
-    subprocess.run(["nice", "-n", "5", *mutmut, "run", "--max-children", "2"], cwd=work, check=False)
+    # a deterministic sample: the mutants whose number ends in one of these digits ("05" = 20 %)
+    sample = [f"*[{SAMPLE}]"] if SAMPLE else []
+    if NAMES:  # a re-run of named mutants only (one a line: the survivors of an earlier run)
+        sample = Path(NAMES).read_text().split()
+    subprocess.run(["nice", "-n", NICE, *mutmut, "run", "--max-children", CHILDREN, *sample], cwd=work,
+                   check=False)
     out = subprocess.run([*mutmut, "results", "--all", "true"], cwd=work, capture_output=True,
                          text=True, check=True).stdout
     status = {}
@@ -87,7 +110,8 @@ def main(argv: list[str]) -> int:
               f" = {r['score']:.1%}  (not run: {len(r['not_run'])}; in {r['work']})")
         for m in r["survived"]:
             print(f"    survived: {m}")
-    (WORK / "summary.json").write_text(json.dumps(results, indent=1))
+    for r in results:  # one file per target, so that runs of single targets do not overwrite others
+        (WORK / f"summary-{r['target']}.json").write_text(json.dumps(r, indent=1))
     return 0
 
 
