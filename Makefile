@@ -7,12 +7,23 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 LOCK   := requirements.lock
 
-.PHONY: bench test lint baseline bench-speed mutate lock clean
+.PHONY: bench test lint baseline bench-speed mutate lock clean references
 
+# uv installs the lock several times faster than pip (docs/benchmarks.md); uv itself comes from the
+# lock too, pinned and hashed, installed by pip.  Hashes are required either way; where uv cannot
+# be used, pip installs the same lock.  uv compiles no bytecode (pip compiles all 10,000 files):
+# Python writes it for the modules a run imports, a sixth of them, which it cannot do under
+# PYTHONDONTWRITEBYTECODE -- then every process would import from source, seconds each time.
+unexport PYTHONDONTWRITEBYTECODE
+UV     := $(VENV)/bin/uv
+UV_PIP := $(UV) pip install --quiet --python $(PY) --no-deps
 $(STAMP): $(LOCK) pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --require-hashes --no-deps -r $(LOCK)
-	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
+	sed -n '/^uv==/,/^[^ ]/p' $(LOCK) | grep -E '^(uv==| +--hash=)' > $(VENV)/uv.lock.txt
+	$(PY) -m pip install --quiet --require-hashes --no-deps -r $(VENV)/uv.lock.txt
+	$(UV_PIP) --require-hashes -r $(LOCK) \
+	    || $(PY) -m pip install --quiet --require-hashes --no-deps -r $(LOCK)
+	$(UV_PIP) --no-build-isolation -e . || $(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
 	$(PY) -m pip check
 	touch $(STAMP)
 
@@ -36,6 +47,15 @@ bench-speed: $(STAMP)
 MUTATE_DIR ?= /tmp/trajbench-mutate
 mutate: $(STAMP)
 	MUTATE_DIR=$(MUTATE_DIR) $(PY) tests/mutate.py $(TARGETS)
+
+# Recompute the references shipped for the default sweep (bench/references) after a change to a
+# model, path, limit, the referee or a reference solver; tests/test_shipped_references.py fails
+# until they are current.  Minutes on two cores.
+references: $(STAMP)
+	rm -f bench/references/*.json
+	$(PY) -c "from bench.sweep.config import load_config; from bench.sweep.runner import \
+	    references; from bench.judge.optimum import SHIPPED; \
+	    references(load_config('bench/configs/default.toml', {}), SHIPPED)"
 
 # Refresh the committed optimality-gap baseline deliberately.
 baseline: $(STAMP)

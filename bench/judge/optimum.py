@@ -23,6 +23,10 @@ from paths.textfile import InputFileError, read_text
 from solvers.problem import Problem
 
 AGREEMENT = 1e-3
+# references shipped with the code for the default sweep (`make references` writes them): entries
+# like the cache's, found by the same key, so a changed model, path, limit or reference solver
+# misses them and the reference is recomputed
+SHIPPED = ROOT / "bench" / "references"
 # what a reference depends on: every model and path (a new robot or path module is covered without
 # an edit here), the contract and its pre-check, the referee, and the solvers the reference uses
 _SOURCES = ["robots/*.py", "paths/*.py", "solvers/problem.py", "solvers/base.py",
@@ -111,13 +115,19 @@ def _cached(f: Path, key: str) -> dict | None:
 
 
 def get_reference(problem: Problem, fixture: str, grid: int, second_grid: int,
-                  cache_dir: str | Path | None) -> dict:
+                  cache_dir: str | Path | None, shipped: str | Path | None = SHIPPED) -> dict:
+    """The reference from the shipped entries, else from the cache, else computed (and cached).
+    `source` says which: "shipped", "cache" or "computed"."""
     key = reference_key(problem, grid, second_grid)
     f = Path(cache_dir) / f"{key}.json" if cache_dir is not None else None
-    if f is not None and f.exists():
-        ref = _cached(f, key)
-        if ref is not None:
-            return {**ref, "cached": True}
+    for where, folder in (("shipped", shipped), ("cache", cache_dir)):
+        entry = Path(folder) / f"{key}.json" if folder is not None else None
+        if entry is not None and entry.exists():
+            ref = _cached(entry, key)
+            if ref is not None:
+                return {**ref, "cached": True, "source": where}
+    if shipped is not None:
+        _say_why_not_shipped(Path(shipped), fixture, problem.kappa, grid, key)
     ref = compute_reference(problem, fixture, grid, second_grid)
     ref["key"] = key
     if f is not None:
@@ -126,4 +136,20 @@ def get_reference(problem: Problem, fixture: str, grid: int, second_grid: int,
         tmp = f.with_name(f"{f.name}.{os.getpid()}.tmp")
         tmp.write_text(json.dumps({"key": key, "sha256": _digest(ref), "reference": ref}, indent=1))
         tmp.replace(f)
-    return {**ref, "cached": False}
+    return {**ref, "cached": False, "source": "computed"}
+
+
+def _say_why_not_shipped(shipped: Path, fixture: str, kappa: float, grid: int, key: str) -> None:
+    """A shipped entry for the same fixture, kappa and grid under another key means the code or the
+    limits changed since it was made: said once, so a slow first run is not a mystery."""
+    for f in sorted(shipped.glob("*.json")) if shipped.is_dir() else ():
+        try:
+            ref = json.loads(f.read_text()).get("reference", {})
+        except (OSError, ValueError, AttributeError):
+            continue
+        if isinstance(ref, dict) and ref.get("fixture") == fixture and ref.get("kappa") == kappa \
+                and ref.get("method") == f"socp-clarabel N={grid}":
+            warn(f"{fixture} kappa={kappa:g}: the shipped reference {f.name} was made from other "
+                 f"code or limits (key {ref.get('key')}, now {key}); recomputed (run `make "
+                 "references` to ship the new one)")
+            return

@@ -64,12 +64,27 @@ def make_problem(fixture: str, kappa: float, limits: dict | None = None) -> Prob
                         **(limits or {}))
 
 
+_PROBLEMS: dict = {}  # per worker process: (fixture, kappa, limits) -> Problem
+
+
+def _problem(fixture: str, kappa: float, limits: dict | None) -> Problem:
+    """The worker's one Problem per (fixture, kappa, limits): a Problem is immutable, and its
+    feasibility pre-check (not timed, tens of ms) is cached per instance, so every row of that
+    problem after the first one a worker takes skips it."""
+    key = (fixture, kappa, json.dumps(limits, sort_keys=True, default=repr))
+    if key not in _PROBLEMS:
+        if len(_PROBLEMS) >= 64:  # a long suite: keep a worker's memory bounded
+            _PROBLEMS.clear()
+        _PROBLEMS[key] = make_problem(fixture, kappa, limits)
+    return _PROBLEMS[key]
+
+
 def row_task(task: dict, repeat: int):
     """One row: (row dict, s, sd, sdd) -- the profile's arrays, None where there is none (sdd: a
     second-order profile).  Runs in a child process or on a dask worker."""
     from bench.judge.row import solve_and_judge
 
-    problem = make_problem(task["fixture"], task["kappa"], task.get("limits"))
+    problem = _problem(task["fixture"], task["kappa"], task.get("limits"))
     params = {"grid": task["grid"]}
     if task.get("nv"):
         params["nv"] = task["nv"]
