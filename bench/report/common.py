@@ -4,6 +4,9 @@ number formatting."""
 from __future__ import annotations
 
 import math
+import os
+import signal
+import time
 from pathlib import Path
 
 import matplotlib
@@ -12,6 +15,10 @@ matplotlib.use("Agg")  # reports are files: no display, the same plots on every 
 import matplotlib.pyplot as plt  # noqa: E402
 
 from solvers import REGISTRY  # noqa: E402
+
+# a report holds its figures open until they are drawn side by side (DeferredSaves): dozens, each
+# closed once written
+plt.rcParams["figure.max_open_warning"] = 0
 
 MARKERS = "os^vDPX*<h>dp8H"
 
@@ -54,3 +61,56 @@ def save(fig, file: Path, dpi: int = 110) -> None:
         fig.tight_layout()
     fig.savefig(file, dpi=dpi)
     plt.close(fig)
+
+
+class DeferredSaves:
+    """Figures to write as PNG, drawn by `procs` forked children while the parent goes on (the
+    HTML report): drawing is most of a report's time and each figure is independent.  A child that
+    fails or overruns `timeout_s` has its share drawn again here; without fork, all are."""
+
+    def __init__(self, procs: int = 2, timeout_s: float = 600.0):
+        self.jobs: list[tuple] = []
+        self.procs, self.timeout_s, self._pids = procs, timeout_s, {}
+
+    def save(self, fig, file: Path, dpi: int = 110) -> None:
+        self.jobs.append((fig, file, dpi))
+
+    def start(self) -> None:
+        if not hasattr(os, "fork") or self.procs < 2 or len(self.jobs) < 2:
+            return
+        for i in range(self.procs):
+            share = self.jobs[i::self.procs]
+            pid = os.fork()
+            if pid == 0:  # pragma: no cover -- the child: draw, then leave without cleanup
+                code = 1
+                try:
+                    for fig, file, dpi in share:
+                        save(fig, file, dpi)
+                    code = 0
+                finally:
+                    os._exit(code)
+            self._pids[pid] = share
+
+    def finish(self) -> None:
+        """Wait for the children; draw here whatever they did not."""
+        todo = [] if self._pids else list(self.jobs)
+        deadline = time.monotonic() + self.timeout_s
+        for pid, share in self._pids.items():
+            status = None
+            while status is None:
+                done, st = os.waitpid(pid, os.WNOHANG)
+                if done:
+                    status = st
+                elif time.monotonic() > deadline:
+                    os.kill(pid, signal.SIGKILL)
+                    status = os.waitpid(pid, 0)[1] or -1
+                else:
+                    time.sleep(0.02)
+            if status != 0:
+                todo += share
+        self._pids = {}
+        for fig, file, dpi in todo:
+            save(fig, file, dpi)
+        for fig, _, _ in self.jobs:
+            plt.close(fig)
+        self.jobs = []

@@ -13,7 +13,7 @@ import pandas as pd
 
 from bench import ROOT
 from bench.judge.referee import dense_profile
-from bench.report.common import family, legend_outside, plt, save, solver_styles
+from bench.report.common import DeferredSaves, family, legend_outside, plt, save, solver_styles
 from bench.report.common import fmt as _fmt
 from bench.report.summary import summary_md
 from bench.report.sweep_html import write_sweep_html
@@ -52,9 +52,9 @@ def _best_rows(df: pd.DataFrame) -> pd.DataFrame:
     return ok.assign(family=fam).sort_values("cost").groupby(["fixture", "kappa", "family"]).head(1)
 
 
-def plot_pareto(df, fixture, out: Path) -> str:
+def plot_pareto(df, fixture, out: Path, saver=save) -> str:
     name = f"pareto_{fixture}.png"
-    save(pareto_fig(df, fixture), out / name)
+    saver(pareto_fig(df, fixture), out / name)
     return name
 
 
@@ -149,13 +149,13 @@ def best_profiles(df, results_dir, fixture, kappa):
     return pr, [(r, p, dense_profile(pr, p[0], p[1], sdd=p[2])) for r, p in profiles]
 
 
-def plot_torques_and_phase(df, results_dir, fixture, kappa, out: Path) -> list[str]:
+def plot_torques_and_phase(df, results_dir, fixture, kappa, out: Path, saver=save) -> list[str]:
     figs = torque_phase_figs(df, results_dir, fixture, kappa)
     if figs is None:
         return []
     names = [f"torque_{fixture}_k{kappa:g}.png", f"phase_{fixture}_k{kappa:g}.png"]
     for fig, name in zip(figs, names, strict=True):
-        save(fig, out / name)
+        saver(fig, out / name)
     return names
 
 
@@ -193,8 +193,8 @@ def torque_phase_figs(df, results_dir, fixture, kappa):
     return fig, fig2
 
 
-def plot_gap_vs_grid(df, out: Path) -> str:
-    save(gap_vs_grid_fig(df), out / "gap_vs_grid.png")
+def plot_gap_vs_grid(df, out: Path, saver=save) -> str:
+    saver(gap_vs_grid_fig(df), out / "gap_vs_grid.png")
     return "gap_vs_grid.png"
 
 
@@ -268,8 +268,7 @@ def write_report(results_dir: str | Path, reports_dir: str | Path | None = None)
 
         return write_suite_report(df[df.suite.notna()], out, results_dir.name,
                                   html_header=(meta, results_dir))
-    write_sweep_html(df, results_dir, out, meta, refs,
-                     lambda fx, kappa: best_profiles(df, results_dir, fx, kappa))
+    pngs = DeferredSaves()  # drawn beside the HTML report, once every figure is made
     md = [f"# trajbench report: {results_dir.name}", ""] + summary_md(df)
     md += ["The interactive report (hover, zoom, sortable tables, offline): "
            "[report.html](report.html).", ""]
@@ -299,9 +298,9 @@ def write_report(results_dir: str | Path, reports_dir: str | Path | None = None)
                           f"{_fmt(r.claimed_cost)} | {_fmt(r.gap, '+.3%')} | {r.feasible} | "
                           f"{_fmt(r.repair_scale, '.4f')} | {_fmt(r.compute_s * 1e3, '.2f')} |")
             md.append("")
-        md += [f"![pareto]({plot_pareto(df, fx, out)})", ""]
+        md += [f"![pareto]({plot_pareto(df, fx, out, pngs.save)})", ""]
         for kappa in sorted(df.kappa.unique(), reverse=True):
-            for name in plot_torques_and_phase(df, results_dir, fx, kappa, out):
+            for name in plot_torques_and_phase(df, results_dir, fx, kappa, out, pngs.save):
                 md.append(f"![{name}]({name})")
             md.append("")
     md += ["## Joint selection (Criterion 1, eq. 18)", "",
@@ -318,6 +317,12 @@ def write_report(results_dir: str | Path, reports_dir: str | Path | None = None)
                   f"{', '.join(f'{x:.2f}' for x in sums)} | "
                   f"{', '.join(f'{k}: {_fmt(v)}' for k, v in sorted(costs.items()))} | "
                   f"{pick} | {best} | {'yes' if best == pick else 'no'} |")
-    md += ["", f"![gap vs grid]({plot_gap_vs_grid(df, out)})", ""]
+    md += ["", f"![gap vs grid]({plot_gap_vs_grid(df, out, pngs.save)})", ""]
+    pngs.start()
+    try:
+        write_sweep_html(df, results_dir, out, meta, refs,
+                         lambda fx, kappa: best_profiles(df, results_dir, fx, kappa))
+    finally:
+        pngs.finish()
     (out / "report.md").write_text("\n".join(md) + "\n")
     return out / "report.md"
