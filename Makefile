@@ -27,8 +27,9 @@ $(STAMP): $(LOCK) pyproject.toml
 	$(PY) -m pip check
 	touch $(STAMP)
 
+# `make bench JOBS=2`: rows on both cores (docs/benchmarks.md: compare the timings first)
 bench: $(STAMP)
-	$(PY) -m bench run --config bench/configs/default.toml
+	$(PY) -m bench run --config bench/configs/default.toml $(if $(JOBS),--jobs $(JOBS))
 
 test: $(STAMP)
 	$(PY) -m pytest
