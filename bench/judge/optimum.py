@@ -31,8 +31,8 @@ SHIPPED = ROOT / "bench" / "references"
 # an edit here), the contract and its pre-check, the referee, and the solvers the reference uses
 _SOURCES = ["robots/*.py", "paths/*.py", "solvers/problem.py", "solvers/base.py",
             "solvers/feasibility.py", "bench/judge/referee.py", "bench/judge/third.py",
-            "solvers/socp_clarabel.py", "solvers/socp_common.py", "solvers/socp_conic.py",
-            "solvers/socp_casadi.py", "solvers/topp_ra.py"]
+            "solvers/socp*.py", "solvers/interior_peaks.py", "solvers/topp_ra.py",
+            "solvers/copp*.py"]  # socp*: the SOCPs, their interior rows, the third-order SOCP
 
 
 def code_version() -> str:
@@ -59,6 +59,10 @@ def richardson(c1: float, c2: float, c3: float) -> tuple[float, float | None]:
 
 
 def compute_reference(problem: Problem, fixture: str, grid: int, second_grid: int) -> dict:
+    if problem.j_hi is not None:  # third order: socp3-clarabel, cross-checked against copp
+        from bench.judge.third import compute_jerk_reference
+
+        return compute_jerk_reference(problem, fixture, grid)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # cvxpy's "may be inaccurate": the status is recorded
         fine = [solve_and_judge(problem, "socp-clarabel", fixture, grid=g, warmup=False)[0]
