@@ -3,7 +3,9 @@ mutation audit: each test here fails on a mutant that the other idp tests let th
 
 - A coarse pass checks its transitions at the final grid's nodes inside each coarse segment: the
   referee's own reconstruction of a coarse pass's profile, at those nodes, keeps every limit.
-- subgrid keeps both ends of the path on every grid, whatever it is asked to keep."""
+- subgrid keeps both ends of the path on every grid, whatever it is asked to keep.
+- A start speed that cannot be braked within the path (a closed form) is answered infeasible.
+- (in test_idp_oracles) the claimed cost is the referee's with and without the refinement."""
 
 import numpy as np
 import pytest
@@ -11,8 +13,10 @@ import pytest
 import solvers.idp as idp
 from bench.judge.referee import reconstruct
 from paths import get_fixture
+from robots import Kinematic
 from solvers import get_solver
 from solvers.problem import Problem
+from tests.test_constraints import L, straight
 
 # idp lets a speed exceed its cap by 1e-12 (relative, squared) and the referee recomputes the
 # joint velocities and limit rows from the path: measured worst 2.2e-11 over the four fixtures; a
@@ -61,3 +65,25 @@ def test_a_coarse_pass_keeps_every_limit_at_the_final_grids_nodes(robot, passes,
         assert np.all(np.isin(s, sol.s))
         rows, vel = at_fine_nodes(pr, sol.s, s, sd)
         assert rows <= 1 + NODE_TOL and vel <= 1 + NODE_TOL, (len(s) - 1, rows, vel)
+
+
+def test_a_start_too_fast_to_brake_within_the_path_is_infeasible():
+    """q = 4 s, braking at most 0.1 rad/s^2: from s' = 0.5 (2 rad/s) the joint needs
+    2^2 / (2 0.1) = 20 rad to stop and the path has 4, so no motion exists; the pre-check does not
+    prove this (it looks at single points), idp's band has no profile and must say so."""
+    pr = Problem.make(Kinematic(1), straight(1.0), vmax=2.0, amax=5.0, amin=-0.1, sd_start=0.5)
+    assert (2.0**2 / (2 * 0.1)) > L
+    sol = get_solver("idp").solve(pr, grid=100, warmup=False)
+    assert sol.status == "infeasible" and sol.sd is None and sol.message, sol.message
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 50])
+def test_a_subgrid_keeps_both_ends_whatever_it_is_asked_to_keep(problems, n):
+    """A grid of the path runs from s = 0 to s = 1: its ends stay nodes even when a kept node lies
+    next to one or there is no room for it (n = 1); the kept nodes are all in when there is room."""
+    dyn = problems["line"].grid_dynamics(400)
+    for keep in (np.array([1]), np.array([399]), np.array([137, 263])):
+        idx = idp.subgrid(dyn, n, keep)
+        assert idx[0] == 0 and idx[-1] == 400 and np.all(np.diff(idx) > 0), (n, keep, idx)
+        if n > len(keep):
+            assert set(keep) <= set(idx), (n, keep, idx)

@@ -67,14 +67,16 @@ def test_the_band_top_bounds_copp_ra_and_the_socp_on_the_same_grid(random_proble
             assert np.max(np.abs(sol.sd - top) / np.maximum(top, 1e-9)) < 1e-2, name
 
 
+@pytest.mark.parametrize("refine", [0, 4], ids=["final-grid", "refined"])
 @pytest.mark.parametrize("kappa, tol", [(1.0, 1e-9), (0.5, 2e-2)])
-def test_idp_claims_what_the_referee_measures(random_problems, kappa, tol):
+def test_idp_claims_what_the_referee_measures(random_problems, kappa, tol, refine):
     """The cost idp claims is the referee's on its profile: to rounding at kappa = 1 (both use
     dt = 2 ds / (s'_k + s'_k+1)), to the energy's quadrature otherwise (the DP averages u^2 at the
-    two ends, the referee integrates it at 8 Gauss points)."""
+    two ends, the referee integrates it at 8 Gauss points); with and without the refinement (each
+    returns its answer by its own path)."""
     pr = random_problems[0]
     pr = Problem(**{**vars(pr), "kappa": kappa})
-    row, sol = solve_and_judge(pr, "idp", "random", grid=40, nv=12, warmup=False)
+    row, sol = solve_and_judge(pr, "idp", "random", grid=40, nv=12, refine=refine, warmup=False)
     assert sol.solver == "idp" and row["status"] == "optimal" and row["feasible"], row["message"]
     assert row["claimed_cost"] == pytest.approx(row["cost"], rel=tol)
 
