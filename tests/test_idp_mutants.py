@@ -5,6 +5,8 @@ mutation audit: each test here fails on a mutant that the other idp tests let th
   referee's own reconstruction of a coarse pass's profile, at those nodes, keeps every limit.
 - subgrid keeps both ends of the path on every grid, whatever it is asked to keep.
 - A start speed that cannot be braked within the path (a closed form) is answered infeasible.
+- With tol = 0 every coarse grid whose cost keeps changing gets its PER_GRID passes
+  (docs/solvers.md).
 - (in test_idp_oracles) the claimed cost is the referee's with and without the refinement."""
 
 import numpy as np
@@ -13,6 +15,7 @@ import pytest
 import solvers.idp as idp
 from bench.judge.referee import reconstruct
 from paths import get_fixture
+from paths.random_paths import random_path
 from robots import Kinematic
 from solvers import get_solver
 from solvers.problem import Problem
@@ -87,3 +90,23 @@ def test_a_subgrid_keeps_both_ends_whatever_it_is_asked_to_keep(problems, n):
         assert idx[0] == 0 and idx[-1] == 400 and np.all(np.diff(idx) > 0), (n, keep, idx)
         if n > len(keep):
             assert set(keep) <= set(idx), (n, keep, idx)
+
+
+@pytest.mark.parametrize("i", range(3))
+def test_every_coarse_grid_gets_its_passes_when_none_settles(robot, i):
+    """docs/solvers.md: at most PER_GRID passes on each coarse grid, fewer once a pass changes the
+    cost by less than tol.  With tol = 0 only an exact repeat of the cost settles a grid, so every
+    coarse grid whose costs kept changing ran exactly PER_GRID passes (one pass fewer, e.g. a pass
+    count that starts at 1, would lose a third of the coarse work without a word)."""
+    pr = Problem.make(robot, random_path(11, i, robot))
+    sol = get_solver("idp").solve(pr, grid=200, nv=5, tol=0.0, refine=0, warmup=False)
+    assert sol.status == "optimal", sol.message
+    costs: dict[int, list] = {}
+    for h in sol.info["history"]:
+        if np.isfinite(h["cost"]):
+            costs.setdefault(h["grid"], []).append(h["cost"])
+    coarse = {n: c for n, c in costs.items() if n < 200}
+    assert sorted(coarse) == [25, 50, 100], sorted(costs)
+    for n, c in coarse.items():
+        repeated = len(c) >= 2 and c[-1] == c[-2]
+        assert len(c) == idp.PER_GRID or (len(c) < idp.PER_GRID and repeated), (n, c)
