@@ -7,6 +7,8 @@ mutation audit: each test here fails on a mutant that the other idp tests let th
 - A start speed that cannot be braked within the path (a closed form) is answered infeasible.
 - With tol = 0 every coarse grid whose cost keeps changing gets its PER_GRID passes
   (docs/solvers.md).
+- When every final-grid sweep finds nothing (forced), the answer is infeasible, not a coarse
+  profile.
 - (in test_idp_oracles) the claimed cost is the referee's with and without the refinement."""
 
 import numpy as np
@@ -110,3 +112,24 @@ def test_every_coarse_grid_gets_its_passes_when_none_settles(robot, i):
     for n, c in coarse.items():
         repeated = len(c) >= 2 and c[-1] == c[-2]
         assert len(c) == idp.PER_GRID or (len(c) < idp.PER_GRID and repeated), (n, c)
+
+
+@pytest.mark.parametrize("refine", [0, 4])
+def test_no_coarse_profile_is_answered_when_every_final_grid_sweep_fails(robot, monkeypatch,
+                                                                         refine):
+    """Only a final-grid sweep checks a profile at the interior points, so when each of them finds
+    nothing (forced here: the sweep on the final grid returns no profile) idp has no checked answer
+    and must say infeasible -- after widening its band and starting over, as its loop does --
+    rather than hand back a coarse pass's profile on the final grid's nodes."""
+    sweep, N = idp.bellman, 100
+
+    def final_fails(problem, d, *args, **kwargs):
+        cost, sd = sweep(problem, d, *args, **kwargs)
+        return (np.inf, None) if len(d.s) == N + 1 else (cost, sd)
+
+    monkeypatch.setattr(idp, "bellman", final_fails)
+    pr = Problem.make(robot, get_fixture("arch"))
+    sol = get_solver("idp").solve(pr, grid=N, refine=refine, warmup=False)
+    assert sol.status == "infeasible" and sol.sd is None and sol.message, (sol.status, sol.message)
+    grids = [h["grid"] for h in sol.info["history"]]
+    assert grids.count(N) >= 3 and grids[0] < N, grids  # narrow, widened, then the whole band
