@@ -1,5 +1,6 @@
-"""idp's inner contracts, each against a fact from outside the code under test (found missing by a
-mutation audit: each test here fails on a mutant that the other idp tests let through).
+"""idp's inner contracts, each against a fact from outside the code under test or a contract its
+docs state (found missing by a mutation audit: each test here fails on a mutant that the other idp
+tests let through, checked by hand).
 
 - A coarse pass checks its transitions at the final grid's nodes inside each coarse segment: the
   referee's own reconstruction of a coarse pass's profile, at those nodes, keeps every limit.
