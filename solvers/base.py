@@ -86,6 +86,18 @@ def _points_inside(v):
     return _whole(0)(v)
 
 
+def _flag(v):
+    """A yes / no parameter: a bool, or true / false (1 / 0) from the command line."""
+    if isinstance(v, bool | np.bool_):
+        return bool(v)
+    text = str(v).strip().lower() if isinstance(v, str | int | np.integer) else None
+    if text in ("true", "1", "yes"):
+        return True
+    if text in ("false", "0", "no"):
+        return False
+    raise ValueError("true or false")
+
+
 def _optional(rule):
     return lambda v: None if v is None else rule(v)
 
@@ -102,6 +114,7 @@ PARAM_RULES = {
     "shrink": _number(0, 1, low_open=True),
     "tol": _number(0, 1, high_open=True),
     "interior": _points_inside,  # limit rows at that many points inside every segment
+    "lazy": _flag,  # the SOCPs' interior rows entering only where broken (solvers.socp_interior)
     "grid_schedule": _numbers(_whole(1), "whole divisors of the grid, descending, ending in 1"),
 }
 

@@ -19,7 +19,7 @@ from solvers.deadline import below_minimum, time_optimal
 from solvers.problem import Problem, Solution
 from solvers.socp_common import cost_from_b
 from solvers.socp_conic import b_upper, boundary_b, limit_rows, speed_guess, torque_rows
-from solvers.socp_interior import INTERIOR_DEFAULT, interior_points
+from solvers.socp_interior import INTERIOR_DEFAULT, LazyRows, interior_points, solve_lazy
 from solvers.status_map import map_status
 
 ca = Backend("casadi")
@@ -47,17 +47,17 @@ class SocpCasadi(Solver):
     family = "socp"
     description = "Verscheure 2009 problem modelled in casadi, solved by IPOPT"
     supports = Supports(mixed_cost=True, final_time=True, boundary_speeds=True)
-    params = {"grid": 400, "interior": INTERIOR_DEFAULT}
+    params = {"grid": 400, "interior": INTERIOR_DEFAULT, "lazy": True}
     bytes_per_node = 7.3e4  # measured 58 kB a node with interior=8 (17 kB with 0), +25 %
 
-    def _solve(self, problem: Problem, dyn: PathDynamics, grid, interior) -> Solution:
-        it = interior_points(problem, dyn, interior)
+    def _solve(self, problem: Problem, dyn: PathDynamics, grid, interior, lazy) -> Solution:
+        rows = LazyRows(interior_points(problem, dyn, interior), lazy)  # socp_interior.solve_lazy
         if problem.tf is not None:  # the time optimum first (solvers/deadline.py)
-            fastest = self._ipopt(time_optimal(problem), dyn, it)
+            fastest = solve_lazy(rows, dyn.s, lambda it: self._ipopt(time_optimal(problem), dyn, it))
             verdict = below_minimum(self.name, problem.tf, fastest)
             if verdict is not None or problem.kappa == 1:
                 return verdict or fastest
-        return self._ipopt(problem, dyn, it)
+        return solve_lazy(rows, dyn.s, lambda it: self._ipopt(problem, dyn, it))
 
     def _ipopt(self, problem: Problem, dyn: PathDynamics, it=None) -> Solution:
         N = len(dyn.s) - 1
@@ -98,18 +98,7 @@ class SocpCasadi(Solver):
         if ws.numel():
             opti.subject_to(opti.bounded(-1, ca.vec(ws), 1))
             opti.subject_to(opti.bounded(-1, ca.vec(we), 1))
-        for p in range(0 if it is None else it.phi.shape[1]):  # the rows inside every segment
-            on = np.flatnonzero(it.use[:, p]).tolist()  # a peak point only where there is one
-            ph = ca.DM(it.phi[on, p])
-            bp = (1 - ph) * bt[:-1][on] + ph * bt[1:][on]  # s'^2 / scale: linear in s
-            r = it.A.shape[2]
-            if r:
-                wp = ca.repmat(a[on], 1, r) * it.A[on, p] + ca.repmat(scale * bp, 1, r) \
-                    * it.Bc[on, p] + it.C[on, p]
-                opti.subject_to(opti.bounded(-1, ca.vec(wp), 1))
-            fin = np.flatnonzero(np.isfinite(it.ub[on, p]))
-            if fin.size:
-                opti.subject_to(bp[fin.tolist()] <= it.ub[on, p][fin] / scale)
+        _interior_constraints(opti, it, a, bt, scale)
         if problem.tf is not None:
             opti.subject_to(T / (problem.tf * np.sqrt(scale)) <= 1)
         # start inside: a slow, feasible-looking profile, 10 % of the velocity-limit curve
@@ -139,3 +128,22 @@ class SocpCasadi(Solver):
                         info={"solver_objective": float(sol.value(obj)) / np.sqrt(scale),
                               "claimed_time": Tc,
                               "iterations": int(opti.stats().get("iter_count", -1))})
+
+
+def _interior_constraints(opti, it, a, bt, scale: float) -> None:
+    """The limit rows and joint velocities inside every segment (socp_interior.Interior; with lazy
+    rows only the points imposed so far): linear in the segment's a and bt."""
+    for p in range(0 if it is None else it.phi.shape[1]):  # the rows inside every segment
+        on = np.flatnonzero(it.use[:, p]).tolist()  # a peak point only where there is one
+        if not on:  # (lazy rows: none imposed at this point yet)
+            continue
+        ph = ca.DM(it.phi[on, p])
+        bp = (1 - ph) * bt[:-1][on] + ph * bt[1:][on]  # s'^2 / scale: linear in s
+        r = it.A.shape[2]
+        if r:
+            wp = ca.repmat(a[on], 1, r) * it.A[on, p] + ca.repmat(scale * bp, 1, r) \
+                * it.Bc[on, p] + it.C[on, p]
+            opti.subject_to(opti.bounded(-1, ca.vec(wp), 1))
+        fin = np.flatnonzero(np.isfinite(it.ub[on, p]))
+        if fin.size:
+            opti.subject_to(bp[fin.tolist()] <= it.ub[on, p][fin] / scale)

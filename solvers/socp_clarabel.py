@@ -39,8 +39,8 @@ class SocpClarabel(Solver):
     family = "socp"
     description = "Verscheure 2009 SOCP in (a, b), written directly to Clarabel's API"
     supports = Supports(mixed_cost=True, final_time=True, boundary_speeds=True)
-    params = {"grid": 400, "interior": INTERIOR_DEFAULT}
+    params = {"grid": 400, "interior": INTERIOR_DEFAULT, "lazy": True}
     bytes_per_node = 6.4e4  # measured 51 kB a node with interior=8 (18 kB with 0), +25 %
 
-    def _solve(self, problem: Problem, dyn: PathDynamics, grid, interior) -> Solution:
-        return solve_socp(self.name, problem, dyn, solve_conic, interior=interior)
+    def _solve(self, problem: Problem, dyn: PathDynamics, grid, interior, lazy) -> Solution:
+        return solve_socp(self.name, problem, dyn, solve_conic, interior=interior, lazy=lazy)

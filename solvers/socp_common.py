@@ -9,7 +9,7 @@ from robots.base import PathDynamics
 from solvers.deadline import below_minimum, time_optimal
 from solvers.problem import Problem, Solution
 from solvers.socp_conic import Conic, boundary_b, build_conic, torque_rows
-from solvers.socp_interior import Interior, interior_points
+from solvers.socp_interior import Interior, LazyRows, interior_points, solve_lazy
 from solvers.status_map import map_status
 
 # Clarabel's settings that matter, in one place (both the direct and the cvxpy adapter use them).
@@ -72,10 +72,12 @@ def clarabel_status(raw) -> str:
 
 
 def solve_socp(name: str, problem: Problem, dyn: PathDynamics, run,
-               status_of=clarabel_status, interior: int = 0) -> Solution:
+               status_of=clarabel_status, interior: int = 0, lazy: bool = True) -> Solution:
     """Build, solve with `run(conic) -> (raw status, x, objective)`, and read the answer
     (`status_of` maps the raw status through the backend's table); `interior` > 0 imposes every
-    limit at that many points inside each segment too (socp_conic.Interior), evaluated once here.
+    limit at that many points inside each segment too (socp_conic.Interior), evaluated once here;
+    with `lazy` they enter only where an answer breaks them (socp_interior.solve_lazy: the same
+    optimum, usually one solve).
 
     Two things the a-priori scales cannot know, each settled by one more solve:
     - the speed of a kappa < 1 optimum: an energy-optimal motion is 3-6x slower than the
@@ -90,26 +92,27 @@ def solve_socp(name: str, problem: Problem, dyn: PathDynamics, run,
       as an equality T = tf (it binds): the two forms stall on different problems (measured on
       the kappa = 0, N = 800 deadline set under 8 perturbations: 2 and 5 of 96, never both).
     """
-    it = interior_points(problem, dyn, interior)
+    rows = LazyRows(interior_points(problem, dyn, interior), lazy)
+
+    def phase(pr, deadline, scale=None):  # one solve, the interior rows entering lazily
+        return solve_lazy(rows, dyn.s, lambda it: _solve_rescaled(
+            name, pr, dyn, run, deadline, scale, status_of, it))
+
     if problem.tf is not None and problem.kappa == 1:  # solvers/deadline.py
-        sol = _solve_rescaled(name, time_optimal(problem), dyn, run, "none", None, status_of, it)
+        sol = phase(time_optimal(problem), "none")
         return below_minimum(name, problem.tf, sol) or sol
     two_phase = problem.tf is not None and problem.kappa < 1
-    sol = _solve_rescaled(name, problem, dyn, run, "none" if two_phase else "le", None,
-                          status_of, it)
+    sol = phase(problem, "none" if two_phase else "le")
     if two_phase and sol.has_profile and sol.info["claimed_time"] > problem.tf:
-        fastest = _solve_rescaled(name, time_optimal(problem), dyn, run, "none", None, status_of,
-                                  it)
+        fastest = phase(time_optimal(problem), "none")
         verdict = below_minimum(name, problem.tf, fastest)
         if verdict is not None or fastest.status != "optimal":
             return verdict or fastest
         speedup = (sol.info["claimed_time"] / problem.tf) ** 2
         free = sol
-        sol = _solve_rescaled(name, problem, dyn, run, "le", _scale_of(free, speedup), status_of,
-                              it)
+        sol = phase(problem, "le", _scale_of(free, speedup))
         if sol.status != "optimal":
-            sol = _solve_rescaled(name, problem, dyn, run, "eq", _scale_of(free, speedup),
-                                  status_of, it)
+            sol = phase(problem, "eq", _scale_of(free, speedup))
             sol.info["deadline_as_equality"] = True
         sol.info["deadline_binds"] = True
     return sol

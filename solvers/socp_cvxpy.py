@@ -55,11 +55,11 @@ class SocpCvxpy(Solver):
     family = "socp"
     description = "Verscheure 2009 SOCP in (a, b), modelled in cvxpy, solved by Clarabel"
     supports = Supports(mixed_cost=True, final_time=True, boundary_speeds=True)
-    params = {"grid": 400, "interior": INTERIOR_DEFAULT}
+    params = {"grid": 400, "interior": INTERIOR_DEFAULT, "lazy": True}
     bytes_per_node = 9e4  # measured 72 kB a node with interior=8 (25 kB with 0), +25 %
 
-    def _solve(self, problem: Problem, dyn: PathDynamics, grid, interior) -> Solution:
-        return solve_socp(self.name, problem, dyn, run, cvxpy_status, interior)
+    def _solve(self, problem: Problem, dyn: PathDynamics, grid, interior, lazy) -> Solution:
+        return solve_socp(self.name, problem, dyn, run, cvxpy_status, interior, lazy)
 
 
 def run(conic):

@@ -11,7 +11,7 @@ a segment's two end speeds do).  With them an answer meets every limit where the
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.sparse as sp
@@ -21,6 +21,17 @@ from solvers.interior_peaks import rows_with_peaks
 from solvers.problem import JUDGE_POINTS, Problem, gauss_fractions, velocity_bound
 
 INTERIOR_DEFAULT = JUDGE_POINTS  # `interior=k`: the limit rows at k points inside every segment
+# `lazy=True`: interior rows enter only where an answer breaks them (`LazyRows`).  A row counts as
+# broken above 1 + VIOLATION of its bound (rows are scaled to |w| <= 1, the velocity rows to
+# s'^2 <= ub): far below the referee's 1e-3 and below Clarabel's own feasibility tolerance (1e-8),
+# so an interior row left out is never broken by more than an imposed row may be; rounding cannot
+# loop, because the imposed set only grows and every round adds at least one segment.
+VIOLATION = 1e-9
+# what enters for a broken point: its whole segment ("segments") or the broken points alone
+# ("points"); the same rounds on the fixtures (2-3), and adding only each segment's worst point
+# took 4-9 (docs/robustness.md)
+ADD = "segments"
+MAX_ROUNDS = 8  # lazy solves before the full interior problem is solved instead
 
 
 def _sparse(entries, shape):
@@ -88,3 +99,83 @@ def interior_rows(fr, it: Interior):
     W = _sparse(ent, (N * P * r, fr.nx))[np.flatnonzero(keep)]
     V = _sparse(vent, (N * P, fr.nx))[np.flatnonzero(fin.ravel())]
     return W, w0.ravel()[keep], V, v[fin]
+
+
+def interior_excess(it: Interior, s: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(N, P): how far squared speeds b (at the nodes s) break the rows at every interior point,
+    max over the rows of |w| - 1 and of s'^2 / ub - 1 (-inf where nothing is bounded; padding
+    points are -inf).  Vectorised: one evaluation of the stored a, b, c, no dynamics."""
+    b = np.asarray(b, float)
+    acc = (np.diff(b) / (2 * np.diff(s)))[:, None]
+    sd2 = (1 - it.phi) * b[:-1, None] + it.phi * b[1:, None]
+    out = np.full(it.phi.shape, -np.inf)
+    if it.A.shape[2]:
+        w = it.A * acc[:, :, None] + it.Bc * sd2[:, :, None] + it.C
+        out = np.abs(w).max(axis=2) - 1
+    with np.errstate(divide="ignore", invalid="ignore"):
+        v = np.where(np.isfinite(it.ub) & (it.ub > 0), sd2 / it.ub - 1, -np.inf)
+    out = np.maximum(out, v)
+    out[~it.use] = -np.inf
+    return out
+
+
+class LazyRows:
+    """The interior rows imposed so far (a cutting-plane loop): `subset()` is `it` restricted to
+    them (None: none yet), `add(s, b)` adds the segments whose rows b breaks beyond VIOLATION and
+    tells whether any were added (what enters: ADD).  The set lives across the solves of
+    one problem (free, time-optimal, deadline), so rows found in one are known in the next."""
+
+    def __init__(self, it: Interior | None, lazy: bool = True):
+        self.it = it
+        self.on = np.zeros(it.use.shape, bool) if it is not None else None
+        self.full = it is None or not lazy
+        self.rounds = 0
+        self.added = 0  # interior rows (segment x point x row, velocity rows not counted apart)
+
+    def subset(self) -> Interior | None:
+        if self.full or self.it is None:
+            return self.it
+        if not self.on.any():
+            return None
+        return replace(self.it, use=self.it.use & self.on)
+
+    def add(self, s: np.ndarray, b: np.ndarray) -> bool:
+        if self.full or self.it is None:
+            return False
+        exc = interior_excess(self.it, s, b)
+        exc[self.on] = -np.inf  # imposed already: broken only to the solver's tolerance
+        bad = exc > VIOLATION
+        if ADD == "segments":
+            bad = np.broadcast_to(bad.any(axis=1)[:, None], bad.shape)
+        bad = bad & self.it.use & ~self.on
+        self.on |= bad
+        self.added += int(bad.sum()) * self.it.A.shape[2]
+        return bool(bad.any())
+
+    def info(self) -> dict:
+        return {"interior_rounds": self.rounds, "interior_rows_added": self.added,
+                "interior_segments": int(self.on.any(axis=1).sum()) if self.on is not None else 0,
+                "interior_full": bool(self.full)}
+
+
+def solve_lazy(rows: LazyRows, s: np.ndarray, solve):
+    """`solve(interior) -> Solution` with the interior rows entering lazily: solve with the rows
+    known so far, add those the answer breaks, repeat.  An answer that breaks none is the full
+    problem's optimum (optimal for a relaxation, feasible for the full set).  A relaxed solve that
+    does not end `optimal`, or MAX_ROUNDS without settling, gives way to the full problem, so
+    laziness changes neither a status nor the answer."""
+    for _ in range(MAX_ROUNDS):
+        if rows.full:
+            break
+        rows.rounds += 1
+        sol = solve(rows.subset())
+        if sol.status != "optimal" or not sol.has_profile:
+            break
+        if not rows.add(s, sol.sd**2):
+            sol.info.update(rows.info())
+            return sol
+    rows.full = True
+    rows.rounds += 1
+    sol = solve(rows.it)
+    sol.info.update(rows.info())
+    return sol

@@ -16,7 +16,8 @@ from paths.robust_paths import cusp_path, turning_point_path
 from solvers import get_solver
 from solvers.problem import JUDGE_POINTS, Problem, gauss_fractions
 from solvers.socp_conic import _frame, b_upper, speed_guess
-from solvers.socp_interior import INTERIOR_DEFAULT, interior_points, interior_rows
+from solvers import socp_interior
+from solvers.socp_interior import INTERIOR_DEFAULT, interior_excess, interior_points, interior_rows
 from tests.cli_check import refused
 
 
@@ -56,6 +57,12 @@ def test_interior_rows_are_the_limit_rows_at_the_interior_points(fixture):
     # V x <= v  <=>  s'^2 <= vlc^2 at the point: the same slack, in units of B
     np.testing.assert_allclose((v - V @ x) * fr.B, (vlc2 - sd2)[fin], rtol=1e-9,
                                atol=1e-9 * vlc2[fin].max())
+    # the lazy loop's check reads the same rows off b alone: its excess is the independent one
+    exc = np.full(phi.shape, -np.inf)
+    with np.errstate(divide="ignore"):
+        vel = np.where(fin, sd2 / vlc2 - 1, -np.inf)
+    exc[use] = np.maximum(np.abs(want).max(axis=1) - 1, vel)
+    np.testing.assert_allclose(interior_excess(it, s, b), exc, rtol=1e-9, atol=1e-9)
 
 
 def _solve(name, pr, k):
@@ -124,3 +131,82 @@ def test_more_rows_never_lower_the_cost(fixture):
     j8 = get_solver("socp-clarabel").solve(pr, warmup=False).claimed_cost
     assert j8 >= j0 * (1 - 1e-6)
     assert j8 > j0 * (1 + 1e-7)
+
+
+# Lazy rows (socp_interior.solve_lazy) against the full interior problem (lazy=False).  Both are
+# Clarabel optima to a relative duality gap of 1e-6 (socp_common.CLARABEL_SETTINGS), so their costs
+# agree to that: LAZY_RTOL.  Measured differences are below 1e-7.
+LAZY_RTOL = 1e-6
+
+
+def _lazy_and_full(name, pr):
+    lazy = get_solver(name).solve(pr, warmup=False)
+    full = get_solver(name).solve(pr, warmup=False, lazy=False)
+    assert lazy.status == full.status == "optimal", (lazy.message, full.message)
+    v = judge(pr, lazy.s, lazy.sd)
+    assert v.feasible and v.repair_scale == 1.0, v.message
+    assert lazy.claimed_cost == pytest.approx(full.claimed_cost, rel=LAZY_RTOL)
+    return lazy, full
+
+
+@pytest.mark.parametrize("build", [turning_point_path, cusp_path])
+@pytest.mark.parametrize("kappa", [1.0, 0.5])
+def test_lazy_rows_give_the_full_problems_optimum_on_sharp_paths(build, kappa):
+    """The node-only answer breaks the torque limit tenfold at the peak (above), so the loop must
+    add rows: a second round at least, far fewer rows than the full problem, the same optimum."""
+    from robots import get_robot
+
+    pr = Problem.make(get_robot("delta"), build(), kappa=kappa)
+    lazy, full = _lazy_and_full("socp-clarabel", pr)
+    assert lazy.info["interior_rounds"] >= 2 and not lazy.info["interior_full"]
+    it = interior_points(pr, pr.grid_dynamics(400), INTERIOR_DEFAULT)
+    assert 0 < lazy.info["interior_rows_added"] < 0.1 * it.use.sum() * it.A.shape[2]
+
+
+@pytest.mark.parametrize("name", ["socp-cvxpy", "socp-casadi"])
+def test_lazy_rows_in_the_other_adapters(name):
+    from robots import get_robot
+
+    pr = Problem.make(get_robot("delta"), cusp_path(), kappa=0.5)
+    lazy, _ = _lazy_and_full(name, pr)
+    assert lazy.info["interior_rounds"] >= 2
+
+
+def test_lazy_rows_on_corpus_paths_that_need_them():
+    """Corpus path 0 breaks a torque limit between nodes with the nodes alone (above)."""
+    from robots import get_robot
+
+    delta = get_robot("delta")
+    for idx, kappa in ((0, 1.0), (0, 0.5), (4, 1.0)):
+        lazy, _ = _lazy_and_full("socp-clarabel", Problem.make(delta, random_path(0, idx, delta),
+                                                               kappa=kappa))
+        assert lazy.info["interior_rounds"] >= 2, idx
+
+
+def test_lazy_rows_under_a_binding_deadline():
+    """A deadline between the time optimum and the free optimum binds: the loop runs in every
+    phase (free, time-optimal, with tf) and keeps its rows across them."""
+    from robots import get_robot
+
+    delta = get_robot("delta")
+    free = Problem.make(delta, cusp_path(), kappa=0.5)
+    fast = get_solver("socp-clarabel").solve(Problem.make(delta, cusp_path()), warmup=False)
+    slow = get_solver("socp-clarabel").solve(free, warmup=False)
+    tf = 0.5 * (fast.info["claimed_time"] + slow.info["claimed_time"])
+    pr = Problem.make(delta, cusp_path(), kappa=0.5, tf=tf)
+    lazy, _ = _lazy_and_full("socp-clarabel", pr)
+    assert lazy.info.get("deadline_binds") and lazy.info["claimed_time"] <= tf * (1 + 1e-6)
+
+
+def test_lazy_rows_fall_back_to_the_full_problem_after_the_cap(monkeypatch):
+    from robots import get_robot
+
+    monkeypatch.setattr(socp_interior, "MAX_ROUNDS", 1)
+    pr = Problem.make(get_robot("delta"), turning_point_path())
+    lazy, full = _lazy_and_full("socp-clarabel", pr)
+    assert lazy.info["interior_full"] and lazy.info["interior_rounds"] == 2
+
+
+def test_a_bad_lazy_value_exits_2_with_one_line(capsys):
+    refused(capsys, ["solve", "--solver", "socp-clarabel", "--fixture", "line", "--param",
+                     "lazy=maybe"], "lazy must be", "true or false")

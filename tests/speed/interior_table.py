@@ -1,6 +1,12 @@
 """Limits between nodes: the SOCPs with `interior=k` against `interior=0`, verified cost and time.
 
     PYTHONPATH=$PWD python tests/speed/interior_table.py [--paths 20] [--solvers socp-clarabel,...]
+    PYTHONPATH=$PWD python tests/speed/interior_table.py --lazy [--repeat 3]
+
+`--lazy`: on the six fixtures alone, kappa in {1, 0.5}, the solve time of interior=0, of the lazy
+interior=k (the default) and of the full interior=k (`lazy=False`), in one run, as ratios to
+interior=0 (median over --repeat solves each), with the lazy loop's rounds and the relative cost
+difference lazy vs full.
 
 N = 400 on the six default fixtures, the two sharp paths of paths/robust_paths.py (turning point,
 cusp) and the first `--paths` paths of the random DELTA corpus (seed 0; socp-casadi on the first 5
@@ -88,13 +94,60 @@ def table(rows, ks):
     return "\n".join(out)
 
 
+def lazy_rows(solvers, k, repeat, grid=400):
+    """Per solver, fixture and kappa: times of interior=0, lazy k, full k (medians), rounds."""
+    out = []
+    get_solver(solvers[0]).solve(make_problem("line", 1.0), grid=grid)  # imports, JIT
+    for sv in solvers:
+        for fx in FIXTURES:
+            for kappa in (1.0, 0.5):
+                pr, row = make_problem(fx, kappa), dict(solver=sv, case=fx, kappa=kappa)
+                for tag, kw in (("k0", dict(interior=0)), ("lazy", dict(interior=k, lazy=True)),
+                                ("full", dict(interior=k, lazy=False))):
+                    sol = get_solver(sv).solve(pr, warmup=False, grid=grid, repeat=repeat, **kw)
+                    row[tag] = sol.compute_s
+                    row[tag + "_cost"] = sol.claimed_cost
+                    row[tag + "_status"] = sol.status
+                    if tag == "lazy":
+                        row["rounds"] = sol.info.get("interior_rounds")
+                        row["rows_added"] = sol.info.get("interior_rows_added")
+                        v = judge(pr, sol.s, sol.sd)
+                        row["repair"] = v.repair_scale
+                out.append(row)
+                print(row, file=sys.stderr, flush=True)
+    return out
+
+
+def lazy_table(rows, k):
+    out = [f"| solver | fixture | κ | time k=0 | lazy k={k} | full k={k} | lazy / k=0 | "
+           f"full / k=0 | rounds | rows added | cost lazy vs full |",
+           "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        out.append(f"| {r['solver']} | {r['case']} | {r['kappa']:g} | {r['k0']:.2f} s | "
+                   f"{r['lazy']:.2f} s | {r['full']:.2f} s | {r['lazy'] / r['k0']:.2f}x | "
+                   f"{r['full'] / r['k0']:.2f}x | {r['rounds']} | {r['rows_added']} | "
+                   f"{r['lazy_cost'] / r['full_cost'] - 1:+.1e} |")
+    for sv in dict.fromkeys(r["solver"] for r in rows):
+        sel = [r for r in rows if r["solver"] == sv]
+        lz = np.median([r["lazy"] / r["k0"] for r in sel])
+        fu = np.median([r["full"] / r["k0"] for r in sel])
+        out.append(f"| {sv} | median | | | | | {lz:.2f}x | {fu:.2f}x | | | |")
+    return "\n".join(out)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--paths", type=int, default=20)
     ap.add_argument("--solvers", default="socp-clarabel,socp-cvxpy,socp-casadi")
     ap.add_argument("--interior", type=int, default=INTERIOR_DEFAULT)
     ap.add_argument("--csv", default="interior_table.csv")
+    ap.add_argument("--lazy", action="store_true", help="lazy vs full vs k=0 on the fixtures")
+    ap.add_argument("--repeat", type=int, default=1)
     args = ap.parse_args()
+    if args.lazy:
+        print(lazy_table(lazy_rows(args.solvers.split(","), args.interior, args.repeat),
+                         args.interior))
+        return
     ks = (0, args.interior)
     rows = measure(args.solvers.split(","), args.paths, ks)
     with open(args.csv, "w", newline="") as f:
