@@ -33,7 +33,7 @@ import scipy.sparse as sp
 
 from robots.base import PathDynamics
 from solvers.problem import Problem
-from solvers.socp_interior import Interior, interior_rows
+from solvers.socp_interior import Interior, interior_block
 
 
 def torque_rows(problem: Problem, dyn: PathDynamics):
@@ -234,9 +234,9 @@ def _linear_rows(fr: _Frame, W, w0, ub: np.ndarray, tf: float | None, deadline: 
     ni, nx, N = fr.ni, fr.nx, fr.N
     nn_A, nn_b = [W, -W], [1.0 - w0, 1.0 + w0]
     if it is not None:
-        Wi, wi0, V, v = interior_rows(fr, it)
-        nn_A += [Wi, -Wi, V]
-        nn_b += [1.0 - wi0, 1.0 + wi0, v]
+        Gi, gi = interior_block(fr, it)
+        nn_A.append(Gi)
+        nn_b.append(gi)
     fin = np.flatnonzero(np.isfinite(ub[1:-1]))
     nn_A.append(sp.csr_matrix((np.ones(len(fin)), (np.arange(len(fin)), fin)), shape=(len(fin), nx)))
     nn_b.append(ub[1:-1][fin] / fr.B)

@@ -25,12 +25,11 @@ INTERIOR_DEFAULT = JUDGE_POINTS  # `interior=k`: the limit rows at k points insi
 # broken above 1 + VIOLATION of its bound (rows are scaled to |w| <= 1, the velocity rows to
 # s'^2 <= ub): far below the referee's 1e-3 and below Clarabel's own feasibility tolerance (1e-8),
 # so an interior row left out is never broken by more than an imposed row may be; rounding cannot
-# loop, because the imposed set only grows and every round adds at least one segment.
+# loop, because the imposed set only grows and every round adds at least one row.
 VIOLATION = 1e-9
-# what enters for a broken point: its whole segment ("segments") or the broken points alone
-# ("points"); the same rounds on the fixtures (2-3), and adding only each segment's worst point
-# took 4-9 (docs/robustness.md)
-ADD = "segments"
+# What enters for a broken row: that row alone, one side of one limit at one point ("rows"), every
+# row at the point ("points") or in its segment ("segments"); measured in docs/robustness.md.
+ADD = "rows"
 MAX_ROUNDS = 8  # lazy solves before the full interior problem is solved instead
 
 
@@ -47,7 +46,8 @@ class Interior:
     b_k+1 (s'^2 is linear in s), so each row, with its a, b, c evaluated at the interior s, is
     linear in the segment's variables: w = A a_k + Bc s'^2 + C with |w| <= 1 (scaled like
     `limit_rows`), and the joint velocities are s'^2 <= ub.  Points where `use` is False are
-    padding (a segment without a peak) and are not imposed."""
+    padding (a segment without a peak) and are not imposed.  `sides` (w <= 1, -w <= 1 per row)
+    and `vel` narrow what is imposed at the used points (lazy rows); None: everything."""
 
     phi: np.ndarray  # (N, P)
     A: np.ndarray  # (N, P, r) each
@@ -55,6 +55,8 @@ class Interior:
     C: np.ndarray
     ub: np.ndarray  # (N, P): the velocity-limit curve squared (inf where no joint moves)
     use: np.ndarray  # (N, P) bool
+    sides: np.ndarray | None = None  # (N, P, r, 2) bool: w <= 1 and -w <= 1 imposed
+    vel: np.ndarray | None = None  # (N, P) bool: s'^2 <= ub imposed
 
 
 def interior_points(problem: Problem, dyn: PathDynamics, k: int) -> Interior | None:
@@ -101,22 +103,40 @@ def interior_rows(fr, it: Interior):
     return W, w0.ravel()[keep], V, v[fin]
 
 
-def interior_excess(it: Interior, s: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(N, P): how far squared speeds b (at the nodes s) break the rows at every interior point,
-    max over the rows of |w| - 1 and of s'^2 / ub - 1 (-inf where nothing is bounded; padding
-    points are -inf).  Vectorised: one evaluation of the stored a, b, c, no dynamics."""
+def interior_block(fr, it: Interior):
+    """The nonnegative rows of `it` for socp_conic: G x <= g, the rows w <= 1 and -w <= 1 and the
+    velocity rows, each only where `sides` / `vel` impose it."""
+    W, w0, V, v = interior_rows(fr, it)
+    if it.sides is None:
+        return sp.vstack([W, -W, V]), np.concatenate([1.0 - w0, 1.0 + w0, v])
+    side = it.sides[it.use]  # (used points, r, 2) in W's row order
+    up, lo = side[..., 0].ravel(), side[..., 1].ravel()
+    vm = it.vel[np.isfinite(it.ub) & it.use]
+    return (sp.vstack([W[np.flatnonzero(up)], -W[np.flatnonzero(lo)], V[np.flatnonzero(vm)]]),
+            np.concatenate([1.0 - w0[up], 1.0 + w0[lo], v[vm]]))
+
+
+def _excess(it: Interior, s: np.ndarray, b: np.ndarray):
+    """How far squared speeds b (at the nodes s) break each interior row: w - 1 and -w - 1
+    (N, P, r, 2), s'^2 / ub - 1 (N, P); -inf at padding points and where nothing is bounded.
+    Vectorised: one evaluation of the stored a, b, c, no dynamics."""
     b = np.asarray(b, float)
-    acc = (np.diff(b) / (2 * np.diff(s)))[:, None]
+    acc = (np.diff(b) / (2 * np.diff(s)))[:, None, None]
     sd2 = (1 - it.phi) * b[:-1, None] + it.phi * b[1:, None]
-    out = np.full(it.phi.shape, -np.inf)
-    if it.A.shape[2]:
-        w = it.A * acc[:, :, None] + it.Bc * sd2[:, :, None] + it.C
-        out = np.abs(w).max(axis=2) - 1
+    w = it.A * acc + it.Bc * sd2[:, :, None] + it.C
+    rows = np.stack([w - 1, -w - 1], axis=3)
     with np.errstate(divide="ignore", invalid="ignore"):
-        v = np.where(np.isfinite(it.ub) & (it.ub > 0), sd2 / it.ub - 1, -np.inf)
-    out = np.maximum(out, v)
-    out[~it.use] = -np.inf
-    return out
+        vel = np.where(np.isfinite(it.ub) & (it.ub > 0), sd2 / it.ub - 1, -np.inf)
+    rows[~it.use] = -np.inf
+    vel[~it.use] = -np.inf
+    return rows, vel
+
+
+def interior_excess(it: Interior, s: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(N, P): the largest excess at every interior point, max over its rows (|w| - 1) and its
+    velocity bound (s'^2 / ub - 1); -inf at padding points."""
+    rows, vel = _excess(it, s, b)
+    return np.maximum(rows.max(axis=(2, 3), initial=-np.inf), vel)
 
 
 class LazyRows:
@@ -127,30 +147,38 @@ class LazyRows:
 
     def __init__(self, it: Interior | None, lazy: bool = True):
         self.it = it
-        self.on = np.zeros(it.use.shape, bool) if it is not None else None
+        self.on = np.zeros(it.use.shape, bool) if it is not None else None  # points
+        if it is not None:
+            self.sides = np.zeros(it.A.shape + (2,), bool)
+            self.vel = np.zeros(it.use.shape, bool)
         self.full = it is None or not lazy
         self.rounds = 0
-        self.added = 0  # interior rows (segment x point x row, velocity rows not counted apart)
+        self.added = 0  # linear rows added (one side of a limit row, or a velocity row)
 
     def subset(self) -> Interior | None:
         if self.full or self.it is None:
             return self.it
         if not self.on.any():
             return None
-        return replace(self.it, use=self.it.use & self.on)
+        return replace(self.it, use=self.it.use & self.on, sides=self.sides, vel=self.vel)
 
     def add(self, s: np.ndarray, b: np.ndarray) -> bool:
         if self.full or self.it is None:
             return False
-        exc = interior_excess(self.it, s, b)
-        exc[self.on] = -np.inf  # imposed already: broken only to the solver's tolerance
-        bad = exc > VIOLATION
-        if ADD == "segments":
-            bad = np.broadcast_to(bad.any(axis=1)[:, None], bad.shape)
-        bad = bad & self.it.use & ~self.on
-        self.on |= bad
-        self.added += int(bad.sum()) * self.it.A.shape[2]
-        return bool(bad.any())
+        rows, vel = _excess(self.it, s, b)
+        # rows imposed already are broken only to the solver's tolerance: not cuts
+        bad_r, bad_v = (rows > VIOLATION) & ~self.sides, (vel > VIOLATION) & ~self.vel
+        if ADD != "rows":  # every row at a broken point, or in a broken segment
+            pt = bad_r.any(axis=(2, 3)) | bad_v
+            if ADD == "segments":
+                pt = np.broadcast_to(pt.any(axis=1)[:, None], pt.shape)
+            bad_r = pt[:, :, None, None] & ~self.sides & self.it.use[:, :, None, None]
+            bad_v = pt & ~self.vel & self.it.use
+        self.sides |= bad_r
+        self.vel |= bad_v & np.isfinite(self.it.ub)
+        self.on |= bad_r.any(axis=(2, 3)) | bad_v
+        self.added += int(bad_r.sum() + (bad_v & np.isfinite(self.it.ub)).sum())
+        return bool(bad_r.any() or bad_v.any())
 
     def info(self) -> dict:
         return {"interior_rounds": self.rounds, "interior_rows_added": self.added,

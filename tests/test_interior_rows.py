@@ -183,19 +183,19 @@ def test_lazy_rows_on_corpus_paths_that_need_them():
         assert lazy.info["interior_rounds"] >= 2, idx
 
 
-def test_lazy_rows_under_a_binding_deadline():
+@pytest.mark.parametrize("fixture", ["adept", "arch"])
+def test_lazy_rows_under_a_binding_deadline(fixture):
     """A deadline between the time optimum and the free optimum binds: the loop runs in every
     phase (free, time-optimal, with tf) and keeps its rows across them."""
-    from robots import get_robot
+    from dataclasses import replace
 
-    delta = get_robot("delta")
-    free = Problem.make(delta, cusp_path(), kappa=0.5)
-    fast = get_solver("socp-clarabel").solve(Problem.make(delta, cusp_path()), warmup=False)
-    slow = get_solver("socp-clarabel").solve(free, warmup=False)
+    fast = get_solver("socp-clarabel").solve(make_problem(fixture, 1.0), warmup=False)
+    slow = get_solver("socp-clarabel").solve(make_problem(fixture, 0.5), warmup=False)
     tf = 0.5 * (fast.info["claimed_time"] + slow.info["claimed_time"])
-    pr = Problem.make(delta, cusp_path(), kappa=0.5, tf=tf)
+    pr = replace(make_problem(fixture, 0.5), tf=tf)
     lazy, _ = _lazy_and_full("socp-clarabel", pr)
     assert lazy.info.get("deadline_binds") and lazy.info["claimed_time"] <= tf * (1 + 1e-6)
+    assert lazy.info["interior_rounds"] >= 3  # the free problem's rows, then the deadline's
 
 
 def test_lazy_rows_fall_back_to_the_full_problem_after_the_cap(monkeypatch):
