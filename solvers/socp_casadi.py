@@ -143,7 +143,15 @@ def _interior_constraints(opti, it, a, bt, scale: float) -> None:
         if r:
             wp = ca.repmat(a[on], 1, r) * it.A[on, p] + ca.repmat(scale * bp, 1, r) \
                 * it.Bc[on, p] + it.C[on, p]
-            opti.subject_to(opti.bounded(-1, ca.vec(wp), 1))
-        fin = np.flatnonzero(np.isfinite(it.ub[on, p]))
+            if it.sides is None:
+                opti.subject_to(opti.bounded(-1, ca.vec(wp), 1))
+            else:  # lazy rows: only the sides imposed so far (ca.vec is column-major)
+                wv = ca.vec(wp)
+                for side, sign in ((0, 1), (1, -1)):
+                    sel = np.flatnonzero(it.sides[on, p, :, side].ravel(order="F")).tolist()
+                    if sel:
+                        opti.subject_to(sign * wv[sel] <= 1)
+        ok = np.isfinite(it.ub[on, p]) & (True if it.vel is None else it.vel[on, p])
+        fin = np.flatnonzero(ok)
         if fin.size:
             opti.subject_to(bp[fin.tolist()] <= it.ub[on, p][fin] / scale)
