@@ -23,7 +23,10 @@ def mark_table(df: pd.DataFrame) -> pd.DataFrame:
     """Cases (rows, the suite's order) x solvers (columns, the run's order): each row's mark,
     "not run" where the suite skips that pair."""
     cases = [c for c in CASES if c in set(df.case)]
-    solvers = list(dict.fromkeys(df.solver))
+    from solvers import REGISTRY  # the registry's order, whichever order the rows finished in
+
+    order = {name: i for i, name in enumerate(REGISTRY)}
+    solvers = sorted(dict.fromkeys(df.solver), key=lambda s: order.get(s, len(order)))
     marks = df.drop_duplicates(["case", "solver"], keep="last").set_index(["case", "solver"])
     return pd.DataFrame([[marks.outcome.get((c, s), "not run") or "not run" for s in solvers]
                          for c in cases], index=cases, columns=solvers)
