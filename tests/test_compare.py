@@ -224,7 +224,8 @@ def test_a_results_directory_is_read_through_its_results_csv(tmp_path):
     d.mkdir()
     write(d / "results.csv", {OPT: {"gap": 0.5}})
     rows, worse = compare(BASELINE, d)
-    assert len(rows) == len(read_rows(BASELINE)) and worse == [f"{OPT}: gap +0.0328% -> +50.0000%"]
+    was = float(row(OPT)["gap"])  # whatever the committed baseline holds
+    assert len(rows) == len(read_rows(BASELINE)) and worse == [f"{OPT}: gap {was:+.4%} -> +50.0000%"]
 
 
 @pytest.mark.parametrize("tol, ok", [(0.0, True), (0.5, True), (-1e-9, False), (float("nan"), False),
