@@ -13,10 +13,9 @@ from bench.judge.referee import judge
 from bench.sweep.runner import make_problem
 from paths.random_paths import random_path
 from paths.robust_paths import cusp_path, turning_point_path
-from solvers import get_solver
+from solvers import get_solver, socp_interior
 from solvers.problem import JUDGE_POINTS, Problem, gauss_fractions
 from solvers.socp_conic import _frame, b_upper, speed_guess
-from solvers import socp_interior
 from solvers.socp_interior import INTERIOR_DEFAULT, interior_excess, interior_points, interior_rows
 from tests.cli_check import refused
 

@@ -252,6 +252,19 @@ def _references(results_dir: Path, gone: str) -> list[dict]:
     return keep
 
 
+def _suite_report(df: pd.DataFrame, out: Path, results_dir: Path, meta: dict) -> Path:
+    """The robustness suite's case x solver report, or a generated suite's statistics."""
+    if df.suite.eq("robustness").any():
+        from bench.report.robustness import write_robustness_report
+
+        return write_robustness_report(df[df.suite.eq("robustness")], out, results_dir.name,
+                                       html_header=(meta, results_dir))
+    from bench.report.suite import write_suite_report
+
+    return write_suite_report(df[df.suite.notna()], out, results_dir.name,
+                              html_header=(meta, results_dir))
+
+
 def write_report(results_dir: str | Path, reports_dir: str | Path | None = None) -> Path:
     results_dir = Path(results_dir)
     if not results_file(results_dir).is_file():
@@ -263,16 +276,8 @@ def write_report(results_dir: str | Path, reports_dir: str | Path | None = None)
     meta = read_json(results_dir / "meta.json", dict, gone) or {}
     refs = _references(results_dir, gone)
     out.mkdir(parents=True, exist_ok=True)
-    if df.suite.eq("robustness").any():  # named cases with expected outcomes
-        from bench.report.robustness import write_robustness_report
-
-        return write_robustness_report(df[df.suite.eq("robustness")], out, results_dir.name,
-                                       html_header=(meta, results_dir))
-    if df.suite.notna().any():  # a generated suite has a report of its own
-        from bench.report.suite import write_suite_report
-
-        return write_suite_report(df[df.suite.notna()], out, results_dir.name,
-                                  html_header=(meta, results_dir))
+    if df.suite.notna().any():  # a suite has a report of its own
+        return _suite_report(df, out, results_dir, meta)
     from bench.report.robustness import latest_robustness, robustness_md
 
     robust = latest_robustness(results_dir.parent)

@@ -84,11 +84,15 @@ def _call(f, address: str, *args, **kw):
     from distributed.comm import CommClosedError
 
     try:
+        from distributed.client import FuturesCancelledError
+    except ImportError:  # older distributed: wait() raised CancelledError itself
+        FuturesCancelledError = CancelledError  # noqa: N806
+    try:
         return f(*args, **kw)
     except TimeoutError:  # an OSError, but wait()'s "nothing finished yet"
         raise
-    except CancelledError:  # the client cancels every future when it loses the scheduler
-        raise _lost(address, "connection closed") from None
+    except (CancelledError, FuturesCancelledError):  # the client cancels every future when it
+        raise _lost(address, "connection closed") from None  # loses the scheduler
     except (CommClosedError, ConnectionError, BrokenPipeError) as e:
         raise _lost(address, type(e).__name__) from None
     except OSError as e:
