@@ -159,8 +159,9 @@ def _reach(rows, inside, ds, cap, b0, bN):  # pragma: no cover -- compiled
 def reachable_top(problem: Problem, dyn: PathDynamics, inside) -> np.ndarray:
     """The band's top at every node of `dyn` (path speed s', (N+1,)): no profile between the
     problem's boundary speeds with constant s'' per segment that meets the limit rows at the nodes
-    and at the interior points `inside` (as `dp_core.interior_rows` gives them) is faster there.  Where the bound finds no
-    profile at all (a limit broken at rest), the velocity-limit curve instead."""
+    and at the interior points `inside` (as `dp_core.interior_rows` gives them) is faster there.
+    Where the bound finds no profile at all (a limit broken at rest), the velocity-limit curve
+    instead."""
     rows = problem.limit_rows(dyn)
     e = rows.end
     vlc = problem.speed_limit(dyn)
