@@ -67,7 +67,8 @@ def test_closed_forms_agree_with_toppra_on_a_fine_grid(name):
 
 
 def test_the_gravity_case_is_infeasible_by_a_margin():
-    """90 % of the holding torque: a 1e-9 perturbation cannot flip it (the pre-check's slack)."""
+    """The pre-check proves it at the start pose, naming why; the limit sits 10 % below the
+    holding torque, far beyond the pre-check's 1e-9 slack."""
     pr = CASES["gravity-over-limit"].problem()
     from solvers.feasibility import infeasible_reason
 
