@@ -7,7 +7,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 LOCK   := requirements.lock
 
-.PHONY: bench test lint baseline bench-speed mutate lock clean references
+.PHONY: bench bench-full test lint baseline bench-speed mutate lock clean references
 
 # uv installs the lock several times faster than pip (docs/benchmarks.md); uv itself comes from the
 # lock too, pinned and hashed, installed by pip.  Hashes are required either way; where uv cannot
@@ -27,9 +27,13 @@ $(STAMP): $(LOCK) pyproject.toml
 	$(PY) -m pip check
 	touch $(STAMP)
 
-# `make bench JOBS=2`: rows on both cores (docs/benchmarks.md: compare the timings first)
+# `make bench`: the first look, a minute on two cores; `make bench-full`: three grids per family.
+# Both run their rows on two cores; `JOBS=1` runs them one at a time (docs/benchmarks.md).
 bench: $(STAMP)
 	$(PY) -m bench run --config bench/configs/default.toml $(if $(JOBS),--jobs $(JOBS))
+
+bench-full: $(STAMP)
+	$(PY) -m bench run --config bench/configs/full.toml $(if $(JOBS),--jobs $(JOBS))
 
 test: $(STAMP)
 	$(PY) -m pytest

@@ -267,3 +267,26 @@ tols = [0.01, 1e-5]
     assert len(read_rows(out / "results.csv")) == 2
     md = write_report(out, tmp_path / "rep").read_text()
     assert "200x8 tol=0.01" in md
+
+
+def test_a_worker_warms_each_solver_up_once(monkeypatch):
+    """The warm-up solve pays one-time costs, so a worker spends it on its first row of a solver
+    only: 1 + repeat solves then, `repeat` for every later row of that solver (any fixture)."""
+    import bench.sweep.runner as runner
+    from solvers import get_solver
+
+    calls = []
+    cls = type(get_solver("copp-ra"))
+    real = cls._solve
+
+    def counted(self, problem, dyn, **params):
+        calls.append(len(dyn.s))
+        return real(self, problem, dyn, **params)
+
+    monkeypatch.setattr(cls, "_solve", counted)
+    monkeypatch.setattr(runner, "_WARM", set())
+    for fixture, grid in (("line", 20), ("arch", 30), ("line", 40)):
+        row, *_ = runner.row_task({"solver": "copp-ra", "fixture": fixture, "kappa": 1.0,
+                                   "grid": grid}, repeat=3)
+        assert row["status"] == "optimal" and row["repeats"] == 3
+    assert calls == [21] * 4 + [31] * 3 + [41] * 3

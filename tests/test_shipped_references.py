@@ -21,10 +21,12 @@ def _no_compute(*args, **kwargs):
     raise AssertionError("a reference was recomputed although a valid entry is shipped")
 
 
-def test_every_default_reference_is_shipped_current_and_used_as_is(tmp_path, monkeypatch):
+@pytest.mark.parametrize("config", ["default.toml", "full.toml"])
+def test_every_default_reference_is_shipped_current_and_used_as_is(config, tmp_path, monkeypatch):
     """Fails after a change to a model, path, referee or reference solver until `make references`
-    ships the new entries: a fresh clone would otherwise spend minutes recomputing them."""
-    cfg = load_config(ROOT / "bench" / "configs" / "default.toml", {})
+    ships the new entries: a fresh clone would otherwise spend minutes recomputing them.  Both
+    `make bench` and `make bench-full` find theirs."""
+    cfg = load_config(ROOT / "bench" / "configs" / config, {})
     monkeypatch.setattr(optimum, "compute_reference", _no_compute)
     for fx in cfg.fixtures:
         for kappa in cfg.kappas:

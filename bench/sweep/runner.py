@@ -1,11 +1,11 @@
 """The sweep: every solver x fixture x grid x kappa, each row judged and compared with the reference.
 
-Each row runs in its own child process (bench.sweep.executors) so a solver that hangs past the
-per-row limit is killed and recorded as `timeout`, and one that crashes as `failed`; the sweep goes
-on.  Rows are appended to results.csv and fsynced as they finish, under an exclusive lock on the
-directory; `resume` validates the table (bench.store.table) and skips the rows it holds.  Timing: a
-warm-up call, then `repeat` timed calls in the child, median reported; the problem set-up (path
-dynamics) is timed apart from the solve.
+Each row runs on a long-lived worker process (bench.sweep.executors), so a solver that hangs past
+the per-row limit is killed (its worker replaced) and recorded as `timeout`, and one that crashes as
+`failed`; the sweep goes on.  Rows are appended to results.csv and fsynced as they finish, under an
+exclusive lock on the directory; `resume` validates the table (bench.store.table) and skips the
+rows it holds.  Timing: a warm-up call on a worker's first row of each solver, then `repeat` timed
+calls, median reported; the problem set-up (path dynamics) is timed apart from the solve.
 """
 
 from __future__ import annotations
@@ -70,6 +70,10 @@ def make_problem(fixture: str, kappa: float, limits: dict | None = None) -> Prob
 
 
 _PROBLEMS: dict = {}  # per worker process: (fixture, kappa, limits) -> Problem
+# the solvers this worker process has run: the warm-up call pays one-time costs (imports inside
+# the peers' packages, a backend's plugin loading, numba's cache), which a long-lived worker pays
+# once per solver, so only its first row of a solver spends a solve on it
+_WARM: set = set()
 
 
 def _problem(fixture: str, kappa: float, limits: dict | None) -> Problem:
@@ -95,7 +99,10 @@ def row_task(task: dict, repeat: int):
         params["nv"] = task["nv"]
     if task.get("tol") not in (None, ""):
         params["tol"] = float(task["tol"])
-    row, sol = solve_and_judge(problem, task["solver"], task["fixture"], repeat=repeat, **params)
+    warmup = task["solver"] not in _WARM
+    row, sol = solve_and_judge(problem, task["solver"], task["fixture"], repeat=repeat,
+                               warmup=warmup, **params)
+    _WARM.add(task["solver"])
     if not sol.has_profile:
         return row, None, None, None
     return row, sol.s, sol.sd, sol.sdd
