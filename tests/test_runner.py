@@ -219,14 +219,16 @@ def test_dask_executor_gives_the_same_rows_as_the_local_one(baseline_run, tmp_pa
 
 
 def _compiled_sweeps(conn):  # runs in a row's child process
-    from solvers import dp_core
+    from solvers import dp_core, idp
 
-    conn.send(len(dp_core._sweep.signatures))
+    # the entry points (their callees compile inside them and record no signature of their own)
+    conn.send([len(k.signatures) for k in (dp_core._sweep, idp._reach)])
     conn.close()
 
 
 def test_row_children_start_with_the_dp_already_compiled():
-    """The forkserver preloads the DP's machine code, so no row pays numba's cache load."""
+    """The forkserver preloads the DP's and idp's machine code, so no row pays numba's cache load
+    (nor, on a fresh clone, its compilation)."""
     from bench.sweep.executors import forkserver_context
 
     ctx = forkserver_context()
@@ -234,7 +236,7 @@ def test_row_children_start_with_the_dp_already_compiled():
     p = ctx.Process(target=_compiled_sweeps, args=(tx,))
     p.start()
     tx.close()
-    assert rx.recv() >= 1
+    assert min(rx.recv()) >= 1
     p.join()
 
 

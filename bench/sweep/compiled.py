@@ -1,0 +1,34 @@
+"""The sweep's machine code: numba compiles the DP's and idp's kernels on first use and keeps them
+in its on-disk cache.  `compile_all` makes every kernel a row calls ready, on toy problems with the
+argument types of the real calls; run as a script it is the forkserver's compile-ahead process.
+
+On a fresh clone numba's cache is empty and compiling takes 15-20 s of one core; the forkserver
+starts this as a process of its own on the other core while it imports the backends, then loads
+the kernels from the cache (bench.sweep.preload).  With the cache warm this is a cache load.
+"""
+
+from __future__ import annotations
+
+import sys
+
+
+def compile_all() -> None:
+    from paths.stress import straight
+    from robots.kinematic import Kinematic
+    from solvers import dp_core, get_solver
+    from solvers.problem import Problem
+
+    dp_core.warm_up()
+    # idp's own kernels (its reach and band) on a two-joint line with speed and acceleration rows
+    toy = Problem.make(Kinematic(2), straight("compile", [1.0, 0.5]), vmax=1.0, amax=1.0)
+    sol = get_solver("idp").solve(toy, grid=8, nv=3, warmup=False)
+    if sol.status != "optimal":  # the kernels ran; a changed toy would show here, not in a row
+        raise RuntimeError(f"idp's compile run ended {sol.status}: {sol.message}")
+
+
+if __name__ == "__main__":  # the forkserver's compile-ahead child
+    from bench.sweep.lifeline import die_with_parent
+
+    die_with_parent()
+    compile_all()
+    sys.exit(0)
