@@ -9,6 +9,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+import plotly.graph_objects as go  # noqa: E402
 from matplotlib.collections import PathCollection  # noqa: E402
 from report_run import small_run  # noqa: E402
 
@@ -121,7 +122,7 @@ def test_the_pareto_plot_marks_each_row_by_its_flag(tmp_path_factory):
     df = _load(results)
     sty = H.styles(df.solver.unique())
     for fx in df.fixture.unique():
-        fig = pareto_figure(df, fx, sty)
+        fig = go.Figure(pareto_figure(df, fx, sty))  # a dict: read back through plotly's API
         seen = {}
         for tr in fig.data:
             syms = tr.marker.symbol if isinstance(tr.marker.symbol, tuple) else [tr.marker.symbol]

@@ -3,9 +3,13 @@ number formatting."""
 
 from __future__ import annotations
 
+import collections
+import contextlib
 import math
 import os
+import select
 import signal
+import struct
 import time
 from pathlib import Path
 
@@ -64,53 +68,114 @@ def save(fig, file: Path, dpi: int = 110) -> None:
 
 
 class DeferredSaves:
-    """Figures to write as PNG, drawn by `procs` forked children while the parent goes on (the
-    HTML report): drawing is most of a report's time and each figure is independent.  A child that
-    fails or overruns `timeout_s` has its share drawn again here; without fork, all are."""
+    """Figures to write as PNG, built and drawn by `procs` forked children while the parent goes on
+    (the HTML report), the parent joining in when it is done: drawing is most of a report's time
+    and each figure is independent.  The children take the next job from a pipe (no fixed shares:
+    whoever is free draws), and say on a second pipe which they finished; a job a child did not
+    finish (it failed, or overran `timeout_s`) is drawn again by the parent.  Without fork, the
+    parent draws all."""
 
     def __init__(self, procs: int = 2, timeout_s: float = 600.0):
         self.jobs: list[tuple] = []
-        self.procs, self.timeout_s, self._pids = procs, timeout_s, {}
+        self.procs, self.timeout_s, self._pids = procs, timeout_s, []
+        self._todo = self._done = None
+        self._made: list = []  # figures made here, to close once drawn (wherever that was)
 
     def save(self, fig, file: Path, dpi: int = 110) -> None:
-        self.jobs.append((fig, file, dpi))
+        self._made.append(fig)
+        self.later(lambda: [fig], [file], dpi)
+
+    def later(self, build, files: list[Path], dpi: int = 110) -> None:
+        """`build()` makes one figure per file; it runs where the figures are drawn."""
+        self.jobs.append((build, list(files), dpi))
+
+    def _draw(self, i: int) -> None:
+        build, files, dpi = self.jobs[i]
+        figs = build()
+        for fig, file in zip(figs, files, strict=True):
+            save(fig, file, dpi)
+
+    def _take(self) -> int | None:
+        got = os.read(self._todo, 4)
+        return struct.unpack("<i", got)[0] if len(got) == 4 else None
 
     def start(self) -> None:
-        if not hasattr(os, "fork") or self.procs < 2 or len(self.jobs) < 2:
+        if not hasattr(os, "fork") or self.procs < 1 or len(self.jobs) < 2:
             return
-        for i in range(self.procs):
-            share = self.jobs[i::self.procs]
+        todo_r, todo_w = os.pipe()
+        done_r, done_w = os.pipe()
+        # every index is in the pipe before a child reads: a 4-byte read takes exactly one
+        os.write(todo_w, b"".join(struct.pack("<i", i) for i in range(len(self.jobs))))
+        os.close(todo_w)
+        self._todo = todo_r
+        for _ in range(self.procs):
             pid = os.fork()
             if pid == 0:  # pragma: no cover -- the child: draw, then leave without cleanup
                 code = 1
                 try:
-                    for fig, file, dpi in share:
-                        save(fig, file, dpi)
+                    os.close(done_r)
+                    while (i := self._take()) is not None:
+                        self._draw(i)
+                        os.write(done_w, struct.pack("<i", i))
                     code = 0
                 finally:
                     os._exit(code)
-            self._pids[pid] = share
+            self._pids.append(pid)
+        os.close(done_w)  # the children hold it: the pipe ends when the last one exits
+        self._done = done_r
 
     def finish(self) -> None:
-        """Wait for the children; draw here whatever they did not."""
-        todo = [] if self._pids else list(self.jobs)
+        """Draw what the children have not taken, wait for them (no polling: the done pipe wakes
+        the parent), then draw again whatever they did not finish."""
+        done = set()
+        try:
+            if self._pids:
+                while (i := self._take()) is not None:
+                    self._draw(i)
+                    done.add(i)
+                done |= self._wait()
+            for i in range(len(self.jobs)):
+                if i not in done:
+                    self._draw(i)
+        finally:
+            self._reap(kill=True)  # only after a failure here: _wait reaps them otherwise
+            for fd in (self._todo, self._done):
+                if fd is not None:
+                    os.close(fd)
+            self._todo = self._done = None
+            for fig in self._made:
+                plt.close(fig)
+            self.jobs, self._made = [], []
+
+    def _wait(self) -> set[int]:
+        """The jobs the children finished; a child past the deadline is killed."""
+        done, buf = set(), b""
         deadline = time.monotonic() + self.timeout_s
-        for pid, share in self._pids.items():
-            status = None
-            while status is None:
-                done, st = os.waitpid(pid, os.WNOHANG)
-                if done:
-                    status = st
-                elif time.monotonic() > deadline:
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0 or not select.select([self._done], [], [], left)[0]:
+                break
+            chunk = os.read(self._done, 4096)
+            if not chunk:  # every child has exited
+                break
+            buf += chunk
+            while len(buf) >= 4:
+                done.add(struct.unpack("<i", buf[:4])[0])
+                buf = buf[4:]
+        self._reap(kill=time.monotonic() >= deadline)
+        return done
+
+    def _reap(self, kill: bool) -> None:
+        for pid in self._pids:
+            if kill:
+                with contextlib.suppress(ProcessLookupError):
                     os.kill(pid, signal.SIGKILL)
-                    status = os.waitpid(pid, 0)[1] or -1
-                else:
-                    time.sleep(0.02)
-            if status != 0:
-                todo += share
-        self._pids = {}
-        for fig, file, dpi in todo:
-            save(fig, file, dpi)
-        for fig, _, _ in self.jobs:
-            plt.close(fig)
-        self.jobs = []
+            os.waitpid(pid, 0)
+        self._pids = []
+
+
+def records(df, cols: list[str]) -> list:
+    """`df`'s rows as named tuples of `cols` (what itertuples gives, Python values, without taking
+    every column of a wide table apart for each call)."""
+    row = collections.namedtuple("Row", cols)
+    return [row._make(v) for v in zip(*(df[c].tolist() for c in cols), strict=True)]

@@ -13,10 +13,10 @@ import pandas as pd
 
 from bench import ROOT
 from bench.judge.referee import dense_profile
-from bench.report.common import DeferredSaves, family, legend_outside, plt, save, solver_styles
+from bench.report.common import DeferredSaves, family, legend_outside, plt, records, solver_styles
 from bench.report.common import fmt as _fmt
 from bench.report.summary import summary_md
-from bench.report.sweep_html import write_sweep_html
+from bench.report.sweep_html import ROW_COLS, velocity_limit_curve, write_sweep_html
 from bench.store.provenance import read_json
 from bench.store.schema import COLUMNS, profile_file, read_results, results_file, write_parquet
 from bench.store.table import ResultsError, warn, writable_dir
@@ -50,12 +50,6 @@ def _best_rows(df: pd.DataFrame) -> pd.DataFrame:
     ok = df[df.status.eq("optimal") & df.cost.notna()]
     fam = ok.solver.map(family)
     return ok.assign(family=fam).sort_values("cost").groupby(["fixture", "kappa", "family"]).head(1)
-
-
-def plot_pareto(df, fixture, out: Path, saver=save) -> str:
-    name = f"pareto_{fixture}.png"
-    saver(pareto_fig(df, fixture), out / name)
-    return name
 
 
 def pareto_fig(df, fixture):
@@ -133,11 +127,11 @@ def _profile(results_dir: Path, key: str):
         return None
 
 
-def best_profiles(df, results_dir, fixture, kappa):
+def best_profiles(df, results_dir, fixture, kappa, best=None):
     """(problem, [(row, (s, s', s'' or None), dense samples)]) of the best optimal row per family,
     or None when there is none or the run kept no profiles; the PNG and the HTML plots both draw
-    these."""
-    best = _best_rows(df)
+    these (write_report makes them once).  `best`: _best_rows(df), when already known."""
+    best = _best_rows(df) if best is None else best
     best = best[(best.fixture == fixture) & (best.kappa == kappa)]
     if best.empty:
         return None
@@ -149,26 +143,18 @@ def best_profiles(df, results_dir, fixture, kappa):
     return pr, [(r, p, dense_profile(pr, p[0], p[1], sdd=p[2])) for r, p in profiles]
 
 
-def plot_torques_and_phase(df, results_dir, fixture, kappa, out: Path, saver=save) -> list[str]:
-    figs = torque_phase_figs(df, results_dir, fixture, kappa)
-    if figs is None:
-        return []
-    names = [f"torque_{fixture}_k{kappa:g}.png", f"phase_{fixture}_k{kappa:g}.png"]
-    for fig, name in zip(figs, names, strict=True):
-        saver(fig, out / name)
-    return names
-
-
 def torque_phase_figs(df, results_dir, fixture, kappa):
     got = best_profiles(df, results_dir, fixture, kappa)
-    if got is None:
-        return None
+    return None if got is None else profile_pngs(got, fixture, kappa)
+
+
+def profile_pngs(got, fixture, kappa):
+    """The torques and the phase plane of best_profiles' answer `got`."""
     pr, profiles = got
     n = pr.robot.n_joints
     fig, axes = plt.subplots(n, 1, figsize=(10.5, 2.1 * n), sharex=True, layout="constrained")
     fig2, ax2 = plt.subplots(figsize=(10.5, 4), layout="constrained")
-    s_f = np.linspace(0, 1, 1001)
-    vlc = pr.speed_limit(pr.dynamics(s_f))
+    s_f, vlc = velocity_limit_curve(pr)
     ax2.plot(s_f, vlc, "k-", lw=1.2, label="velocity-limit curve")
     for r, prof, smp in profiles:
         lab = f"{r.family}: {r.solver} {r.grid_label}"
@@ -191,11 +177,6 @@ def torque_phase_figs(df, results_dir, fixture, kappa):
     ax2.grid(alpha=0.3)
     legend_outside(fig2, [ax2])
     return fig, fig2
-
-
-def plot_gap_vs_grid(df, out: Path, saver=save) -> str:
-    saver(gap_vs_grid_fig(df), out / "gap_vs_grid.png")
-    return "gap_vs_grid.png"
 
 
 def gap_vs_grid_fig(df):
@@ -265,23 +246,56 @@ def _suite_report(df: pd.DataFrame, out: Path, results_dir: Path, meta: dict) ->
                               html_header=(meta, results_dir))
 
 
-def write_report(results_dir: str | Path, reports_dir: str | Path | None = None) -> Path:
-    results_dir = Path(results_dir)
-    if not results_file(results_dir).is_file():
-        raise ResultsError(f"{results_dir}: no results.csv (nor results.parquet)")
-    out = Path(reports_dir) if reports_dir else default_report_dir(results_dir)
-    writable_dir(out, "--out" if reports_dir else "report")
-    df = _load(results_dir)
-    gone = "the report goes without it"
-    meta = read_json(results_dir / "meta.json", dict, gone) or {}
-    refs = _references(results_dir, gone)
-    out.mkdir(parents=True, exist_ok=True)
-    if df.suite.notna().any():  # a suite has a report of its own
-        return _suite_report(df, out, results_dir, meta)
-    from bench.report.robustness import latest_robustness, robustness_md
+def _md_fixtures(df: pd.DataFrame, profs: dict, out: Path, pngs: DeferredSaves) -> list[str]:
+    """Per fixture its rows per kappa, its Pareto plot, its torques and phase planes; the plots
+    are drawn by `pngs` (built there too: in a child, beside the HTML report)."""
+    md = []
+    kappas = sorted(df.kappa.unique(), reverse=True)
+    groups = dict(tuple(df.groupby(["fixture", "kappa"], sort=False)))
+    for fx in df.fixture.unique():
+        md += [f"## {fx}", ""]
+        for kappa in kappas:
+            md += [f"### kappa = {kappa:g}", "", "| solver | grid | status | verified J | claimed J | "
+                   "gap | feasible | repair | compute (ms) |", "|---|---|---|---|---|---|---|---|---|"]
+            sub = groups.get((fx, kappa), df.iloc[:0])
+            for r in records(sub, ROW_COLS):
+                md.append(f"| {r.solver} | {r.grid_label} | {r.status} | {_fmt(r.cost)} | "
+                          f"{_fmt(r.claimed_cost)} | {_fmt(r.gap, '+.3%')} | {r.feasible} | "
+                          f"{_fmt(r.repair_scale, '.4f')} | {_fmt(r.compute_s * 1e3, '.2f')} |")
+            md.append("")
+        pngs.later(lambda fx=fx: [pareto_fig(df, fx)], [out / f"pareto_{fx}.png"])
+        md += [f"![pareto](pareto_{fx}.png)", ""]
+        for kappa in kappas:
+            if profs.get((fx, kappa)) is not None:
+                names = [f"torque_{fx}_k{kappa:g}.png", f"phase_{fx}_k{kappa:g}.png"]
+                pngs.later(lambda got=profs[fx, kappa], fx=fx, kappa=kappa:
+                           profile_pngs(got, fx, kappa), [out / n for n in names])
+                md += [f"![{n}]({n})" for n in names]
+            md.append("")
+    return md
 
-    robust = latest_robustness(results_dir.parent)
-    pngs = DeferredSaves()  # drawn beside the HTML report, once every figure is made
+
+def _md_joint_selection(df: pd.DataFrame) -> list[str]:
+    md = ["## Joint selection (Criterion 1, eq. 18)", "",
+          "| fixture | kappa | grid | sums of abs. differences (deg) | verified J per reference joint "
+          "| criterion's pick | best joint | agree |", "|---|---|---|---|---|---|---|---|"]
+    sa = df[df.solver.eq("singh-all") & df.joint_costs_verified.notna()]
+    for _, r in sa.iterrows():
+        costs = {int(k): v for k, v in json.loads(r.joint_costs_verified).items()}
+        finite = {k: v for k, v in costs.items() if v is not None}
+        best = min(finite, key=finite.get) if finite else None
+        sums = json.loads(r.abs_diff_sums_deg)
+        pick = int(r.criterion_joint)
+        md.append(f"| {r.fixture} | {r.kappa:g} | {r.grid_label} | "
+                  f"{', '.join(f'{x:.2f}' for x in sums)} | "
+                  f"{', '.join(f'{k}: {_fmt(v)}' for k, v in sorted(costs.items()))} | "
+                  f"{pick} | {best} | {'yes' if best == pick else 'no'} |")
+    return md
+
+
+def _md_head(df, results_dir: Path, meta: dict, refs: list, robust) -> list[str]:
+    from bench.report.robustness import robustness_md
+
     md = [f"# trajbench report: {results_dir.name}", ""] + summary_md(df)
     md += robustness_md(robust, df.solver.unique())
     md += ["The interactive report (hover, zoom, sortable tables, offline): "
@@ -300,42 +314,36 @@ def write_report(results_dir: str | Path, reports_dir: str | Path | None = None)
                   f"{r.get('second_method', '')} | {_fmt(r.get('second_cost'), '.6f')} | "
                   f"{_fmt(r.get('disagreement'), '.3%')} | {_fmt(r.get('richardson'), '.6f')} | "
                   f"{_fmt(r.get('spread'), '.3%')} | {flag} |")
-    md.append("")
-    for fx in df.fixture.unique():
-        md += [f"## {fx}", ""]
-        for kappa in sorted(df.kappa.unique(), reverse=True):
-            sub = df[(df.fixture == fx) & (df.kappa == kappa)]
-            md += [f"### kappa = {kappa:g}", "", "| solver | grid | status | verified J | claimed J | "
-                   "gap | feasible | repair | compute (ms) |", "|---|---|---|---|---|---|---|---|---|"]
-            for _, r in sub.iterrows():
-                md.append(f"| {r.solver} | {r.grid_label} | {r.status} | {_fmt(r.cost)} | "
-                          f"{_fmt(r.claimed_cost)} | {_fmt(r.gap, '+.3%')} | {r.feasible} | "
-                          f"{_fmt(r.repair_scale, '.4f')} | {_fmt(r.compute_s * 1e3, '.2f')} |")
-            md.append("")
-        md += [f"![pareto]({plot_pareto(df, fx, out, pngs.save)})", ""]
-        for kappa in sorted(df.kappa.unique(), reverse=True):
-            for name in plot_torques_and_phase(df, results_dir, fx, kappa, out, pngs.save):
-                md.append(f"![{name}]({name})")
-            md.append("")
-    md += ["## Joint selection (Criterion 1, eq. 18)", "",
-           "| fixture | kappa | grid | sums of abs. differences (deg) | verified J per reference joint "
-           "| criterion's pick | best joint | agree |", "|---|---|---|---|---|---|---|---|"]
-    sa = df[df.solver.eq("singh-all") & df.joint_costs_verified.notna()]
-    for _, r in sa.iterrows():
-        costs = {int(k): v for k, v in json.loads(r.joint_costs_verified).items()}
-        finite = {k: v for k, v in costs.items() if v is not None}
-        best = min(finite, key=finite.get) if finite else None
-        sums = json.loads(r.abs_diff_sums_deg)
-        pick = int(r.criterion_joint)
-        md.append(f"| {r.fixture} | {r.kappa:g} | {r.grid_label} | "
-                  f"{', '.join(f'{x:.2f}' for x in sums)} | "
-                  f"{', '.join(f'{k}: {_fmt(v)}' for k, v in sorted(costs.items()))} | "
-                  f"{pick} | {best} | {'yes' if best == pick else 'no'} |")
-    md += ["", f"![gap vs grid]({plot_gap_vs_grid(df, out, pngs.save)})", ""]
+    return md + [""]
+
+
+def write_report(results_dir: str | Path, reports_dir: str | Path | None = None) -> Path:
+    results_dir = Path(results_dir)
+    if not results_file(results_dir).is_file():
+        raise ResultsError(f"{results_dir}: no results.csv (nor results.parquet)")
+    out = Path(reports_dir) if reports_dir else default_report_dir(results_dir)
+    writable_dir(out, "--out" if reports_dir else "report")
+    df = _load(results_dir)
+    gone = "the report goes without it"
+    meta = read_json(results_dir / "meta.json", dict, gone) or {}
+    refs = _references(results_dir, gone)
+    out.mkdir(parents=True, exist_ok=True)
+    if df.suite.notna().any():  # a suite has a report of its own
+        return _suite_report(df, out, results_dir, meta)
+    from bench.report.robustness import latest_robustness
+
+    robust = latest_robustness(results_dir.parent)
+    best = _best_rows(df)  # the profiles of the best rows, once for the PNGs and the HTML
+    pairs = list(dict.fromkeys(zip(best.fixture, best.kappa, strict=True)))
+    profs = {(fx, k): best_profiles(df, results_dir, fx, k, best) for fx, k in pairs}
+    pngs = DeferredSaves()  # the PNGs are built and drawn beside the HTML report
+    md = _md_head(df, results_dir, meta, refs, robust) + _md_fixtures(df, profs, out, pngs)
+    pngs.later(lambda: [gap_vs_grid_fig(df)], [out / "gap_vs_grid.png"])
+    md += _md_joint_selection(df) + ["", "![gap vs grid](gap_vs_grid.png)", ""]
     pngs.start()
     try:
-        write_sweep_html(df, results_dir, out, meta, refs,
-                         lambda fx, kappa: best_profiles(df, results_dir, fx, kappa), robust)
+        write_sweep_html(df, results_dir, out, meta, refs, lambda fx, kappa: profs.get((fx, kappa)),
+                         robust)
     finally:
         pngs.finish()
     (out / "report.md").write_text("\n".join(md) + "\n")
