@@ -79,15 +79,18 @@ class DeferredSaves:
         self.jobs: list[tuple] = []
         self.procs, self.timeout_s, self._pids = procs, timeout_s, []
         self._todo = self._done = None
+        self._cost: list[float] = []
         self._made: list = []  # figures made here, to close once drawn (wherever that was)
 
     def save(self, fig, file: Path, dpi: int = 110) -> None:
         self._made.append(fig)
         self.later(lambda: [fig], [file], dpi)
 
-    def later(self, build, files: list[Path], dpi: int = 110) -> None:
-        """`build()` makes one figure per file; it runs where the figures are drawn."""
+    def later(self, build, files: list[Path], dpi: int = 110, cost: float = 1.0) -> None:
+        """`build()` makes one figure per file; it runs where the figures are drawn.  The costliest
+        jobs go first (`cost`, a rough guess), so the last to finish is a short one."""
         self.jobs.append((build, list(files), dpi))
+        self._cost.append(cost)
 
     def _draw(self, i: int) -> None:
         build, files, dpi = self.jobs[i]
@@ -105,7 +108,8 @@ class DeferredSaves:
         todo_r, todo_w = os.pipe()
         done_r, done_w = os.pipe()
         # every index is in the pipe before a child reads: a 4-byte read takes exactly one
-        os.write(todo_w, b"".join(struct.pack("<i", i) for i in range(len(self.jobs))))
+        order = sorted(range(len(self.jobs)), key=lambda i: -self._cost[i])
+        os.write(todo_w, b"".join(struct.pack("<i", i) for i in order))
         os.close(todo_w)
         self._todo = todo_r
         for _ in range(self.procs):
@@ -145,7 +149,7 @@ class DeferredSaves:
             self._todo = self._done = None
             for fig in self._made:
                 plt.close(fig)
-            self.jobs, self._made = [], []
+            self.jobs, self._made, self._cost = [], [], []
 
     def _wait(self) -> set[int]:
         """The jobs the children finished; a child past the deadline is killed."""

@@ -263,13 +263,15 @@ def _md_fixtures(df: pd.DataFrame, profs: dict, out: Path, pngs: DeferredSaves) 
                           f"{_fmt(r.claimed_cost)} | {_fmt(r.gap, '+.3%')} | {r.feasible} | "
                           f"{_fmt(r.repair_scale, '.4f')} | {_fmt(r.compute_s * 1e3, '.2f')} |")
             md.append("")
-        pngs.later(lambda fx=fx: [pareto_fig(df, fx)], [out / f"pareto_{fx}.png"])
+        # cost: rough seconds to build and draw (measured on the 168-row run): the longest go first
+        pngs.later(lambda fx=fx: [pareto_fig(df, fx)], [out / f"pareto_{fx}.png"], cost=1.0)
         md += [f"![pareto](pareto_{fx}.png)", ""]
         for kappa in kappas:
             if profs.get((fx, kappa)) is not None:
                 names = [f"torque_{fx}_k{kappa:g}.png", f"phase_{fx}_k{kappa:g}.png"]
                 pngs.later(lambda got=profs[fx, kappa], fx=fx, kappa=kappa:
-                           profile_pngs(got, fx, kappa), [out / n for n in names])
+                           profile_pngs(got, fx, kappa), [out / n for n in names],
+                           cost=0.4 + 0.1 * profs[fx, kappa][0].robot.n_joints)
                 md += [f"![{n}]({n})" for n in names]
             md.append("")
     return md
@@ -338,7 +340,7 @@ def write_report(results_dir: str | Path, reports_dir: str | Path | None = None)
     profs = {(fx, k): best_profiles(df, results_dir, fx, k, best) for fx, k in pairs}
     pngs = DeferredSaves()  # the PNGs are built and drawn beside the HTML report
     md = _md_head(df, results_dir, meta, refs, robust) + _md_fixtures(df, profs, out, pngs)
-    pngs.later(lambda: [gap_vs_grid_fig(df)], [out / "gap_vs_grid.png"])
+    pngs.later(lambda: [gap_vs_grid_fig(df)], [out / "gap_vs_grid.png"], cost=1.3)
     md += _md_joint_selection(df) + ["", "![gap vs grid](gap_vs_grid.png)", ""]
     pngs.start()
     try:
