@@ -26,22 +26,26 @@ def _job(tmp_path, name, child=None):
     return build, [tmp_path / f"{name}.png"]
 
 
-def _no_children_left():
-    with pytest.raises(ChildProcessError):
-        os.waitpid(-1, os.WNOHANG)
+def _run(d):
+    """start + finish; then none of its children is left (each was waited for: no zombie)."""
+    d.start()
+    pids = list(d._pids)
+    d.finish()
+    for pid in pids:
+        with pytest.raises(ChildProcessError):
+            os.waitpid(pid, os.WNOHANG)
+    return pids
 
 
 def test_every_figure_is_drawn_by_the_children_or_the_parent(tmp_path):
     d = DeferredSaves(procs=2)
     for i in range(6):
         d.later(*_job(tmp_path, f"f{i}"))
-    d.start()
-    d.finish()
+    _run(d)
     for i in range(6):
         assert mpimg.imread(tmp_path / f"f{i}.png").shape[:2] == (165, 220)  # 2 x 1.5 in at 110 dpi
     pids = {(tmp_path / f"f{i}.pid").read_text() for i in range(6)}
     assert pids - {str(os.getpid())}  # some were drawn by a child
-    _no_children_left()
 
 
 def test_a_failing_child_has_its_figure_drawn_by_the_parent(tmp_path):
@@ -52,12 +56,10 @@ def test_a_failing_child_has_its_figure_drawn_by_the_parent(tmp_path):
     d.later(*_job(tmp_path, "bad", child=boom))
     for i in range(3):
         d.later(*_job(tmp_path, f"f{i}"))
-    d.start()
-    d.finish()
+    _run(d)
     assert (tmp_path / "bad.png").exists()
     assert (tmp_path / "bad.pid").read_text() == str(os.getpid())
     assert all((tmp_path / f"f{i}.png").exists() for i in range(3))
-    _no_children_left()
 
 
 def test_a_child_past_the_deadline_is_killed_and_its_figure_drawn_here(tmp_path):
@@ -66,11 +68,9 @@ def test_a_child_past_the_deadline_is_killed_and_its_figure_drawn_here(tmp_path)
     d = DeferredSaves(procs=1, timeout_s=1.0)
     d.later(*_job(tmp_path, "slow", child=lambda: time.sleep(120)))
     d.later(*_job(tmp_path, "other"))
-    d.start()
-    d.finish()
+    _run(d)
     assert (tmp_path / "slow.pid").read_text() == str(os.getpid())
     assert (tmp_path / "slow.png").exists() and (tmp_path / "other.png").exists()
-    _no_children_left()
 
 
 def test_figures_made_in_the_parent_are_written_and_closed(tmp_path):
@@ -81,17 +81,14 @@ def test_figures_made_in_the_parent_are_written_and_closed(tmp_path):
         ax.plot([0, 1], [1, 0])
         figs.append(fig)
         d.save(fig, tmp_path / f"p{i}.png")
-    d.start()
-    d.finish()
+    _run(d)
     assert all((tmp_path / f"p{i}.png").exists() for i in range(3))
     assert not set(plt.get_fignums()) & {f.number for f in figs}
-    _no_children_left()
 
 
 def test_without_children_the_parent_draws_all(tmp_path):
     d = DeferredSaves(procs=0)
     for i in range(2):
         d.later(*_job(tmp_path, f"f{i}"))
-    d.start()
-    d.finish()
+    _run(d)
     assert {(tmp_path / f"f{i}.pid").read_text() for i in range(2)} == {str(os.getpid())}

@@ -204,7 +204,11 @@ def test_the_pareto_points_are_the_rows(run):
         for r in sub.itertuples():
             x, y, xa = pts[(r.solver, r.grid_label, r.status, H.num(r.cost, ".6f"))]
             assert x == pytest.approx(r.compute_s * 1e3, rel=1e-12)
-            assert y == pytest.approx(r.cost, rel=1e-12) or (r.status == "failed" and y < r.cost)
+            # a row not optimal above the optimal ones' range is pinned to its top edge
+            same = sub[(sub.kappa == r.kappa) & sub.status.eq("optimal")]
+            top = same.cost.max() * 1.002
+            pinned = r.status != "optimal" and r.cost > top
+            assert y == pytest.approx(top if pinned else r.cost, rel=1e-12)
             assert xa == H.axis_ref(kappas.index(r.kappa) + 1)[0]
         lines = fig["layout"]["shapes"]
         assert len(lines) == len(kappas)
