@@ -70,7 +70,9 @@ def pareto_figure(df: pd.DataFrame, fixture: str, sty: dict) -> dict:
     kappas = sorted(df.kappa.unique(), reverse=True)
     layout = H.subplots(1, len(kappas), titles=[f"kappa = {k:g}" for k in kappas])
     data, shapes, shown = [], [], set()
-    here = df[(df.fixture == fixture) & df.cost.notna() & df.compute_s.notna()]
+    # only the columns drawn: every filter and sort below copies what it keeps of a wide table
+    here = df.loc[(df.fixture == fixture) & df.cost.notna() & df.compute_s.notna(),
+                  [*ROW_COLS, "line", "kappa", "reference_cost"]]
     by_kappa = dict(tuple(here.groupby("kappa", sort=False)))
     for col, kappa in enumerate(kappas, start=1):
         sub = by_kappa.get(kappa, here.iloc[:0])
