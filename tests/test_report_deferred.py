@@ -26,10 +26,28 @@ def _job(tmp_path, name, child=None):
     return build, [tmp_path / f"{name}.png"]
 
 
-def _run(d):
-    """start + finish; then none of its children is left (each was waited for: no zombie)."""
+def _until(cond, cap_s: float = 60.0) -> None:
+    """Wait for a state (the cap only guards against a hang)."""
+    import time
+
+    end = time.monotonic() + cap_s
+    while not cond():
+        assert time.monotonic() < end, "the state never came"
+        time.sleep(0.01)
+
+
+def _exited(pid: int) -> bool:
+    """The child has ended (still waitable: WNOWAIT leaves it to DeferredSaves to reap)."""
+    return os.waitid(os.P_PID, pid, os.WEXITED | os.WNOHANG | os.WNOWAIT) is not None
+
+
+def _run(d, before_finish=None):
+    """start + finish, with `before_finish(children)` between the two (the parent joins in the
+    drawing only in finish); then none of its children is left (each was waited for)."""
     d.start()
     pids = list(d._pids)
+    if before_finish is not None:
+        before_finish(pids)
     d.finish()
     for pid in pids:
         with pytest.raises(ChildProcessError):
@@ -41,22 +59,24 @@ def test_every_figure_is_drawn_by_the_children_or_the_parent(tmp_path):
     d = DeferredSaves(procs=2)
     for i in range(6):
         d.later(*_job(tmp_path, f"f{i}"))
-    _run(d)
+    # until finish() the children have every job to themselves: wait for them to end
+    children = _run(d, lambda pids: _until(lambda: all(_exited(p) for p in pids)))
     for i in range(6):
         assert mpimg.imread(tmp_path / f"f{i}.png").shape[:2] == (165, 220)  # 2 x 1.5 in at 110 dpi
-    pids = {(tmp_path / f"f{i}.pid").read_text() for i in range(6)}
-    assert pids - {str(os.getpid())}  # some were drawn by a child
+    drawn_by = {int((tmp_path / f"f{i}.pid").read_text()) for i in range(6)}
+    assert drawn_by and drawn_by <= set(children)
 
 
 def test_a_failing_child_has_its_figure_drawn_by_the_parent(tmp_path):
     def boom():
         raise RuntimeError("a child's failure")
 
-    d = DeferredSaves(procs=2)
+    d = DeferredSaves(procs=1)
     d.later(*_job(tmp_path, "bad", child=boom))
     for i in range(3):
         d.later(*_job(tmp_path, f"f{i}"))
-    _run(d)
+    # the one child takes the first job and dies of it before the parent joins in
+    [child] = _run(d, lambda pids: _until(lambda: _exited(pids[0])))
     assert (tmp_path / "bad.png").exists()
     assert (tmp_path / "bad.pid").read_text() == str(os.getpid())
     assert all((tmp_path / f"f{i}.png").exists() for i in range(3))
@@ -65,10 +85,16 @@ def test_a_failing_child_has_its_figure_drawn_by_the_parent(tmp_path):
 def test_a_child_past_the_deadline_is_killed_and_its_figure_drawn_here(tmp_path):
     import time
 
+    started = tmp_path / "slow.started"
+
+    def hang():
+        started.write_text("")
+        time.sleep(120)
+
     d = DeferredSaves(procs=1, timeout_s=1.0)
-    d.later(*_job(tmp_path, "slow", child=lambda: time.sleep(120)))
+    d.later(*_job(tmp_path, "slow", child=hang))
     d.later(*_job(tmp_path, "other"))
-    _run(d)
+    _run(d, lambda pids: _until(started.exists))  # the child has the slow job, not the parent
     assert (tmp_path / "slow.pid").read_text() == str(os.getpid())
     assert (tmp_path / "slow.png").exists() and (tmp_path / "other.png").exists()
 
