@@ -7,16 +7,21 @@ module and runs only the tests that judge it.  Each target works in its own scra
 tracked files (mutmut writes its mutants/ tree and its configuration there, never here) and ends
 with its score: killed / (killed + survived + timeouts); a mutant no selected test reaches counts
 as a survivor.  The survivors are listed by name, for `mutmut show NAME` in that copy.
+
+mutmut skips decorated functions, so the numba kernels have targets of their own (KERNELS):
+tests/mutate_kernels.py makes their mutants from the module's syntax tree and runs each with the JIT
+on, as in production; the same knobs apply, and its survivors are printed with their changed line.
 """
 
 from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
+
+from mutate_kernels import copy_tracked, run_target
 
 ROOT = Path(__file__).resolve().parent.parent
 WORK = Path(os.environ.get("MUTATE_DIR", "/tmp/trajbench-mutate"))
@@ -44,6 +49,14 @@ TARGETS = {  # name: (module, the tests that judge it), each selection a few sec
                                           "tests/test_bad_input.py", "-k",
                                           "test_robot or delta_third or singularity_margins"]),
 }
+# the kernels (numba.njit, which mutmut skips) against the same tests plus the kernels' own
+# (tests/test_kernel_mutants.py first: its references are the quickest to fail, and pytest -x stops)
+KERNELS = {"dp_kernels": ("solvers/dp_core.py", [
+    "tests/test_kernel_mutants.py", *TARGETS["dp_core"][1][:-1],
+    TARGETS["dp_core"][1][-1] + " or windows or without_acceleration"]),
+    "idp_kernels": ("solvers/idp.py", [
+        "tests/test_kernel_mutants.py", *TARGETS["idp"][1][:-1],
+        "(" + TARGETS["idp"][1][-1] + ") and not windows and not without_acceleration"])}
 NICE = os.environ.get("MUTATE_NICE", "15")  # the machine is shared: others' work comes first
 CHILDREN = os.environ.get("MUTATE_CHILDREN", "2")
 SAMPLE = os.environ.get("MUTATE_SAMPLE", "")  # last digits of the mutants to check; all when empty
@@ -55,15 +68,7 @@ NOT_RUN = {"skipped", "not checked", "check was interrupted by user", "suspiciou
 def scratch(name: str, module: str, tests: list[str]) -> Path:
     """A copy of the tracked (and new, unignored) files with mutmut's configuration for one target."""
     work = WORK / name
-    if work.exists():
-        shutil.rmtree(work)
-    ls = ["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"]
-    files = subprocess.run(ls, cwd=ROOT, capture_output=True, check=True, text=True).stdout.split("\0")
-    for f in filter(None, files):
-        src, dst = ROOT / f, work / f
-        if src.is_file():
-            dst.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(src, dst)
+    copy_tracked(ROOT, work)
     cfg = {"source_paths": ["bench", "solvers", "robots", "paths"], "only_mutate": [module],
            "also_copy": ["results", "tests"], "pytest_add_cli_args_test_selection": tests,
            "pytest_add_cli_args": ["-p", "no:cacheprovider", "-q"]}
@@ -73,6 +78,9 @@ def scratch(name: str, module: str, tests: list[str]) -> Path:
 
 
 def run(name: str) -> dict:
+    if name in KERNELS:
+        module, tests = KERNELS[name]
+        return run_target(name, ROOT, WORK, module, tests, NICE, int(CHILDREN), SAMPLE, NAMES)
     module, tests = TARGETS[name]
     work = scratch(name, module, tests)
     mutmut = [sys.executable, "-m", "mutmut"]
@@ -99,17 +107,20 @@ def run(name: str) -> dict:
 
 
 def main(argv: list[str]) -> int:
-    names = argv or list(TARGETS)
-    unknown = [n for n in names if n not in TARGETS]
+    names = argv or [*TARGETS, *KERNELS]
+    unknown = [n for n in names if n not in TARGETS and n not in KERNELS]
     if unknown:
-        print(f"mutate: unknown target {unknown[0]!r}; valid: {', '.join(TARGETS)}", file=sys.stderr)
+        print(f"mutate: unknown target {unknown[0]!r}; valid: {', '.join([*TARGETS, *KERNELS])}",
+              file=sys.stderr)
         return 2
     results = [run(n) for n in names]
     for r in results:
         print(f"{r['target']:14s} {r['module']:28s} killed {r['killed']}/{r['killed'] + len(r['survived'])}"
               f" = {r['score']:.1%}  (not run: {len(r['not_run'])}; in {r['work']})")
-        for m in r["survived"]:
-            print(f"    survived: {m}")
+        for m in r.get("survivors") or [{"name": m} for m in r["survived"]]:
+            print(f"    survived: {m['name']}")
+            if "old" in m:  # a kernel mutant: its line before and after
+                print(f"        - {m['old'].strip()}\n        + {m['new'].strip()}")
     for r in results:  # one file per target, so that runs of single targets do not overwrite others
         (WORK / f"summary-{r['target']}.json").write_text(json.dumps(r, indent=1))
     return 0

@@ -1,0 +1,135 @@
+"""The numba kernels of dp_core and idp against references written independently of them (found
+missing by mutating the kernels, tests/mutate_kernels.py: each test here fails on kernel mutants
+the other tests let through, checked by hand).
+
+- dp_core's acceleration windows are each row's interval of s'' in closed form, intersected; a row
+  without s'' (a = 0) allows every s'' or none, its limit itself included.  The exhaustive sweep
+  reference of test_dp_exact.py shares these windows, so it cannot judge them.
+- idp's band top is, at every node, the largest squared speed of any profile with constant s'' per
+  segment, rest to rest, that keeps the rows at the nodes and at the interior points and the
+  velocity limits: a linear programme in the nodes' squared speeds (scipy's HiGHS), one per node.
+"""
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+
+from solvers.dp_core import accel_windows, interior_rows
+from solvers.idp import between_nodes, reachable_top, restrict, subgrid
+from solvers.problem import LimitRows
+
+
+def windows_reference(a, b_row, c, h, b):
+    """Per node k and level j, [lo, hi] of s'' with |a s'' + b_row b + c| <= h for every row."""
+    rest = b_row[:, None, :] * b[:, :, None] + c[:, None, :]  # (K, nv, r)
+    A = np.broadcast_to(a[:, None, :], rest.shape)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        e1, e2 = (-h - rest) / A, (h - rest) / A
+    lo = np.where(A > 0, e1, np.where(A < 0, e2, -np.inf)).max(axis=2)
+    hi = np.where(A > 0, e2, np.where(A < 0, e1, np.inf)).min(axis=2)
+    broken = ((A == 0) & (np.abs(rest) > h)).any(axis=2)  # no s'' helps a row without s''
+    return lo, np.where(broken, -np.inf, hi)
+
+
+def _rows(a, b_row, c, h):
+    K, r = a.shape
+    return LimitRows(np.zeros(K), a, b_row, c, h, ("torque",) * r, tuple(range(r)))
+
+
+def test_the_windows_are_each_rows_interval_intersected():
+    """Random rows (more nodes than rows, some without s'') on a random subset of them."""
+    rng = np.random.default_rng(5)
+    K, r, nv = 7, 4, 5
+    a = rng.normal(size=(K, r)) * (rng.random((K, r)) > 0.3)
+    b_row, c = rng.normal(size=(K, r)), rng.normal(size=(K, r)) * 0.5
+    h = 1.0 + rng.random(r)
+    b = np.sort(rng.random((K, nv)) * 2.0, axis=1)
+    assert (a == 0).any() and (a > 0).any() and (a < 0).any()
+    for sel in (np.arange(r), np.array([0, 2]), np.array([3])):
+        lo, hi = accel_windows(_rows(a, b_row, c, h), b, sel)
+        ref_lo, ref_hi = windows_reference(a[:, sel], b_row[:, sel], c[:, sel], h[sel], b)
+        np.testing.assert_allclose(lo, ref_lo, rtol=1e-14, atol=0)
+        np.testing.assert_allclose(hi, ref_hi, rtol=1e-14, atol=0)
+        assert np.isneginf(hi).any() and np.isfinite(hi).any()  # both kinds of node in the case
+
+
+def test_a_row_without_acceleration_allows_its_limit_itself():
+    """a = 0: |b_row s'^2 + c| <= h holds or not whatever s'' is; at |.| = h exactly it holds (the
+    referee's `<=`), just beyond it nothing does.  One row each with c = h, c = -h, c beyond."""
+    h = np.array([2.0, 2.0, 2.0, 2.0])
+    c = np.array([[2.0, -2.0, 0.0, 0.0], [0.0, 0.0, 2.0 + 1e-9, 0.0], [0.0, 0.0, 0.0, -2.0 - 1e-9]])
+    a = np.zeros((3, 4))
+    lo, hi = accel_windows(_rows(a, np.zeros_like(c), c, h), np.zeros((3, 2)), np.arange(4))
+    assert np.all(lo[0] == -np.inf) and np.all(hi[0] == np.inf)
+    assert np.all(hi[1:] == -np.inf)
+
+
+def _band_lp(pr, dyn, inside):
+    """The largest squared speed at every node over the polytope of rest-to-rest node squared
+    speeds x (constant s'' per segment: a = (x1 - x0) / 2 ds) keeping every limit idp's band reads:
+    the rows at both nodes (left limits at the end), the interior rows and velocities, and the
+    velocity-limit curve at the nodes."""
+    rows, e = pr.limit_rows(dyn), pr.limit_rows(dyn).end
+    theta, ai, bi, ci, hi, vb = inside
+    N = len(dyn.s) - 1
+    A, ub = [], []
+
+    for k in range(N):
+        inv = 0.5 / (dyn.s[k + 1] - dyn.s[k])
+        ra, rb, rc = rows.a[k], rows.b[k], rows.c[k]
+        for sign in (1.0, -1.0):  # the start node's rows
+            m = np.zeros((len(ra), N + 1))
+            m[:, k], m[:, k + 1] = sign * (rb - ra * inv), sign * ra * inv
+            A.append(m)
+            ub.append(rows.h - sign * rc)
+            m = np.zeros((len(ra), N + 1))  # the end node's (its left limits)
+            m[:, k], m[:, k + 1] = -sign * e.a[k + 1] * inv, sign * (e.b[k + 1] + e.a[k + 1] * inv)
+            A.append(m)
+            ub.append(rows.h - sign * e.c[k + 1])
+        for j in range(theta.shape[1]):
+            th = theta[k, j]
+            for sign in (1.0, -1.0):
+                m = np.zeros((len(hi), N + 1))
+                m[:, k] = sign * (-ai[k, j] * inv + bi[k, j] * (1 - th))
+                m[:, k + 1] = sign * (ai[k, j] * inv + bi[k, j] * th)
+                A.append(m)
+                ub.append(hi - sign * ci[k, j])
+            if np.isfinite(vb[k, j]):
+                m = np.zeros((1, N + 1))
+                m[0, k], m[0, k + 1] = 1 - th, th
+                A.append(m)
+                ub.append([vb[k, j]])
+    A, ub = np.vstack(A), np.concatenate(ub)
+    vlc = pr.speed_limit(dyn)
+    cap = np.where(np.isfinite(vlc), vlc, 1e3) ** 2
+    bounds = [(0.0, 0.0)] + [(0.0, cap[k]) for k in range(1, N)] + [(0.0, 0.0)]
+    best = np.zeros(N + 1)
+    for k in range(1, N):
+        obj = np.zeros(N + 1)
+        obj[k] = -1.0
+        res = linprog(obj, A_ub=A, b_ub=ub, bounds=bounds, method="highs")
+        assert res.status == 0, res.message
+        best[k] = res.x[k]
+    return best
+
+
+@pytest.mark.parametrize("fixture", ["arch", "spring", "adept"])
+@pytest.mark.parametrize("coarse", [False, True], ids=["interior-points", "coarse-grid"])
+def test_the_band_top_is_the_linear_programmes_maximum(problems, fixture, coarse):
+    """The top equals the LP's maximum (measured within 1.1e-12 of the largest top on line, arch,
+    spring and adept, both kinds of grid: HiGHS answers a vertex, idp bisects to 1e-12), on a grid
+    checked at the interior points and on a coarse grid checked at the nodes of a finer one
+    (uneven: some coarse segments repeat their start node, theta = 0)."""
+    pr = problems[fixture]
+    joints = np.arange(pr.robot.n_joints)
+    if coarse:
+        fine = pr.grid_dynamics(47)
+        idx = subgrid(fine, 10, np.array([], int))
+        dyn, inside = restrict(fine, idx), between_nodes(pr, fine, idx, joints)
+        assert (inside[0] == 0).any()
+    else:
+        dyn = pr.grid_dynamics(14)
+        inside = interior_rows(pr, dyn.s, joints, True)
+    top = reachable_top(pr, dyn, inside)
+    best = _band_lp(pr, dyn, inside)
+    np.testing.assert_allclose(top**2, best, rtol=1e-9, atol=1e-10 * best.max())
