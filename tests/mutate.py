@@ -53,10 +53,10 @@ TARGETS = {  # name: (module, the tests that judge it), each selection a few sec
 # (tests/test_kernel_mutants.py first: its references are the quickest to fail, and pytest -x stops)
 KERNELS = {"dp_kernels": ("solvers/dp_core.py", [
     "tests/test_kernel_mutants.py", *TARGETS["dp_core"][1][:-1],
-    TARGETS["dp_core"][1][-1] + " or windows or without_acceleration"]),
+    TARGETS["dp_core"][1][-1] + " or (kernel_mutants and not band_top)"]),
     "idp_kernels": ("solvers/idp.py", [
         "tests/test_kernel_mutants.py", *TARGETS["idp"][1][:-1],
-        "(" + TARGETS["idp"][1][-1] + ") and not windows and not without_acceleration"])}
+        "(" + TARGETS["idp"][1][-1] + ") and (band_top or not kernel_mutants)"])}
 NICE = os.environ.get("MUTATE_NICE", "15")  # the machine is shared: others' work comes first
 CHILDREN = os.environ.get("MUTATE_CHILDREN", "2")
 SAMPLE = os.environ.get("MUTATE_SAMPLE", "")  # last digits of the mutants to check; all when empty

@@ -133,3 +133,104 @@ def test_the_band_top_is_the_linear_programmes_maximum(problems, fixture, coarse
     top = reachable_top(pr, dyn, inside)
     best = _band_lp(pr, dyn, inside)
     np.testing.assert_allclose(top**2, best, rtol=1e-9, atol=1e-10 * best.max())
+
+
+def _segment(rng, M=6, r=4):
+    """One segment's interior rows and velocity bounds (k = 1 of 3), with the special cases the
+    interval handles apart: a point at theta = 0, a point without a velocity bound, rows without
+    b1 (ca = 0: a = 0 and b = 0, constant c, at |c| below, at and just above h)."""
+    theta = np.sort(rng.random((3, M)), axis=1)
+    theta[1, 0] = 0.0
+    Ai, Bi = rng.normal(size=(3, M, r)), rng.normal(size=(3, M, r)) * 0.3
+    Ci = rng.normal(size=(3, M, r)) * 0.2
+    h = 1.0 + rng.random(r)
+    Ai[1, 2, :3] = Bi[1, 2, :3] = 0.0
+    Ci[1, 2, :3] = h[:3] * np.array([0.5, 1.0, 1.0 + 1e-12])
+    vb = 2.0 + rng.random((3, M))
+    vb[1, 3] = np.inf
+    return theta, Ai, Bi, Ci, h, vb
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_interior_interval_keeps_its_contract_with_the_point_check(seed):
+    """`_inside_interval` on `_segment_lines`' lines: every b1 in the sure interval passes
+    `_holds_inside` (the point-by-point check the exhaustive reference repeats) and every b1
+    outside the possible one fails it.  The b1 probed: a grid over the levels' range and each end of
+    both intervals with its floating-point neighbours, where a margin of the wrong size shows."""
+    from solvers.dp_core import _holds_inside, _inside_interval, _segment_lines
+
+    rng = np.random.default_rng(seed)
+    theta, Ai, Bi, Ci, h, vb = _segment(rng)
+    if seed % 2:  # without the constant rows: the intervals are then non-empty for most bx
+        Ci[1, 2, :3] = 0.0
+    M, r = Ai.shape[1:]
+    rl, vl = np.empty((M * r, 7)), np.empty((M, 5))
+    k, inv2ds, bscale = 1, 0.5 / 0.05, 3.0
+    _segment_lines(k, inv2ds, bscale, theta, Ai, Bi, Ci, h, vb, rl, vl)
+    decided = 0
+    for bx in np.linspace(0.0, bscale, 41):
+        slo, shi, plo, phi = _inside_interval(bx, rl, vl, vb[k])
+        probes = [np.linspace(0.0, bscale, 61)]
+        for e in (slo, shi, plo, phi):
+            if np.isfinite(e):
+                probes.append(np.nextafter(e, [-np.inf, np.inf]))
+                probes.append([e, e * (1 + 1e-10), e * (1 - 1e-10)])
+        for b1 in np.concatenate(probes):
+            ok = _holds_inside(k, (b1 - bx) * inv2ds, bx, b1, theta, Ai, Bi, Ci, h, vb)
+            if slo <= b1 <= shi:
+                assert ok, (bx, b1, slo, shi)
+                decided += 1
+            if not plo <= b1 <= phi:
+                assert not ok, (bx, b1, plo, phi)
+                decided += 1
+    assert decided > 500  # both kinds of verdict were reached
+
+
+def test_the_level_searches_are_the_sweeps_own_tests():
+    """`_first_level`: the first j with (bn[j] - bx) * inv2ds >= lo; `_last_level`: the last j in
+    [j0, j1) with (bn[j] - bx) * inv2ds <= hi, j0 - 1 when none -- a linear scan's answers, for
+    bounds below, inside, on and above the levels."""
+    from solvers.dp_core import _first_level, _last_level
+
+    rng = np.random.default_rng(3)
+    bn = np.sort(rng.random(17))
+    bn[5] = bn[6]  # a repeated level
+    bx, inv2ds = 0.4, 2.5
+    acc = (bn - bx) * inv2ds
+    for bound in [*acc, *(acc + 1e-9), *(acc - 1e-9), -10.0, 10.0]:
+        first = next((j for j in range(len(bn)) if acc[j] >= bound), len(bn))
+        assert _first_level(bn, bx, inv2ds, bound) == first
+        for j0, j1 in ((0, len(bn)), (first, len(bn)), (3, 9)):
+            last = max((j for j in range(j0, j1) if acc[j] <= bound), default=j0 - 1)
+            assert _last_level(bn, bx, inv2ds, bound, j0, j1) == last
+
+
+@pytest.mark.parametrize("check", ["nodes", "interior"])
+def test_the_plain_scan_gives_the_searchs_answer_and_counts_every_transition(problems, check):
+    """bellman's `search=False` scans every end level of every valid start (the docstring: "the
+    answer is the same"), so it visits nv transitions per valid (node, level) before the last node;
+    with the node-only check no interior check is counted at all."""
+    from solvers.dp_core import bellman, boundary_levels
+
+    pr = problems["arch"]
+    dyn = pr.grid_dynamics(30)
+    nv = 25
+    vlc = pr.speed_limit(dyn)
+    levels = np.broadcast_to(np.linspace(0.0, vlc.max(), nv), (len(dyn.s), nv))
+    valid = levels <= vlc[:, None] * (1 + 1e-12)
+    ones = np.ones(len(dyn.s) - 1)
+    joints = np.arange(pr.robot.n_joints)
+    answers, counts = [], []
+    for search in (True, False):
+        stats = {}
+        answers.append(bellman(pr, dyn, levels, valid, np.diff(dyn.s), ones, ones, joints,
+                               check=check, search=search, stats=stats))
+        counts.append(stats)
+    (c1, sd1), (c2, sd2) = answers
+    assert np.isfinite(c1) and c1 == c2 and np.array_equal(sd1, sd2)
+    _, valid_b = boundary_levels(pr, dyn, levels, valid)
+    assert counts[1]["transitions"] == nv * int(valid_b[:-1].sum())
+    assert counts[0]["transitions"] < counts[1]["transitions"]
+    if check == "nodes":
+        assert counts[0]["interior_exact"] == counts[0]["interior_sure"] == 0
+        assert counts[1]["interior_exact"] == counts[1]["interior_sure"] == 0
