@@ -10,6 +10,8 @@ the other tests let through, checked by hand).
   velocity limits: a linear programme in the nodes' squared speeds (scipy's HiGHS), one per node.
 """
 
+import itertools
+
 import numpy as np
 import pytest
 from scipy.optimize import linprog
@@ -234,3 +236,62 @@ def test_the_plain_scan_gives_the_searchs_answer_and_counts_every_transition(pro
     if check == "nodes":
         assert counts[0]["interior_exact"] == counts[0]["interior_sure"] == 0
         assert counts[1]["interior_exact"] == counts[1]["interior_sure"] == 0
+
+
+def test_clip_is_the_rows_interval_within_the_bounds():
+    """`_clip`: [lo, hi] intersected with {x : |coef x + const| <= h}, the limit itself included;
+    an empty answer is any lo > hi."""
+    from solvers.idp import _clip
+
+    rng = np.random.default_rng(11)
+    cases = [(c, k, 1.5, lo, lo + w) for c, k, lo, w in zip(rng.normal(size=40), rng.normal(size=40),
+                                                            rng.normal(size=40), rng.random(40) * 3,
+                                                            strict=True)]
+    cases += [(0.0, 1.5, 1.5, -1.0, 1.0), (0.0, -1.5, 1.5, -1.0, 1.0), (0.0, 1.5 + 1e-12, 1.5, -1, 1),
+              (0.0, 0.2, 1.5, -1.0, 1.0), (2.0, 0.0, 1.0, -5.0, 5.0), (-2.0, 0.0, 1.0, -5.0, 5.0)]
+    for coef, const, h, lo, hi in cases:
+        got = _clip(coef, const, h, lo, hi)
+        if coef == 0.0:
+            want = (lo, hi) if abs(const) <= h else None
+        else:
+            e = sorted([(-h - const) / coef, (h - const) / coef])
+            want = (max(lo, e[0]), min(hi, e[1]))
+            want = want if want[0] <= want[1] else None
+        if want is None:
+            assert got[0] > got[1], (coef, const, h, lo, hi, got)
+        else:
+            assert got == pytest.approx(want, rel=1e-15, abs=1e-15), (coef, const, h, lo, hi)
+
+
+@pytest.mark.parametrize("forward", [False, True])
+def test_the_largest_fitting_speed_is_a_dense_scans_maximum(problems, forward):
+    """`_largest`: the largest t in [0, cap] for which `_other_fits` holds, -1 when none; checked
+    against a dense scan of `_other_fits` itself and its answer's neighbour 1e-9 cap above.  With
+    the other end forced fast, rest does not fit and the scan from the top is what finds t."""
+    from solvers.idp import _largest, _other_fits
+
+    pr = problems["arch"]
+    dyn = pr.grid_dynamics(300)  # short segments: a speed window far from rest shuts rest out
+    rows, e = pr.limit_rows(dyn), pr.limit_rows(dyn).end
+    rows = tuple(np.ascontiguousarray(x, dtype=float) for x in (rows.a, rows.b, rows.c, e.a, e.b,
+                                                                 e.c, rows.h))
+    inside = tuple(interior_rows(pr, dyn.s, np.arange(pr.robot.n_joints), True))
+    rest_fails = below_cap = 0
+    for k, (lo_f, hi_f) in itertools.product((40, 150), ((0.0, 1.0), (0.3, 0.4), (0.6, 1.0),
+                                                          (2.0, 3.0))):
+        ds = float(dyn.s[k + 1] - dyn.s[k])
+        cap = float(pr.speed_limit(dyn)[k:k + 2].min() ** 2)
+        lo, hi = lo_f * cap, hi_f * cap
+        t = _largest(k, cap, forward, rows, inside, ds, lo, hi)
+        scan = [x for x in np.linspace(0.0, cap, 2001)
+                if _other_fits(k, x, forward, rows, inside, ds, lo, hi)]
+        rest_fails += not _other_fits(k, 0.0, forward, rows, inside, ds, lo, hi) and bool(scan)
+        if not scan:
+            assert t == -1.0
+            continue
+        assert _other_fits(k, t, forward, rows, inside, ds, lo, hi)
+        assert t >= max(scan)
+        if t < cap:
+            below_cap += 1
+            assert not _other_fits(k, min(cap, t + 1e-9 * cap), forward, rows, inside, ds, lo, hi)
+    assert rest_fails >= 2 and below_cap >= 2
