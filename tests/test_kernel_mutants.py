@@ -18,7 +18,7 @@ from scipy.optimize import linprog
 
 from solvers.dp_core import accel_windows, interior_rows
 from solvers.idp import between_nodes, reachable_top, restrict, subgrid
-from solvers.problem import LimitRows
+from solvers.problem import LimitRows, Problem
 
 
 def windows_reference(a, b_row, c, h, b):
@@ -295,3 +295,22 @@ def test_the_largest_fitting_speed_is_a_dense_scans_maximum(problems, forward):
             below_cap += 1
             assert not _other_fits(k, min(cap, t + 1e-9 * cap), forward, rows, inside, ds, lo, hi)
     assert rest_fails >= 2 and below_cap >= 2
+
+
+@pytest.mark.parametrize("sd_start, sd_end", [(0.3, 0.0), (0.0, 0.4), (0.45, 0.2)])
+def test_the_band_top_with_boundary_speeds_is_the_closed_form_reach(sd_start, sd_end):
+    """q = L s, v in [-1, 2], a in [-3, 5], moving ends: with constant s'' per segment the discrete
+    reach is the continuous one, q'^2 <= min(L^2 s'_0^2 + 2 a_up L s, L^2 s'_N^2 + 2 a_dn L (1 - s),
+    v^2) (test_idp's rest-to-rest case, with the boundary speeds' terms)."""
+    from robots import Kinematic
+    from tests.test_constraints import L, straight
+
+    pr = Problem.make(Kinematic(1), straight(1.0), vmax=2.0, vmin=-1.0, amax=5.0, amin=-3.0,
+                      sd_start=sd_start, sd_end=sd_end)
+    dyn = pr.grid_dynamics(200)
+    top = reachable_top(pr, dyn, interior_rows(pr, dyn.s, np.arange(1), True))
+    s = dyn.s
+    exact = np.sqrt(np.minimum.reduce([(L * sd_start) ** 2 + 2 * 5.0 * s * L,
+                                       (L * sd_end) ** 2 + 2 * 3.0 * (1 - s) * L,
+                                       np.full_like(s, 4.0)])) / L
+    np.testing.assert_allclose(top, exact, rtol=1e-9, atol=1e-12)
