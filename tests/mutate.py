@@ -62,6 +62,7 @@ NICE = os.environ.get("MUTATE_NICE", "15")  # the machine is shared: others' wor
 CHILDREN = os.environ.get("MUTATE_CHILDREN", "2")
 SAMPLE = os.environ.get("MUTATE_SAMPLE", "")  # last digits of the mutants to check; all when empty
 NAMES = os.environ.get("MUTATE_NAMES", "")  # a file of mutant names to check instead
+RESUME = os.environ.get("MUTATE_RESUME", "") == "1"  # kernels: keep a stopped run's outcomes
 KILLED = {"killed", "timeout", "segfault"}  # a mutant that hangs or crashes a test is caught too
 NOT_RUN = {"skipped", "not checked", "check was interrupted by user", "suspicious"}
 
@@ -81,7 +82,8 @@ def scratch(name: str, module: str, tests: list[str]) -> Path:
 def run(name: str) -> dict:
     if name in KERNELS:
         module, tests = KERNELS[name]
-        return run_target(name, ROOT, WORK, module, tests, NICE, int(CHILDREN), SAMPLE, NAMES)
+        return run_target(name, ROOT, WORK, module, tests, NICE, int(CHILDREN), SAMPLE, NAMES,
+                          RESUME)
     module, tests = TARGETS[name]
     work = scratch(name, module, tests)
     mutmut = [sys.executable, "-m", "mutmut"]

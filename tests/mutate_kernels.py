@@ -283,21 +283,28 @@ def select(all_mutants: list[Mutant], sample: str, names_file: str) -> list[Muta
 
 
 def run_target(name: str, root: Path, work_dir: Path, module: str, tests: list[str], nice: str,
-               children: int, sample: str = "", names_file: str = "") -> dict:
+               children: int, sample: str = "", names_file: str = "", resume: bool = False) -> dict:
     work = work_dir / name
     every = list(mutants((root / module).read_text()))
     chosen = select(every, sample, names_file)
+    log = work / "progress.jsonl"
+    results = []
+    if resume and log.exists():  # a stopped run's outcomes stand (the same source and tests)
+        done = {r["name"]: r for r in map(json.loads, log.read_text().splitlines())}
+        results = [done[m.name] for m in chosen if m.name in done]
+        chosen = [m for m in chosen if m.name not in done]
+    elif log.exists():
+        log.unlink()
     runner = Runner(root, work, module, tests, nice, children)
     base = runner.baseline()
-    print(f"{name}: {len(chosen)} of {len(every)} mutants; the unmutated tests take {base:.0f} s, "
-          f"timeout {runner.timeout:.0f} s", flush=True)
-    results = []
+    print(f"{name}: {len(chosen)} of {len(every)} mutants to check ({len(results)} from the last "
+          f"run); the unmutated tests take {base:.0f} s, timeout {runner.timeout:.0f} s", flush=True)
     with ThreadPoolExecutor(children) as ex:
         for r in ex.map(runner.check, chosen):
             results.append(r)
             print(f"  [{len(results)}/{len(chosen)}] {r['outcome']:8s} {r['seconds']:6.1f} s "
                   f"{r['name']}", flush=True)
-            with open(work / "progress.jsonl", "a") as f:
+            with open(log, "a") as f:
                 f.write(json.dumps(r) + "\n")
     killed = [r for r in results if r["outcome"] in ("killed", "timeout", "crashed", "typing")]
     survived = [r for r in results if r["outcome"] == "survived"]
