@@ -153,7 +153,7 @@ def _segment(rng, M=6, r=4):
     return theta, Ai, Bi, Ci, h, vb
 
 
-@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("seed", range(8))
 def test_the_interior_interval_keeps_its_contract_with_the_point_check(seed):
     """`_inside_interval` on `_segment_lines`' lines: every b1 in the sure interval passes
     `_holds_inside` (the point-by-point check the exhaustive reference repeats) and every b1
@@ -165,14 +165,21 @@ def test_the_interior_interval_keeps_its_contract_with_the_point_check(seed):
     theta, Ai, Bi, Ci, h, vb = _segment(rng)
     if seed % 2:  # without the constant rows: the intervals are then non-empty for most bx
         Ci[1, 2, :3] = 0.0
+    elif seed % 4 == 2:  # a constant row beyond its limit by more than the margin: no b1 holds
+        Ci[1, 2, 2] = 1.01 * h[2]
+    if seed >= 4:  # rows that never bind: the velocities decide, at theta = 0 the start's alone
+        h *= 1e3
+    S = 1e6 if seed >= 6 else 1.0  # squared speeds up to VLC_CAP^2, the largest a grid carries
+    vb, Ai, Bi = vb * S, Ai / S, Bi / S
     M, r = Ai.shape[1:]
-    rl, vl = np.empty((M * r, 7)), np.empty((M, 5))
-    k, inv2ds, bscale = 1, 0.5 / 0.05, 3.0
+    # NaN first: `_segment_lines` must write every entry `_inside_interval` reads
+    rl, vl = np.full((M * r, 7), np.nan), np.full((M, 5), np.nan)
+    k, inv2ds, bscale = 1, 0.5 / 0.05, 3.0 * S
     _segment_lines(k, inv2ds, bscale, theta, Ai, Bi, Ci, h, vb, rl, vl)
     decided = 0
     for bx in np.linspace(0.0, bscale, 41):
         slo, shi, plo, phi = _inside_interval(bx, rl, vl, vb[k])
-        probes = [np.linspace(0.0, bscale, 61)]
+        probes = [np.linspace(0.0, bscale, 61), [0.0, 1.0]]  # 0 and 1 exactly: rest, and s' = 1
         for e in (slo, shi, plo, phi):
             if np.isfinite(e):
                 probes.append(np.nextafter(e, [-np.inf, np.inf]))
