@@ -51,7 +51,7 @@ TARGETS = {  # name: (module, the tests that judge it), each selection a few sec
 }
 # the kernels (numba.njit, which mutmut skips) against the same tests and tests/test_kernel_mutants.py
 # (first: its references are the quickest to fail, and pytest -x stops there), whose idp tests are
-IDP_KERNEL_TESTS = "band_top or clip or largest"
+IDP_KERNEL_TESTS = "band_top or clip or largest or other_fits"
 KERNELS = {"dp_kernels": ("solvers/dp_core.py", [
     "tests/test_kernel_mutants.py", *TARGETS["dp_core"][1][:-1],
     f"{TARGETS['dp_core'][1][-1]} or (kernel_mutants and not ({IDP_KERNEL_TESTS}))"]),

@@ -16,9 +16,11 @@ import numpy as np
 import pytest
 from scipy.optimize import linprog
 
+from robots import Kinematic
 from solvers.dp_core import accel_windows, interior_rows
 from solvers.idp import between_nodes, reachable_top, restrict, subgrid
 from solvers.problem import LimitRows, Problem
+from tests.test_constraints import L, straight
 
 
 def windows_reference(a, b_row, c, h, b):
@@ -309,9 +311,6 @@ def test_the_band_top_with_boundary_speeds_is_the_closed_form_reach(sd_start, sd
     """q = L s, v in [-1, 2], a in [-3, 5], moving ends: with constant s'' per segment the discrete
     reach is the continuous one, q'^2 <= min(L^2 s'_0^2 + 2 a_up L s, L^2 s'_N^2 + 2 a_dn L (1 - s),
     v^2) (test_idp's rest-to-rest case, with the boundary speeds' terms)."""
-    from robots import Kinematic
-    from tests.test_constraints import L, straight
-
     pr = Problem.make(Kinematic(1), straight(1.0), vmax=2.0, vmin=-1.0, amax=5.0, amin=-3.0,
                       sd_start=sd_start, sd_end=sd_end)
     dyn = pr.grid_dynamics(200)
@@ -321,3 +320,23 @@ def test_the_band_top_with_boundary_speeds_is_the_closed_form_reach(sd_start, sd
                                        (L * sd_end) ** 2 + 2 * 3.0 * (1 - s) * L,
                                        np.full_like(s, 4.0)])) / L
     np.testing.assert_allclose(top, exact, rtol=1e-9, atol=1e-12)
+
+
+def test_other_fits_caps_the_start_speed_at_a_point_at_theta_zero():
+    """`_other_fits` backward (t: the start's squared speed): an interior point at theta = 0 is
+    the start, so its velocity bound vb caps t itself, whatever the other end -- above vb nothing
+    fits, below it the segment's other limits decide (loose here).  idp's callers never ask it
+    (their cap is the node's own bound, below vb), so only a direct call shows it."""
+    from solvers.idp import _other_fits
+
+    pr = Problem.make(Kinematic(1), straight(1.0), vmax=2.0, vmin=-1.0, amax=5.0, amin=-3.0)
+    dyn = pr.grid_dynamics(4)
+    rows, e = pr.limit_rows(dyn), pr.limit_rows(dyn).end
+    rows = tuple(np.ascontiguousarray(x, dtype=float) for x in (rows.a, rows.b, rows.c, e.a, e.b,
+                                                                 e.c, rows.h))
+    theta, ai, bi, ci, hi, vb = interior_rows(pr, dyn.s, np.arange(1), True)
+    theta[1, 0], vb[1, 0] = 0.0, 0.1
+    inside = (theta, ai, bi, ci, hi, vb)
+    ds = float(dyn.s[2] - dyn.s[1])
+    assert _other_fits(1, 0.09, False, rows, inside, ds, 0.0, 0.25)
+    assert not _other_fits(1, 0.11, False, rows, inside, ds, 0.0, 0.25)
