@@ -69,10 +69,10 @@ def test_a_row_without_acceleration_allows_its_limit_itself():
 
 
 def _band_lp(pr, dyn, inside):
-    """The largest squared speed at every node over the polytope of rest-to-rest node squared
-    speeds x (constant s'' per segment: a = (x1 - x0) / 2 ds) keeping every limit idp's band reads:
-    the rows at both nodes (left limits at the end), the interior rows and velocities, and the
-    velocity-limit curve at the nodes."""
+    """The largest squared speed at every node over the polytope of node squared speeds x from
+    the problem's start speed to its end speed (constant s'' per segment: a = (x1 - x0) / 2 ds)
+    keeping every limit idp's band reads: the rows at both nodes (left limits at the end), the
+    interior rows and velocities, and the velocity-limit curve at the nodes."""
     rows, e = pr.limit_rows(dyn), pr.limit_rows(dyn).end
     theta, ai, bi, ci, hi, vb = inside
     N = len(dyn.s) - 1
@@ -106,7 +106,8 @@ def _band_lp(pr, dyn, inside):
     A, ub = np.vstack(A), np.concatenate(ub)
     vlc = pr.speed_limit(dyn)
     cap = np.where(np.isfinite(vlc), vlc, 1e3) ** 2
-    bounds = [(0.0, 0.0)] + [(0.0, cap[k]) for k in range(1, N)] + [(0.0, 0.0)]
+    b0, bN = float(pr.sd_start) ** 2, float(pr.sd_end) ** 2
+    bounds = [(b0, b0)] + [(0.0, cap[k]) for k in range(1, N)] + [(bN, bN)]
     best = np.zeros(N + 1)
     for k in range(1, N):
         obj = np.zeros(N + 1)
@@ -114,6 +115,7 @@ def _band_lp(pr, dyn, inside):
         res = linprog(obj, A_ub=A, b_ub=ub, bounds=bounds, method="highs")
         assert res.status == 0, res.message
         best[k] = res.x[k]
+    best[0], best[N] = b0, bN
     return best
 
 
@@ -340,3 +342,19 @@ def test_other_fits_caps_the_start_speed_at_a_point_at_theta_zero():
     ds = float(dyn.s[2] - dyn.s[1])
     assert _other_fits(1, 0.09, False, rows, inside, ds, 0.0, 0.25)
     assert not _other_fits(1, 0.11, False, rows, inside, ds, 0.0, 0.25)
+
+
+@pytest.mark.parametrize("fixture", ["spring", "adept"])
+@pytest.mark.parametrize("fraction", [0.3, 0.9])
+def test_the_band_top_with_a_moving_end_is_the_linear_programmes_maximum(problems, fixture,
+                                                                        fraction):
+    """From rest to a fraction of the end's velocity limit.  The band's passes take the other node
+    anywhere in [0, its bound] (a superset of the speeds that still reach the end), so the top is a
+    safe bound, at least the LP's maximum; on these fixtures it is also no more (measured: equal
+    within 1e-12 of the largest top at 0.3, 0.5 and 0.9 on line, arch, spring and adept)."""
+    pr = problems[fixture]
+    dyn = pr.grid_dynamics(14)
+    pr = Problem.make(pr.robot, pr.path, sd_end=fraction * float(pr.speed_limit(dyn)[-1]))
+    inside = interior_rows(pr, dyn.s, np.arange(pr.robot.n_joints), True)
+    top, best = reachable_top(pr, dyn, inside), _band_lp(pr, dyn, inside)
+    np.testing.assert_allclose(top**2, best, rtol=1e-9, atol=1e-10 * best.max())
