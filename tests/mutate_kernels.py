@@ -268,8 +268,9 @@ class Runner:
                 pyc.unlink()
             shutil.rmtree(cache, ignore_errors=True)
             self.slots.put(copy)
+        failed = [ln.split(" - ")[0] for ln in tail.splitlines() if ln.startswith(("FAILED", "ERROR"))]
         return {"name": m.name, "number": m.number, "outcome": outcome, "seconds": round(dt, 1),
-                "old": m.old, "new": m.new, **({"tail": tail} if outcome == "survived" else {})}
+                "old": m.old, "new": m.new, "failed": failed}  # the test that killed it
 
 
 def select(all_mutants: list[Mutant], sample: str, names_file: str) -> list[Mutant]:

@@ -17,7 +17,7 @@ import pytest
 from scipy.optimize import linprog
 
 from robots import Kinematic
-from solvers.dp_core import accel_windows, interior_rows
+from solvers.dp_core import accel_windows, bellman, interior_rows
 from solvers.idp import between_nodes, reachable_top, restrict, subgrid
 from solvers.problem import LimitRows, Problem
 from tests.test_constraints import L, straight
@@ -358,3 +358,41 @@ def test_the_band_top_with_a_moving_end_is_the_linear_programmes_maximum(problem
     inside = interior_rows(pr, dyn.s, np.arange(pr.robot.n_joints), True)
     top, best = reachable_top(pr, dyn, inside), _band_lp(pr, dyn, inside)
     np.testing.assert_allclose(top**2, best, rtol=1e-9, atol=1e-10 * best.max())
+
+
+def test_equal_costs_go_to_the_lowest_end_level():
+    """The sweep's tie rule (its docstring: the lowest level among equal costs, as the reference's
+    argmin): with D = 0 every transition costs nothing, so every admissible end level ties and the
+    profile is the lowest admissible level at every node -- the exhaustive reference's answer."""
+    from tests.test_dp_exact import PROBLEMS, _shin_inputs, reference_bellman
+
+    for name in ("arch-k1", "spring-k0.5"):
+        pr = PROBLEMS[name]
+        dyn = pr.grid_dynamics(20)
+        joints = np.arange(pr.robot.n_joints)
+        inside = interior_rows(pr, dyn.s, joints, True)
+        levels, valid, D, alpha, beta = _shin_inputs(pr, dyn, 15)
+        D = np.zeros_like(D)
+        cost, sd = bellman(pr, dyn, levels, valid, D, alpha, beta, joints, inside=inside)
+        ref_cost, ref_sd = reference_bellman(pr, dyn, levels, valid, D, alpha, beta, joints, inside)
+        assert cost == ref_cost == 0.0 and np.array_equal(sd, ref_sd)
+        assert sd[1:-1].max() > 0  # not rest throughout: some node has no admissible level 0
+
+
+@pytest.mark.parametrize("grid", [4, 6])
+def test_the_plain_scan_keeps_the_start_window_on_a_coarse_grid(problems, grid):
+    """On a coarse grid a segment's two ends see different dynamics, so the start's acceleration
+    window binds where the end's does not: the plain scan (search=False, node check) must still
+    give the exhaustive reference's answer (test_dp_exact's, with no interior points)."""
+    from solvers.dp_core import no_interior
+    from tests.test_dp_exact import _shin_inputs, reference_bellman
+
+    for fx in ("arch", "adept"):
+        pr = problems[fx]
+        dyn = pr.grid_dynamics(grid)
+        joints = np.arange(pr.robot.n_joints)
+        args = (*_shin_inputs(pr, dyn, 60), joints)
+        cost, sd = bellman(pr, dyn, *args, check="nodes", search=False)
+        ref_cost, ref_sd = reference_bellman(pr, dyn, *args, no_interior(grid))
+        assert np.isfinite(ref_cost)
+        assert cost == pytest.approx(ref_cost, rel=1e-14, abs=0.0) and np.array_equal(sd, ref_sd)
