@@ -308,19 +308,22 @@ def test_the_largest_fitting_speed_is_a_dense_scans_maximum(problems, forward):
     assert rest_fails >= 2 and below_cap >= 2
 
 
-@pytest.mark.parametrize("sd_start, sd_end", [(0.3, 0.0), (0.0, 0.4), (0.45, 0.2)])
-def test_the_band_top_with_boundary_speeds_is_the_closed_form_reach(sd_start, sd_end):
-    """q = L s, v in [-1, 2], a in [-3, 5], moving ends: with constant s'' per segment the discrete
-    reach is the continuous one, q'^2 <= min(L^2 s'_0^2 + 2 a_up L s, L^2 s'_N^2 + 2 a_dn L (1 - s),
-    v^2) (test_idp's rest-to-rest case, with the boundary speeds' terms)."""
-    pr = Problem.make(Kinematic(1), straight(1.0), vmax=2.0, vmin=-1.0, amax=5.0, amin=-3.0,
+@pytest.mark.parametrize("sd_start, sd_end, vmax", [(0.3, 0.0, 2.0), (0.0, 0.4, 2.0), (0.45, 0.2, 2.0),
+                                                   (0.999 * np.sqrt(6.0 / L), 0.0, 10.0)])
+def test_the_band_top_with_boundary_speeds_is_the_closed_form_reach(sd_start, sd_end, vmax):
+    """q = L s, v in [-1, vmax], a in [-3, 5], moving ends: with constant s'' per segment the
+    discrete reach is the continuous one, q'^2 <= min(L^2 s'_0^2 + 2 a_up L s,
+    L^2 s'_N^2 + 2 a_dn L (1 - s), vmax^2) (test_idp's rest-to-rest case, with the boundary speeds'
+    terms).  The last case starts just inside the braking limit (L^2 s'_0^2 <= 2 a_dn L): faster
+    than the bound at the next node, so only the start node's own bound admits it."""
+    pr = Problem.make(Kinematic(1), straight(1.0), vmax=vmax, vmin=-1.0, amax=5.0, amin=-3.0,
                       sd_start=sd_start, sd_end=sd_end)
     dyn = pr.grid_dynamics(200)
     top = reachable_top(pr, dyn, interior_rows(pr, dyn.s, np.arange(1), True))
     s = dyn.s
     exact = np.sqrt(np.minimum.reduce([(L * sd_start) ** 2 + 2 * 5.0 * s * L,
                                        (L * sd_end) ** 2 + 2 * 3.0 * (1 - s) * L,
-                                       np.full_like(s, 4.0)])) / L
+                                       np.full_like(s, vmax**2)])) / L
     np.testing.assert_allclose(top, exact, rtol=1e-9, atol=1e-12)
 
 
