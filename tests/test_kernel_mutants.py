@@ -348,16 +348,19 @@ def test_other_fits_caps_the_start_speed_at_a_point_at_theta_zero():
 
 
 @pytest.mark.parametrize("fixture", ["spring", "adept"])
-@pytest.mark.parametrize("fraction", [0.3, 0.9])
-def test_the_band_top_with_a_moving_end_is_the_linear_programmes_maximum(problems, fixture,
+@pytest.mark.parametrize("end, fraction", [(-1, 0.3), (-1, 0.9), (0, 0.3), (0, 0.5)],
+                         ids=["end-0.3", "end-0.9", "start-0.3", "start-0.5"])
+def test_the_band_top_with_a_moving_end_is_the_linear_programmes_maximum(problems, fixture, end,
                                                                         fraction):
-    """From rest to a fraction of the end's velocity limit.  The band's passes take the other node
-    anywhere in [0, its bound] (a superset of the speeds that still reach the end), so the top is a
-    safe bound, at least the LP's maximum; on these fixtures it is also no more (measured: equal
-    within 1e-12 of the largest top at 0.3, 0.5 and 0.9 on line, arch, spring and adept)."""
+    """From rest to a fraction of the end's velocity limit, or from a fraction of the start's to
+    rest.  The band's passes take the other node anywhere in [0, its bound] (a superset of the
+    speeds that still reach the end), so the top is a safe bound, at least the LP's maximum; on
+    these fixtures it is also no more (measured: equal within 1e-12 of the largest top at 0.3, 0.5
+    and 0.9 of the end's limit, 0.3 and 0.5 of the start's, on line, arch, spring and adept)."""
     pr = problems[fixture]
     dyn = pr.grid_dynamics(14)
-    pr = Problem.make(pr.robot, pr.path, sd_end=fraction * float(pr.speed_limit(dyn)[-1]))
+    speed = {("sd_end" if end else "sd_start"): fraction * float(pr.speed_limit(dyn)[end])}
+    pr = Problem.make(pr.robot, pr.path, **speed)
     inside = interior_rows(pr, dyn.s, np.arange(pr.robot.n_joints), True)
     top, best = reachable_top(pr, dyn, inside), _band_lp(pr, dyn, inside)
     np.testing.assert_allclose(top**2, best, rtol=1e-9, atol=1e-10 * best.max())
