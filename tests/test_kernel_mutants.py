@@ -355,8 +355,9 @@ def test_the_band_top_with_a_moving_end_is_the_linear_programmes_maximum(problem
     """From rest to a fraction of the end's velocity limit, or from a fraction of the start's to
     rest.  The band's passes take the other node anywhere in [0, its bound] (a superset of the
     speeds that still reach the end), so the top is a safe bound, at least the LP's maximum; on
-    these fixtures it is also no more (measured: equal within 1e-12 of the largest top at 0.3, 0.5
-    and 0.9 of the end's limit, 0.3 and 0.5 of the start's, on line, arch, spring and adept)."""
+    these fixtures it is also no more (measured: equal within 1.5e-12 of the largest top at 0.3,
+    0.5 and 0.9 of either end's limit on line, arch, spring and adept, wherever a profile exists;
+    from 0.9 of the start's none does on spring and adept)."""
     pr = problems[fixture]
     dyn = pr.grid_dynamics(14)
     speed = {("sd_end" if end else "sd_start"): fraction * float(pr.speed_limit(dyn)[end])}
