@@ -403,3 +403,28 @@ def test_the_plain_scan_keeps_the_start_window_on_a_coarse_grid(problems, grid):
         ref_cost, ref_sd = reference_bellman(pr, dyn, *args, no_interior(grid))
         assert np.isfinite(ref_cost)
         assert cost == pytest.approx(ref_cost, rel=1e-14, abs=0.0) and np.array_equal(sd, ref_sd)
+
+
+@pytest.mark.parametrize("search", [True, False])
+@pytest.mark.parametrize("amax, amin, edge", [(5.0, -3.0, -0.75), (3.0, -5.0, 0.75)],
+                         ids=["braking", "accelerating"])
+def test_a_transition_exactly_at_an_acceleration_limit_is_admissible(search, amax, amin, edge):
+    """A limit is kept when |row| = h (the referee's `<=`).  q = L s, 8 segments, speed levels 0,
+    0.25, ..., 1.25: every squared level, every difference and the windows amin / L, amax / L
+    are exact in binary.  With a in [-3, 5] the optimum brakes at exactly -3 / L (0.5 -> 0.25),
+    with a in [-5, 3] it accelerates at exactly 3 / L (0.25 -> 0.5), and it is the exhaustive
+    reference's answer (test_dp_exact's)."""
+    from solvers.dp_core import no_interior
+    from tests.test_dp_exact import reference_bellman
+
+    pr = Problem.make(Kinematic(1), straight(1.0), vmax=8.0, vmin=-8.0, amax=amax, amin=amin)
+    dyn = pr.grid_dynamics(8)
+    assert np.array_equal(dyn.s, np.arange(9) / 8)
+    levels = np.broadcast_to(np.arange(6) * 0.25, (9, 6))
+    valid = np.ones_like(levels, dtype=bool)
+    ones = np.ones(8)
+    args = (levels, valid, np.diff(dyn.s), ones, ones, np.arange(1))
+    cost, sd = bellman(pr, dyn, *args, check="nodes", search=search)
+    ref_cost, ref_sd = reference_bellman(pr, dyn, *args, no_interior(8))
+    assert cost == ref_cost and np.array_equal(sd, ref_sd)
+    assert (np.diff(sd**2) * 4.0 == edge).any()  # (b1 - b0) / (2 ds) at the limit exactly
