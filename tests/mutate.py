@@ -49,15 +49,12 @@ TARGETS = {  # name: (module, the tests that judge it), each selection a few sec
                                           "tests/test_bad_input.py", "-k",
                                           "test_robot or delta_third or singularity_margins"]),
 }
-# the kernels (numba.njit, which mutmut skips) against the same tests and tests/test_kernel_mutants.py
-# (first: its references are the quickest to fail, and pytest -x stops there), whose idp tests are
-IDP_KERNEL_TESTS = "band_top or clip or largest or other_fits"
+# the kernels (numba.njit, which mutmut skips) against the same tests and the kernels' own tests (first:
+# their references are the quickest to fail, and pytest -x stops there)
 KERNELS = {"dp_kernels": ("solvers/dp_core.py", [
     "tests/test_kernel_mutants.py", *TARGETS["dp_core"][1][:-1],
-    f"{TARGETS['dp_core'][1][-1]} or (kernel_mutants and not ({IDP_KERNEL_TESTS}))"]),
-    "idp_kernels": ("solvers/idp.py", [
-        "tests/test_kernel_mutants.py", *TARGETS["idp"][1][:-1],
-        f"({TARGETS['idp'][1][-1]}) and ({IDP_KERNEL_TESTS} or not kernel_mutants)"])}
+    TARGETS["dp_core"][1][-1] + " or kernel_mutants"]),
+    "idp_kernels": ("solvers/idp.py", ["tests/test_idp_kernels.py", *TARGETS["idp"][1]])}
 NICE = os.environ.get("MUTATE_NICE", "15")  # the machine is shared: others' work comes first
 CHILDREN = os.environ.get("MUTATE_CHILDREN", "2")
 SAMPLE = os.environ.get("MUTATE_SAMPLE", "")  # last digits of the mutants to check; all when empty
