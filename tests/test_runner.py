@@ -271,9 +271,10 @@ tols = [0.01, 1e-5]
     assert "200x8 tol=0.01" in md
 
 
-def test_a_worker_warms_each_solver_up_once(monkeypatch):
-    """The warm-up solve pays one-time costs, so a worker spends it on its first row of a solver
-    only: 1 + repeat solves then, `repeat` for every later row of that solver (any fixture)."""
+def test_every_row_has_its_own_warm_up_solve(monkeypatch):
+    """Every row times `repeat` solves after one untimed warm-up solve of its own, whatever the
+    worker ran before: rows are timed alike (a warm-up per worker and solver made the medians of
+    the later rows 4-26 % slower)."""
     import bench.sweep.runner as runner
     from solvers import get_solver
 
@@ -286,9 +287,8 @@ def test_a_worker_warms_each_solver_up_once(monkeypatch):
         return real(self, problem, dyn, **params)
 
     monkeypatch.setattr(cls, "_solve", counted)
-    monkeypatch.setattr(runner, "_WARM", set())
     for fixture, grid in (("line", 20), ("arch", 30), ("line", 40)):
         row, *_ = runner.row_task({"solver": "copp-ra", "fixture": fixture, "kappa": 1.0,
                                    "grid": grid}, repeat=3)
         assert row["status"] == "optimal" and row["repeats"] == 3
-    assert calls == [21] * 4 + [31] * 3 + [41] * 3
+    assert calls == [21] * 4 + [31] * 4 + [41] * 4

@@ -149,10 +149,6 @@ def cmd_run(args) -> int:
                  "robot": args.robot}
     config = args.config or (SUITE_CONFIGS[args.suite] if args.suite else DEFAULT_CONFIG)
     cfg = load_config(config, overrides)  # rejected here, before anything runs
-    if args.executor == "local":  # its preload (imports, compiled kernels) runs beside ours
-        from bench.sweep.executors import forkserver_context
-
-        forkserver_context()
     from bench.report.sweep import write_report
 
     results = ROOT / "results"

@@ -4,8 +4,8 @@ Each row runs on a long-lived worker process (bench.sweep.executors), so a solve
 the per-row limit is killed (its worker replaced) and recorded as `timeout`, and one that crashes as
 `failed`; the sweep goes on.  Rows are appended to results.csv and fsynced as they finish, under an
 exclusive lock on the directory; `resume` validates the table (bench.store.table) and skips the
-rows it holds.  Timing: a warm-up call on a worker's first row of each solver, then `repeat` timed
-calls, median reported; the problem set-up (path dynamics) is timed apart from the solve.
+rows it holds.  Timing: a warm-up call, then `repeat` timed calls, median
+reported; the problem set-up (path dynamics) is timed apart from the solve.
 """
 
 from __future__ import annotations
@@ -70,10 +70,6 @@ def make_problem(fixture: str, kappa: float, limits: dict | None = None) -> Prob
 
 
 _PROBLEMS: dict = {}  # per worker process: (fixture, kappa, limits) -> Problem
-# the solvers this worker process has run: the warm-up call pays one-time costs (imports inside
-# the peers' packages, a backend's plugin loading, numba's cache), which a long-lived worker pays
-# once per solver, so only its first row of a solver spends a solve on it
-_WARM: set = set()
 
 
 def _problem(fixture: str, kappa: float, limits: dict | None) -> Problem:
@@ -99,10 +95,10 @@ def row_task(task: dict, repeat: int):
         params["nv"] = task["nv"]
     if task.get("tol") not in (None, ""):
         params["tol"] = float(task["tol"])
-    warmup = task["solver"] not in _WARM
-    row, sol = solve_and_judge(problem, task["solver"], task["fixture"], repeat=repeat,
-                               warmup=warmup, **params)
-    _WARM.add(task["solver"])
+    # a warm-up solve on every row, not only a worker's first of each solver: without it the
+    # medians came out 4-26 % slower per solver (docs/benchmarks.md), so the rows would not be
+    # timed alike
+    row, sol = solve_and_judge(problem, task["solver"], task["fixture"], repeat=repeat, **params)
     if not sol.has_profile:
         return row, None, None, None
     return row, sol.s, sol.sd, sol.sdd
