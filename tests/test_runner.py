@@ -273,8 +273,7 @@ tols = [0.01, 1e-5]
 
 def test_every_row_has_its_own_warm_up_solve(monkeypatch):
     """Every row times `repeat` solves after one untimed warm-up solve of its own, whatever the
-    worker ran before: rows are timed alike (a warm-up per worker and solver made the medians of
-    the later rows 4-26 % slower)."""
+    worker ran before: rows are timed alike (docs/results.md states this rule)."""
     import bench.sweep.runner as runner
     from solvers import get_solver
 

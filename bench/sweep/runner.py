@@ -95,9 +95,9 @@ def row_task(task: dict, repeat: int):
         params["nv"] = task["nv"]
     if task.get("tol") not in (None, ""):
         params["tol"] = float(task["tol"])
-    # a warm-up solve on every row, not only a worker's first of each solver: without it the
-    # medians came out 4-26 % slower per solver (docs/benchmarks.md), so the rows would not be
-    # timed alike
+    # a warm-up solve on every row, not only a worker's first of each solver, so every row is
+    # timed alike whatever its worker ran before (docs/benchmarks.md: the difference was not
+    # measurable above the machine's drift, and the rule is the simpler one to state)
     row, sol = solve_and_judge(problem, task["solver"], task["fixture"], repeat=repeat, **params)
     if not sol.has_profile:
         return row, None, None, None
