@@ -47,9 +47,10 @@ lint: $(STAMP)
 bench-speed: $(STAMP)
 	$(PY) -m pytest tests/speed/test_speed.py tests/speed/test_speed_third.py --benchmark-enable -p no:cacheprovider
 
-# Mutation testing (mutmut) of the judge, compare, the DP core, idp, the conic builder and the
-# DELTA's path dynamics, each against its own tests, in scratch copies under $(MUTATE_DIR); hours
-# on two cores, not part of `make test`.  One target: `make mutate TARGETS=referee`.
+# Mutation testing of the judge, compare, the DP core, idp, the conic builder and the DELTA's path
+# dynamics (mutmut), and of dp_core's and idp's numba kernels (tests/mutate_kernels.py: mutmut
+# skips decorated functions), each against its own tests, in scratch copies under $(MUTATE_DIR);
+# hours on two cores, not part of `make test`.  One target: `make mutate TARGETS=dp_kernels`.
 MUTATE_DIR ?= /tmp/trajbench-mutate
 mutate: $(STAMP)
 	MUTATE_DIR=$(MUTATE_DIR) $(PY) tests/mutate.py $(TARGETS)
