@@ -127,3 +127,24 @@ def test_a_deadline_at_kappa_1_is_met_or_refused_against_copp_ra(robot, name):
         row, _ = solve_and_judge(Problem.make(robot, path, tf=0.9 * fastest["travel_time"]), name,
                                  "line", grid=N, warmup=False)
     assert row["status"] == "infeasible", row["message"]
+
+
+@pytest.mark.parametrize("fixture, kappa, ends", [("arch", 0.5, {}), ("spring", 0.2, {}),
+                                                  ("ur5-reach", 0.5, {}),
+                                                  ("arch", 0.5, {"sd_start": 1.0, "sd_end": 0.5}),
+                                                  ("arch", 1.0, {"sd_start": 1.0, "sd_end": 0.5})])
+@pytest.mark.parametrize("name", ["socp-clarabel"])
+def test_the_cones_objective_is_the_cost_recomputed_from_the_speeds(fixture, kappa, ends, name):
+    """At the optimum every cone of the energy is tight, so the SOCP's own objective is J of its
+    squared speeds by the plain formula (socp_common.cost_from_b: u = M s'' + C s'^2 + g from the
+    torque rows, no cone): 2e-8 apart, where a wrong sign on the dynamic torques against gravity
+    in the energy cone puts them 0.3-8 % apart (the UR5's gravity is large), and a boundary
+    segment's cone with its constant in the wrong entry 0.45 % apart (moving ends)."""
+    from bench.sweep.runner import make_problem
+    from solvers import get_solver
+
+    p = make_problem(fixture, kappa, ends or None)
+    sol = get_solver(name).solve(p, grid=100, warmup=False)
+    assert sol.status == "optimal"
+    objective = sol.info["solver_objective"]
+    assert objective == pytest.approx(sol.claimed_cost, rel=1e-5)
