@@ -246,18 +246,23 @@ def test_the_limit_holds_to_the_clock_not_to_a_polling_period():
 
 
 # --- 7. children die with the runner; Ctrl-C stops cleanly ----------------------------------------
+# a fast row beside one that outlasts any test (two workers: the runner starts the costlier row
+# first): its length is the repeats' (a thousand solves of about a second each), not a guess
+# about how fast the DP is (a single 1000 x 1000 solve took minutes once and takes a second now,
+# and the row then ended before the signal came)
 SLOW = """
 fixtures = ["arch"]
 kappas = [1.0]
-repeat = 1
-timeout_s = 600
+repeat = 1000
+jobs = 2
+timeout_s = 36000
 [reference]
 grid = 200
 second_grid = 400
 [solvers.copp-ra]
 grids = [50]
 [solvers.shin]
-grids = [[1000, 1000]]  # minutes of work, and within the DP work budget (1e9 transitions)
+grids = [[1000, 1000]]
 """
 
 

@@ -26,9 +26,14 @@ def compile_all() -> None:
         raise RuntimeError(f"idp's compile run ended {sol.status}: {sol.message}")
 
 
-if __name__ == "__main__":  # the forkserver's compile-ahead child
+if __name__ == "__main__":  # the forkserver's compile-ahead child: `compiled.py <its pid>`
+    import os
+
     from bench.sweep.lifeline import die_with_parent
 
-    die_with_parent()
+    # the pid given is the check: a parent that died before the request took effect leaves this
+    # process adopted, with a parent id die_with_parent cannot tell from the first one
+    if not die_with_parent() or os.getppid() != int(sys.argv[1]):
+        sys.exit(1)
     compile_all()
     sys.exit(0)

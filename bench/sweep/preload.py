@@ -2,6 +2,7 @@
 timing -- the solver modules and their backends, and the DP's and idp's compiled kernels (numba's
 cache) -- and the request to die with the runner (bench.sweep.lifeline)."""
 
+import os
 import subprocess
 import sys
 
@@ -10,7 +11,7 @@ from bench.sweep.lifeline import die_with_parent
 die_with_parent()
 # the kernels compile (seconds, when numba's cache is empty) on the other core while this process
 # imports the backends; failing there, they compile here below
-_ahead = subprocess.Popen([sys.executable, "-m", "bench.sweep.compiled"],
+_ahead = subprocess.Popen([sys.executable, "-m", "bench.sweep.compiled", str(os.getpid())],
                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 import bench.judge.row  # noqa: E402, F401 -- the import is the point
