@@ -21,4 +21,7 @@ from solvers import REGISTRY  # noqa: E402
 for _cls in REGISTRY.values():
     _cls.unavailable()  # imports the backends that import; a missing one stays the row's answer
 _ahead.wait()
-compile_all()  # from numba's cache now
+try:
+    compile_all()  # from numba's cache now
+except Exception:  # noqa: BLE001 -- never the whole sweep: the rows compile on first use, and a
+    pass  # kernel that cannot is its own solver's `failed` rows, with their message
