@@ -50,11 +50,14 @@ TARGETS = {  # name: (module, the tests that judge it), each selection a few sec
                                           "test_robot or delta_third or singularity_margins"]),
 }
 # the kernels (numba.njit, which mutmut skips) against the same tests and the kernels' own tests (first:
-# their references are the quickest to fail, and pytest -x stops there)
+# their references are the quickest to fail, and pytest -x stops there), and last the kernels' tests
+# again with numba's bounds checks on (an index past an array's end, which production lets through)
+BOUNDS = "tests/test_bounds_checked.py"
 KERNELS = {"dp_kernels": ("solvers/dp_core.py", [
-    "tests/test_kernel_mutants.py", *TARGETS["dp_core"][1][:-1],
-    TARGETS["dp_core"][1][-1] + " or kernel_mutants"]),
-    "idp_kernels": ("solvers/idp.py", ["tests/test_idp_kernels.py", *TARGETS["idp"][1]])}
+    "tests/test_kernel_mutants.py", *TARGETS["dp_core"][1][:-2], BOUNDS, "-k",
+    TARGETS["dp_core"][1][-1] + " or kernel_mutants or bounds_checks"]),
+    "idp_kernels": ("solvers/idp.py", ["tests/test_idp_kernels.py", *TARGETS["idp"][1][:-2], BOUNDS,
+                                       *TARGETS["idp"][1][-2:]])}
 NICE = os.environ.get("MUTATE_NICE", "15")  # the machine is shared: others' work comes first
 CHILDREN = os.environ.get("MUTATE_CHILDREN", "2")
 SAMPLE = os.environ.get("MUTATE_SAMPLE", "")  # last digits of the mutants to check; all when empty

@@ -110,3 +110,53 @@ def test_parameters_are_overridable():
     # 0.778 kg more at the plate: about 0.778 g * 0.052 m = 0.40 Nm more holding torque per arm
     extra = Delta().path_dynamics(p, z, z).g[0, 0] - heavy.path_dynamics(p, z, z).g[0, 0]
     assert 0.3 < extra < 0.5
+
+
+def test_an_unreachable_points_error_carries_the_point(robot):
+    p = np.array([[0.0, 0.0, -0.35], [0.01, -0.02, -0.70]])
+    with pytest.raises(UnreachableError) as e:
+        robot.inverse_kinematics(p)
+    # the message names all three coordinates in order; paths/ words its own errors from .point
+    assert "(0.0100, -0.0200, -0.7000)" in str(e.value)
+    np.testing.assert_array_equal(e.value.point, p[1])
+
+
+@pytest.mark.parametrize("azimuths", [(0.0, 240.0, 120.0), (90.0, 330.0, 210.0), (30.0, 150.0, 270.0)])
+def test_forward_kinematics_takes_the_lower_intersection_whichever_way_the_arms_are_numbered(
+        azimuths, rng):
+    """The three forearm spheres meet in two points and the plate hangs at the lower one.  Which
+    root of the line's quadratic that is depends on the line's direction, the cross product of the
+    sphere centres' differences: numbering the arms clockwise flips it, so both roots are used."""
+    r = Delta(DeltaParams(azimuths_deg=azimuths))
+    p = random_points(rng)
+    np.testing.assert_allclose(r.forward_kinematics(r.inverse_kinematics(p)), p, atol=1e-12)
+
+
+def test_the_singularity_measures_are_dimensionless(rng):
+    """|det D| and |det S| are normalised by the link lengths: a DELTA scaled by k in every length,
+    at the scaled points, has the same measures (so the floors mean the same on any size)."""
+    p = random_points(rng, 50)
+    base = Delta()
+    P = base.params
+    for k in (0.5, 3.0):
+        scaled = Delta(DeltaParams(LA=k * P.LA, LB=k * P.LB, RA=k * P.RA, RB=k * P.RB))
+        for a, b in zip(base.singularity_measures(p), scaled.singularity_measures(k * p), strict=True):
+            np.testing.assert_allclose(b, a, rtol=1e-10)
+            assert np.all((a > 0) & (a <= 1 + 1e-12))
+
+
+def test_path_dynamics_without_path_parameters_mark_them_unknown(robot, rng):
+    p = random_points(rng, 5)
+    z = np.zeros_like(p)
+    d = robot.path_dynamics(p, z, z)
+    assert d.s.shape == (5,) and np.isnan(d.s).all()
+
+
+def test_a_problem_takes_the_models_own_limits_when_it_names_none():
+    from paths import get_fixture
+    from solvers.problem import Problem
+
+    pr = Problem.make(Delta(DeltaParams(tau_max=12.5, vmax=7.0)), get_fixture("line"))
+    np.testing.assert_array_equal(pr.tau_hi, [12.5] * 3)
+    np.testing.assert_array_equal(pr.tau_lo, [-12.5] * 3)
+    np.testing.assert_array_equal(pr.v_hi, [7.0] * 3)
