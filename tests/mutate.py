@@ -36,8 +36,9 @@ TARGETS = {  # name: (module, the tests that judge it), each selection a few sec
     "compare": ("bench/store/compare.py", ["tests/test_compare.py", "-k", "not baseline_"]),
     # the exhaustive small-grid sweeps and the convergence tests (not the 8-10 s fixture sweeps)
     "dp_core": ("solvers/dp_core.py", ["tests/test_dp_exact.py", "tests/test_dp_check.py",
-                                       "tests/test_solvers.py", "-k",
-                                       "sweep or converges or fixed_levels or test_dp_check"]),
+                                       "tests/test_dp_rows.py", "tests/test_solvers.py", "-k",
+                                       "sweep or converges or fixed_levels or test_dp_check or "
+                                       "test_dp_rows"]),
     "idp": ("solvers/idp.py", ["tests/test_idp.py", "tests/test_idp_oracles.py", "-k",
                                "not fine_grid_optimum and not refinement_brings"]),
     # the conic builder against copp's own solvers and the one-joint closed forms
