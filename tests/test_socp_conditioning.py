@@ -17,7 +17,7 @@ import pytest
 
 from paths import get_fixture
 from paths.stress import straight
-from robots import Delta, Kinematic
+from robots import Delta, Kinematic, delta
 from solvers.problem import Problem
 from solvers.socp_clarabel import solve_conic
 from solvers.socp_conic import build_conic
@@ -50,3 +50,24 @@ def test_the_scaled_socp_is_of_order_one_whatever_the_paths_length(length):
     pr = Problem.make(Kinematic(2), straight("line", [length, length / 2]), vmax=1.0, amax=1.0)
     obj, bt = _solved(pr)
     assert 0.8 <= obj <= 4 and 0.3 <= bt <= 3
+
+
+@pytest.mark.parametrize("fixture", ["arch", "adept"])
+def test_the_scaled_socp_is_of_order_one_without_gravity(fixture, monkeypatch):
+    """A DELTA with no gravity (in orbit, or lying flat): holding the path costs nothing, so the
+    cost rate's scale comes from the torques at the typical speed instead, a rougher guess
+    (measured at kappa = 0.5: objective 0.28 and 1.30; 0.11 at kappa = 0.2 on adept; kappa = 0 has
+    no optimum without gravity: the slower, the cheaper)."""
+    monkeypatch.setattr(delta, "GRAVITY", 0.0)
+    pr = Problem.make(Delta(), get_fixture(fixture), kappa=0.5)
+    assert not np.any(pr.dynamics(np.linspace(0, 1, 11)).g)
+    obj, bt = _solved(pr)
+    assert 0.05 <= obj <= 30 and 0.005 <= bt <= 3
+
+
+def test_an_socp_takes_two_segments_and_refuses_one():
+    pr = Problem.make(Delta(), get_fixture("arch"))
+    obj, _ = _solved(pr, N=2)
+    assert obj > 0
+    with pytest.raises(ValueError, match="at least 2 segments"):
+        _solved(pr, N=1)
