@@ -39,7 +39,8 @@ TARGETS = {  # name: (module, the tests that judge it), each selection a few sec
                                        "tests/test_dp_rows.py", "tests/test_solvers.py", "-k",
                                        "sweep or converges or fixed_levels or test_dp_check or "
                                        "test_dp_rows"]),
-    "idp": ("solvers/idp.py", ["tests/test_idp.py", "tests/test_idp_oracles.py", "-k",
+    "idp": ("solvers/idp.py", ["tests/test_idp.py", "tests/test_idp_oracles.py",
+                               "tests/test_idp_mutants.py", "-k",
                                "not fine_grid_optimum and not refinement_brings"]),
     # the conic builder against copp's own solvers and the one-joint closed forms
     "socp_conic": ("solvers/socp_conic.py", [
