@@ -134,3 +134,10 @@ def test_no_coarse_profile_is_answered_when_every_final_grid_sweep_fails(robot, 
     assert sol.status == "infeasible" and sol.sd is None and sol.message, (sol.status, sol.message)
     grids = [h["grid"] for h in sol.info["history"]]
     assert grids.count(N) >= 3 and grids[0] < N, grids  # narrow, widened, then the whole band
+
+
+def test_a_command_line_schedule_is_read_and_a_zero_refine_tol_taken():
+    """`--param grid_schedule=16,4,1` arrives as a string; refine_tol = 0 (refine while anything
+    improves) is a valid choice, not a refusal."""
+    full = get_solver("idp").check_params({"grid_schedule": "16,4,1", "refine_tol": 0.0})
+    assert full["grid_schedule"] == (16, 4, 1) and full["refine_tol"] == 0.0
