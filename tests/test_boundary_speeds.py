@@ -84,6 +84,20 @@ def test_trapezoid_with_boundary_speeds(solver, case):
     assert row["max_accel_ratio"] <= 1 + 1e-3 and row["max_velocity_ratio"] <= 1 + 1e-3
 
 
+@pytest.mark.parametrize("interior", [0, 3])
+@pytest.mark.parametrize("v0, v1", [(2.0, 0.5), (0.5, 2.0)])
+def test_the_velocity_rows_bind_beside_an_end_at_the_cap_socp(v0, v1, interior):
+    """An end fixed at the velocity cap with the cruise running into it: the node rows bind up
+    to the node beside that end, and (at the nodes alone, interior = 0) only they keep it from
+    going faster (the closed form's time again; the referee's speed ratio is 1, not above)."""
+    exact, kinks = trapezoid(2.0, v0, v1)
+    row, sol = solve_and_judge(kinematic(2.0, v0, v1), "socp-clarabel", "straight", warmup=False,
+                               grid=N, interior=interior)
+    assert row["status"] == "optimal" and row["feasible"], row
+    assert row["max_velocity_ratio"] <= 1 + 1e-6, row["max_velocity_ratio"]
+    assert -1e-6 * exact <= row["cost"] - exact <= grid_excess(kinks) + 1e-6 * exact
+
+
 DP_GRID, DP_NV = 40, 600
 # idp as one plain DP over [0, the band's top] at each node: the bound below is for that
 DP_PARAMS = {"idp": {"passes": 1, "grid_schedule": (1,), "refine": 0}}

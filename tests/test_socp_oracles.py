@@ -17,6 +17,7 @@ import pytest
 
 from bench.judge.row import solve_and_judge
 from paths import get_fixture
+from robots import Delta
 from solvers.problem import Problem
 
 SOCPS = ["socp-clarabel", "socp-cvxpy", "socp-casadi"]
@@ -148,3 +149,27 @@ def test_the_cones_objective_is_the_cost_recomputed_from_the_speeds(fixture, kap
     assert sol.status == "optimal"
     objective = sol.info["solver_objective"]
     assert objective == pytest.approx(sol.claimed_cost, rel=1e-5)
+
+
+def test_a_deadline_stated_as_an_equality_has_the_same_speeds_as_the_inequality():
+    """The deadline's two forms (solve_socp tries T <= tf, then T = tf where the first stalls)
+    state it on the segment-time variables d_k >= dt_k, so T = tf on them allows every profile
+    T <= tf does: with tf 1.5 times the free optimum's time both forms give the free optimum
+    (time and cost recomputed from the speeds by the plain formula)."""
+    from solvers.socp_clarabel import solve_conic
+    from solvers.socp_common import cost_from_b
+    from solvers.socp_conic import build_conic
+
+    base = Problem.make(Delta(), get_fixture("arch"), kappa=0.5)
+    dyn = base.grid_dynamics(100)
+
+    def cost_and_time(pr, form):
+        conic = build_conic(pr, dyn, form)
+        raw, x, _ = solve_conic(conic)
+        assert str(raw) == "Solved", raw
+        return cost_from_b(pr, dyn, conic.squared_speeds(np.asarray(x)))
+
+    free = cost_and_time(base, "none")
+    pr = Problem.make(Delta(), get_fixture("arch"), kappa=0.5, tf=1.5 * free[1])
+    for form in ("le", "eq"):
+        assert cost_and_time(pr, form) == pytest.approx(free, rel=1e-6), form
