@@ -49,8 +49,9 @@ TARGETS = {  # name: (module, the tests that judge it), each selection a few sec
     # the conic builder against copp's own solvers and the one-joint closed forms
     "socp_conic": ("solvers/socp_conic.py", [
         "tests/test_socp_oracles.py", "tests/test_constraints.py", "tests/test_boundary_speeds.py",
-        "tests/test_socp_conditioning.py",
-        "-k", "socp-clarabel and (not 0.2 or deadline or trapezoid) or bind or order_one or equality"]),
+        "tests/test_socp_conditioning.py", "tests/test_interior_rows.py",
+        "-k", "socp-clarabel and (not 0.2 or deadline or trapezoid) or bind or order_one or equality"
+        " or limit_rows_at_the_interior_points"]),
     # the DELTA's kinematics and dynamics against finite differences and power balance
     "path_dynamics": ("robots/delta.py", ["tests/test_robot.py", "tests/test_third_order.py",
                                           "tests/test_bad_input.py", "-k",
