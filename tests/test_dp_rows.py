@@ -10,7 +10,7 @@ import pytest
 from bench.sweep.runner import make_problem
 from paths import get_fixture
 from robots import Delta
-from solvers.dp_core import interior_rows, u2_coeffs
+from solvers.dp_core import boundary_levels, interior_rows, u2_coeffs
 from solvers.problem import Problem
 
 
@@ -65,3 +65,63 @@ def test_the_interior_rows_are_the_loop_joints_limits_inside_each_segment(fixtur
         np.testing.assert_allclose(vb, cap2, rtol=1e-11)
     else:
         assert np.all(vb == np.inf)
+
+
+def _one_joint(v0, v1, vmax=2.0):
+    """q = 4 s on one joint with joint speeds v0, v1 at the ends: s' = v / 4, capped at vmax / 4."""
+    from paths.csv_path import SplinePath
+    from robots import Kinematic
+
+    path = SplinePath("straight", np.linspace(0, 4.0, 5)[:, None], space="joint")
+    return Problem.make(Kinematic(1), path, vmax=vmax, sd_start=v0 / 4, sd_end=v1 / 4)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_boundary_levels_put_the_exact_speed_in_place_of_the_nearest_level(seed):
+    """At node 0 (node N) the one valid level is sd_start (sd_end) exactly, written over the level
+    nearest to it, so the row still ascends (the level searches need that); every other level and
+    node is as given; the copies are float and C-contiguous whatever came in."""
+    rng = np.random.default_rng(seed)
+    N, nv = 6, 9
+    v0, v1 = rng.uniform(0.0, 2.0, 2)
+    pr = _one_joint(v0, v1)
+    dyn = pr.grid_dynamics(N)
+    levels = np.asfortranarray(np.sort(rng.uniform(0.0, 0.55, (N + 1, nv)), axis=1))
+    valid = rng.integers(0, 2, (N + 1, nv))  # ints, not bools
+    out, ok = boundary_levels(pr, dyn, levels, valid)
+    assert out.flags.c_contiguous and out.dtype == float and ok.dtype == bool
+    for node, v in ((0, v0 / 4), (N, v1 / 4)):
+        row, old = out[node], levels[node]
+        changed = np.flatnonzero(row != old)
+        assert len(changed) <= 1 and v in row
+        j = int(np.flatnonzero(row == v)[0]) if not len(changed) else changed[0]
+        assert abs(old[j] - v) == np.abs(old - v).min()  # the nearest level
+        assert np.all(np.diff(row) >= 0)
+        assert ok[node].sum() == 1 and ok[node, j]  # within the cap (2 rad/s is s' = 0.5)
+    np.testing.assert_array_equal(out[1:-1], levels[1:-1])
+    np.testing.assert_array_equal(ok[1:-1], valid[1:-1].astype(bool))
+
+
+@pytest.mark.parametrize(("factor", "valid"), [(1 + 1e-10, True), (1 + 1e-7, False), (1.5, False)])
+def test_a_boundary_speed_over_the_cap_leaves_no_valid_level_there(factor, valid):
+    """The end speeds at the velocity cap times `factor`: within BOUNDARY_SLACK (1e-9) the level is
+    valid, beyond it the node has none (and the DP finds no motion)."""
+    pr = _one_joint(2.0 * factor, 0.0)
+    dyn = pr.grid_dynamics(4)
+    levels = np.tile(np.linspace(0.0, 0.6, 7), (5, 1))
+    out, ok = boundary_levels(pr, dyn, levels, np.ones_like(levels, dtype=bool))
+    assert ok[0].sum() == int(valid) and ok[-1].sum() == 1
+
+
+@pytest.mark.parametrize("where", [-0.5, 0.1, 0.4, 0.6, 0.9, 7.2, 7.7, 8.5])
+def test_the_boundary_speed_takes_the_nearest_levels_place_wherever_it_falls(where):
+    """The start speed `where` level steps above level 0 of an evenly spaced row (below the
+    first, just above the first or second, near the last, above the last): the level it replaces is
+    the nearest one, whichever side of it the speed lies."""
+    row = np.linspace(0.05, 0.45, 9)
+    v = 0.05 + where * 0.05
+    pr = _one_joint(4 * v, 0.0)
+    levels = np.tile(row, (5, 1))
+    out, _ = boundary_levels(pr, pr.grid_dynamics(4), levels, np.ones_like(levels, dtype=bool))
+    j = int(np.clip(np.rint(where), 0, 8))
+    np.testing.assert_array_equal(out[0], np.r_[row[:j], v, row[j + 1:]])
