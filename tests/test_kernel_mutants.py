@@ -234,3 +234,18 @@ def test_a_transition_exactly_at_an_acceleration_limit_is_admissible(search, ama
     ref_cost, ref_sd = reference_bellman(pr, dyn, *args, no_interior(8))
     assert cost == ref_cost and np.array_equal(sd, ref_sd)
     assert (np.diff(sd**2) * 4.0 == edge).any()  # (b1 - b0) / (2 ds) at the limit exactly
+
+
+def test_levels_that_do_not_ascend_are_refused_before_the_sweep(problems):
+    """The sweep's level searches and early exit assume every node's levels ascend: a row that
+    falls is refused with that reason, not searched wrongly."""
+    from solvers.dp_core import bellman
+
+    pr = problems["arch"]
+    dyn = pr.grid_dynamics(10)
+    levels = np.tile(np.linspace(0.0, 5.0, 6), (len(dyn.s), 1))
+    levels[4, [2, 3]] = levels[4, [3, 2]]
+    ones = np.ones(len(dyn.s) - 1)
+    with pytest.raises(ValueError, match="ascend at every node"):
+        bellman(pr, dyn, levels, np.ones_like(levels, dtype=bool), np.diff(dyn.s), ones, ones,
+                np.arange(3))
