@@ -249,3 +249,18 @@ def test_levels_that_do_not_ascend_are_refused_before_the_sweep(problems):
     with pytest.raises(ValueError, match="ascend at every node"):
         bellman(pr, dyn, levels, np.ones_like(levels, dtype=bool), np.diff(dyn.s), ones, ones,
                 np.arange(3))
+
+
+def test_a_level_set_with_no_way_through_gives_no_profile(problems):
+    """No valid level at one interior node: no motion passes it, so the DP answers (inf, None) --
+    never an infinite cost with a profile beside it."""
+    from solvers.dp_core import bellman
+
+    pr = problems["arch"]
+    dyn = pr.grid_dynamics(10)
+    levels = np.tile(np.linspace(0.0, 5.0, 6), (len(dyn.s), 1))
+    valid = np.ones_like(levels, dtype=bool)
+    valid[5] = False
+    ones = np.ones(len(dyn.s) - 1)
+    cost, sd = bellman(pr, dyn, levels, valid, np.diff(dyn.s), ones, ones, np.arange(3))
+    assert cost == np.inf and sd is None
