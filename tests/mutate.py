@@ -44,7 +44,7 @@ TARGETS = {  # name: (module, the tests that judge it), each selection a few sec
                                        "test_dp_rows or need_no_repair or first_level_search or "
                                        "kernel_mutants or for_the_dps"]),
     "idp": ("solvers/idp.py", ["tests/test_idp.py", "tests/test_idp_oracles.py",
-                               "tests/test_idp_mutants.py", "-k",
+                               "tests/test_idp_mutants.py", "tests/test_idp_kernels.py", "-k",
                                "not fine_grid_optimum and not refinement_brings"]),
     # the conic builder against copp's own solvers and the one-joint closed forms
     "socp_conic": ("solvers/socp_conic.py", [
@@ -64,8 +64,9 @@ BOUNDS = "tests/test_bounds_checked.py"
 KERNELS = {"dp_kernels": ("solvers/dp_core.py", [
     "tests/test_kernel_mutants.py", *(t for t in TARGETS["dp_core"][1][:-2] if "kernel" not in t),
     BOUNDS, "-k", TARGETS["dp_core"][1][-1] + " or bounds_checks"]),
-    "idp_kernels": ("solvers/idp.py", ["tests/test_idp_kernels.py", *TARGETS["idp"][1][:-2], BOUNDS,
-                                       *TARGETS["idp"][1][-2:]])}
+    "idp_kernels": ("solvers/idp.py", ["tests/test_idp_kernels.py",
+                                       *(t for t in TARGETS["idp"][1][:-2] if "kernels" not in t),
+                                       BOUNDS, *TARGETS["idp"][1][-2:]])}
 NICE = os.environ.get("MUTATE_NICE", "15")  # the machine is shared: others' work comes first
 CHILDREN = os.environ.get("MUTATE_CHILDREN", "2")
 SAMPLE = os.environ.get("MUTATE_SAMPLE", "")  # last digits of the mutants to check; all when empty

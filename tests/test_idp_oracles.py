@@ -84,3 +84,30 @@ def test_idp_claims_what_the_referee_measures(random_problems, kappa, tol, refin
 def test_the_work_estimate_takes_the_default_levels():
     idp = type(get_solver("idp"))
     assert idp.work_estimate(200) == idp.work_estimate(200, idp.params["nv"]) > 0
+
+
+def test_a_band_is_nv_levels_around_the_guide_plus_the_guide_and_the_top():
+    """band_levels' contract: nv levels spread evenly over [g - w, g + w] within [0, top] at each
+    node, plus the guide g itself and the top; pass 0 (no guide) nv levels over [0, top].  g and
+    w come from the previous grid by interpolation (g in s'^2), w capped at half the top."""
+    from solvers.idp import band_levels
+
+    rng = np.random.default_rng(5)
+    s, s_prev = np.linspace(0.0, 1.0, 11), np.linspace(0.0, 1.0, 6)
+    top = rng.uniform(2.0, 5.0, len(s))
+    guide = rng.uniform(0.0, 3.0, len(s_prev))
+    guide[2] = 0.1  # a slow node: its band reaches down to 0
+    width = rng.uniform(0.2, 2.0, len(s_prev))
+    nv = 5
+    levels, lo, hi, w = band_levels(top, s, guide, s_prev, width, nv)
+    g = np.minimum(np.sqrt(np.interp(s, s_prev, guide**2)), top)
+    np.testing.assert_allclose(w, np.minimum(np.interp(s, s_prev, width), 0.5 * top))
+    np.testing.assert_allclose(lo, np.maximum(g - w, 0.0))
+    np.testing.assert_allclose(hi, np.minimum(g + w, top))
+    assert levels.shape == (len(s), nv + 2) and np.any(lo == 0.0)
+    for k in range(len(s)):
+        want = np.sort(np.r_[np.linspace(lo[k], hi[k], nv), g[k], top[k]])
+        np.testing.assert_allclose(levels[k], want, rtol=1e-12, atol=1e-12)
+    first, lo0, hi0, w0 = band_levels(top, s, None, None, None, nv)
+    assert w0 is None and np.all(lo0 == 0) and np.array_equal(hi0, top)
+    np.testing.assert_allclose(first, top[:, None] * np.linspace(0.0, 1.0, nv)[None, :])
