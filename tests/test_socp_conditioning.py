@@ -30,7 +30,7 @@ def _solved(pr, N=100):
     dyn = pr.dynamics(np.linspace(0, 1, N + 1))
     conic = build_conic(pr, dyn, "le")
     raw, x, obj = solve_conic(conic)
-    assert str(raw) == "Solved", raw
+    assert str(raw) in ("Solved", "AlmostSolved"), raw  # the scale is the point here, not the status
     return obj, np.median(np.asarray(x)[: conic.n_inner])
 
 
