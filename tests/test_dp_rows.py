@@ -6,6 +6,7 @@ both with the DP, so only these tests can tell when they are wrong."""
 
 import numpy as np
 import pytest
+from test_boundary_speeds import kinematic  # one joint, q = 4 s, given end speeds
 
 from bench.sweep.runner import make_problem
 from paths import get_fixture
@@ -67,15 +68,6 @@ def test_the_interior_rows_are_the_loop_joints_limits_inside_each_segment(fixtur
         assert np.all(vb == np.inf)
 
 
-def _one_joint(v0, v1, vmax=2.0):
-    """q = 4 s on one joint with joint speeds v0, v1 at the ends: s' = v / 4, capped at vmax / 4."""
-    from paths.csv_path import SplinePath
-    from robots import Kinematic
-
-    path = SplinePath("straight", np.linspace(0, 4.0, 5)[:, None], space="joint")
-    return Problem.make(Kinematic(1), path, vmax=vmax, sd_start=v0 / 4, sd_end=v1 / 4)
-
-
 @pytest.mark.parametrize("seed", range(6))
 def test_the_boundary_levels_put_the_exact_speed_in_place_of_the_nearest_level(seed):
     """At node 0 (node N) the one valid level is sd_start (sd_end) exactly, written over the level
@@ -84,7 +76,7 @@ def test_the_boundary_levels_put_the_exact_speed_in_place_of_the_nearest_level(s
     rng = np.random.default_rng(seed)
     N, nv = 6, 9
     v0, v1 = rng.uniform(0.0, 2.0, 2)
-    pr = _one_joint(v0, v1)
+    pr = kinematic(2.0, v0, v1)  # q = 4 s: s' = v / 4, capped at 0.5
     dyn = pr.grid_dynamics(N)
     levels = np.asfortranarray(np.sort(rng.uniform(0.0, 0.55, (N + 1, nv)), axis=1))
     valid = rng.integers(0, 2, (N + 1, nv))  # ints, not bools
@@ -106,7 +98,7 @@ def test_the_boundary_levels_put_the_exact_speed_in_place_of_the_nearest_level(s
 def test_a_boundary_speed_over_the_cap_leaves_no_valid_level_there(factor, valid):
     """The end speeds at the velocity cap times `factor`: within BOUNDARY_SLACK (1e-9) the level is
     valid, beyond it the node has none (and the DP finds no motion)."""
-    pr = _one_joint(2.0 * factor, 0.0)
+    pr = kinematic(2.0, 2.0 * factor, 0.0)
     dyn = pr.grid_dynamics(4)
     levels = np.tile(np.linspace(0.0, 0.6, 7), (5, 1))
     out, ok = boundary_levels(pr, dyn, levels, np.ones_like(levels, dtype=bool))
@@ -120,7 +112,7 @@ def test_the_boundary_speed_takes_the_nearest_levels_place_wherever_it_falls(whe
     the nearest one, whichever side of it the speed lies."""
     row = np.linspace(0.05, 0.45, 9)
     v = 0.05 + where * 0.05
-    pr = _one_joint(4 * v, 0.0)
+    pr = kinematic(2.0, 4 * v, 0.0)
     levels = np.tile(row, (5, 1))
     out, _ = boundary_levels(pr, pr.grid_dynamics(4), levels, np.ones_like(levels, dtype=bool))
     j = int(np.clip(np.rint(where), 0, 8))

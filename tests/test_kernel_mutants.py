@@ -236,31 +236,29 @@ def test_a_transition_exactly_at_an_acceleration_limit_is_admissible(search, ama
     assert (np.diff(sd**2) * 4.0 == edge).any()  # (b1 - b0) / (2 ds) at the limit exactly
 
 
+def _plain_dp(pr, levels, valid):
+    """bellman on a grid of len(levels) - 1 segments, every joint's rows, unit segment-time weights."""
+    from solvers.dp_core import bellman
+
+    dyn = pr.grid_dynamics(len(levels) - 1)
+    ones = np.ones(len(dyn.s) - 1)
+    return bellman(pr, dyn, levels, valid, np.diff(dyn.s), ones, ones, np.arange(pr.robot.n_joints))
+
+
 def test_levels_that_do_not_ascend_are_refused_before_the_sweep(problems):
     """The sweep's level searches and early exit assume every node's levels ascend: a row that
     falls is refused with that reason, not searched wrongly."""
-    from solvers.dp_core import bellman
-
-    pr = problems["arch"]
-    dyn = pr.grid_dynamics(10)
-    levels = np.tile(np.linspace(0.0, 5.0, 6), (len(dyn.s), 1))
+    levels = np.tile(np.linspace(0.0, 5.0, 6), (11, 1))
     levels[4, [2, 3]] = levels[4, [3, 2]]
-    ones = np.ones(len(dyn.s) - 1)
     with pytest.raises(ValueError, match="ascend at every node"):
-        bellman(pr, dyn, levels, np.ones_like(levels, dtype=bool), np.diff(dyn.s), ones, ones,
-                np.arange(3))
+        _plain_dp(problems["arch"], levels, np.ones_like(levels, dtype=bool))
 
 
 def test_a_level_set_with_no_way_through_gives_no_profile(problems):
     """No valid level at one interior node: no motion passes it, so the DP answers (inf, None) --
     never an infinite cost with a profile beside it."""
-    from solvers.dp_core import bellman
-
-    pr = problems["arch"]
-    dyn = pr.grid_dynamics(10)
-    levels = np.tile(np.linspace(0.0, 5.0, 6), (len(dyn.s), 1))
+    levels = np.tile(np.linspace(0.0, 5.0, 6), (11, 1))
     valid = np.ones_like(levels, dtype=bool)
     valid[5] = False
-    ones = np.ones(len(dyn.s) - 1)
-    cost, sd = bellman(pr, dyn, levels, valid, np.diff(dyn.s), ones, ones, np.arange(3))
+    cost, sd = _plain_dp(problems["arch"], levels, valid)
     assert cost == np.inf and sd is None
