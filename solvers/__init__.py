@@ -1,27 +1,31 @@
 """Solver registry.  Adding a solver = one module with a `Solver` subclass + one line here.
 
+The contract sits at the top of the package (problem.py, base.py, feasibility.py, status_map.py);
+each family is a subpackage with its shared machinery inside it: dp/, socp/, phase_plane/,
+third_order/.  A class is named for its registry name in CamelCase (tests/test_layout.py checks).
 The modules import their backends lazily (`solvers.base.Backend`), so importing the registry needs
 none of them; `Solver.unavailable()` says which cannot run here and why."""
 
 from __future__ import annotations
 
 from solvers.base import Solver, Supports
-from solvers.copp import CoppRA, CoppSOCP
-from solvers.copp3 import CoppCopp3SOCP, CoppTopp3LP, CoppTopp3SOCP
-from solvers.idp import IterativeDP
-from solvers.shin import ShinDP
-from solvers.singh import SinghAll, SinghModified, SinghOriginal
-from solvers.socp3_clarabel import SocpThird
-from solvers.socp_casadi import SocpCasadi
-from solvers.socp_clarabel import SocpClarabel
-from solvers.socp_cvxpy import SocpCvxpy
-from solvers.topp_ra import ToppraSolver
+from solvers.dp.idp import Idp
+from solvers.dp.shin import Shin
+from solvers.dp.singh import Singh, SinghAll, SinghModified
+from solvers.phase_plane.copp_ra import CoppRa
+from solvers.phase_plane.toppra import Toppra
+from solvers.socp.casadi import SocpCasadi
+from solvers.socp.clarabel import SocpClarabel
+from solvers.socp.copp_socp import CoppSocp
+from solvers.socp.cvxpy import SocpCvxpy
+from solvers.third_order.copp3 import CoppCopp3Socp, CoppTopp3Lp, CoppTopp3Socp
+from solvers.third_order.socp3_clarabel import Socp3Clarabel
 
 REGISTRY: dict[str, type[Solver]] = {
     cls.name: cls
-    for cls in (SinghOriginal, SinghAll, SinghModified, ShinDP, IterativeDP, ToppraSolver, SocpCvxpy,
-                SocpClarabel, SocpCasadi, CoppRA, CoppSOCP, SocpThird,
-                CoppTopp3SOCP, CoppTopp3LP, CoppCopp3SOCP)
+    for cls in (Singh, SinghAll, SinghModified, Shin, Idp, Toppra, SocpCvxpy,
+                SocpClarabel, SocpCasadi, CoppRa, CoppSocp, Socp3Clarabel,
+                CoppTopp3Socp, CoppTopp3Lp, CoppCopp3Socp)
 }
 
 

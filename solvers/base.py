@@ -105,8 +105,8 @@ def _optional(rule):
 PARAM_RULES = {
     "ref_joint": _optional(_whole(1)),  # 1-based; checked against the robot by check_problem_params
     "turn_floor": _number(0, 1, high_open=True),
-    "check": _choice("interior", "nodes"),  # solvers.dp_core.CHECKS
-    "segment_time": _choice("eq15", "path"),  # solvers.singh.SEGMENT_TIMES
+    "check": _choice("interior", "nodes"),  # solvers.dp.core.CHECKS
+    "segment_time": _choice("eq15", "path"),  # solvers.dp.singh.SEGMENT_TIMES
     "level_top": _optional(_numbers(_number(0, np.inf, low_open=True, high_open=True),
                                     "positive finite joint speeds, one per joint")),
     "discretization": _choice("collocation", "interpolation"),
@@ -114,7 +114,7 @@ PARAM_RULES = {
     "shrink": _number(0, 1, low_open=True),
     "tol": _number(0, 1, high_open=True),
     "interior": _points_inside,  # limit rows at that many points inside every segment
-    "lazy": _flag,  # the SOCPs' interior rows entering only where broken (solvers.socp_interior)
+    "lazy": _flag,  # the SOCPs' interior rows entering only where broken (solvers.socp.interior)
     "grid_schedule": _numbers(_whole(1), "whole divisors of the grid, descending, ending in 1"),
 }
 

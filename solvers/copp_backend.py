@@ -1,4 +1,5 @@
-"""copp-py 0.2.3 (Rust core, Clarabel): the fastest open peer, as two adapters.
+"""copp-py 0.2.3 (Rust core, Clarabel), the glue its adapters share in three families:
+copp-ra (phase_plane), copp-socp (socp) and the third-order ones (third_order/copp3.py).
 
 copp's naming is swapped against ours: its `a` is s'^2 and its `b` is s'', so a raw second-order
 row acc_a * a + acc_b * b <= acc_max takes b(s) first and a(s) second.  Every limit row (torques,
@@ -16,9 +17,8 @@ from __future__ import annotations
 import numpy as np
 
 from robots.base import PathDynamics
-from solvers.base import Backend, Solver, Supports
+from solvers.base import Backend
 from solvers.problem import Problem, Solution
-from solvers.socp_common import cost_from_b
 from solvers.status_map import map_status
 
 copp = Backend("copp_py")
@@ -44,7 +44,7 @@ def copp_error(name: str, e: Exception) -> Solution:
     return Solution(name, kind, message=f"copp: {type(e).__name__}: {e}")
 
 
-def _robot(problem: Problem, dyn: PathDynamics, callback=None):
+def copp_robot(problem: Problem, dyn: PathDynamics, callback=None):
     n = len(dyn.s)
     robot = copp.Robot(problem.robot.n_joints, capacity=n, inverse_dynamics=callback) \
         if callback is not None else copp.Robot(problem.robot.n_joints, capacity=n)
@@ -61,7 +61,7 @@ def _robot(problem: Problem, dyn: PathDynamics, callback=None):
     return robot
 
 
-class _PathInverseDynamics:
+class PathInverseDynamics:
     """tau(q, dq, ddq) restricted to the path, answered from grid path dynamics.
 
     copp asks at every station for the four states of its tangent structure; their torques are
@@ -99,7 +99,7 @@ class _PathInverseDynamics:
         return d.m[k] * sdd + d.c[k] * sd * sd + d.g[k]
 
 
-def _profile(dyn, a) -> tuple[np.ndarray, float]:
+def copp_profile(dyn, a) -> tuple[np.ndarray, float]:
     # copp's a = s'^2, ends as copp left them: the referee checks them against the problem
     b = np.maximum(np.asarray(a, float).ravel(), 0.0)
     sd = np.sqrt(b)
@@ -107,63 +107,6 @@ def _profile(dyn, a) -> tuple[np.ndarray, float]:
     return sd, T
 
 
-def _a_boundary(problem: Problem) -> tuple[float, float]:
+def a_boundary(problem: Problem) -> tuple[float, float]:
     """copp's a_boundary: a = s'^2 at the start and the final station."""
     return problem.sd_start**2, problem.sd_end**2
-
-
-class CoppRA(Solver):
-    name = "copp-ra"
-    backends = ("copp_py",)
-    family = "phase-plane"
-    description = "copp-py TOPP2-RA (reachability analysis, Rust core)"
-    supports = Supports(mixed_cost=False, final_time=False, boundary_speeds=True)
-    params = {"grid": 400}
-    bytes_per_node = 2e3
-
-    def _solve(self, problem: Problem, dyn: PathDynamics, grid) -> Solution:
-        robot = _robot(problem, dyn)
-        N = len(dyn.s) - 1
-        try:
-            a = copp.solver.topp2_ra.solve(
-                copp.solver.topp2_ra.Problem(robot.constraints, (0, N), _a_boundary(problem)))
-        except copp.CoppError as e:
-            return copp_error(self.name, e)
-        sd, T = _profile(dyn, a)
-        return Solution(self.name, "optimal", s=dyn.s, sd=sd, claimed_cost=T)
-
-
-class CoppSOCP(Solver):
-    name = "copp-socp"
-    backends = ("copp_py",)
-    family = "socp"
-    description = "copp-py COPP2-SOCP, Time + ThermalEnergy objectives (Clarabel)"
-    supports = Supports(mixed_cost=True, final_time=False, boundary_speeds=True)
-    params = {"grid": 400}
-    bytes_per_node = 2.6e4
-
-    def _solve(self, problem: Problem, dyn: PathDynamics, grid) -> Solution:
-        kappa = problem.kappa
-        robot = _robot(problem, dyn, _PathInverseDynamics(problem, dyn) if kappa < 1 else None)
-        objectives = []
-        if kappa > 0:
-            objectives.append(copp.objective.Time(kappa))
-        if kappa < 1:
-            objectives.append(copp.objective.ThermalEnergy(1 - kappa, 1.0 / problem.tau_max))
-        N = len(dyn.s) - 1
-        try:
-            res = copp.solver.copp2_socp.solve_expert(
-                copp.solver.copp2_socp.Problem(robot, objectives, (0, N), _a_boundary(problem)))
-        except copp.CoppError as e:
-            return copp_error(self.name, e)
-        raw = str(res.solver_status)
-        kind = map_status(COPP_STATUS, raw)
-        a = getattr(res, "a", None)
-        if a is None or kind not in ("optimal", "inaccurate"):  # no answer to judge
-            return Solution(self.name, "failed" if kind in ("optimal", "inaccurate") else kind,
-                            message=f"copp/clarabel: {raw}" + (", no profile" if a is None else ""))
-        sd, T = _profile(dyn, a)
-        J, _ = cost_from_b(problem, dyn, sd**2)
-        return Solution(self.name, kind, s=dyn.s, sd=sd, claimed_cost=J,
-                        message="" if kind == "optimal" else f"copp/clarabel: {raw}",
-                        info={"claimed_time": T})

@@ -1,8 +1,8 @@
 """Backend statuses -> the suite's STATUSES, through one table per backend.
 
-Each adapter keeps its backend's table beside it (CLARABEL_STATUS in socp_common, CVXPY_STATUS in
+Each adapter keeps its backend's table beside it (CLARABEL_STATUS in socp/common.py, CVXPY_STATUS in
 socp_cvxpy, IPOPT_STATUS in socp_casadi, COPP_STATUS / COPP_ERRORS in copp, TOPPRA_STATUS in
-topp_ra); tests/test_hostile_input.py enumerates each backend's statuses from the package itself
+phase_plane/toppra.py); tests/test_hostile_input.py enumerates each backend's statuses from the package itself
 and checks that every one is in its table.  A raw status no table knows is `failed` -- never
 `optimal` -- and the caller's message carries the raw status, so a new upstream status is seen.
 """

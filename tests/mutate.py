@@ -36,18 +36,18 @@ TARGETS = {  # name: (module, the tests that judge it), each selection a few sec
     "compare": ("bench/store/compare.py", ["tests/test_compare.py", "-k", "not baseline_"]),
     # the exhaustive small-grid sweeps and the convergence tests (not the 8-10 s fixture sweeps)
     # (and the node-only check against the interior one, the plain scan, the boundary levels)
-    "dp_core": ("solvers/dp_core.py", ["tests/test_dp_exact.py", "tests/test_dp_check.py",
+    "dp_core": ("solvers/dp/core.py", ["tests/test_dp_exact.py", "tests/test_dp_check.py",
                                        "tests/test_dp_rows.py", "tests/test_solvers.py",
                                        "tests/test_kernel_mutants.py",
                                        "tests/test_boundary_speeds.py", "-k",
                                        "sweep or converges or fixed_levels or test_dp_check or "
                                        "test_dp_rows or need_no_repair or first_level_search or "
                                        "kernel_mutants or for_the_dps"]),
-    "idp": ("solvers/idp.py", ["tests/test_idp.py", "tests/test_idp_oracles.py",
+    "idp": ("solvers/dp/idp.py", ["tests/test_idp.py", "tests/test_idp_oracles.py",
                                "tests/test_idp_mutants.py", "tests/test_idp_kernels.py", "-k",
                                "not fine_grid_optimum and not refinement_brings"]),
     # the conic builder against copp's own solvers and the one-joint closed forms
-    "socp_conic": ("solvers/socp_conic.py", [
+    "socp_conic": ("solvers/socp/conic.py", [
         "tests/test_socp_oracles.py", "tests/test_constraints.py", "tests/test_boundary_speeds.py",
         "tests/test_socp_conditioning.py", "tests/test_interior_rows.py",
         "-k", "socp-clarabel and (not 0.2 or deadline or trapezoid) or bind or order_one or equality"
@@ -61,10 +61,10 @@ TARGETS = {  # name: (module, the tests that judge it), each selection a few sec
 # their references are the quickest to fail, and pytest -x stops there), and last the kernels' tests
 # again with numba's bounds checks on (an index past an array's end, which production lets through)
 BOUNDS = "tests/test_bounds_checked.py"
-KERNELS = {"dp_kernels": ("solvers/dp_core.py", [
+KERNELS = {"dp_kernels": ("solvers/dp/core.py", [
     "tests/test_kernel_mutants.py", *(t for t in TARGETS["dp_core"][1][:-2] if "kernel" not in t),
     BOUNDS, "-k", TARGETS["dp_core"][1][-1] + " or bounds_checks"]),
-    "idp_kernels": ("solvers/idp.py", ["tests/test_idp_kernels.py",
+    "idp_kernels": ("solvers/dp/idp.py", ["tests/test_idp_kernels.py",
                                        *(t for t in TARGETS["idp"][1][:-2] if "kernels" not in t),
                                        BOUNDS, *TARGETS["idp"][1][-2:]])}
 NICE = os.environ.get("MUTATE_NICE", "15")  # the machine is shared: others' work comes first

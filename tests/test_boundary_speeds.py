@@ -184,8 +184,8 @@ def test_the_referee_checks_end_speeds():
 def test_a_solver_that_ignores_the_boundary_speeds_is_caught(monkeypatch):
     """socp-clarabel made to solve rest to rest (its boundary b forced to 0) still says optimal:
     the referee must refuse it."""
-    import solvers.socp_common as common
-    import solvers.socp_conic as conic
+    import solvers.socp.common as common
+    import solvers.socp.conic as conic
 
     for module in (common, conic):  # the conic's constants and the solution read from it
         monkeypatch.setattr(module, "boundary_b", lambda problem: (0.0, 0.0))

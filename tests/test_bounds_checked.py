@@ -1,4 +1,4 @@
-"""The numba kernels (solvers/dp_core.py, solvers/idp.py) never index past an array's end.
+"""The numba kernels (solvers/dp/core.py, solvers/dp/idp.py) never index past an array's end.
 
 Production runs the kernels without bounds checks, as numba compiles them by default: an index one
 past the end reads or writes whatever lies there, and a run usually goes on with the right answer

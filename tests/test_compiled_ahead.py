@@ -21,7 +21,9 @@ import numba
 from bench.sweep.compiled import compile_all
 from paths import get_fixture
 from robots import Delta
-from solvers import dp_core, get_solver, idp
+from solvers import get_solver
+from solvers.dp import core as dp_core
+from solvers.dp import idp
 from solvers.problem import Problem
 
 kernels = {f"{m.__name__}.{k}": v for m in (dp_core, idp) for k, v in vars(m).items()

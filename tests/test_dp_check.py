@@ -7,7 +7,7 @@ import pytest
 
 from bench.judge.referee import reconstruct
 from paths import get_fixture
-from solvers.dp_core import check_profile
+from solvers.dp.core import check_profile
 from solvers.problem import Problem
 
 

@@ -21,11 +21,11 @@ def _backend_statuses():
     import cvxpy.settings as cs
     from toppra.algorithm.algorithm import ParameterizationReturnCode
 
-    from solvers.copp import COPP_ERRORS, COPP_STATUS
-    from solvers.socp_casadi import IPOPT_STATUS
-    from solvers.socp_common import CLARABEL_STATUS
-    from solvers.socp_cvxpy import CVXPY_STATUS
-    from solvers.topp_ra import TOPPRA_STATUS
+    from solvers.copp_backend import COPP_ERRORS, COPP_STATUS
+    from solvers.phase_plane.toppra import TOPPRA_STATUS
+    from solvers.socp.casadi import IPOPT_STATUS
+    from solvers.socp.common import CLARABEL_STATUS
+    from solvers.socp.cvxpy import CVXPY_STATUS
 
     out = [("clarabel", CLARABEL_STATUS, m) for m in dir(clarabel.SolverStatus)
            if not m.startswith("_")]

@@ -9,8 +9,8 @@ import pytest
 from bench.judge.row import solve_and_judge
 from robots import Kinematic
 from solvers import get_solver
-from solvers.dp_core import interior_rows
-from solvers.idp import reachable_top
+from solvers.dp.core import interior_rows
+from solvers.dp.idp import reachable_top
 from solvers.problem import Problem
 from tests.test_constraints import L, straight, trapezoid
 
@@ -98,7 +98,7 @@ def test_the_schedule_is_read_from_the_command_line_form():
 def test_one_joint_closed_form_with_a_schedule_that_keeps_the_breakpoint_node():
     """A path with breakpoints keeps its breakpoint nodes on every coarse grid (the band changes
     there); the answer still meets the trapezoid time on a straight joint path."""
-    from solvers.idp import subgrid
+    from solvers.dp.idp import subgrid
 
     pr = Problem.make(Kinematic(1), straight(1.0), vmax=2.0, amax=5.0, amin=-3.0)
     dyn = pr.grid_dynamics(400)
@@ -114,7 +114,7 @@ def test_a_split_grid_has_the_dynamics_and_interior_rows_of_a_fresh_evaluation(p
     """The refinement reuses the old nodes' dynamics and the unsplit segments' interior rows: the
     result must be what evaluating the split grid from scratch gives (adept: breakpoints, whose
     left limits are kept)."""
-    from solvers.idp_refine import refined_inside, split
+    from solvers.dp.idp_refine import refined_inside, split
 
     for fx in ("spring", "adept"):
         pr = problems[fx]
@@ -138,7 +138,7 @@ def test_a_split_grid_has_the_dynamics_and_interior_rows_of_a_fresh_evaluation(p
 def test_the_loss_estimate_adds_up_to_the_time_difference(problems):
     """Per fine segment, the coarse profile's time minus the fine one's: over the path they add up
     to the difference of the two travel times (the coarse profile's own time, exact)."""
-    from solvers.idp_refine import loss_estimate, segment_times, segments_to_split
+    from solvers.dp.idp_refine import loss_estimate, segment_times, segments_to_split
 
     pr = problems["spring"]
     coarse = get_solver("idp").solve(pr, grid=100, refine=0, warmup=False)

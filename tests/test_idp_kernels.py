@@ -17,8 +17,8 @@ import pytest
 from scipy.optimize import linprog
 
 from robots import Kinematic
-from solvers.dp_core import interior_rows
-from solvers.idp import between_nodes, reachable_top, restrict, subgrid
+from solvers.dp.core import interior_rows
+from solvers.dp.idp import between_nodes, reachable_top, restrict, subgrid
 from solvers.problem import Problem
 from tests.test_constraints import L, straight
 
@@ -99,7 +99,7 @@ def test_the_band_top_is_the_linear_programmes_maximum(problems, fixture, coarse
 def test_clip_is_the_rows_interval_within_the_bounds():
     """`_clip`: [lo, hi] intersected with {x : |coef x + const| <= h}, the limit itself included;
     an empty answer is any lo > hi."""
-    from solvers.idp import _clip
+    from solvers.dp.idp import _clip
 
     rng = np.random.default_rng(11)
     cases = [(c, k, 1.5, lo, lo + w) for c, k, lo, w in zip(rng.normal(size=40), rng.normal(size=40),
@@ -126,7 +126,7 @@ def test_the_largest_fitting_speed_is_a_dense_scans_maximum(problems, forward):
     """`_largest`: the largest t in [0, cap] for which `_other_fits` holds, -1 when none; checked
     against a dense scan of `_other_fits` itself and its answer's neighbour 1e-9 cap above.  With
     the other end forced fast, rest does not fit and the scan from the top is what finds t."""
-    from solvers.idp import _largest, _other_fits
+    from solvers.dp.idp import _largest, _other_fits
 
     pr = problems["arch"]
     dyn = pr.grid_dynamics(300)  # short segments: a speed window far from rest shuts rest out
@@ -179,7 +179,7 @@ def test_other_fits_caps_the_start_speed_at_a_point_at_theta_zero():
     the start, so its velocity bound vb caps t itself, whatever the other end -- above vb nothing
     fits, below it the segment's other limits decide (loose here).  idp's callers never ask it
     (their cap is the node's own bound, below vb), so only a direct call shows it."""
-    from solvers.idp import _other_fits
+    from solvers.dp.idp import _other_fits
 
     pr = Problem.make(Kinematic(1), straight(1.0), vmax=2.0, vmin=-1.0, amax=5.0, amin=-3.0)
     dyn = pr.grid_dynamics(4)

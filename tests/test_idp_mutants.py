@@ -15,7 +15,7 @@ tests let through, checked by hand).
 import numpy as np
 import pytest
 
-import solvers.idp as idp
+import solvers.dp.idp as idp
 from bench.judge.referee import reconstruct
 from paths import get_fixture
 from paths.random_paths import random_path

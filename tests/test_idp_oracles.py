@@ -10,8 +10,8 @@ import pytest
 from bench.judge.row import solve_and_judge
 from paths.random_paths import random_path
 from solvers import get_solver
-from solvers.dp_core import no_interior
-from solvers.idp import reachable_top
+from solvers.dp.core import no_interior
+from solvers.dp.idp import reachable_top
 from solvers.problem import Problem
 
 SEED, PATHS = 11, 8
@@ -90,7 +90,7 @@ def test_a_band_is_nv_levels_around_the_guide_plus_the_guide_and_the_top():
     """band_levels' contract: nv levels spread evenly over [g - w, g + w] within [0, top] at each
     node, plus the guide g itself and the top; pass 0 (no guide) nv levels over [0, top].  g and
     w come from the previous grid by interpolation (g in s'^2), w capped at half the top."""
-    from solvers.idp import band_levels
+    from solvers.dp.idp import band_levels
 
     rng = np.random.default_rng(5)
     s, s_prev = np.linspace(0.0, 1.0, 11), np.linspace(0.0, 1.0, 6)

@@ -13,10 +13,11 @@ from bench.judge.referee import judge
 from bench.sweep.runner import make_problem
 from paths.random_paths import random_path
 from paths.robust_paths import cusp_path, turning_point_path
-from solvers import get_solver, socp_interior
+from solvers import get_solver
 from solvers.problem import JUDGE_POINTS, Problem, gauss_fractions
-from solvers.socp_conic import _frame, b_upper, speed_guess
-from solvers.socp_interior import INTERIOR_DEFAULT, interior_excess, interior_points, interior_rows
+from solvers.socp import interior as socp_interior
+from solvers.socp.conic import _frame, b_upper, speed_guess
+from solvers.socp.interior import INTERIOR_DEFAULT, interior_excess, interior_points, interior_rows
 from tests.cli_check import refused
 
 

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from robots import Kinematic
-from solvers.dp_core import accel_windows, bellman, interior_rows
+from solvers.dp.core import accel_windows, bellman, interior_rows
 from solvers.problem import LimitRows, Problem
 from tests.test_constraints import straight
 
@@ -87,7 +87,7 @@ def test_the_interior_interval_keeps_its_contract_with_the_point_check(seed):
     `_holds_inside` (the point-by-point check the exhaustive reference repeats) and every b1
     outside the possible one fails it.  The b1 probed: a grid over the levels' range and each end of
     both intervals with its floating-point neighbours, where a margin of the wrong size shows."""
-    from solvers.dp_core import _holds_inside, _inside_interval, _segment_lines
+    from solvers.dp.core import _holds_inside, _inside_interval, _segment_lines
 
     rng = np.random.default_rng(seed)
     theta, Ai, Bi, Ci, h, vb = _segment(rng)
@@ -127,7 +127,7 @@ def test_the_level_searches_are_the_sweeps_own_tests():
     """`_first_level`: the first j with (bn[j] - bx) * inv2ds >= lo; `_last_level`: the last j in
     [j0, j1) with (bn[j] - bx) * inv2ds <= hi, j0 - 1 when none -- a linear scan's answers, for
     bounds below, inside, on and above the levels."""
-    from solvers.dp_core import _first_level, _last_level
+    from solvers.dp.core import _first_level, _last_level
 
     rng = np.random.default_rng(3)
     bn = np.sort(rng.random(17))
@@ -147,7 +147,7 @@ def test_the_plain_scan_gives_the_searchs_answer_and_counts_every_transition(pro
     """bellman's `search=False` scans every end level of every valid start (the docstring: "the
     answer is the same"), so it visits nv transitions per valid (node, level) before the last node;
     with the node-only check no interior check is counted at all."""
-    from solvers.dp_core import bellman, boundary_levels
+    from solvers.dp.core import bellman, boundary_levels
 
     pr = problems["arch"]
     dyn = pr.grid_dynamics(30)
@@ -197,7 +197,7 @@ def test_the_plain_scan_keeps_the_start_window_on_a_coarse_grid(problems, grid):
     """On a coarse grid a segment's two ends see different dynamics, so the start's acceleration
     window binds where the end's does not: the plain scan (search=False, node check) must still
     give the exhaustive reference's answer (test_dp_exact's, with no interior points)."""
-    from solvers.dp_core import no_interior
+    from solvers.dp.core import no_interior
     from tests.test_dp_exact import _shin_inputs, reference_bellman
 
     for fx in ("arch", "adept"):
@@ -220,7 +220,7 @@ def test_a_transition_exactly_at_an_acceleration_limit_is_admissible(search, ama
     are exact in binary.  With a in [-3, 5] the optimum brakes at exactly -3 / L (0.5 -> 0.25),
     with a in [-5, 3] it accelerates at exactly 3 / L (0.25 -> 0.5), and it is the exhaustive
     reference's answer (test_dp_exact's)."""
-    from solvers.dp_core import no_interior
+    from solvers.dp.core import no_interior
     from tests.test_dp_exact import reference_bellman
 
     pr = Problem.make(Kinematic(1), straight(1.0), vmax=8.0, vmin=-8.0, amax=amax, amin=amin)
@@ -238,7 +238,7 @@ def test_a_transition_exactly_at_an_acceleration_limit_is_admissible(search, ama
 
 def _plain_dp(pr, levels, valid):
     """bellman on a grid of len(levels) - 1 segments, every joint's rows, unit segment-time weights."""
-    from solvers.dp_core import bellman
+    from solvers.dp.core import bellman
 
     dyn = pr.grid_dynamics(len(levels) - 1)
     ones = np.ones(len(dyn.s) - 1)

@@ -219,7 +219,8 @@ def test_dask_executor_gives_the_same_rows_as_the_local_one(baseline_run, tmp_pa
 
 
 def _compiled_sweeps(conn):  # runs in a row's child process
-    from solvers import dp_core, idp
+    from solvers.dp import core as dp_core
+    from solvers.dp import idp
 
     # the entry points (their callees compile inside them and record no signature of their own)
     conn.send([len(k.signatures) for k in (dp_core._sweep, idp._reach)])

@@ -1,4 +1,4 @@
-"""The SOCP's scaling keeps its numbers of order one (solvers/socp_conic.py, "Conditioning"):
+"""The SOCP's scaling keeps its numbers of order one (solvers/socp/conic.py, "Conditioning"):
 squared speeds are modelled as bt = b / B with B a typical squared speed of the problem, time as
 t sqrt(B) and the cost rate in units J0, so the objective is about the path's length in s (1)
 slowed by its rest ramps, whatever the path's length, the limits and kappa.  Clarabel stops on an
@@ -19,8 +19,8 @@ from paths import get_fixture
 from paths.stress import straight
 from robots import Delta, Kinematic, delta
 from solvers.problem import Problem
-from solvers.socp_clarabel import solve_conic
-from solvers.socp_conic import build_conic
+from solvers.socp.clarabel import solve_conic
+from solvers.socp.conic import build_conic
 
 DELTA = [(fx, kappa, tau) for fx in ("line", "arch", "spring", "adept")
          for kappa in (1.0, 0.5, 0.1, 0.0) for tau in (35.2, 5.0)]

@@ -156,9 +156,9 @@ def test_a_deadline_stated_as_an_equality_has_the_same_speeds_as_the_inequality(
     state it on the segment-time variables d_k >= dt_k, so T = tf on them allows every profile
     T <= tf does: with tf 1.5 times the free optimum's time both forms give the free optimum
     (time and cost recomputed from the speeds by the plain formula)."""
-    from solvers.socp_clarabel import solve_conic
-    from solvers.socp_common import cost_from_b
-    from solvers.socp_conic import build_conic
+    from solvers.socp.clarabel import solve_conic
+    from solvers.socp.common import cost_from_b
+    from solvers.socp.conic import build_conic
 
     base = Problem.make(Delta(), get_fixture("arch"), kappa=0.5)
     dyn = base.grid_dynamics(100)

@@ -7,8 +7,8 @@ import pytest
 from bench.judge.row import solve_and_judge
 from paths import get_fixture
 from solvers import REGISTRY, get_solver
+from solvers.dp.singh import abs_diff_sums, criterion_pick
 from solvers.problem import Problem
-from solvers.singh import abs_diff_sums, criterion_pick
 
 FIXTURES = ["line", "arch", "spring", "adept"]
 # Measured gaps of the DPs at 80 x 80 against the N = 2000 SOCP (README, "DP bounds"): shin <= 3.4 %,
@@ -213,7 +213,7 @@ def test_the_first_level_search_visits_fewer_transitions_for_the_same_answer(pro
                                                                              fewer):
     """Issue 13's sweep change: each start level binary-searches its first end level whose s''
     passes the start window, instead of scanning from level 0 -- the same optimum, bit for bit."""
-    from solvers.dp_core import bellman
+    from solvers.dp.core import bellman
 
     pr = problems["spring"]
     dyn = pr.grid_dynamics(grid)

@@ -16,8 +16,8 @@ from bench.sweep.runner import run_sweep
 from paths import copp_spline
 from paths.csv_path import SplinePath
 from robots import Kinematic
+from solvers.dp.singh import abs_diff_sums, criterion_pick
 from solvers.problem import Problem
-from solvers.singh import abs_diff_sums, criterion_pick
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -17,8 +17,8 @@ from dataclasses import replace
 import numpy as np
 
 from bench.judge.row import solve_and_judge
+from solvers.dp.singh import abs_diff_sums, criterion_pick, level_share
 from solvers.problem import Problem
-from solvers.singh import abs_diff_sums, criterion_pick, level_share
 
 # rules that pick one joint from the geometry; "random" is one seeded draw per path, and the
 # summary adds "random (exact)", the expectation over a uniform pick among the usable joints

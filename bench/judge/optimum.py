@@ -31,8 +31,8 @@ SHIPPED = ROOT / "bench" / "references"
 # an edit here), the contract and its pre-check, the referee, and the solvers the reference uses
 _SOURCES = ["robots/*.py", "paths/*.py", "solvers/problem.py", "solvers/base.py",
             "solvers/feasibility.py", "bench/judge/referee.py", "bench/judge/third.py",
-            "solvers/socp*.py", "solvers/interior_peaks.py", "solvers/topp_ra.py",
-            "solvers/copp*.py"]  # socp*: the SOCPs, their interior rows, the third-order SOCP
+            "solvers/socp/*.py", "solvers/third_order/*.py", "solvers/interior_peaks.py",
+            "solvers/phase_plane/toppra.py", "solvers/phase_plane/copp_ra.py", "solvers/copp_backend.py"]
 
 
 def code_version() -> str:

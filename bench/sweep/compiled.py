@@ -15,7 +15,8 @@ import sys
 def compile_all() -> None:
     from paths.stress import straight
     from robots.kinematic import Kinematic
-    from solvers import dp_core, get_solver
+    from solvers import get_solver
+    from solvers.dp import core as dp_core
     from solvers.problem import Problem
 
     dp_core.warm_up()

@@ -7,7 +7,7 @@ so it lands 2-5 % above the optimum at 80 x 80.  `idp` runs a short series of sm
    (rest to rest by default) can have there under constant s'' per segment: the controllable set
    (backward from the end's speed) intersected with the reachable set (forward from the start's),
    within the velocity-limit curve; the start and end level sets are the exact boundary speeds
-   (`dp_core.boundary_levels`).  Each
+   (`core.boundary_levels`).  Each
    node's bound is a two-variable feasibility question in (s'_k^2, s'_k+1^2), answered exactly by
    bisection because the feasible set is convex (`_reach`, compiled).  It keeps the same limits
    as the interior-checked sweep (node rows, interior rows and velocities), so it contains every
@@ -34,7 +34,7 @@ so it lands 2-5 % above the optimum at 80 x 80.  `idp` runs a short series of sm
 
 The passes on the final grid stop after one whose cost changed by less than `tol` (relative), or
 after `passes` passes (the last always on the final grid).  Any J(kappa): the Bellman sweep is
-dp_core's.
+core.py's.
 
 Parameters (defaults): grid 400 (the final grid's segments before refinement), nv 12 (levels per
 node besides the guide and the top), passes 16, shrink 0.3, grid_schedule (8, 4, 2, 1), tol 1e-4,
@@ -50,8 +50,8 @@ import numpy as np
 
 from robots.base import PathDynamics
 from solvers.base import Solver, Supports
-from solvers.dp_core import bellman, interior_rows
-from solvers.idp_refine import refine as refine_grid
+from solvers.dp.core import bellman, interior_rows
+from solvers.dp.idp_refine import refine as refine_grid
 from solvers.problem import Problem, Solution
 
 SCAN = 32  # feasibility probes before the bisection, when the top and rest both fail
@@ -159,7 +159,7 @@ def _reach(rows, inside, ds, cap, b0, bN):  # pragma: no cover -- compiled
 def reachable_top(problem: Problem, dyn: PathDynamics, inside) -> np.ndarray:
     """The band's top at every node of `dyn` (path speed s', (N+1,)): no profile between the
     problem's boundary speeds with constant s'' per segment that meets the limit rows at the nodes
-    and at the interior points `inside` (as `dp_core.interior_rows` gives them) is faster there.
+    and at the interior points `inside` (as `core.interior_rows` gives them) is faster there.
     Where the bound finds no profile at all (a limit broken at rest), the velocity-limit curve
     instead."""
     rows = problem.limit_rows(dyn)
@@ -198,7 +198,7 @@ def restrict(dyn: PathDynamics, idx: np.ndarray) -> PathDynamics:
 
 def between_nodes(problem: Problem, dyn: PathDynamics, idx: np.ndarray, joints: np.ndarray):
     """The interior check of a coarse grid idx: the fine nodes inside each coarse segment, in the
-    form of `dp_core.interior_rows` (a segment with fewer inner nodes repeats its start node,
+    form of `core.interior_rows` (a segment with fewer inner nodes repeats its start node,
     which the sweep checks anyway)."""
     inner = np.diff(idx) - 1
     M = int(inner.max())
@@ -254,7 +254,7 @@ def band_levels(top, s, guide, s_prev, width, nv):
 PER_GRID, REFINE_WIDTH = 3, 4.0
 
 
-class IterativeDP(Solver):
+class Idp(Solver):
     name = "idp"
     family = "dp"
     description = "iterative DP: passes over a shrinking, reachability-bounded band, grid refined"

@@ -19,7 +19,7 @@ import time
 import numpy as np
 
 from robots.base import PathDynamics
-from solvers.dp_core import bellman, segment_interior_rows
+from solvers.dp.core import bellman, segment_interior_rows
 
 SPLIT_SHARE = 0.7  # the segments halved in a round carry this share of the estimated loss
 ROUND_PASSES = 2  # band passes per refined grid, fewer once one changes the cost by < tol
@@ -74,7 +74,7 @@ def split(problem, dyn: PathDynamics, segs: np.ndarray):
 
 def _same_width(inside, M: int = 0):
     """Interior arrays with at least M points per segment, padded with repeats of the first point
-    (one grid's may have a peak point more than another's: dp_core.segment_interior_rows)."""
+    (one grid's may have a peak point more than another's: core.segment_interior_rows)."""
     pad = M - inside[0].shape[1]
     if pad <= 0:
         return inside

@@ -12,11 +12,11 @@ import numpy as np
 
 from robots.base import PathDynamics
 from solvers.base import Solver, Supports
-from solvers.dp_core import bellman
+from solvers.dp.core import bellman
 from solvers.problem import Problem, Solution
 
 
-class ShinDP(Solver):
+class Shin(Solver):
     name = "shin"
     family = "dp"
     description = "Shin & McKay 1986 DP over (s, s'), constant s'' per segment"

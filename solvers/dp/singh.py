@@ -27,7 +27,7 @@ import numpy as np
 
 from robots.base import PathDynamics
 from solvers.base import Solver, Supports
-from solvers.dp_core import bellman, check_profile, interior_rows
+from solvers.dp.core import bellman, check_profile, interior_rows
 from solvers.problem import Problem, Solution, velocity_bound
 
 # Near a turning point of the reference joint |q'_i*| -> 0 and its velocity levels stop resolving
@@ -91,7 +91,7 @@ def level_share(problem: Problem, dyn: PathDynamics, ref: int, nv: int,
 def singh_inputs(problem: Problem, dyn: PathDynamics, ref: int, nv: int, all_joints: bool,
                  turn_floor: float = TURN_FLOOR, segment_time: str = "eq15", level_top=None):
     """The DP's grid for reference joint `ref`: (levels, valid, D, alpha, beta, n degenerate
-    segments), the arguments of `dp_core.bellman`.
+    segments), the arguments of `core.bellman`.
 
     segment_time "eq15": the paper's joint-form time 2 |dq_ref| / (|q'_k| sd_k + |q'_k+1| sd_k+1)
     where the reference joint moves monotonically (the path form elsewhere); "path": the path
@@ -124,7 +124,7 @@ def singh_dp(problem: Problem, dyn: PathDynamics, ref: int, nv: int, all_joints:
              turn_floor: float = TURN_FLOOR, check: str = "interior", segment_time: str = "eq15",
              level_top=None, inside=None, stats: dict | None = None):
     """One DP run with reference joint `ref` (0-based): (cost, sd or None, n degenerate segments);
-    the grid as `singh_inputs` builds it, `stats` as `dp_core.bellman` fills it."""
+    the grid as `singh_inputs` builds it, `stats` as `core.bellman` fills it."""
     levels, valid, D, alpha, beta, reversals = singh_inputs(problem, dyn, ref, nv, all_joints,
                                                             turn_floor, segment_time, level_top)
     joints = np.arange(problem.robot.n_joints) if all_joints else np.array([ref])
@@ -147,7 +147,7 @@ class _SinghBase(Solver):
         return sums
 
 
-class SinghOriginal(_SinghBase):
+class Singh(_SinghBase):
     name = "singh"
     description = "Singh & Leu 1987 DP, reference joint's limits only in the loop (Step 17 check)"
     params = {"grid": 80, "nv": 80, "ref_joint": 1, "turn_floor": TURN_FLOOR, "check": "interior",

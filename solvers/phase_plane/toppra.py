@@ -93,7 +93,7 @@ def _why(problem: Problem, K) -> str:
             f"the end speed can be reached, s' in [{lo:.6g}, {hi:.6g}] at s = 0")
 
 
-class ToppraSolver(Solver):
+class Toppra(Solver):
     name = "toppra"
     backends = ("toppra",)
     family = "phase-plane"

@@ -5,7 +5,7 @@ the convex problem is handed to IPOPT in smooth form: variables b and c = sqrt(b
 c^2 <= b (tight at the optimum because the cost falls as c grows), segment time
 2 ds / (c_k + c_k+1), energy 2 ds |u_k|^2 / 2 / (c_k + c_k+1), the same scaled torque rows at both
 ends of every segment, the same velocity bounds and the same scaling of b and time as the conic
-adapters (`socp_common`).  Convex, so IPOPT's local optimum is the global one.  IPOPT's
+adapters (`common.py`).  Convex, so IPOPT's local optimum is the global one.  IPOPT's
 return status goes through IPOPT_STATUS ("Solved_To_Acceptable_Level" is `inaccurate`).
 """
 
@@ -17,9 +17,9 @@ from robots.base import PathDynamics
 from solvers.base import Backend, Solver, Supports
 from solvers.deadline import below_minimum, time_optimal
 from solvers.problem import Problem, Solution
-from solvers.socp_common import cost_from_b
-from solvers.socp_conic import b_upper, boundary_b, limit_rows, speed_guess, torque_rows
-from solvers.socp_interior import INTERIOR_DEFAULT, LazyRows, interior_points, solve_lazy
+from solvers.socp.common import cost_from_b
+from solvers.socp.conic import b_upper, boundary_b, limit_rows, speed_guess, torque_rows
+from solvers.socp.interior import INTERIOR_DEFAULT, LazyRows, interior_points, solve_lazy
 from solvers.status_map import map_status
 
 ca = Backend("casadi")

@@ -1,6 +1,6 @@
 """Verscheure's SOCP written straight to Clarabel's Python API: no modelling layer.
 
-The rows and cones are `socp_conic.build_conic`'s, handed over as they are; `socp-cvxpy` states
+The rows and cones are `conic.build_conic`'s, handed over as they are; `socp-cvxpy` states
 the same rows through cvxpy, so the two differ only in the modelling layer's cost.
 """
 
@@ -11,8 +11,8 @@ import scipy.sparse as sp
 from robots.base import PathDynamics
 from solvers.base import Backend, Solver, Supports
 from solvers.problem import Problem, Solution
-from solvers.socp_common import CLARABEL_SETTINGS, solve_socp
-from solvers.socp_interior import INTERIOR_DEFAULT
+from solvers.socp.common import CLARABEL_SETTINGS, solve_socp
+from solvers.socp.interior import INTERIOR_DEFAULT
 
 clarabel = Backend("clarabel")
 

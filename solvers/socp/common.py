@@ -1,4 +1,4 @@
-"""What the SOCP adapters share besides the conic (solvers.socp_conic): Clarabel's
+"""What the SOCP adapters share besides the conic (solvers.socp.conic): Clarabel's
 settings, the statuses, the solve with its two re-solves, and the cost of a profile from b."""
 
 from __future__ import annotations
@@ -8,8 +8,8 @@ import numpy as np
 from robots.base import PathDynamics
 from solvers.deadline import below_minimum, time_optimal
 from solvers.problem import Problem, Solution
-from solvers.socp_conic import Conic, boundary_b, build_conic, torque_rows
-from solvers.socp_interior import Interior, LazyRows, interior_points, solve_lazy
+from solvers.socp.conic import Conic, boundary_b, build_conic, torque_rows
+from solvers.socp.interior import Interior, LazyRows, interior_points, solve_lazy
 from solvers.status_map import map_status
 
 # Clarabel's settings that matter, in one place (both the direct and the cvxpy adapter use them).
@@ -75,7 +75,7 @@ def solve_socp(name: str, problem: Problem, dyn: PathDynamics, run,
                status_of=clarabel_status, interior: int = 0, lazy: bool = True) -> Solution:
     """Build, solve with `run(conic) -> (raw status, x, objective)`, and read the answer
     (`status_of` maps the raw status through the backend's table); `interior` > 0 imposes every
-    limit at that many points inside each segment too (socp_conic.Interior), evaluated once here;
+    limit at that many points inside each segment too (conic.Interior), evaluated once here;
     with `lazy` they enter only where an answer breaks them (socp_interior.solve_lazy: the same
     optimum, usually one solve).
 

@@ -33,7 +33,7 @@ import scipy.sparse as sp
 
 from robots.base import PathDynamics
 from solvers.problem import Problem
-from solvers.socp_interior import Interior, interior_block
+from solvers.socp.interior import Interior, interior_block
 
 
 def torque_rows(problem: Problem, dyn: PathDynamics):
@@ -311,7 +311,7 @@ def build_conic(problem: Problem, dyn: PathDynamics, deadline: str = "le",
                 interior: Interior | None = None) -> Conic:
     """The problem's rows.  `deadline`: "le" T <= tf, "eq" T = tf (where it is known to bind),
     "none" no final time; `scale` = (b guess, J0) replaces the a-priori guesses (`solve_socp`);
-    `interior` adds every limit inside the segments (solvers.socp_interior)."""
+    `interior` adds every limit inside the segments (solvers.socp.interior)."""
     if len(dyn.s) - 1 < 2:
         raise ValueError("an SOCP needs at least 2 segments")
     ub = b_upper(problem, dyn)

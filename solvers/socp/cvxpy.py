@@ -1,6 +1,6 @@
 """Verscheure's SOCP through cvxpy (the modelling layer), solved by Clarabel.
 
-The rows are `socp_conic.build_conic`'s -- the same problem `socp-clarabel` hands to Clarabel
+The rows are `conic.build_conic`'s -- the same problem `socp-clarabel` hands to Clarabel
 directly -- stated as cvxpy constraints: A_nn x <= b_nn and one vectorised `cp.SOC` per block of
 equal cones, so the two adapters differ only by cvxpy's canonicalisation.
 """
@@ -10,8 +10,8 @@ from __future__ import annotations
 from robots.base import PathDynamics
 from solvers.base import Backend, Solver, Supports
 from solvers.problem import Problem, Solution
-from solvers.socp_common import CLARABEL_SETTINGS, solve_socp
-from solvers.socp_interior import INTERIOR_DEFAULT
+from solvers.socp.common import CLARABEL_SETTINGS, solve_socp
+from solvers.socp.interior import INTERIOR_DEFAULT
 from solvers.status_map import map_status
 
 cp = Backend("cvxpy")

@@ -76,7 +76,7 @@ def interior_points(problem: Problem, dyn: PathDynamics, k: int) -> Interior | N
     return Interior(phi, A / h, Bc / h, C / h, (vlc**2).reshape(N, P), use)
 
 def interior_rows(fr, it: Interior):
-    """`it`'s rows in the columns of socp_conic's frame `fr`: W x + w0 (segment k, point p, row i)
+    """`it`'s rows in the columns of conic.py's frame `fr`: W x + w0 (segment k, point p, row i)
     and the velocity rows V x <= v where finite, linear in (bt_k, bt_k+1) with b = B bt and
     a_k = B (bt_k+1 - bt_k) / (2 ds_k); the fixed end values bt_fix go into w0 and v."""
     N, P, r = it.A.shape
@@ -104,7 +104,7 @@ def interior_rows(fr, it: Interior):
 
 
 def interior_block(fr, it: Interior):
-    """The nonnegative rows of `it` for socp_conic: G x <= g, the rows w <= 1 and -w <= 1 and the
+    """The nonnegative rows of `it` for conic.py: G x <= g, the rows w <= 1 and -w <= 1 and the
     velocity rows, each only where `sides` / `vel` impose it."""
     W, w0, V, v = interior_rows(fr, it)
     if it.sides is None:

@@ -20,17 +20,16 @@ from __future__ import annotations
 import numpy as np
 
 from robots.base import PathDynamics
-from solvers.base import Backend, Solver, Supports
-from solvers.copp import _PathInverseDynamics, _robot, copp_error
+from solvers.base import Solver, Supports
+from solvers.copp_backend import PathInverseDynamics, copp, copp_error, copp_robot
 from solvers.problem import Problem, Solution
 
-copp = Backend("copp_py")
 REL_STOP = 1e-7
 
 
 def _robot3(problem: Problem, dyn: PathDynamics, callback=None):
     """copp's robot with q''' and every limit: velocities, the centred rows, jerks."""
-    robot = _robot(problem, dyn, callback)
+    robot = copp_robot(problem, dyn, callback)
     n = len(dyn.s)
     if problem.j_hi is not None:  # Problem.dynamics gives the third derivative for jerk problems
         robot.set_q(dyn.q, dyn.dq, dyn.ddq, 0, dddq=dyn.dddq)
@@ -100,19 +99,19 @@ class _Copp3(Solver):
         return _robot3(problem, dyn)
 
 
-class CoppTopp3SOCP(_Copp3):
+class CoppTopp3Socp(_Copp3):
     name = "copp-topp3-socp"
     description = "copp-py TOPP3-SOCP: jerk rows linearised at TOPP2-RA, re-linearised (Clarabel)"
     topp3 = "topp3_socp"
 
 
-class CoppTopp3LP(_Copp3):
+class CoppTopp3Lp(_Copp3):
     name = "copp-topp3-lp"
     description = "copp-py TOPP3-LP: jerk rows linearised at TOPP2-RA, re-linearised (Clarabel)"
     topp3 = "topp3_lp"
 
 
-class CoppCopp3SOCP(_Copp3):
+class CoppCopp3Socp(_Copp3):
     name = "copp-copp3-socp"
     description = "copp-py COPP3-SOCP, Time + ThermalEnergy objectives, jerk rows re-linearised"
     supports = Supports(mixed_cost=True, final_time=False, jerk_limits=True)
@@ -122,7 +121,7 @@ class CoppCopp3SOCP(_Copp3):
         return super()._solve(problem, dyn, grid, passes)
 
     def _robot(self, problem, dyn):
-        cb = _PathInverseDynamics(problem, dyn) if problem.kappa < 1 else None
+        cb = PathInverseDynamics(problem, dyn) if problem.kappa < 1 else None
         return _robot3(problem, dyn, cb)
 
     def _problem(self, robot, a_lin, b_lin):

@@ -5,7 +5,7 @@ them), and the scaled torques at each segment's ends for the energy term.
 At a fixed fraction of a segment (in s on a moving segment, in time on a rest one) s'' and s'^2
 are affine in the segment's node values, so every torque, acceleration and velocity row is linear
 there; the jerk is sqrt(Bj) g with g affine, bounded by its conservative tangent at a reference
-Bj (solvers/socp3_clarabel.py says why that is safe).
+Bj (solvers/third_order/socp3_clarabel.py says why that is safe).
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ b_1 = 3/2 ds_0 a_1 (and mirrored at the end), rest to rest with a = 0 at both en
 
 Between nodes: every torque, acceleration and velocity row is imposed exactly at the referee's own
 points (both ends + 8 Gauss-Legendre points per segment; `interior=False`: ends only), as linear
-rows (solvers/socp3_rows.py).
+rows (solvers/third_order/rows.py).
 
 Jerk.  At every such point the joint jerk is sqrt(B) g with B a squared speed and g affine
 (q' s''' / s' + 3 q'' s'' + q''' s'^2, see bench.judge.third): nonlinear.  g <= j / sqrt(B) is a
@@ -22,7 +22,7 @@ less than 1e-7 relative, or after `passes`.
 
 Cost: per segment dt (kappa + (1 - kappa) mean of sum u^2 at its two ends), dt = 2 ds / (s'_k +
 s'_k+1) on moving segments and 3 ds / s'_1 on a rest segment, through one rotated cone per
-segment as in socp_conic (time and energy share it).  The claimed cost is then recomputed in the
+segment as in socp/conic.py (time and energy share it).  The claimed cost is then recomputed in the
 representation itself (Gauss-Legendre), never read off the objective.
 
 Row screening (speed: Clarabel's time grows with the rows, ~30 per point).  Each pass first
@@ -42,11 +42,16 @@ import scipy.sparse as sp
 from robots.base import PathDynamics
 from solvers.base import Solver, Supports
 from solvers.problem import BREAK_EPS, Problem, Solution
-from solvers.socp3_rows import (JerkRows, end_torques, equalities, fractions, limit_block,
-                                point_maps)
-from solvers.socp_clarabel import clarabel, solve_conic
-from solvers.socp_common import CLARABEL_SETTINGS, clarabel_status, solve_socp
-from solvers.socp_conic import Conic, cost_scale
+from solvers.socp import (
+    CLARABEL_SETTINGS,
+    Conic,
+    clarabel,
+    clarabel_status,
+    cost_scale,
+    solve_conic,
+    solve_socp,
+)
+from solvers.third_order.rows import JerkRows, end_torques, equalities, fractions, limit_block, point_maps
 
 REL_STOP = 1e-7
 SCREEN = 0.1  # rows with slack below this fraction of their terms' size enter a pass
@@ -241,7 +246,7 @@ def _pack(fx: _Fixed, b: np.ndarray, a: np.ndarray) -> np.ndarray:
     return x
 
 
-class SocpThird(Solver):
+class Socp3Clarabel(Solver):
     name = "socp3-clarabel"
     backends = ("clarabel",)
     family = "socp"

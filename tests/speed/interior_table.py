@@ -31,7 +31,7 @@ from paths.robust_paths import cusp_path, turning_point_path
 from robots import get_robot
 from solvers import get_solver
 from solvers.problem import Problem
-from solvers.socp_interior import INTERIOR_DEFAULT
+from solvers.socp.interior import INTERIOR_DEFAULT
 
 FIXTURES = ("line", "arch", "spring", "adept", "ur5-reach", "panda-reach")
 

@@ -1,0 +1,1 @@
+"""The phase-plane family: reachability analysis (toppra, copp-ra) and numerical integration."""
