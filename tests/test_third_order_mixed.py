@@ -99,7 +99,7 @@ def test_jerk_reference_cross_checks_copp(monkeypatch):
     flagged, copp-topp3-socp's claim within [-1e-6, AGREEMENT3] of it; a copp claim 5 % lower is
     flagged (the reference is then not used silently)."""
     import bench.judge.row as row_mod
-    from bench.judge.third import AGREEMENT3, compute_jerk_reference
+    from bench.judge.optimum import AGREEMENT3, compute_jerk_reference
 
     ref = compute_jerk_reference(arch(1.0), "arch", GRID)
     assert not ref["flagged"], ref["flags"]

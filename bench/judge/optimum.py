@@ -17,6 +17,7 @@ import warnings
 from pathlib import Path
 
 from bench import ROOT
+from bench.judge import source_key
 from bench.judge.row import solve_and_judge
 from bench.store.table import warn
 from paths.textfile import InputFileError, read_text
@@ -27,20 +28,12 @@ AGREEMENT = 1e-3
 # like the cache's, found by the same key, so a changed model, path, limit or reference solver
 # misses them and the reference is recomputed
 SHIPPED = ROOT / "bench" / "references"
-# what a reference depends on: every model and path (a new robot or path module is covered without
-# an edit here), the contract and its pre-check, the referee, and the solvers the reference uses
-_SOURCES = ["robots/*.py", "paths/*.py", "solvers/problem.py", "solvers/base.py",
-            "solvers/feasibility.py", "bench/judge/referee.py", "bench/judge/third.py",
-            "solvers/socp/*.py", "solvers/third_order/*.py", "solvers/interior_peaks.py",
-            "solvers/phase_plane/toppra.py", "solvers/phase_plane/copp_ra.py", "solvers/copp_backend.py"]
 
 
 def code_version() -> str:
-    h = hashlib.sha1()
-    for pattern in _SOURCES:
-        for f in sorted(ROOT.glob(pattern)):
-            h.update(f.relative_to(ROOT).as_posix().encode() + f.read_bytes())
-    return h.hexdigest()[:12]
+    """The digest of the code a reference depends on (bench/judge/source_key.py: its syntax, not
+    its comments, docstrings, formatting or import order)."""
+    return source_key.code_version(ROOT)
 
 
 def reference_key(problem: Problem, grid: int, second_grid: int) -> str:
@@ -58,43 +51,73 @@ def richardson(c1: float, c2: float, c3: float) -> tuple[float, float | None]:
     return c3 - d2 / (2**p - 1), p
 
 
-def compute_reference(problem: Problem, fixture: str, grid: int, second_grid: int) -> dict:
-    if problem.j_hi is not None:  # third order: socp3-clarabel, cross-checked against copp
-        from bench.judge.third import compute_jerk_reference
+def _record(problem: Problem, fixture: str, fine: list[dict], method: str, second_name: str,
+            second_method: str, second_cost: float | None, within) -> dict:
+    """A reference entry from the fine ladder (grids N/4, N/2, N: the last is the reference) and a
+    second method's cost; `within(disagreement)` says whether the two agree."""
+    main = fine[-1]
+    cost = main["cost"]
+    ok = main["status"] == "optimal" and main["feasible"] and cost is not None
+    rich, order = richardson(*(r["cost"] or math.nan for r in fine)) if ok else (None, None)
+    sc = second_cost
+    disagreement = (cost - sc) / sc if ok and sc else None
+    flags = []
+    if not ok:
+        flags.append(f"fine {method.split()[0]} not usable: {main['status']} {main.get('message', '')}")
+    name = method.split()[0]
+    if disagreement is None:
+        flags.append(f"{second_name} gives no cost to check {name} against")
+    elif not within(disagreement):  # signed, to three significant digits: never "-0.000%"
+        flags.append(f"{name} is {100 * disagreement:+.3g} % from {second_name} "
+                     f"({cost:.9g} against {sc:.9g})")
+    values = [v for v in (cost, sc, rich) if v is not None]
+    return {
+        "fixture": fixture, "kappa": problem.kappa, "cost": cost if ok else None,
+        "method": method, "status": main["status"], "feasible": main["feasible"],
+        "second_method": second_method, "second_cost": sc, "disagreement": disagreement,
+        "richardson": rich, "richardson_order": order, "ladder": [r["cost"] for r in fine],
+        "spread": (max(values) - min(values)) / min(values) if values else None,
+        "flagged": bool(flags), "flags": flags,
+    }
 
+
+def compute_reference(problem: Problem, fixture: str, grid: int, second_grid: int) -> dict:
+    if problem.j_hi is not None:
         return compute_jerk_reference(problem, fixture, grid)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # cvxpy's "may be inaccurate": the status is recorded
         fine = [solve_and_judge(problem, "socp-clarabel", fixture, grid=g, warmup=False)[0]
                 for g in (grid // 4, grid // 2, grid)]
         if problem.kappa == 1:
-            second_name, second = "toppra", solve_and_judge(problem, "toppra", fixture,
-                                                            grid=second_grid, warmup=False)[0]
+            second_name, second_at = "toppra", second_grid
         else:
-            second_name, second = "socp-casadi", solve_and_judge(problem, "socp-casadi", fixture,
-                                                                 grid=grid, warmup=False)[0]
-    main = fine[-1]
-    cost = main["cost"]
-    ok = main["status"] == "optimal" and main["feasible"] and cost is not None
-    rich, order = richardson(*(r["cost"] or math.nan for r in fine)) if ok else (None, None)
-    sc = second["cost"]
-    disagreement = abs(sc - cost) / cost if ok and sc is not None else None
-    flags = []
-    if not ok:
-        flags.append(f"fine SOCP not usable: {main['status']} {main.get('message', '')}")
-    if disagreement is None or disagreement > AGREEMENT:
-        flags.append(f"{second_name} disagrees with the SOCP by "
-                     f"{'n/a' if disagreement is None else f'{disagreement:.3%}'}")
-    values = [v for v in (cost, sc, rich) if v is not None]
-    return {
-        "fixture": fixture, "kappa": problem.kappa, "cost": cost if ok else None,
-        "method": f"socp-clarabel N={grid}", "status": main["status"], "feasible": main["feasible"],
-        "second_method": f"{second_name} N={second_grid if problem.kappa == 1 else grid}",
-        "second_cost": sc, "disagreement": disagreement, "richardson": rich,
-        "richardson_order": order, "ladder": [r["cost"] for r in fine],
-        "spread": (max(values) - min(values)) / min(values) if values else None,
-        "flagged": bool(flags), "flags": flags,
-    }
+            second_name, second_at = "socp-casadi", grid
+        second = solve_and_judge(problem, second_name, fixture, grid=second_at, warmup=False)[0]
+    return _record(problem, fixture, fine, f"socp-clarabel N={grid}", second_name,
+                   f"{second_name} N={second_at}", second["cost"],
+                   lambda d: abs(d) <= AGREEMENT)
+
+
+# The jerk reference.  Our socp3-clarabel imposes every row at the referee's points, copp's
+# TOPP3/COPP3 at the stations only, so copp's claimed cost is a relaxation's (below ours, by
+# 0.085 % at 1000 segments and 0.43 % at 400 on copp-spline3, 3e-6 on the DELTA arch at 40): a
+# reference more than AGREEMENT3 above copp's claim, or more than 1e-6 below it, is flagged.
+AGREEMENT3 = 1e-2
+
+
+def compute_jerk_reference(problem: Problem, fixture: str, grid: int) -> dict:
+    """The reference optimum of a jerk-limited problem: socp3-clarabel at `grid` (certified by the
+    referee: every row at its points), its ladder at grid / 4 and grid / 2, cross-checked against
+    copp's own claim on the same grid (copp-topp3-socp at kappa = 1, copp-copp3-socp's verified J
+    otherwise: its claim is a surrogate objective, 1-30 % off)."""
+    fine = [solve_and_judge(problem, "socp3-clarabel", fixture, grid=g, warmup=False)[0]
+            for g in (grid // 4, grid // 2, grid)]
+    kappa1 = problem.kappa == 1
+    second_name = "copp-topp3-socp" if kappa1 else "copp-copp3-socp"
+    row2, sol2 = solve_and_judge(problem, second_name, fixture, grid=grid, warmup=False)
+    sc = (sol2.claimed_cost if kappa1 else row2["cost"]) if sol2.has_profile else None
+    return _record(problem, fixture, fine, f"socp3-clarabel N={grid}", second_name,
+                   f"{second_name} N={grid}", sc, lambda d: -1e-6 <= d <= AGREEMENT3)
 
 
 def _digest(ref: dict) -> str:
