@@ -7,7 +7,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 LOCK   := requirements.lock
 
-.PHONY: bench bench-full test lint baseline bench-speed mutate lock clean references
+.PHONY: bench bench-full test test-all lint baseline bench-speed mutate lock clean references
 
 # uv installs the lock several times faster than pip (docs/benchmarks.md); uv itself comes from the
 # lock too, pinned and hashed, installed by pip.  Hashes are required either way; where uv cannot
@@ -35,8 +35,16 @@ bench: $(STAMP)
 bench-full: $(STAMP)
 	$(PY) -m bench run --config bench/configs/full.toml $(if $(JOBS),--jobs $(JOBS))
 
+# Two tiers on TEST_JOBS workers (pytest-xdist; tests that share a scheduler, a port or a file run
+# on one worker, by their xdist_group: docs/testing.md).  `make test`: the developer's tier, every
+# kind of test but the slow ones, minutes; `make test-all`: everything (CI runs it).
+TEST_JOBS ?= 2
+PYTEST    := $(PY) -m pytest -n $(TEST_JOBS) --dist loadgroup
 test: $(STAMP)
-	$(PY) -m pytest
+	$(PYTEST) -m "not slow"
+
+test-all: $(STAMP)
+	$(PYTEST)
 
 lint: $(STAMP)
 	$(PY) -m ruff check .

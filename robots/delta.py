@@ -197,10 +197,11 @@ class Delta(Robot):
         g = -GRAVITY * P.k_G * np.cos(q) + P.m_nt * GRAVITY * JTV[..., 2]
         if s is None:
             s = np.full(len(p), np.nan)
-        dddq = None if dddp is None else self._third(q, sv, b, d, dp, ddp, dddp, dq, ddq)
+        dddq = None if dddp is None else self._third(q, sv, b, d=d, dp=dp, ddp=ddp, dddp=dddp, dq=dq,
+                                                          ddq=ddq)
         return PathDynamics(s=np.asarray(s, float), q=q, dq=dq, ddq=ddq, m=m, c=c, g=g, dddq=dddq)
 
-    def _third(self, q, sv, b, d, dp, ddp, dddp, dq, ddq):
+    def _third(self, q, sv, b, *, d, dp, ddp, dddp, dq, ddq):
         """q''' per arm, from differentiating |s_i|^2 = LB^2 three times along the path:
         s_i . s_i''' + 3 s_i' . s_i'' = 0 with s_i' = p' - b_i q_i',
         s_i'' = p'' - b_i q_i'' - b_i,q q_i'^2 and, since b_i,qq = -b_i,

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass, field
+from dataclasses import KW_ONLY, dataclass, field
 from functools import lru_cache
 
 import numpy as np
@@ -70,7 +70,7 @@ def velocity_bound(dq: np.ndarray, v_lo: np.ndarray, v_hi: np.ndarray) -> np.nda
         return np.where(dq > 0, v_hi / dq, np.where(dq < 0, v_lo / dq, np.inf))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class LimitRows:
     """Limits as centred rows |a s'' + b s'^2 + c| <= h at the samples `s`: a, b, c (N, r), h (r,);
     kind[i] ("torque" or "acceleration") and joint[i] (0-based) name row i.  `left` holds the left
@@ -94,7 +94,7 @@ class LimitRows:
         return np.array([i for i, k in enumerate(self.kind) if k == kind], dtype=int)
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class Problem:
     """robot + path + per-joint limits + cost weight kappa (+ optional final time).
 
@@ -125,7 +125,7 @@ class Problem:
     sd_end: float = 0.0
 
     @classmethod
-    def make(cls, robot: Robot, path: GeometricPath, tau_max=None, vmax=None, kappa: float = 1.0,
+    def make(cls, robot: Robot, path: GeometricPath, *, tau_max=None, vmax=None, kappa: float = 1.0,
              tf: float | None = None, name: str | None = None, tau_min=None, vmin=None,
              amax=None, amin=None, jmax=None, jmin=None, sd_start: float = 0.0,
              sd_end: float = 0.0) -> Problem:
@@ -154,8 +154,9 @@ class Problem:
             raise ValueError(f"kappa must lie in [0, 1], got {kappa}")
         if tf is not None and not (np.isfinite(tf) and tf > 0):
             raise ValueError(f"final time must be positive, got {tf}")
-        return cls(robot, path, tau_lo, tau_hi, v_lo, v_hi, a_lo, a_hi, float(kappa), tf,
-                   name or path.name, j_lo, j_hi, float(sd_start), float(sd_end))
+        return cls(robot=robot, path=path, tau_lo=tau_lo, tau_hi=tau_hi, v_lo=v_lo, v_hi=v_hi,
+                   a_lo=a_lo, a_hi=a_hi, kappa=float(kappa), tf=tf, name=name or path.name,
+                   j_lo=j_lo, j_hi=j_hi, sd_start=float(sd_start), sd_end=float(sd_end))
 
     @property
     def has_dynamics(self) -> bool:
@@ -183,16 +184,16 @@ class Problem:
         N = len(dyn.s)
         if not parts:
             empty = np.zeros((N, 0))
-            return LimitRows(dyn.s, empty, empty, empty, np.zeros(0), (), (),
-                             None if dyn.left is None else self.limit_rows(dyn.left))
+            return LimitRows(s=dyn.s, a=empty, b=empty, c=empty, h=np.zeros(0), kind=(), joint=(),
+                             left=None if dyn.left is None else self.limit_rows(dyn.left))
         lo = np.concatenate([p[4] for p in parts])
         hi = np.concatenate([p[5] for p in parts])
         mid, h = 0.5 * (lo + hi), 0.5 * (hi - lo)
-        return LimitRows(dyn.s, np.hstack([p[1] for p in parts]), np.hstack([p[2] for p in parts]),
-                         np.hstack([p[3] for p in parts]) - mid, h,
-                         tuple(p[0] for p in parts for _ in range(len(p[4]))),
-                         tuple(j for p in parts for j in range(len(p[4]))),
-                         None if dyn.left is None else self.limit_rows(dyn.left))
+        return LimitRows(s=dyn.s, a=np.hstack([p[1] for p in parts]), b=np.hstack([p[2] for p in parts]),
+                         c=np.hstack([p[3] for p in parts]) - mid, h=h,
+                         kind=tuple(p[0] for p in parts for _ in range(len(p[4]))),
+                         joint=tuple(j for p in parts for j in range(len(p[4]))),
+                         left=None if dyn.left is None else self.limit_rows(dyn.left))
 
     def dynamics(self, s: np.ndarray) -> PathDynamics:
         """Exact path dynamics at path parameters s (vectorised); with q''' (`dddq`) when the
@@ -261,6 +262,7 @@ class Solution:
 
     solver: str
     status: str
+    _: KW_ONLY
     s: np.ndarray | None = None
     sd: np.ndarray | None = None
     claimed_cost: float = float("nan")

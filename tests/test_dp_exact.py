@@ -77,7 +77,8 @@ def _shin_inputs(pr, dyn, nv):
 
 def _agree(pr, dyn, levels, valid, D, alpha, beta, joints, inside):
     stats = {}
-    cost, sd = bellman(pr, dyn, levels, valid, D, alpha, beta, joints, inside=inside, stats=stats)
+    cost, sd = bellman(pr, dyn, levels=levels, valid=valid, D=D, alpha=alpha, beta=beta,
+                       loop_joints=joints, inside=inside, stats=stats)
     ref_cost, ref_sd = reference_bellman(pr, dyn, levels, valid, D, alpha, beta, joints, inside)
     assert np.isfinite(ref_cost), "a test case the reference finds no profile for proves nothing"
     assert cost == pytest.approx(ref_cost, rel=1e-14, abs=0.0)
@@ -119,7 +120,7 @@ def test_singh_sweep_gives_the_reference_optimum(name, all_joints):
     dyn = pr.grid_dynamics(60)
     ref = criterion_pick(abs_diff_sums(dyn.q))
     joints = np.arange(pr.robot.n_joints) if all_joints else np.array([ref])
-    levels, valid, D, alpha, beta, _ = singh_inputs(pr, dyn, ref, 60, all_joints)
+    levels, valid, D, alpha, beta, _ = singh_inputs(pr, dyn, ref, nv=60, all_joints=all_joints)
     _agree(pr, dyn, levels, valid, D, alpha, beta, joints, interior_rows(pr, dyn.s, joints, True))
 
 

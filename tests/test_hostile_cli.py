@@ -17,7 +17,7 @@ import pytest
 from cli_check import refused
 
 from bench.cli import main
-from bench.cli import sweep as cli_sweep
+from bench.cli import runs as cli_runs
 from bench.criterion.study import _resume, run_study
 from bench.store.schema import RESULTS, read_rows, task_key
 from bench.store.table import ResultsError, repair_table, write_table
@@ -377,9 +377,9 @@ def test_runs_started_in_the_same_second_get_distinct_folders(tmp_path, monkeypa
         def now(cls, tz=None):
             return dt.datetime(2026, 1, 2, 3, 4, 5)
 
-    monkeypatch.setattr(cli_sweep.dt, "datetime", Frozen)
+    monkeypatch.setattr(cli_runs.dt, "datetime", Frozen)
     got = []
-    threads = [threading.Thread(target=lambda: got.append(cli_sweep.new_run_dir(tmp_path)))
+    threads = [threading.Thread(target=lambda: got.append(cli_runs.new_run_dir(tmp_path)))
                for _ in range(8)]
     for t in threads:
         t.start()

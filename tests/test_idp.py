@@ -130,7 +130,7 @@ def test_a_split_grid_has_the_dynamics_and_interior_rows_of_a_fresh_evaluation(p
             if fresh.left is not None:  # a midpoint's left limit: the path is smooth there
                 np.testing.assert_allclose(getattr(d.end, k), getattr(fresh.end, k), rtol=1e-6,
                                            atol=1e-8)
-        got = refined_inside(pr, joints, inside, d, dyn.s, segs, halves)
+        got = refined_inside(pr, joints, inside, dyn_new=d, s_old=dyn.s, segs=segs, halves=halves)
         for x, y in zip(got, interior_rows(pr, d.s, joints, True), strict=True):
             np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12)
 

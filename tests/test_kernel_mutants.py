@@ -20,6 +20,9 @@ from solvers.problem import LimitRows, Problem
 from tests.test_constraints import straight
 
 
+def _keywords(args):  # bellman's arguments by name, from the reference DP's positional order
+    return dict(zip(("levels", "valid", "D", "alpha", "beta", "loop_joints"), args, strict=True))
+
 def windows_reference(a, b_row, c, h, b):
     """Per node k and level j, [lo, hi] of s'' with |a s'' + b_row b + c| <= h for every row."""
     rest = b_row[:, None, :] * b[:, :, None] + c[:, None, :]  # (K, nv, r)
@@ -34,7 +37,7 @@ def windows_reference(a, b_row, c, h, b):
 
 def _rows(a, b_row, c, h):
     K, r = a.shape
-    return LimitRows(np.zeros(K), a, b_row, c, h, ("torque",) * r, tuple(range(r)))
+    return LimitRows(s=np.zeros(K), a=a, b=b_row, c=c, h=h, kind=("torque",) * r, joint=tuple(range(r)))
 
 
 def test_the_windows_are_each_rows_interval_intersected():
@@ -155,12 +158,11 @@ def test_the_plain_scan_gives_the_searchs_answer_and_counts_every_transition(pro
     vlc = pr.speed_limit(dyn)
     levels = np.broadcast_to(np.linspace(0.0, vlc.max(), nv), (len(dyn.s), nv))
     valid = levels <= vlc[:, None] * (1 + 1e-12)
-    ones = np.ones(len(dyn.s) - 1)
     joints = np.arange(pr.robot.n_joints)
     answers, counts = [], []
     for search in (True, False):
         stats = {}
-        answers.append(bellman(pr, dyn, levels, valid, np.diff(dyn.s), ones, ones, joints,
+        answers.append(bellman(pr, dyn, levels=levels, valid=valid, loop_joints=joints,
                                check=check, search=search, stats=stats))
         counts.append(stats)
     (c1, sd1), (c2, sd2) = answers
@@ -186,7 +188,8 @@ def test_equal_costs_go_to_the_lowest_end_level():
         inside = interior_rows(pr, dyn.s, joints, True)
         levels, valid, D, alpha, beta = _shin_inputs(pr, dyn, 15)
         D = np.zeros_like(D)
-        cost, sd = bellman(pr, dyn, levels, valid, D, alpha, beta, joints, inside=inside)
+        cost, sd = bellman(pr, dyn, levels=levels, valid=valid, D=D, alpha=alpha, beta=beta,
+                           loop_joints=joints, inside=inside)
         ref_cost, ref_sd = reference_bellman(pr, dyn, levels, valid, D, alpha, beta, joints, inside)
         assert cost == ref_cost == 0.0 and np.array_equal(sd, ref_sd)
         assert sd[1:-1].max() > 0  # not rest throughout: some node has no admissible level 0
@@ -205,7 +208,7 @@ def test_the_plain_scan_keeps_the_start_window_on_a_coarse_grid(problems, grid):
         dyn = pr.grid_dynamics(grid)
         joints = np.arange(pr.robot.n_joints)
         args = (*_shin_inputs(pr, dyn, 60), joints)
-        cost, sd = bellman(pr, dyn, *args, check="nodes", search=False)
+        cost, sd = bellman(pr, dyn, **_keywords(args), check="nodes", search=False)
         ref_cost, ref_sd = reference_bellman(pr, dyn, *args, no_interior(grid))
         assert np.isfinite(ref_cost)
         assert cost == pytest.approx(ref_cost, rel=1e-14, abs=0.0) and np.array_equal(sd, ref_sd)
@@ -230,7 +233,7 @@ def test_a_transition_exactly_at_an_acceleration_limit_is_admissible(search, ama
     valid = np.ones_like(levels, dtype=bool)
     ones = np.ones(8)
     args = (levels, valid, np.diff(dyn.s), ones, ones, np.arange(1))
-    cost, sd = bellman(pr, dyn, *args, check="nodes", search=search)
+    cost, sd = bellman(pr, dyn, **_keywords(args), check="nodes", search=search)
     ref_cost, ref_sd = reference_bellman(pr, dyn, *args, no_interior(8))
     assert cost == ref_cost and np.array_equal(sd, ref_sd)
     assert (np.diff(sd**2) * 4.0 == edge).any()  # (b1 - b0) / (2 ds) at the limit exactly
@@ -241,8 +244,7 @@ def _plain_dp(pr, levels, valid):
     from solvers.dp.core import bellman
 
     dyn = pr.grid_dynamics(len(levels) - 1)
-    ones = np.ones(len(dyn.s) - 1)
-    return bellman(pr, dyn, levels, valid, np.diff(dyn.s), ones, ones, np.arange(pr.robot.n_joints))
+    return bellman(pr, dyn, levels=levels, valid=valid)  # ds, unit weights and every joint by default
 
 
 def test_levels_that_do_not_ascend_are_refused_before_the_sweep(problems):

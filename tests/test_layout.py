@@ -147,16 +147,131 @@ def test_provenance_names_every_locked_package():
     assert v["numpy"] is not None and v["pin"] is not None
 
 
-def test_a_changed_model_or_path_module_changes_the_reference_code_version(tmp_path, monkeypatch):
-    from bench.judge import optimum
+# -- the import graph and the call shapes ---------------------------------------------------------
+# A module's name from its file, and the project modules it imports (at any depth: an import inside
+# a function is still an edge, so a cycle cannot hide behind one).
+def _module_name(f: Path) -> str:
+    rel = f.relative_to(ROOT).with_suffix("")
+    return ".".join(rel.parts[:-1] if rel.name == "__init__" else rel.parts)
 
-    for rel in ("robots/serial.py", "paths/arm_fixtures.py", "solvers/problem.py"):
-        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
-        (tmp_path / rel).write_bytes((ROOT / rel).read_bytes())
-    monkeypatch.setattr(optimum, "ROOT", tmp_path)
-    before = optimum.code_version()
-    (tmp_path / "robots/serial.py").write_text((ROOT / "robots/serial.py").read_text() + "\n# x\n")
-    changed = optimum.code_version()
-    assert changed != before
-    (tmp_path / "paths/new_paths.py").write_text("X = 1\n")  # a new path module counts too
-    assert optimum.code_version() != changed
+
+MODULES = {_module_name(f): f for pkg in LAYERS for f in _sources(pkg)}
+
+
+def _edges(name: str, f: Path, top_level_only: bool = False) -> set[str]:
+    tree = ast.parse(f.read_text())
+    package = name if f.name == "__init__.py" else name.rpartition(".")[0]
+    found = set()
+    for node in (tree.body if top_level_only else ast.walk(tree)):
+        if isinstance(node, ast.Import):
+            found |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                parts = package.split(".")[: len(package.split(".")) - node.level + 1]
+                base = ".".join(parts + ([base] if base else []))
+            found |= {base} | {f"{base}.{a.name}" for a in node.names}
+    out = set()
+    for m in found:
+        while m and m not in MODULES:
+            m = m.rpartition(".")[0]
+        if m and m != name:
+            out.add(m)
+    return out
+
+
+def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    found, state, stack = [], {}, []
+
+    def visit(u):
+        state[u] = "open"
+        stack.append(u)
+        for v in sorted(graph.get(u, ())):
+            if state.get(v) == "open":
+                found.append(stack[stack.index(v):] + [v])
+            elif v not in state:
+                visit(v)
+        stack.pop()
+        state[u] = "done"
+
+    for u in sorted(graph):
+        if u not in state:
+            visit(u)
+    return found
+
+
+@pytest.mark.parametrize("package", LAYERS)
+def test_no_import_cycle_inside_a_package(package):
+    graph = {m: {d for d in _edges(m, f) if d.split(".")[0] == package}
+             for m, f in MODULES.items() if m.split(".")[0] == package}
+    assert not _cycles(graph), " ; ".join(" -> ".join(c) for c in _cycles(graph))
+
+
+def test_the_cycle_search_finds_one():  # the check above could not fail without this
+    assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": set()}) == [["a", "b", "c", "a"]]
+    assert not _cycles({"a": {"b"}, "b": set()})
+
+
+LAZY_WORDS = ("lazily", "lazy", "on first use", "start-up", "startup")
+
+
+def _function_imports(f: Path):
+    """The project imports that stand inside a function: (line, end line) each."""
+    for fn in ast.walk(ast.parse(f.read_text())):
+        if isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            for node in ast.walk(fn):
+                if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                    mod = node.module
+                elif isinstance(node, ast.Import):
+                    mod = node.names[0].name
+                else:
+                    continue
+                if mod.split(".")[0] in LAYERS:
+                    yield node.lineno, node.end_lineno
+
+
+def test_an_import_inside_a_function_says_why():
+    """An import of the project's own module inside a function is a deliberate lazy load (a heavy
+    import the command line or a child must not pay up front), never a cycle in disguise (the test
+    above): the line, or one of the two above it, says so."""
+    unexplained = []
+    for f in MODULES.values():
+        lines = f.read_text().splitlines()
+        for start, end in sorted(set(_function_imports(f))):
+            near = " ".join(lines[max(0, start - 3):end]).lower()
+            if not any(w in near for w in LAZY_WORDS):
+                unexplained.append(f"{f.relative_to(ROOT)}:{start}")
+    assert not unexplained, "function-level imports without a reason: " + ", ".join(unexplained)
+
+
+# Past six parameters a call is read by its names: at most MAX_POSITIONAL may be positional (the
+# problem, its dynamics and the like, which every caller passes the same way).  numba kernels are
+# the exception: nopython mode compiles positional parameters only, and each has one Python
+# caller (solvers/dp/core.py's bellman, idp's reach), which passes them by name.
+MAX_PARAMS, MAX_POSITIONAL = 6, 4
+
+
+def _too_positional(f: Path) -> list[str]:
+    out = []
+    for node in ast.walk(ast.parse(f.read_text())):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            if any("njit" in ast.unparse(d) or "numba" in ast.unparse(d) for d in node.decorator_list):
+                continue
+            a = node.args
+            pos = [x for x in a.posonlyargs + a.args if x.arg not in ("self", "cls")]
+            if len(pos) + len(a.kwonlyargs) > MAX_PARAMS and len(pos) > MAX_POSITIONAL:
+                out.append(f"{f.relative_to(ROOT)}:{node.lineno} {node.name}")
+    return out
+
+
+def test_many_parameters_are_taken_by_keyword():
+    bad = [x for f in MODULES.values() for x in _too_positional(f)]
+    assert not bad, "more than 6 parameters, passed by position: " + ", ".join(bad)
+
+
+def test_the_dataclasses_of_the_contract_take_keywords():
+    from solvers.problem import LimitRows, Problem
+
+    for cls in (Problem, LimitRows):
+        with pytest.raises(TypeError):
+            cls(*([None] * 8))

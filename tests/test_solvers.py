@@ -220,11 +220,10 @@ def test_the_first_level_search_visits_fewer_transitions_for_the_same_answer(pro
     vlc = pr.speed_limit(dyn)
     levels = np.broadcast_to(np.linspace(0, vlc[np.isfinite(vlc)].max(), nv), (grid + 1, nv))
     valid = levels <= vlc[:, None] * (1 + 1e-12)
-    ones = np.ones(grid)
     out = {}
     for search in (False, True):
         stats = {}
-        cost, sd = bellman(pr, dyn, levels, valid, np.diff(dyn.s), ones, ones, np.arange(3),
+        cost, sd = bellman(pr, dyn, levels=levels, valid=valid, loop_joints=np.arange(3),
                            check="nodes", search=search, stats=stats)
         out[search] = (cost, sd, stats["transitions"])
     assert out[True][0] == out[False][0] and np.array_equal(out[True][1], out[False][1])

@@ -98,7 +98,7 @@ def test_jerk_reference_cross_checks_copp(monkeypatch):
     """The jerk reference on arch (jmax 3000, grid 40): socp3-clarabel's certified cost, not
     flagged, copp-topp3-socp's claim within [-1e-6, AGREEMENT3] of it; a copp claim 5 % lower is
     flagged (the reference is then not used silently)."""
-    import bench.judge.row as row_mod
+    import bench.judge.optimum as optimum
     from bench.judge.optimum import AGREEMENT3, compute_jerk_reference
 
     ref = compute_jerk_reference(arch(1.0), "arch", GRID)
@@ -106,7 +106,7 @@ def test_jerk_reference_cross_checks_copp(monkeypatch):
     assert -1e-6 <= ref["disagreement"] <= AGREEMENT3
     ours, _ = solve_and_judge(arch(1.0), "socp3-clarabel", "arch", warmup=False, grid=GRID)
     assert ref["cost"] == pytest.approx(ours["cost"], rel=1e-12)
-    real = row_mod.solve_and_judge
+    real = optimum.solve_and_judge
 
     def lower_copp(problem, solver, *a, **k):
         row, sol = real(problem, solver, *a, **k)
@@ -114,5 +114,5 @@ def test_jerk_reference_cross_checks_copp(monkeypatch):
             sol.claimed_cost *= 0.95
         return row, sol
 
-    monkeypatch.setattr(row_mod, "solve_and_judge", lower_copp)
+    monkeypatch.setattr(optimum, "solve_and_judge", lower_copp)
     assert compute_jerk_reference(arch(1.0), "arch", GRID)["flagged"]

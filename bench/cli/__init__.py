@@ -12,6 +12,7 @@ import re
 import signal
 import sys
 
+from bench.cli import runs, solve
 from paths import PathError
 
 # a value that starts with a minus: -30, -1e-3, -30,-30,-30 (argparse would take it for an option)
@@ -47,7 +48,6 @@ def _os_error(e: OSError) -> str:
 
 
 def main(argv=None) -> int:
-    from bench.cli import solve, sweep
 
     # a file grown past `ulimit -f` is an OSError (EFBIG) with the file's name, not a kill
     if hasattr(signal, "SIGXFSZ"):
@@ -55,11 +55,11 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="trajbench", description=__doc__)
     sub = p.add_subparsers(dest="cmd", required=True)
     solve.add_commands(sub)
-    sweep.add_commands(sub)
+    runs.add_commands(sub)
     args = p.parse_args(join_negative_values(list(sys.argv[1:] if argv is None else argv)))
     if args.cmd == "solve" and args.repeat < 1:
         p.error("--repeat must be at least 1")
-    commands = {"list": solve.cmd_list, "solve": solve.cmd_solve, **sweep.COMMANDS}
+    commands = {"list": solve.cmd_list, "solve": solve.cmd_solve, **runs.COMMANDS}
     try:
         code = commands[args.cmd](args)
         sys.stdout.flush()  # a closed pipe shows here, not at the interpreter's exit

@@ -51,7 +51,7 @@ def richardson(c1: float, c2: float, c3: float) -> tuple[float, float | None]:
     return c3 - d2 / (2**p - 1), p
 
 
-def _record(problem: Problem, fixture: str, fine: list[dict], method: str, second_name: str,
+def _record(problem: Problem, fixture: str, *, fine: list[dict], method: str, second_name: str,
             second_method: str, second_cost: float | None, within) -> dict:
     """A reference entry from the fine ladder (grids N/4, N/2, N: the last is the reference) and a
     second method's cost; `within(disagreement)` says whether the two agree."""
@@ -93,9 +93,9 @@ def compute_reference(problem: Problem, fixture: str, grid: int, second_grid: in
         else:
             second_name, second_at = "socp-casadi", grid
         second = solve_and_judge(problem, second_name, fixture, grid=second_at, warmup=False)[0]
-    return _record(problem, fixture, fine, f"socp-clarabel N={grid}", second_name,
-                   f"{second_name} N={second_at}", second["cost"],
-                   lambda d: abs(d) <= AGREEMENT)
+    return _record(problem, fixture, fine=fine, method=f"socp-clarabel N={grid}",
+                   second_name=second_name, second_method=f"{second_name} N={second_at}",
+                   second_cost=second["cost"], within=lambda d: abs(d) <= AGREEMENT)
 
 
 # The jerk reference.  Our socp3-clarabel imposes every row at the referee's points, copp's
@@ -116,8 +116,9 @@ def compute_jerk_reference(problem: Problem, fixture: str, grid: int) -> dict:
     second_name = "copp-topp3-socp" if kappa1 else "copp-copp3-socp"
     row2, sol2 = solve_and_judge(problem, second_name, fixture, grid=grid, warmup=False)
     sc = (sol2.claimed_cost if kappa1 else row2["cost"]) if sol2.has_profile else None
-    return _record(problem, fixture, fine, f"socp3-clarabel N={grid}", second_name,
-                   f"{second_name} N={grid}", sc, lambda d: -1e-6 <= d <= AGREEMENT3)
+    return _record(problem, fixture, fine=fine, method=f"socp3-clarabel N={grid}",
+                   second_name=second_name, second_method=f"{second_name} N={grid}",
+                   second_cost=sc, within=lambda d: -1e-6 <= d <= AGREEMENT3)
 
 
 def _digest(ref: dict) -> str:

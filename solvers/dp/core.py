@@ -316,17 +316,20 @@ def boundary_levels(problem: Problem, dyn: PathDynamics, levels: np.ndarray, val
     return levels, valid
 
 
-def bellman(problem: Problem, dyn: PathDynamics, levels: np.ndarray, valid: np.ndarray,
-            D: np.ndarray, alpha: np.ndarray, beta: np.ndarray, loop_joints: np.ndarray,
+def bellman(problem: Problem, dyn: PathDynamics, *, levels: np.ndarray, valid: np.ndarray,
+            loop_joints: np.ndarray | None = None, D: np.ndarray | None = None,
+            alpha: np.ndarray | None = None, beta: np.ndarray | None = None,
             check: str = "interior", interior_velocity: bool = True, search: bool = True,
             stats: dict | None = None, inside=None):
     """Backward DP; returns (cost, node speeds sd (N+1,)) or (inf, None).
 
     levels (N+1, Nv) candidate speeds, valid (N+1, Nv) mask (velocity limits already applied),
-    D, alpha, beta (N,) the segment-time coefficients, loop_joints the joints whose limit rows
-    (torque, acceleration) are checked per step.  check = "interior": every transition also holds
-    at INTERIOR_POINTS inside its segment (rows of the loop joints and, with interior_velocity,
-    their velocities); "nodes": at the segment's two end nodes only (the papers' DP).
+    D, alpha, beta (N,) the segment-time coefficients (dt = D / (alpha sd_k + beta sd_k+1); by
+    default ds, 1, 1: the exact time of constant s''), loop_joints the joints whose limit rows
+    (torque, acceleration) are checked per step (by default every joint).  check = "interior":
+    every transition also holds at INTERIOR_POINTS inside its segment (rows of the loop joints
+    and, with interior_velocity, their velocities); "nodes": at the segment's two end nodes only
+    (the papers' DP).
     search: binary-search each start level's first admissible end level (else scan from level 0;
     the answer is the same); `stats`, when given, receives the number of transitions visited.
     `inside`: `interior_rows` already evaluated for these loop joints (a caller that runs several
@@ -334,6 +337,12 @@ def bellman(problem: Problem, dyn: PathDynamics, levels: np.ndarray, valid: np.n
     """
     if check not in CHECKS:
         raise ValueError(f"check must be one of {', '.join(CHECKS)}, got {check!r}")
+    ds = np.diff(dyn.s)
+    D = ds if D is None else D
+    alpha = np.ones_like(ds) if alpha is None else alpha
+    beta = np.ones_like(ds) if beta is None else beta
+    if loop_joints is None:
+        loop_joints = np.arange(problem.robot.n_joints)
     levels, valid = boundary_levels(problem, dyn, levels, valid)
     if np.any(np.diff(levels, axis=1) < 0):
         raise ValueError("speed levels must ascend at every node")  # the sweep's early exit
@@ -352,10 +361,12 @@ def bellman(problem: Problem, dyn: PathDynamics, levels: np.ndarray, valid: np.n
         inside = no_interior(len(dyn.s) - 1)
     elif inside is None:
         inside = interior_rows(problem, dyn.s, loop_joints, interior_velocity)
-    V, ptr, visits, exact, sure = _sweep(levels, b, np.ascontiguousarray(valid), lo, hi, lo_e, hi_e,
-                            np.diff(dyn.s), np.asarray(D, float), np.asarray(alpha, float),
-                            np.asarray(beta, float), float(problem.kappa), *cs, *ce, *inside,
-                            bool(search))
+    theta, Ai, Bi, Ci, h, vb = inside
+    V, ptr, visits, exact, sure = _sweep(
+        levels=levels, b=b, valid=np.ascontiguousarray(valid), lo=lo, hi=hi, lo_e=lo_e, hi_e=hi_e,
+        ds=ds, D=np.asarray(D, float), alpha=np.asarray(alpha, float), beta=np.asarray(beta, float),
+        kappa=float(problem.kappa), A=cs[0], B=cs[1], C=cs[2], Ae=ce[0], Be=ce[1], Ce=ce[2],
+        theta=theta, Ai=Ai, Bi=Bi, Ci=Ci, h=h, vb=vb, search=bool(search))
     if stats is not None:
         stats["transitions"] = int(visits)  # transitions whose s'' was tested
         stats["interior_exact"] = int(exact)  # point-by-point interior checks

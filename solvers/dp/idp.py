@@ -288,10 +288,7 @@ class Idp(Solver):
             raise ValueError(f"idp: refine must be an integer >= 0, got {full['refine']!r}")
         if not float(full["refine_tol"]) >= 0:
             raise ValueError(f"idp: refine_tol must be >= 0, got {full['refine_tol']!r}")
-        sched = full["grid_schedule"]
-        if isinstance(sched, str):  # from the command line: "8,4,2,1"
-            sched = tuple(int(x) for x in sched.split(","))
-        sched = tuple(sched)
+        sched = tuple(full["grid_schedule"])  # the shared rules have parsed "8,4,2,1" already
         if not sched or any(not isinstance(d, int | np.integer) or d < 1 for d in sched) or \
                 list(sched) != sorted(sched, reverse=True) or sched[-1] != 1:
             raise ValueError("idp: grid_schedule must be divisors of the grid, descending, ending "
@@ -299,12 +296,11 @@ class Idp(Solver):
         full["grid_schedule"] = sched
         return full
 
-    def _solve(self, problem: Problem, dyn: PathDynamics, grid: int, nv: int, passes: int,
+    def _solve(self, problem: Problem, dyn: PathDynamics, *, grid: int, nv: int, passes: int,
                shrink: float, grid_schedule: tuple, tol: float, refine: int = 0,
                refine_tol: float = 0.0) -> Solution:
         joints = np.arange(problem.robot.n_joints)
         N = len(dyn.s) - 1
-        ones = np.ones(N)
         clock = {"band": 0.0, "interior": 0.0, "sweep": 0.0}
         grids, history = {}, []  # per grid size: (idx, dyn, top, inside, vlc bound)
         keep = np.flatnonzero(np.isin(dyn.s, problem.path.breakpoints))
@@ -334,8 +330,8 @@ class Idp(Solver):
             n = len(s) - 1
             t0 = time.perf_counter()
             stats = {}
-            cost, sd = bellman(problem, d, levels, valid, np.diff(s), ones[:n], ones[:n], joints,
-                               "interior", inside=inside, stats=stats)
+            cost, sd = bellman(problem, d, levels=levels, valid=valid, loop_joints=joints,
+                               check="interior", inside=inside, stats=stats)
             clock["sweep"] += time.perf_counter() - t0
             history.append({"grid": n, "cost": cost, "transitions": stats["transitions"]})
             if sd is None:
@@ -372,8 +368,9 @@ class Idp(Solver):
         if best[1] is not None and refine > 0 and coarse is not None:
             state = (dyn, on(N)[3], best[1], best[0], *coarse)
             cost, s_out, sd = refine_grid(problem, lambda d, ins: reachable_top(problem, d, ins),
-                                          state, nv, shrink, tol, refine, refine_tol, REFINE_WIDTH,
-                                          history, clock)
+                                          state, nv=nv, shrink=shrink, tol=tol, rounds=refine,
+                                          refine_tol=refine_tol, width0=REFINE_WIDTH,
+                                          history=history, clock=clock)
             return self._answer(cost, s_out, sd, history, clock)
         return self._answer(best[0], dyn.s, best[1], history, clock)
 

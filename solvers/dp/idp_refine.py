@@ -84,7 +84,7 @@ def _same_width(inside, M: int = 0):
     return (*(widen(x) for x in inside[:4]), inside[4], widen(inside[5]))
 
 
-def refined_inside(problem, joints, inside, dyn_new: PathDynamics, s_old: np.ndarray,
+def refined_inside(problem, joints, inside, *, dyn_new: PathDynamics, s_old: np.ndarray,
                    segs: np.ndarray, halves):
     """Interior rows of the split grid: the new halves evaluated, every other segment's reused."""
     fresh = segment_interior_rows(problem, *halves, joints, True)
@@ -101,20 +101,18 @@ def refined_inside(problem, joints, inside, dyn_new: PathDynamics, s_old: np.nda
     return tuple(np.ascontiguousarray(x) for x in (*parts, h, vb))
 
 
-def band_pass(problem, d, inside, top, vlc, guide, width, nv, joints, stats):
+def band_pass(problem, d, *, inside, top, vlc, guide, width, nv, joints, stats):
     """One DP over the band [guide - width, guide + width] within [0, top] at each node of d, the
     guide and the top added as levels: (cost, sd, lo, hi)."""
     lo, hi = np.maximum(guide - width, 0.0), np.minimum(guide + width, top)
     levels = lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, nv)[None, :]
     levels = np.sort(np.column_stack([levels, guide, top]), axis=1)
-    n = len(d.s) - 1
-    ones = np.ones(n)
-    cost, sd = bellman(problem, d, levels, levels <= vlc, np.diff(d.s), ones, ones, joints,
-                       "interior", inside=inside, stats=stats)
+    cost, sd = bellman(problem, d, levels=levels, valid=levels <= vlc, loop_joints=joints,
+                       check="interior", inside=inside, stats=stats)
     return cost, sd, lo, hi
 
 
-def refine(problem, reach, state, nv, shrink, tol, rounds, refine_tol, width0, history, clock):
+def refine(problem, reach, state, *, nv, shrink, tol, rounds, refine_tol, width0, history, clock):
     """Up to `rounds` rounds of splitting and band passes, from state = (dyn, inside, sd, cost,
     s_coarse, sd_coarse, cost_coarse): the finest grid's solution and the last coarser one.
     `reach(d, inside)` gives the band's top; `width0` (fraction of top per segment count) the first
@@ -130,7 +128,8 @@ def refine(problem, reach, state, nv, shrink, tol, rounds, refine_tol, width0, h
         if len(segs) == 0:
             break
         d, halves = split(problem, dyn, segs)
-        ins = refined_inside(problem, joints, inside, d, dyn.s, segs, halves)
+        ins = refined_inside(problem, joints, inside, dyn_new=d, s_old=dyn.s, segs=segs,
+                             halves=halves)
         t1 = time.perf_counter()
         # the band's top again: the split grid reaches higher than the old top, where the
         # optimum rides it (reusing the old top keeps the cost where it was, measured on spring)
@@ -145,7 +144,8 @@ def refine(problem, reach, state, nv, shrink, tol, rounds, refine_tol, width0, h
         for _p in range(ROUND_PASSES):
             t0 = time.perf_counter()
             stats = {}
-            c, x, lo, hi = band_pass(problem, d, ins, top, vlc[:, None], g, w, nv, joints, stats)
+            c, x, lo, hi = band_pass(problem, d, inside=ins, top=top, vlc=vlc[:, None], guide=g,
+                                       width=w, nv=nv, joints=joints, stats=stats)
             clock["sweep"] += time.perf_counter() - t0
             history.append({"grid": n, "cost": c, "transitions": stats["transitions"],
                             "refined": True})

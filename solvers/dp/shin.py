@@ -15,6 +15,11 @@ from solvers.base import Solver, Supports
 from solvers.dp.core import bellman
 from solvers.problem import Problem, Solution
 
+# The speed grid's top where no velocity limit is finite at any node, i.e. where q' = 0 along the
+# whole path (velocity_bound is infinite where a joint does not move): no joint moves, so the
+# levels' top bounds nothing physical and any value gives the same answer.
+NO_MOTION_TOP = 10.0
+
 
 class Shin(Solver):
     name = "shin"
@@ -24,18 +29,15 @@ class Shin(Solver):
     params = {"grid": 80, "nv": 80, "check": "interior"}
     bytes_per_cell = 120
 
-    def _solve(self, problem: Problem, dyn: PathDynamics, grid: int, nv: int,
+    def _solve(self, problem: Problem, dyn: PathDynamics, *, grid: int, nv: int,
                check: str = "interior") -> Solution:
         vlc = problem.speed_limit(dyn)
-        top = float(np.max(vlc[np.isfinite(vlc)])) if np.isfinite(vlc).any() else 10.0
+        top = float(np.max(vlc[np.isfinite(vlc)])) if np.isfinite(vlc).any() else NO_MOTION_TOP
         lv = np.linspace(0.0, top, nv)
         levels = np.broadcast_to(lv, (grid + 1, nv))
         valid = levels <= vlc[:, None] * (1 + 1e-12)
-        ds = np.diff(dyn.s)
-        ones = np.ones(grid)
         info = {"speed_levels_max": top}  # and the sweep's counts (transitions, interior checks)
-        cost, sd = bellman(problem, dyn, levels, valid, ds, ones, ones,
-                           np.arange(problem.robot.n_joints), check, stats=info)
+        cost, sd = bellman(problem, dyn, levels=levels, valid=valid, check=check, stats=info)
         if sd is None:
             return Solution(self.name, "infeasible", message="no admissible path through the grid",
                             info=info)

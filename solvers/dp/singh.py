@@ -88,7 +88,7 @@ def level_share(problem: Problem, dyn: PathDynamics, ref: int, nv: int,
     return float(usable.mean())
 
 
-def singh_inputs(problem: Problem, dyn: PathDynamics, ref: int, nv: int, all_joints: bool,
+def singh_inputs(problem: Problem, dyn: PathDynamics, ref: int, *, nv: int, all_joints: bool,
                  turn_floor: float = TURN_FLOOR, segment_time: str = "eq15", level_top=None):
     """The DP's grid for reference joint `ref`: (levels, valid, D, alpha, beta, n degenerate
     segments), the arguments of `core.bellman`.
@@ -120,16 +120,17 @@ def singh_inputs(problem: Problem, dyn: PathDynamics, ref: int, nv: int, all_joi
     return levels, valid, D, alpha, beta, reversals
 
 
-def singh_dp(problem: Problem, dyn: PathDynamics, ref: int, nv: int, all_joints: bool,
+def singh_dp(problem: Problem, dyn: PathDynamics, ref: int, *, nv: int, all_joints: bool,
              turn_floor: float = TURN_FLOOR, check: str = "interior", segment_time: str = "eq15",
              level_top=None, inside=None, stats: dict | None = None):
     """One DP run with reference joint `ref` (0-based): (cost, sd or None, n degenerate segments);
     the grid as `singh_inputs` builds it, `stats` as `core.bellman` fills it."""
-    levels, valid, D, alpha, beta, reversals = singh_inputs(problem, dyn, ref, nv, all_joints,
-                                                            turn_floor, segment_time, level_top)
+    levels, valid, D, alpha, beta, reversals = singh_inputs(
+        problem, dyn, ref, nv=nv, all_joints=all_joints, turn_floor=turn_floor,
+        segment_time=segment_time, level_top=level_top)
     joints = np.arange(problem.robot.n_joints) if all_joints else np.array([ref])
-    cost, sd = bellman(problem, dyn, levels, valid, D, alpha, beta, joints, check, inside=inside,
-                       stats=stats)
+    cost, sd = bellman(problem, dyn, levels=levels, valid=valid, loop_joints=joints, D=D,
+                       alpha=alpha, beta=beta, check=check, inside=inside, stats=stats)
     return cost, sd, reversals
 
 
@@ -153,7 +154,7 @@ class Singh(_SinghBase):
     params = {"grid": 80, "nv": 80, "ref_joint": 1, "turn_floor": TURN_FLOOR, "check": "interior",
               "segment_time": "eq15", "level_top": None}
 
-    def _solve(self, problem, dyn, grid, nv, ref_joint, turn_floor, check, segment_time,
+    def _solve(self, problem, dyn, *, grid, nv, ref_joint, turn_floor, check, segment_time,
                level_top) -> Solution:
         n = problem.robot.n_joints
         if not 1 <= int(ref_joint) <= n:
@@ -161,8 +162,9 @@ class Singh(_SinghBase):
         ref = int(ref_joint) - 1
         info = {"ref_joint": ref + 1}
         self._report(problem, dyn, info)
-        cost, sd, turns = singh_dp(problem, dyn, ref, nv, False, turn_floor, check, segment_time,
-                                   level_top, stats=info)
+        cost, sd, turns = singh_dp(problem, dyn, ref, nv=nv, all_joints=False, turn_floor=turn_floor,
+                                   check=check, segment_time=segment_time, level_top=level_top,
+                                   stats=info)
         info["reversal_segments"] = turns
         if sd is None:
             return Solution(self.name, "infeasible", message="no admissible path through the grid",
@@ -183,14 +185,15 @@ class SinghModified(_SinghBase):
     name = "singh-modified"
     description = "Shareef & Traechtler 2014: Criterion 1 picks i*, all joints checked in the loop"
 
-    def _solve(self, problem, dyn, grid, nv, ref_joint, turn_floor, check, segment_time,
+    def _solve(self, problem, dyn, *, grid, nv, ref_joint, turn_floor, check, segment_time,
                level_top) -> Solution:
         info = {}
         sums = self._report(problem, dyn, info)
         ref = (int(ref_joint) - 1) if ref_joint else criterion_pick(sums)
         info["ref_joint"] = ref + 1
-        cost, sd, turns = singh_dp(problem, dyn, ref, nv, True, turn_floor, check, segment_time,
-                                   level_top, stats=info)
+        cost, sd, turns = singh_dp(problem, dyn, ref, nv=nv, all_joints=True, turn_floor=turn_floor,
+                                   check=check, segment_time=segment_time, level_top=level_top,
+                                   stats=info)
         info["reversal_segments"] = turns
         if sd is None:
             return Solution(self.name, "infeasible", message="no admissible path through the grid",
@@ -205,7 +208,7 @@ class SinghAll(_SinghBase):
               "segment_time": "eq15", "level_top": None}
     bytes_per_cell = 120  # every joint's tables in turn, plus their profiles
 
-    def _solve(self, problem, dyn, grid, nv, turn_floor, check, segment_time, level_top) -> Solution:
+    def _solve(self, problem, dyn, *, grid, nv, turn_floor, check, segment_time, level_top) -> Solution:
         info = {}
         sums = self._report(problem, dyn, info)
         usable = np.flatnonzero(sums > 1e-9)
@@ -214,8 +217,9 @@ class SinghAll(_SinghBase):
         joints = np.arange(problem.robot.n_joints)
         inside = interior_rows(problem, dyn.s, joints, True) if check == "interior" else None
         for ref in usable:
-            cost, sd, _ = singh_dp(problem, dyn, int(ref), nv, True, turn_floor, check,
-                                   segment_time, level_top, inside)
+            cost, sd, _ = singh_dp(problem, dyn, int(ref), nv=nv, all_joints=True,
+                                   turn_floor=turn_floor, check=check, segment_time=segment_time,
+                                   level_top=level_top, inside=inside)
             per_joint[int(ref) + 1] = cost
             profiles[int(ref) + 1] = sd
             if cost < best[0]:

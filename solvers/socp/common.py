@@ -71,7 +71,7 @@ def clarabel_status(raw) -> str:
     return map_status(CLARABEL_STATUS, raw)
 
 
-def solve_socp(name: str, problem: Problem, dyn: PathDynamics, run,
+def solve_socp(name: str, problem: Problem, dyn: PathDynamics, run, *,
                status_of=clarabel_status, interior: int = 0, lazy: bool = True) -> Solution:
     """Build, solve with `run(conic) -> (raw status, x, objective)`, and read the answer
     (`status_of` maps the raw status through the backend's table); `interior` > 0 imposes every
@@ -96,7 +96,7 @@ def solve_socp(name: str, problem: Problem, dyn: PathDynamics, run,
 
     def phase(pr, deadline, scale=None):  # one solve, the interior rows entering lazily
         return solve_lazy(rows, dyn.s, lambda it: _solve_rescaled(
-            name, pr, dyn, run, deadline, scale, status_of, it))
+            name, pr, dyn, run=run, deadline=deadline, scale=scale, status_of=status_of, it=it))
 
     if problem.tf is not None and problem.kappa == 1:  # solvers/deadline.py
         sol = phase(time_optimal(problem), "none")
@@ -124,21 +124,24 @@ def _scale_of(sol: Solution, speedup: float = 1.0) -> tuple[np.ndarray, float]:
     return guess, max(sol.claimed_cost, 1e-300) / max(sol.info["claimed_time"], 1e-300)
 
 
-def _solve_rescaled(name, problem, dyn, run, deadline, scale, status_of=clarabel_status,
+def _solve_rescaled(name, problem, dyn, *, run, deadline, scale, status_of=clarabel_status,
                     it: Interior | None = None) -> Solution:
     conic = build_conic(problem, dyn, deadline, scale, it)
     raw, x, obj = run(conic)
-    sol = socp_solution(name, problem, dyn, conic, status_of(raw), raw, x, obj)
+    sol = socp_solution(name, problem, dyn, conic=conic, status=status_of(raw), raw=raw, x=x,
+                        objective=obj)
     if sol.status != "optimal" and x is not None and np.all(np.isfinite(x)):
-        iterate = socp_solution(name, problem, dyn, conic, "inaccurate", raw, x, obj)
+        iterate = socp_solution(name, problem, dyn, conic=conic, status="inaccurate", raw=raw, x=x,
+                                objective=obj)
         conic = build_conic(problem, dyn, deadline, _scale_of(iterate), it)
         raw, x, obj = run(conic)
-        sol = socp_solution(name, problem, dyn, conic, status_of(raw), raw, x, obj)
+        sol = socp_solution(name, problem, dyn, conic=conic, status=status_of(raw), raw=raw, x=x,
+                            objective=obj)
         sol.info["rescaled"] = True
     return sol
 
 
-def socp_solution(name: str, problem: Problem, dyn: PathDynamics, conic: Conic, status: str,
+def socp_solution(name: str, problem: Problem, dyn: PathDynamics, *, conic: Conic, status: str,
                   raw: str, x, objective: float) -> Solution:
     """A Solution from a solver's vector x (b rebuilt, cost recomputed from b, never trusted)."""
     if status not in ("optimal", "inaccurate") or x is None:

@@ -206,8 +206,10 @@ def _frame(problem: Problem, dyn: PathDynamics, guess: np.ndarray, timed: bool) 
     return _Frame(N, np.diff(dyn.s), B, mu, bt_fix, timed)
 
 
-def _affine(fr: _Frame, Ms, Cs, Gs, Me, Ce, Ge):
-    """Rows w = W x + w0 (segment k, end e in {start, end}, row i): (N, 2, r) flattened."""
+def _affine(fr: _Frame, rows: tuple):
+    """Rows w = W x + w0 (segment k, end e in {start, end}, row i): (N, 2, r) flattened, from the
+    row coefficients at the segments' starts and ends, rows = (Ms, Cs, Gs, Me, Ce, Ge)."""
+    Ms, Cs, Gs, Me, Ce, Ge = rows
     N, k, r = fr.N, fr.k, Ms.shape[1]
     alpha = np.stack([Ms, Me], 1) * (fr.B / (2 * fr.ds))[:, None, None]  # times (bt_k+1 - bt_k)
     beta = np.stack([Cs, Ce], 1) * fr.B  # times bt_k (start) or bt_k+1 (end)
@@ -227,7 +229,7 @@ def _affine(fr: _Frame, Ms, Cs, Gs, Me, Ce, Ge):
     return sparse_rows(ent, (N * 2 * r, fr.nx)), w0
 
 
-def _linear_rows(fr: _Frame, W, w0, ub: np.ndarray, tf: float | None, deadline: str,
+def _linear_rows(fr: _Frame, W, w0, *, ub: np.ndarray, tf: float | None, deadline: str,
                  it: Interior | None = None):
     """The zero block (a binding deadline) and the nonnegative one: -1 <= w <= 1, bt <= ub / B
     where finite, c >= 0, the deadline; with `it` the rows and velocities inside the segments."""
@@ -322,14 +324,14 @@ def build_conic(problem: Problem, dyn: PathDynamics, deadline: str = "le",
     # the limit rows, scaled to -1 <= w <= 1; with symmetric torque limits alone the energy's
     # torques u are the same rows, built once
     limits = limit_rows(problem, dyn)
-    W, w0 = _affine(fr, *limits)
+    W, w0 = _affine(fr, limits)
     U = u0 = None
     if kappa < 1:
         energy = torque_rows(problem, dyn)
         same = all(x.shape == y.shape and np.array_equal(x, y) for x, y in zip(limits, energy,
                                                                                strict=True))
-        U, u0 = (W, w0) if same else _affine(fr, *energy)
-    zero_A, zero_b, nn_A, nn_b = _linear_rows(fr, W, w0, ub, tf, deadline, interior)
+        U, u0 = (W, w0) if same else _affine(fr, energy)
+    zero_A, zero_b, nn_A, nn_b = _linear_rows(fr, W, w0, ub=ub, tf=tf, deadline=deadline, it=interior)
     # second-order cones, each written s = b - A x with s_0 >= |s_1:|
     J0 = J0 or cost_scale(problem, dyn, fr.B)
     cones = [_speed_cones(fr), _cost_cones(fr, kappa, problem.robot.n_joints, U, u0, J0)]

@@ -59,7 +59,8 @@ class SocpCvxpy(Solver):
     bytes_per_node = 9e4  # measured 72 kB a node with interior=8 (25 kB with 0), +25 %
 
     def _solve(self, problem: Problem, dyn: PathDynamics, grid, interior, lazy) -> Solution:
-        return solve_socp(self.name, problem, dyn, run, cvxpy_status, interior, lazy)
+        return solve_socp(self.name, problem, dyn, run, status_of=cvxpy_status, interior=interior,
+                          lazy=lazy)
 
 
 def run(conic):
