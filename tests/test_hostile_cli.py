@@ -110,7 +110,7 @@ def test_a_study_table_without_its_study_json_or_beyond_its_paths_isrefused(tmp_
     out.mkdir()
     (out / "criterion.csv").write_text("path,kappa\n0,1\n")
     with pytest.raises(ResultsError, match="study.json is missing"):
-        run_study(1, 5, [(20, 20)], [1.0], out, ref_grid=100, progress=False)
+        run_study(1, 5, grids=[(20, 20)], kappas=[1.0], out_dir=out, ref_grid=100, progress=False)
     assert not (out / "study.json").exists()
     # with its study.json: a resume with fewer paths than the table holds
     study = {"paths": 2, "seed": 0, "grids": [[20, 20]], "kappas": [1.0], "reference_grid": 100,

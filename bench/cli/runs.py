@@ -296,7 +296,7 @@ def cmd_criterion(args) -> int:
         with writing(args.save_corpus):
             save_corpus(random_corpus(args.paths, args.seed, get_robot("delta")), args.save_corpus)
     with writing(out):
-        csv_file = run_study(args.paths, args.seed, pairs, kappas, out,
+        csv_file = run_study(args.paths, args.seed, grids=pairs, kappas=kappas, out_dir=out,
                              executor=args.executor, scheduler=args.scheduler, jobs=args.jobs,
                              ref_grid=args.ref_grid, progress=not args.quiet, robot=args.robot,
                              segment_time=args.segment_time)

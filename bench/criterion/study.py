@@ -61,13 +61,17 @@ def _reference(problem: Problem, name: str, ref_grid: int) -> float | None:
     return row["cost"] if row["status"] == "optimal" else None
 
 
-def study_path(seed: int, index: int, grids: list[tuple[int, int]], kappas: list[float],
-               ref_grid: int = 1600, robot: str = "delta", segment_time: str = "path",
-               vmax: float | None = None, level_range: str = "vmax") -> list[dict]:
-    """All rows of one path: picklable arguments only, so any executor can run it.
+def study_path(seed: int, index: int, spec: dict) -> list[dict]:
+    """All rows of one path: picklable arguments only, so any executor can run it.  spec: grids,
+    kappas, ref_grid, robot, segment_time, vmax, level_range (run_study's, by name)."""
+    return _study_path(seed, index, **spec)
 
-    vmax: the joint velocity limit (None: the robot's); level_range "vmax": the DP's levels span
-    [0, vmax], "reachable": [0, the reachable top] (`reachable_top`)."""
+
+def _study_path(seed: int, index: int, *, grids: list[tuple[int, int]], kappas: list[float],
+                ref_grid: int = 1600, robot: str = "delta", segment_time: str = "path",
+                vmax: float | None = None, level_range: str = "vmax") -> list[dict]:
+    """vmax: the joint velocity limit (None: the robot's); level_range "vmax": the DP's levels
+    span [0, vmax], "reachable": [0, the reachable top] (`reachable_top`)."""
     if level_range not in ("vmax", "reachable"):
         raise ValueError(f"level_range must be vmax or reachable, got {level_range!r}")
     robot = get_robot(robot)
@@ -188,7 +192,7 @@ def _resume(out_dir: Path, study: dict) -> set[int]:
     return set(have) - set(partial)
 
 
-def run_study(n_paths: int, seed: int, grids, kappas, out_dir: str | Path, executor: str = "local",
+def run_study(n_paths: int, seed: int, *, grids, kappas, out_dir: str | Path, executor: str = "local",
               scheduler: str | None = None, jobs: int = 1, ref_grid: int = 1600,
               progress: bool = True, robot: str = "delta", segment_time: str = "path",
               vmax: float | None = None, level_range: str = "vmax") -> Path:
@@ -205,9 +209,10 @@ def run_study(n_paths: int, seed: int, grids, kappas, out_dir: str | Path, execu
         stack.enter_context(exclusive(out_dir))
         done = _resume(out_dir, study)
         (out_dir / "study.json").write_text(json.dumps(study, indent=1))
-        args = ([tuple(g) for g in grids], list(kappas), ref_grid, robot, segment_time, vmax,
-                level_range)
-        todo = [(i, (seed, i, *args)) for i in range(n_paths) if i not in done]
+        spec = {"grids": [tuple(g) for g in grids], "kappas": list(kappas), "ref_grid": ref_grid,
+                "robot": robot, "segment_time": segment_time, "vmax": vmax,
+                "level_range": level_range}
+        todo = [(i, (seed, i, spec)) for i in range(n_paths) if i not in done]
         events = run(study_path, todo)
         bar = Progress(n_paths, n_paths - len(todo), enabled=progress, unit="path")
         try:
@@ -236,14 +241,15 @@ VARIANTS = {"vmax 5 rad/s": ("vmax5", {"vmax": 5.0}), "vmax 8 rad/s": ("vmax8", 
             "UR5 corpus (6 joints)": ("ur5", {"robot": "ur5"})}  # name -> (folder, study options)
 
 
-def run_sensitivity(n_paths: int, seed: int, out_dir: str | Path, ref_grid: int = 800,
+def run_sensitivity(n_paths: int, seed: int, out_dir: str | Path, *, ref_grid: int = 800,
                     executor: str = "local", scheduler: str | None = None, jobs: int = 1,
                     progress: bool = True, segment_time: str = "path") -> dict[str, Path]:
     """The variant studies (resumable, each in its own locked directory): name -> its table."""
     out = {}
     for name, (folder, kw) in VARIANTS.items():
         sub = Path(out_dir) / "variants" / folder
-        out[name] = run_study(n_paths, seed, [SENSITIVITY_GRID], [1.0], sub, executor=executor,
+        out[name] = run_study(n_paths, seed, grids=[SENSITIVITY_GRID], kappas=[1.0], out_dir=sub,
+                              executor=executor,
                               scheduler=scheduler, jobs=jobs, ref_grid=ref_grid, progress=progress,
                               segment_time=segment_time, **kw)
     return out

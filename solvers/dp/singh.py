@@ -147,6 +147,17 @@ class _SinghBase(Solver):
         info["criterion_joint"] = criterion_pick(sums) + 1
         return sums
 
+    def _one_joint(self, problem, dyn, ref: int, all_joints: bool, info: dict, **dp):
+        """The DP with reference joint `ref`: (cost, sd), sd None when no profile got through."""
+        info["ref_joint"] = ref + 1
+        cost, sd, info["reversal_segments"] = singh_dp(problem, dyn, ref, all_joints=all_joints,
+                                                       stats=info, **dp)
+        return cost, sd
+
+    def _no_profile(self, info: dict) -> Solution:
+        return Solution(self.name, "infeasible", message="no admissible path through the grid",
+                        info=info)
+
 
 class Singh(_SinghBase):
     name = "singh"
@@ -159,16 +170,13 @@ class Singh(_SinghBase):
         n = problem.robot.n_joints
         if not 1 <= int(ref_joint) <= n:
             raise ValueError(f"ref_joint must be 1..{n}, got {ref_joint}")
-        ref = int(ref_joint) - 1
-        info = {"ref_joint": ref + 1}
+        info = {}
         self._report(problem, dyn, info)
-        cost, sd, turns = singh_dp(problem, dyn, ref, nv=nv, all_joints=False, turn_floor=turn_floor,
-                                   check=check, segment_time=segment_time, level_top=level_top,
-                                   stats=info)
-        info["reversal_segments"] = turns
+        cost, sd = self._one_joint(problem, dyn, int(ref_joint) - 1, False, info, nv=nv,
+                                   turn_floor=turn_floor, check=check, segment_time=segment_time,
+                                   level_top=level_top)
         if sd is None:
-            return Solution(self.name, "infeasible", message="no admissible path through the grid",
-                            info=info)
+            return self._no_profile(info)
         rows, tr, vr = check_profile(problem, dyn, sd)  # Step 17: the other joints, at the end
         worst_t, worst_v = tr.max(axis=0, initial=0.0), vr.max(axis=0)
         broken = [f"joint {rows.joint[i] + 1} {rows.kind[i]} x{worst_t[i]:.3f} at segment "
@@ -190,14 +198,10 @@ class SinghModified(_SinghBase):
         info = {}
         sums = self._report(problem, dyn, info)
         ref = (int(ref_joint) - 1) if ref_joint else criterion_pick(sums)
-        info["ref_joint"] = ref + 1
-        cost, sd, turns = singh_dp(problem, dyn, ref, nv=nv, all_joints=True, turn_floor=turn_floor,
-                                   check=check, segment_time=segment_time, level_top=level_top,
-                                   stats=info)
-        info["reversal_segments"] = turns
+        cost, sd = self._one_joint(problem, dyn, ref, True, info, nv=nv, turn_floor=turn_floor,
+                                   check=check, segment_time=segment_time, level_top=level_top)
         if sd is None:
-            return Solution(self.name, "infeasible", message="no admissible path through the grid",
-                            info=info)
+            return self._no_profile(info)
         return Solution(self.name, "optimal", s=dyn.s, sd=sd, claimed_cost=cost, info=info)
 
 
