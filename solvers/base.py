@@ -110,6 +110,7 @@ PARAM_RULES = {
     "level_top": _optional(_numbers(_number(0, np.inf, low_open=True, high_open=True),
                                     "positive finite joint speeds, one per joint")),
     "discretization": _choice("collocation", "interpolation"),
+    "grid_rule": _choice("fixed", "drake"),  # our grid, or Drake's Toppra.CalcGridPoints
     "passes": _whole(1),
     "shrink": _number(0, 1, low_open=True),
     "tol": _number(0, 1, high_open=True),
