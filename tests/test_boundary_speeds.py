@@ -273,6 +273,9 @@ def test_gravity_beyond_a_torque_limit_where_the_delta_stands_still():
     expect = f"joint 3 needs {hold[0, 2]:.4g} Nm at s = 0 to hold still, limit -0.8"
     for name in REGISTRY:
         sol = get_solver(name).solve(pr, grid=40, warmup=False)
+        if name == "drake-toppra":  # no Drake plant for the DELTA: its torque rows cannot be stated
+            assert sol.status == "unsupported", sol.message
+            continue
         assert sol.status == "infeasible" and sol.message.startswith(expect), (name, sol.message)
     why = infeasible_reason(Problem.make(robot, path, tau_max=[0.7, 35.2, 35.2]))
     assert why.startswith(f"joint 1 needs {hold[1, 0]:.4g} Nm at s = 1 to hold still, limit -0.7")
