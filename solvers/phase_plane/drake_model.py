@@ -17,7 +17,9 @@ them alive from Python (a temporary path segfaults): the caller holds them.
 
 from __future__ import annotations
 
+import logging
 import xml.etree.ElementTree as ET
+from contextlib import contextmanager
 from functools import cache
 
 import numpy as np
@@ -31,6 +33,26 @@ trajectories = Backend("pydrake.trajectories")
 mbp = Backend("pydrake.multibody.plant")
 tree = Backend("pydrake.multibody.tree")
 parsing = Backend("pydrake.multibody.parsing")
+
+
+@contextmanager
+def drake_errors():
+    """The messages Drake logs at ERROR (and above) while the block runs."""
+    messages = []
+
+    class Collect(logging.Handler):
+        def emit(self, record):
+            messages.append(record.getMessage())
+
+    logger, handler = logging.getLogger("drake"), Collect(logging.ERROR)
+    logger.addHandler(handler)
+    was = logger.propagate
+    logger.propagate = False  # ours to report, not stderr's
+    try:
+        yield messages
+    finally:
+        logger.removeHandler(handler)
+        logger.propagate = was
 
 
 @cache
@@ -112,7 +134,8 @@ def arm_plant(name: str, joint_names: tuple[str, ...]):
     plant = mbp.MultibodyPlant(0.0)
     parser = parsing.Parser(plant)
     parser.package_map().Add("example-robot-data", str(urdf_root().parent))
-    model = parser.AddModelsFromString(text, "urdf")[0]
+    with drake_errors():  # its warnings on URDF tags it ignores (safety_controller) are noise here
+        model = parser.AddModelsFromString(text, "urdf")[0]
     if base != "world":  # Pinocchio fixes the URDF's root; Drake would float it
         plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(base, model))
     plant.Finalize()

@@ -19,14 +19,11 @@ the `drake` logger; that message is the row's, its kind mapped by DRAKE_FAILURES
 
 from __future__ import annotations
 
-import logging
-from contextlib import contextmanager
-
 import numpy as np
 
 from robots.base import PathDynamics
 from solvers.base import Backend, Solver, Supports
-from solvers.phase_plane.drake_model import exact_path_class, has_plant, plant_for
+from solvers.phase_plane.drake_model import drake_errors, exact_path_class, has_plant, plant_for
 from solvers.problem import Problem, Solution
 
 opt = Backend("pydrake.multibody.optimization")
@@ -46,26 +43,6 @@ DRAKE_FAILURES = (
 # caps s'^2 at 1e16, so a grid step of at least MIN_STEP keeps every segment time above 1e-14 s.
 MIN_STEP = 1e-6
 DISCRETIZATIONS = {"interpolation": "kInterpolation", "collocation": "kCollocation"}
-
-
-@contextmanager
-def drake_errors():
-    """The messages Drake logs at ERROR (and above) while the block runs."""
-    messages = []
-
-    class Collect(logging.Handler):
-        def emit(self, record):
-            messages.append(record.getMessage())
-
-    logger, handler = logging.getLogger("drake"), Collect(logging.ERROR)
-    logger.addHandler(handler)
-    was = logger.propagate
-    logger.propagate = False  # ours to report, not stderr's
-    try:
-        yield messages
-    finally:
-        logger.removeHandler(handler)
-        logger.propagate = was
 
 
 def failure_status(messages: list[str]) -> str:
