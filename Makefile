@@ -80,7 +80,7 @@ baseline: $(STAMP)
 # One universal lock: the same pins on every OS, per Python minor version.  The build backend
 # (hatchling, editables) is locked too, because the project installs without build isolation.
 lock: $(STAMP)
-	printf "hatchling\neditables\n" | $(VENV)/bin/uv pip compile pyproject.toml - --extra dev --extra dask \
+	printf "hatchling\neditables\n" | $(VENV)/bin/uv pip compile pyproject.toml - --extra dev --extra dask --extra drake \
 	    --universal --python-version 3.11 --generate-hashes --no-header --quiet -o $(LOCK)
 
 clean:
