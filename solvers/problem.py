@@ -34,11 +34,33 @@ LIMIT_RANGE = (1e-6, 1e6)
 ABSOLUTE_RANGE = (1e-6, 1e9)
 
 
+# Problem.make's limit keywords, (upper, lower, what): every limit becomes a row between its two
+# sides (`limit_rows`: centred on their midpoint, half their distance wide), so both must be finite.
+# A lower limit alone takes the robot's default upper where it has one (torque, velocity); where
+# none exists (acceleration, jerk) it is refused rather than dropped.
+LIMIT_KEYWORDS = (("tau_max", "tau_min", "torque"), ("vmax", "vmin", "velocity"),
+                  ("amax", "amin", "acceleration"), ("jmax", "jmin", "jerk"))
+
+
+def lone_lower(robot: Robot, limits: dict, spell=str) -> str | None:
+    """Why a lower limit of `limits` (Problem.make's keywords) cannot be taken: given without its
+    upper limit where `robot` has no default upper to pair it with -- or None.  `spell` names a
+    keyword as the caller's user writes it (--jmin, limits.jmin)."""
+    defaults = {"tau_max": robot.default_tau_max, "vmax": robot.default_vmax}
+    for hi, lo, what in LIMIT_KEYWORDS:
+        if what == "torque" and not robot.has_dynamics:  # refused as torque limits at all
+            continue
+        if limits.get(lo) is not None and limits.get(hi) is None and defaults.get(hi) is None:
+            return (f"{spell(lo)} needs {spell(hi)}: {what} limits are rows with two finite "
+                    f"sides, and no default upper {what} limit exists to pair a lower one with")
+    return None
+
+
 def _limits(name: str, n: int, hi, lo, default_hi=None):
     """(lo, hi) per joint from one number or n numbers each; lo defaults to -hi."""
     scale = None if default_hi is None else np.broadcast_to(np.abs(np.asarray(default_hi, float)), (n,))
     hi = default_hi if hi is None else hi
-    if hi is None:
+    if hi is None:  # a lower limit alone is refused by Problem.make (lone_lower) before this
         return None, None
     hi = np.broadcast_to(np.asarray(hi, float), (n,)).copy()
     lo = -hi if lo is None else np.broadcast_to(np.asarray(lo, float), (n,)).copy()
@@ -140,6 +162,9 @@ class Problem:
             raise ValueError(f"{robot.name} has no dynamics: torque limits do not apply")
         else:
             tau_lo = tau_hi = None
+        lone = lone_lower(robot, {"amin": amin, "amax": amax, "jmin": jmin, "jmax": jmax})
+        if lone is not None:
+            raise ValueError(lone)
         v_lo, v_hi = _limits("velocity", n, vmax, vmin, robot.default_vmax)
         a_lo, a_hi = _limits("acceleration", n, amax, amin)  # none unless the problem states them
         j_lo, j_hi = _limits("jerk", n, jmax, jmin)

@@ -9,7 +9,7 @@ import numpy as np
 from bench.cli.args import kappa, limit_values, param_value, path_speed, positive_float, positive_int
 from paths import ALL_FIXTURES, fixture_robot, load_path
 from robots import ROBOTS, get_robot
-from solvers.problem import Problem
+from solvers.problem import LIMIT_KEYWORDS, Problem, lone_lower
 
 
 def add_commands(sub) -> None:
@@ -98,14 +98,21 @@ def build_problem(args) -> Problem:
     path = load_path(fixture=args.fixture, csv=args.path_csv, robot=robot,
                      allow_near_singular=args.allow_near_singular, smooth=args.smooth)
     n = robot.n_joints
-    for opt in ("tau_max", "tau_min", "vmax", "vmin", "amax", "amin", "jmax", "jmin"):
-        v = getattr(args, opt)
+    given = {k: getattr(args, k) for pair in LIMIT_KEYWORDS for k in pair[:2]}
+    for opt, v in given.items():
         if isinstance(v, list) and len(v) != n:
-            raise ValueError(f"--{opt.replace('_', '-')}: {len(v)} values for {n} joints")
+            raise ValueError(f"{_option(opt)}: {len(v)} values for {n} joints")
+    lone = lone_lower(robot, given, spell=_option)  # never dropped: taken, or refused here
+    if lone is not None:
+        raise ValueError(lone)
     return Problem.make(robot, path, tau_max=args.tau_max, vmax=args.vmax, kappa=args.kappa,
                         tf=args.tf, tau_min=args.tau_min, vmin=args.vmin, amax=args.amax,
                         amin=args.amin, jmax=args.jmax, jmin=args.jmin, sd_start=args.sd_start,
                         sd_end=args.sd_end)
+
+
+def _option(keyword: str) -> str:
+    return "--" + keyword.replace("_", "-")
 
 
 def cmd_solve(args) -> int:

@@ -22,7 +22,7 @@ from paths.arm_fixtures import JERK
 from paths.textfile import InputFileError, read_text
 from robots import get_robot
 from solvers import REGISTRY
-from solvers.problem import Problem
+from solvers.problem import Problem, lone_lower
 
 
 class ConfigError(ValueError):
@@ -386,6 +386,9 @@ def _limits(path: Path, raw: dict, fixtures: list[str]) -> dict:
                               f"got {v!r}")
     for f in fixtures:
         robot = get_robot(fixture_robot(f))
+        lone = lone_lower(robot, lim, spell=lambda k: f"limits.{k}")  # taken, or refused here
+        if lone is not None:
+            raise ConfigError(f"{path}: {lone}")
         for key, v in lim.items():
             if isinstance(v, list) and len(v) != robot.n_joints:
                 raise ConfigError(f"{path}: limits.{key}: {len(v)} values for {f}'s "
