@@ -20,13 +20,34 @@ UNSUP = "toppra|arch|0.5|100|"  # unsupported: no cost, no gap
 TOL = 0.002
 
 
+def consistent(r: dict, edit: dict) -> dict:
+    """`edit` applied to row `r` as a run would have written it: a gap given alone moves the
+    verified cost (an empty gap: a row without a reference, like a suite's), and the gap is what
+    the cost and the reference give -- the reader recomputes it and refuses a row that differs."""
+    r.update({k: str(v) for k, v in edit.items()})
+    if "gap" in edit and "cost" not in edit:
+        if r["gap"] in ("", "nan"):
+            r["reference_cost"] = ""
+        else:
+            r["cost"] = repr(float(r["reference_cost"]) * (1 + float(r["gap"])))
+    if r["cost"] and r["reference_cost"]:
+        r["gap"] = repr((float(r["cost"]) - float(r["reference_cost"])) / float(r["reference_cost"]))
+    elif r["gap"] != "nan":
+        r["gap"] = ""
+    return r
+
+
 def write(dst: Path, edits: dict[str, dict] | None = None, drop: tuple[str, ...] = (),
-          src: Path = BASELINE) -> Path:
+          src: Path = BASELINE, raw: bool = False) -> Path:
     """A copy of a table (the committed baseline) with some fields of some rows changed (or rows
-    dropped)."""
+    dropped), the derived gap kept consistent unless `raw`."""
     rows = [r for r in read_rows(src) if r["key"] not in drop]
     for r in rows:
-        r.update({k: str(v) for k, v in (edits or {}).get(r["key"], {}).items()})
+        edit = (edits or {}).get(r["key"], {})
+        if raw:
+            r.update({k: str(v) for k, v in edit.items()})
+        elif edit:
+            consistent(r, edit)
     with open(dst, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
@@ -108,8 +129,8 @@ def test_a_row_missing_from_b_is_worse(tmp_path):
                                         ("gap", -1.5), ("gap", "inf"), ("gap", "-inf")])
 @pytest.mark.parametrize("side", ["a", "b"])
 def test_physically_impossible_values_are_refused(tmp_path, capsys, col, value, side):
-    a = write(tmp_path / "a.csv", {OPT: {col: value}} if side == "a" else None)
-    b = write(tmp_path / "b.csv", {OPT: {col: value}} if side == "b" else None)
+    a = write(tmp_path / "a.csv", {OPT: {col: value}} if side == "a" else None, raw=True)
+    b = write(tmp_path / "b.csv", {OPT: {col: value}} if side == "b" else None, raw=True)
     bad = a if side == "a" else b
     with pytest.raises(ResultsError) as e:
         compare(a, b, TOL)
@@ -181,10 +202,15 @@ def test_baseline_exits_1_on_a_worsened_row(fresh, swept, tmp_path, capsys):
 def test_baseline_exits_1_when_a_solver_loses_a_robustness_case(fresh, swept, tmp_path, capsys):
     """A robustness baseline in which a row the run gets wrong was correct: that case is lost."""
     rows = read_rows(fresh[1])
-    wrong = next(r for r in rows if r["correct"] != "True" and r["status"] != "unsupported")
-    against = write(tmp_path / "robust.csv", {wrong["key"]: {"correct": "True",
-                                                             "outcome": "correct"}},
-                    src=fresh[1])
+    right = {r["case"]: r for r in rows if r["correct"] == "True"}
+    wrong = next(r for r in rows if r["correct"] != "True" and r["status"] != "unsupported"
+                 and r["case"] in right)
+    # the baseline's row gave what a correct solver of the same case gave: a row the reader
+    # accepts (its verdict is recomputed from these fields, and a bare "correct" is refused)
+    took = ("status", "cost", "gap", "feasible", "repair_scale", "outcome", "correct")
+    against = write(tmp_path / "robust.csv",
+                    {wrong["key"]: {c: right[wrong["case"]][c] for c in took}},
+                    src=fresh[1], raw=True)
     assert main(_gate(fresh[0], against)) == 1
     err = capsys.readouterr().err
     assert f"{wrong['key']}: case lost ({wrong['outcome']})" in err
@@ -246,10 +272,11 @@ def test_the_tolerance_is_a_finite_number_at_least_zero(tol, ok):
     ("cost", 0, "column cost = 0 is not a positive finite number"),
     ("gap", -1, "column gap = -1 is not a finite number > -1 (a cost of zero or below)")])
 def test_the_refusal_of_an_impossible_value_says_what_a_value_must_be(tmp_path, col, value, why):
-    b = write(tmp_path / "b.csv", {OPT: {col: value}})
+    b = write(tmp_path / "b.csv", {OPT: {col: value}}, raw=True)
+    line = 2 + [r["key"] for r in read_rows(BASELINE)].index(OPT)
     with pytest.raises(ResultsError) as e:
         compare(BASELINE, b)
-    assert str(e.value) == f"{b}: row {OPT}: {why}"
+    assert str(e.value) == f"{b}: line {line}: row {OPT}: {why}"
 
 
 def test_a_nan_gap_is_a_missing_gap(tmp_path):

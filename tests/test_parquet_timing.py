@@ -66,11 +66,14 @@ def test_compare_and_the_readers_take_either_format(run_dir, tmp_path):
     write_parquet(rows, only_pq / "results.parquet")
     assert read_results(only_pq) == rows
     worse = [dict(r) for r in rows]
-    worse[0]["gap"] = repr(float(worse[0]["gap"] or 0) + 0.5)
+    i = next(i for i, r in enumerate(rows) if r["gap"])
+    ref = float(worse[i]["reference_cost"])  # a cost 50 % of the reference higher, and its gap
+    worse[i]["cost"] = repr(float(worse[i]["cost"]) + 0.5 * ref)
+    worse[i]["gap"] = repr((float(worse[i]["cost"]) - ref) / ref)
     write_parquet(worse, tmp_path / "worse.parquet")
     assert compare(run_dir, only_pq)[1] == []
     bad = compare(only_pq, tmp_path / "worse.parquet")[1]
-    assert len(bad) == 1 and bad[0].startswith(rows[0]["key"]) and "gap" in bad[0]
+    assert len(bad) == 1 and bad[0].startswith(rows[i]["key"]) and "gap" in bad[0]
     # resume of a directory whose CSV is gone: the CSV comes back from the parquet
     assert restore_csv(only_pq) and read_rows(only_pq / "results.csv") == rows
     assert not restore_csv(only_pq)  # the CSV, once there, is the source of truth

@@ -31,10 +31,19 @@ def test_no_solver_is_less_optimal_than_the_committed_baseline(baseline_run):
 
 
 def _rewrite(src: Path, dst: Path, key: str, **changes) -> None:
+    """A copy of `src` with one row changed as a run would have written it: a gap moves the
+    verified cost with it (an empty gap: a row without a cost), for the reader recomputes the
+    gap and refuses a row whose stored one differs."""
     rows = read_rows(src)
     for r in rows:
         if r["key"] == key:
             r.update({k: str(v) for k, v in changes.items()})
+            if changes.get("gap", None) == "":
+                r["cost"] = ""
+            elif "gap" in changes:
+                ref = float(r["reference_cost"])
+                r["cost"] = repr(ref * (1 + float(changes["gap"])))
+                r["gap"] = repr((float(r["cost"]) - ref) / ref)
     with open(dst, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()

@@ -22,24 +22,12 @@ def _f(x):
     return None if math.isnan(v) else v
 
 
-def _check_physical(f: Path, row: dict) -> None:
-    """A cost is a positive time or energy and a gap is cost / reference - 1 > -1: anything else
-    is a damaged table, and a gate that compared it would pass or fail at random."""
-    cost, gap = _f(row.get("cost")), _f(row.get("gap"))
-    key = row["key"]
-    if cost is not None and not (math.isfinite(cost) and cost > 0):
-        raise ResultsError(f"{f}: row {key}: column cost = {row['cost']} is not a positive finite "
-                           "number")
-    if gap is not None and not (math.isfinite(gap) and gap > -1):
-        raise ResultsError(f"{f}: row {key}: column gap = {row['gap']} is not a finite number "
-                           "> -1 (a cost of zero or below)")
-
-
 NEEDED = ("key", "status", "gap", "cost", "feasible", "compute_s")
 
 
 def _load(p: str | Path, which: str) -> dict:
-    """The rows of a results table, every one valid: a gate must not pass on a damaged file."""
+    """The rows of a results table, every one valid (read strictly, and, like every reader's, with
+    no row that contradicts physics or its own fields): a gate must not pass on a damaged file."""
     p = Path(p)
     f = p / "results.csv" if p.is_dir() else p
     if _parquet(p) is not None:  # results.parquet, given or in place of a run's results.csv
@@ -52,9 +40,7 @@ def _load(p: str | Path, which: str) -> dict:
         raise ResultsError(f"{f}: no column {lacking[0]!r}; not a results table")
     if which == "A" and not rows:
         raise ResultsError(f"{f}: no result rows; an empty A would let any B pass")
-    for r in rows:
-        _check_physical(f, r)
-    return {r["key"]: r for r in rows}
+    return {r["key"]: r for r in rows}  # each checked by the reader: physics, keys, derived columns
 
 
 def _parquet(p: Path) -> Path | None:

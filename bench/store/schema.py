@@ -1,12 +1,27 @@
 """The results table: its columns, its row key, and what makes a row valid.  Every writer and
-reader of results.csv (the sweep, report, compare, baseline) takes the layout from here."""
+reader of results.csv and results.parquet (the sweep, report, compare, baseline, --resume) takes
+the layout and the row checks from here, and reads both formats through one row check
+(bench.store.table.RowCheck): a row's derived columns -- its key, its gap, a robustness row's
+expected outcome, outcome and correct -- are recomputed from its own fields, and a row that
+disagrees is refused, naming the row and the column."""
 
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
-from bench.store.table import Table, check_kappa, check_status, need, read_table
+from bench.judge.outcome import expected_text, outcome
+from bench.store.table import (
+    ResultsError,
+    RowCheck,
+    Table,
+    check_kappa,
+    check_status,
+    need,
+    read_table,
+)
+from bench.sweep.robustness import CASES, PREFIX
 
 COLUMNS = ["key", "solver", "fixture", "grid", "nv", "kappa", "status", "message", "claimed_cost",
            "cost", "reference_cost", "gap", "travel_time", "feasible", "max_torque_ratio",
@@ -42,7 +57,75 @@ def _check_row(row: dict) -> str | None:
     return why
 
 
-RESULTS = Table(COLUMNS, task_key, _check_row)
+# a stored gap may differ from the one its cost and reference give by this much (relative to
+# 1 + |gap|): the writer computes it with the same formula from the same doubles (exact; the CSV
+# round-trips a double), so only an edit moves it further
+GAP_AGREES = 1e-12
+
+
+def _number(row: dict, col: str) -> float | None:
+    v = need(row, col, float, optional=True)
+    return None if v is None or math.isnan(v) else v
+
+
+def _contradiction(row: dict, present: set) -> str | None:
+    """Why a row contradicts physics or itself: a cost, reference or gap no referee gives, a gap
+    other than its cost and reference give, a robustness verdict other than its status, cost and
+    expected give -- or None.  A derived column the file lacks (not in `present`) is filled in."""
+    cost, ref, gap = _number(row, "cost"), _number(row, "reference_cost"), _number(row, "gap")
+    for col, v in (("cost", cost), ("reference_cost", ref)):
+        if v is not None and not (math.isfinite(v) and v > 0):
+            return f"column {col} = {row[col]} is not a positive finite number"
+    if gap is not None and not (math.isfinite(gap) and gap > -1):
+        return f"column gap = {row['gap']} is not a finite number > -1 (a cost of zero or below)"
+    want = (cost - ref) / ref if cost is not None and ref is not None else None
+    if "gap" not in present:
+        row["gap"], gap = ("" if want is None else repr(want)), want
+    if (want is None) != (gap is None) or (
+            want is not None and abs(gap - want) > GAP_AGREES * (1 + abs(want))):
+        return (f"column gap = {row['gap'] or 'empty'} disagrees with cost and reference_cost, "
+                f"which give {'none' if want is None else repr(want)}")
+    return _verdict_contradiction(row, present, cost, ref)
+
+
+def _same(a: float | None, b: float | None) -> bool:
+    return a is None and b is None or (a is not None and b is not None
+                                       and abs(a - b) <= GAP_AGREES * abs(b))
+
+
+def _verdict_contradiction(row: dict, present: set, cost: float | None, ref: float | None
+                           ) -> str | None:
+    """A robustness row: its case's expected outcome, and the mark and `correct` that its status,
+    feasibility, repair and cost give against it (bench.judge.outcome), recomputed."""
+    name = row["case"]
+    if not name:
+        given = [c for c in ("expected", "outcome", "correct") if row[c]]
+        return f"column {given[0]} = {row[given[0]]!r} on a row of no case" if given else None
+    case = CASES.get(name)
+    if case is None:
+        return f"column case = {name!r} is no case of the robustness suite ({', '.join(CASES)})"
+    if row["fixture"] != PREFIX + name:
+        return f"column fixture = {row['fixture']!r} is not case {name}'s {PREFIX + name!r}"
+    if case.expect != "reference" and not _same(ref, case.time):  # a closed form, or none
+        return (f"column reference_cost = {row['reference_cost'] or 'empty'} is not case {name}'s "
+                f"{'closed form ' + repr(case.time) if case.time is not None else 'none'}")
+    checks = [("expected", expected_text(case.expect, ref, case.tol))]
+    typed = {"status": row["status"], "feasible": row["feasible"] == "True", "cost": cost,
+             "repair_scale": _number(row, "repair_scale")}
+    mark, correct = outcome(typed, case.expect, ref, case.tol)
+    # a crash is a `failed` row the executor wrote; the row does not say which of the two it was
+    marks = (mark, "crashed") if row["status"] == "failed" else (mark,)
+    checks += [("outcome", marks), ("correct", str(correct))]
+    for col, want in checks:
+        if col not in present:
+            row[col] = want[0] if isinstance(want, tuple) else want
+        if row[col] not in (want if isinstance(want, tuple) else (want,)):
+            return (f"column {col} = {row[col] or 'empty'!r} disagrees with the row's status, cost "
+                    f"and case, which give {want[0] if isinstance(want, tuple) else want!r}")
+    return None
+
+
+RESULTS = Table(COLUMNS, task_key, _check_row, _contradiction)
 
 
 def read_rows(csv_file: Path) -> list[dict]:
@@ -114,8 +197,6 @@ def read_parquet_rows(file: Path) -> list[dict]:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    from bench.store.table import ResultsError
-
     try:
         table = pq.read_table(file)
     except (OSError, pa.ArrowException) as e:
@@ -127,15 +208,12 @@ def read_parquet_rows(file: Path) -> list[dict]:
     lacking = [c for c in COLUMNS if c not in table.column_names]
     if lacking:
         raise ResultsError(f"{file}: no column {lacking[0]!r}; not a results table")
-    rows = []
+    def refuse(message):  # the parquet is written whole from checked rows: nothing to read around
+        raise ResultsError(message)
+
+    check, rows = RowCheck(file, RESULTS, refuse, "refused"), []
     for i, rec in enumerate(table.select(COLUMNS).to_pylist()):
-        row = {c: _text(rec[c]) for c in COLUMNS}
-        try:
-            why = _check_row(row) or (None if row["key"] == task_key(row) else "key does not match")
-        except ValueError as e:
-            why = str(e)
-        if why:
-            raise ResultsError(f"{file}: row {i + 1}: {why}")
+        row, _ = check.row({c: _text(rec[c]) for c in COLUMNS}, f"row {i + 1}")  # all columns
         rows.append(row)
     return rows
 

@@ -2,10 +2,14 @@
 
 - `exclusive(dir)`: an `fcntl.flock` on `dir/.lock`, so two processes never append to one table.
 - `read_table(file, table)`: every row is checked (all fields present, a known status, numbers that
-  parse, a key that matches its fields, no repeated key); a bad row is left out with a warning
-  naming its line, never carried into a report or counted as done.
+  parse, no repeated key); a damaged row is left out with a warning naming its line, never carried
+  into a report or counted as done.  A whole row that contradicts itself -- a key other than its
+  fields give, a derived column (a gap, a robustness verdict) other than its own fields give, a
+  value no writer can produce (a cost <= 0) -- is refused, whatever the caller: it was edited, and
+  dropping it would hide the edit while recomputing it would launder it.
 - `repair_table(file, table)`, on resume: the same, and the file is rewritten (atomically) with a
   valid header and only the valid rows, so the resumed run recomputes what was lost.
+- `RowCheck`: those checks row by row, for any format (results.parquet goes through it too).
 """
 
 from __future__ import annotations
@@ -105,7 +109,52 @@ class Table:
 
     columns: list[str]
     key: Callable[[dict], str]
-    check: Callable[[dict], str | None]  # why the row is invalid, or None
+    check: Callable[[dict], str | None]  # why the row is damaged (dropped when reading around it)
+    # why a whole row contradicts itself or physics (always refused), or None; called with the
+    # row and the columns its file holds, it fills in the derived columns the file lacks
+    contradiction: Callable[[dict, set], str | None] = lambda row, present: None
+
+
+class RowCheck:
+    """The checks each row of one table file passes, whatever its format: its own fields
+    (`table.check`), a key that its fields give (a blank one is rebuilt, with a warning where the
+    file has a key column), no contradiction (`table.contradiction`), no key seen before.  Damage
+    goes to `note` (a warning, or with `strict` a ResultsError); a contradiction is a ResultsError
+    naming the file, the place, the row and the column."""
+
+    def __init__(self, file, table: Table, note: Callable[[str], None], dropped: str):
+        self.file, self.table, self.note, self.dropped = file, table, note, dropped
+        self.seen: dict[str, str] = {}
+
+    def row(self, row: dict, where: str) -> tuple[dict | None, bool]:
+        """(the row to keep with its key and derived columns filled in, or None; whether the file
+        needs rewriting).  `row` holds the columns its file has."""
+        present, has_key = set(row), "key" in row
+        why = damage(row, self.table)
+        if why is not None:
+            self.note(f"{self.file}: {where}: {why}; {self.dropped}")
+            return None, True
+        row = {c: row.get(c, "") for c in self.table.columns}
+        dirty = False
+        if "key" in self.table.columns:
+            k = self.table.key(row)
+            if row["key"] == "":
+                if has_key:  # a warning (with `strict` a refusal), as before
+                    self.note(f"{self.file}: {where}: the key is blank; rebuilt from its fields "
+                              f"as {k!r}")
+                row["key"], dirty = k, True
+            elif row["key"] != k:
+                raise ResultsError(f"{self.file}: {where}: row {row['key']}: column key does not "
+                                   f"match its fields, which give {k!r}")
+        key = self.table.key(row)
+        why = self.table.contradiction(row, present)
+        if why is not None:
+            raise ResultsError(f"{self.file}: {where}: row {key}: {why}")
+        if key in self.seen:
+            self.note(f"{self.file}: {where}: repeats the row of {self.seen[key]}; {self.dropped}")
+            return None, True
+        self.seen[key] = where
+        return row, dirty
 
 
 def warn(message: str) -> None:
@@ -135,7 +184,8 @@ def _parse(file: Path, table: Table, repair: bool, strict: bool = False
     # undecodable bytes survive as surrogates, so the row holding them is named and dropped
     text = data.decode("utf-8", errors="surrogateescape").removeprefix("\ufeff")
     reader = csv.reader(io.StringIO(text, newline=""))
-    header, rows, seen, found = None, [], {}, None
+    header, rows, found = None, [], None
+    check = RowCheck(file, table, note, dropped)
     start = 1
     while True:
         try:
@@ -159,28 +209,20 @@ def _parse(file: Path, table: Table, repair: bool, strict: bool = False
                 found = fields
                 continue
             header, dirty = table.columns, True
-            if _row_problem(fields, header, table) is not None:
+            if _shape_problem(fields, header) or damage(dict(zip(header, fields, strict=False)),
+                                                        table):
                 note(f"{file}: line {line}: not a valid header; {fixed}")
                 continue
             note(f"{file}: line {line}: the header is missing; {fixed}")
-        why = _row_problem(fields, header, table)
-        row = dict(zip(header, fields, strict=False)) if why is None else None
-        if row is not None:
-            row = {c: row.get(c, "") for c in table.columns}
-            k = table.key(row)
-            if "key" in table.columns and row["key"] != k:  # blank (checked when given)
-                if "key" in header:
-                    note(f"{file}: line {line}: the key is blank; rebuilt from its fields as {k!r}")
-                row["key"], dirty = k, True
-            if k in seen:
-                why = f"repeats the row of line {seen[k]}"
-            else:
-                seen[k] = line
+        why = _shape_problem(fields, header)
         if why is not None:
             note(f"{file}: line {line}: {why}; {dropped}")
             dirty = True
             continue
-        rows.append(row)
+        row, changed = check.row(dict(zip(header, fields, strict=True)), f"line {line}")
+        dirty |= changed
+        if row is not None:
+            rows.append(row)
     if header is None:  # empty file
         if strict:
             raise ResultsError(f"{file}: empty, not even a header")
@@ -188,24 +230,26 @@ def _parse(file: Path, table: Table, repair: bool, strict: bool = False
     return rows, dirty, found
 
 
-def _row_problem(fields: list[str], header: list[str], table: Table) -> str | None:
+def _shape_problem(fields: list[str], header: list[str]) -> str | None:
+    """What makes a CSV record no row at all: empty, not UTF-8, the wrong number of fields."""
     if not fields or all(not f.strip() for f in fields):
         return "an empty row"
     if any("\udc80" <= ch <= "\udcff" for f in fields for ch in f):
         return "not UTF-8 text"
     if len(fields) != len(header):
         return f"{len(fields)} fields where the header has {len(header)}"
-    row = {c: "" for c in table.columns} | dict(zip(header, fields, strict=True))
+    return None
+
+
+def damage(row: dict, table: Table) -> str | None:
+    """Why a row's own fields are unusable (a column missing or unparseable), or None."""
+    row = {c: "" for c in table.columns} | row
     try:
-        why = table.check(row)
+        return table.check(row)
     except ValueError as e:  # from need(): names the column
-        why = str(e)
+        return str(e)
     except (KeyError, TypeError) as e:
-        why = f"unreadable ({type(e).__name__}: {e})"
-    if why is None and row.get("key", None) not in (None, "") and "key" in header:
-        if row["key"] != table.key(row):
-            why = f"key {row['key']!r} does not match its fields"
-    return why
+        return f"unreadable ({type(e).__name__}: {e})"
 
 
 def read_table(file: str | Path, table: Table, strict: bool = False) -> list[dict]:
