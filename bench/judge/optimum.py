@@ -49,10 +49,16 @@ def reference_key(problem: Problem, grid: int, second_grid: int) -> str:
     return hashlib.sha1(blob.encode()).hexdigest()[:16]
 
 
+# below this observed order a ladder is not converging at a rate worth extrapolating: the
+# correction d2 / (2^p - 1) grows without bound as p -> 0 (equal steps 0.1, 0.1 that rounding made
+# 1 + 1e-15 apart gave an estimate of -4.5e13), and at p = 0.25 it is already 5.3 last steps
+MIN_ORDER = 0.25
+
+
 def richardson(c1: float, c2: float, c3: float) -> tuple[float, float | None]:
     """Extrapolate costs on grids h, h/2, h/4; returns (estimate, observed order or None)."""
     d1, d2 = c1 - c2, c2 - c3
-    if d1 == 0 or d2 == 0 or d1 / d2 <= 1:
+    if d1 == 0 or d2 == 0 or d1 / d2 < 2**MIN_ORDER:
         return c3, None
     p = math.log2(d1 / d2)
     return c3 - d2 / (2**p - 1), p
