@@ -127,11 +127,38 @@ def read_path_csv(filename: str | Path, smooth: float | None = None) -> SplinePa
         for k in range(1, len(s)):
             if not s[k] > s[k - 1]:
                 raise PathFileError(f"{filename}: line {lines[k]}: s must increase strictly")
+    given = pts
     pts = _checked_rows(filename, pts, s, np.array(quanta), lines, unit, smooth)
     path = SplinePath(filename.stem, pts, s, space=space)
     path.source_lines = lines
     path.source = str(filename)
+    path.smoothing = None if smooth is None else moved(given, pts, smooth, unit, lines)
     return path
+
+
+# a smoothing tolerance above this share of the path's length may give another path, not the
+# same one without its rounding noise: said in a warning (`moved`)
+SMOOTH_SHARE = 0.01
+
+
+def moved(given: np.ndarray, smoothed: np.ndarray, tol: float, unit: str, lines: list[int]) -> dict:
+    """How far smoothing moved the rows: the root mean square and the largest distance (with its
+    line), the path's length (of the given rows' polygon), and a warning when `tol` exceeds
+    SMOOTH_SHARE of that length (None otherwise)."""
+    d = np.linalg.norm(smoothed - given, axis=1)
+    length = float(np.linalg.norm(np.diff(given, axis=0), axis=1).sum())
+    k = int(np.argmax(d))
+    out = {"tol": tol, "rms": float(np.sqrt(np.mean(d**2))), "max": float(d[k]),
+           "line": lines[k], "length": length, "unit": unit, "warning": None}
+    out["report"] = (f"--smooth {tol:g}: the rows moved {out['rms']:.3g} {unit} (root mean square), "
+                     f"{out['max']:.3g} {unit} at most (line {lines[k]}), on a path {length:.3g} "
+                     f"{unit} long")
+    if tol > SMOOTH_SHARE * length:
+        out["warning"] = (f"--smooth {tol:g} exceeds {SMOOTH_SHARE:.0%} of the path's length "
+                          f"({length:.3g} {unit}): the smoothed rows may trace another path "
+                          f"(moved up to {out['max']:.3g} {unit}); give TOL near the rows' "
+                          "rounding quantum")
+    return out
 
 
 def _checked_rows(filename, pts, s, quanta, lines, unit, smooth):

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import json
+import sys
 
 import numpy as np
 
 from bench.cli.args import kappa, limit_values, param_value, path_speed, positive_float, positive_int
+from bench.store.table import warn
 from paths import ALL_FIXTURES, fixture_robot, load_path
 from robots import ROBOTS, get_robot
 from solvers.problem import LIMIT_KEYWORDS, Problem, lone_lower
@@ -97,6 +99,11 @@ def build_problem(args) -> Problem:
         robot = get_robot(args.robot or (fixture_robot(args.fixture) if args.fixture else "delta"))
     path = load_path(fixture=args.fixture, csv=args.path_csv, robot=robot,
                      allow_near_singular=args.allow_near_singular, smooth=args.smooth)
+    smoothing = getattr(path, "smoothing", None)
+    if smoothing is not None:  # on stderr: --json's line stays the only one on stdout
+        print(f"trajbench: {smoothing['report']}", file=sys.stderr)
+        if smoothing["warning"]:
+            warn(smoothing["warning"])
     n = robot.n_joints
     given = {k: getattr(args, k) for pair in LIMIT_KEYWORDS for k in pair[:2]}
     for opt, v in given.items():

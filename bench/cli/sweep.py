@@ -119,14 +119,19 @@ def cmd_report(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from bench.store.compare import compare, format_table
+    """Every option, both tables and (with --time-factor) both runs' CPUs are checked before the
+    first line is printed: a refusal never follows a table."""
+    from bench.store.compare import check_tolerance, compare, format_table
+    from bench.store.timing import check_factor, time_regressions
 
+    factor = getattr(args, "time_factor", None)
+    check_tolerance(args.tol_gap)
+    if factor is not None:
+        check_factor(factor)
     rows, worse = compare(args.a, args.b, args.tol_gap)
+    if factor is not None:
+        worse += time_regressions(args.a, args.b, factor)[1]
     print(format_table(rows))
-    if getattr(args, "time_factor", None) is not None:
-        from bench.store.timing import time_regressions
-
-        worse += time_regressions(args.a, args.b, args.time_factor)[1]
     if worse:
         print(f"\n{len(worse)} row(s) worse in B than in A (tolerance {args.tol_gap:g}):")
         for w in worse:

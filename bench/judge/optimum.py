@@ -18,6 +18,7 @@ from pathlib import Path
 
 from bench import ROOT
 from bench.judge.row import solve_and_judge
+from bench.judge.third import AGREEMENT3, compute_jerk_reference
 from bench.store.table import warn
 from paths.textfile import InputFileError, read_text
 from solvers.problem import Problem
@@ -64,11 +65,30 @@ def richardson(c1: float, c2: float, c3: float) -> tuple[float, float | None]:
     return c3 - d2 / (2**p - 1), p
 
 
+def disagreement_flag(second: str, ours: str, d: float | None, allowed: str) -> str:
+    """A reference's flag for a second method that disagrees with it by `d` (relative, signed:
+    > 0 when ours is the higher), in digits that show it (-3.80e-06, not "-0.000%") and with the
+    side it lies on."""
+    if d is None:
+        return f"{second} disagrees with {ours} by n/a (no cost to compare)"
+    return (f"{second} disagrees with {ours} by {d:+.2e}: {ours} {'above' if d > 0 else 'below'} "
+            f"{second} (allowed {allowed})")
+
+
+def _jerk_flags(ref: dict) -> dict:
+    """bench.judge.third's disagreement flag in disagreement_flag's digits and direction.  Its
+    wording is set here, not there: third.py is part of every reference's code version, and an
+    edit to it would invalidate every shipped reference."""
+    second = ref["second_method"].split()[0]
+    flags = [disagreement_flag(second, "socp3-clarabel", ref["disagreement"],
+                               f"-1e-06 to {AGREEMENT3:+.0e}") if " disagrees with " in f else f
+             for f in ref["flags"]]
+    return {**ref, "flags": flags}
+
+
 def compute_reference(problem: Problem, fixture: str, grid: int, second_grid: int) -> dict:
     if problem.j_hi is not None:  # third order: socp3-clarabel, cross-checked against copp
-        from bench.judge.third import compute_jerk_reference
-
-        return compute_jerk_reference(problem, fixture, grid)
+        return _jerk_flags(compute_jerk_reference(problem, fixture, grid))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # cvxpy's "may be inaccurate": the status is recorded
         fine = [solve_and_judge(problem, "socp-clarabel", fixture, grid=g, warmup=False)[0]
@@ -89,8 +109,9 @@ def compute_reference(problem: Problem, fixture: str, grid: int, second_grid: in
     if not ok:
         flags.append(f"fine SOCP not usable: {main['status']} {main.get('message', '')}")
     if disagreement is None or disagreement > AGREEMENT:
-        flags.append(f"{second_name} disagrees with the SOCP by "
-                     f"{'n/a' if disagreement is None else f'{disagreement:.3%}'}")
+        flags.append(disagreement_flag(second_name, "the SOCP",
+                                       None if disagreement is None else (cost - sc) / cost,
+                                       f"+-{AGREEMENT:.0e}"))
     values = [v for v in (cost, sc, rich) if v is not None]
     return {
         "fixture": fixture, "kappa": problem.kappa, "cost": cost if ok else None,

@@ -194,7 +194,7 @@ def header(page: Page, meta: dict, out: Path, results_dir: Path) -> None:
 def references_table(refs: list[dict]) -> str:
     rows = [[r["fixture"], num(r["kappa"], "g"), num(r.get("cost"), ".6f"),
              r.get("second_method", ""), num(r.get("second_cost"), ".6f"),
-             num(r.get("disagreement"), ".3%"), num(r.get("richardson"), ".6f"),
+             num(r.get("disagreement"), ".2e"), num(r.get("richardson"), ".6f"),
              num(r.get("spread"), ".3%"),
              "FLAGGED: " + "; ".join(r["flags"]) if r.get("flagged") else "ok"] for r in refs]
     return table(["fixture", "kappa", "reference J", "second method", "its J", "disagreement",

@@ -314,7 +314,7 @@ def _md_head(df, results_dir: Path, meta: dict, refs: list, robust) -> list[str]
         flag = "**FLAGGED** " + "; ".join(map(str, r.get("flags") or [])) if r.get("flagged") else "ok"
         md.append(f"| {r['fixture']} | {r['kappa']:g} | {_fmt(r.get('cost'), '.6f')} | "
                   f"{r.get('second_method', '')} | {_fmt(r.get('second_cost'), '.6f')} | "
-                  f"{_fmt(r.get('disagreement'), '.3%')} | {_fmt(r.get('richardson'), '.6f')} | "
+                  f"{_fmt(r.get('disagreement'), '.2e')} | {_fmt(r.get('richardson'), '.6f')} | "
                   f"{_fmt(r.get('spread'), '.3%')} | {flag} |")
     return md + [""]
 
