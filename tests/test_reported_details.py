@@ -4,6 +4,7 @@ gives (read from the page, so an edit of either side fails here); a reference's 
 flag has digits and a direction; --smooth says how far it moved the rows and warns when its
 tolerance is a sizeable share of the path; no config cites a file that does not exist."""
 
+import csv
 import json
 import re
 import shutil
@@ -18,6 +19,7 @@ import pytest
 import bench.judge.optimum as optimum
 import bench.judge.row as judge_row
 from bench.cli import main
+from bench.store.schema import read_rows
 from bench.sweep import cluster
 from bench.sweep.cluster import dask_client
 from bench.sweep.executors import ExecutorError
@@ -143,16 +145,12 @@ def test_the_limit_and_table_refusals_are_the_ones_the_docs_quote(capsys, tmp_pa
     err = capsys.readouterr().err
     assert "**`--jmin needs --jmax`**" in ERRORS and "`--amin needs --amax`" in ERRORS
     assert "trajbench: error: --amin needs --amax:" in err
-    from bench.store.schema import read_rows
-
     rows = read_rows(ROOT / "results" / "robustness_baseline.csv")
     key = "toppra|robust:tiny-path|1|100|"
     for r in rows:
         if r["key"] == key:
             r.update(outcome="correct", correct="True")
     f = tmp_path / "results.csv"
-    import csv
-
     with open(f, "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
