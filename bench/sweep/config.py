@@ -88,7 +88,6 @@ class Config:
                                 "nv": nv, "tol": tol, "limits": self.limits})
         return out
 
-
     def _case_tasks(self) -> list[dict]:
         """A row per case and solver: the case's own stations where it states them (a DP keeps
         its levels per station), the solver's grid otherwise."""
