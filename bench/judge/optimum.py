@@ -42,43 +42,68 @@ def reference_key(problem: Problem, grid: int, second_grid: int) -> str:
     return hashlib.sha1(blob.encode()).hexdigest()[:16]
 
 
+# below this observed order a ladder is not converging at a rate worth extrapolating: the
+# correction d2 / (2^p - 1) grows without bound as p -> 0 (equal steps 0.1, 0.1 that rounding made
+# 1 + 1e-15 apart gave an estimate of -4.5e13), and at p = 0.25 it is already 5.3 last steps
+MIN_ORDER = 0.25
+
+
 def richardson(c1: float, c2: float, c3: float) -> tuple[float, float | None]:
     """Extrapolate costs on grids h, h/2, h/4; returns (estimate, observed order or None)."""
     d1, d2 = c1 - c2, c2 - c3
-    if d1 == 0 or d2 == 0 or d1 / d2 <= 1:
+    if d1 == 0 or d2 == 0 or d1 / d2 < 2**MIN_ORDER:
         return c3, None
     p = math.log2(d1 / d2)
     return c3 - d2 / (2**p - 1), p
 
 
+def disagreement_flag(second: str, ours: str, d: float | None, allowed: str) -> str:
+    """A reference's flag for a second method that disagrees with it by `d` (relative, signed:
+    > 0 when ours is the higher), in digits that show it (-3.80e-06, not "-0.000%") and with the
+    side it lies on."""
+    if d is None:
+        return f"{second} disagrees with {ours} by n/a (no cost to compare)"
+    return (f"{second} disagrees with {ours} by {d:+.2e}: {ours} {'above' if d > 0 else 'below'} "
+            f"{second} (allowed {allowed})")
+
+
 def _record(problem: Problem, fixture: str, *, fine: list[dict], method: str, second_name: str,
-            second_method: str, second_cost: float | None, within) -> dict:
+            second_method: str, second_cost: float | None, check) -> dict:
     """A reference entry from the fine ladder (grids N/4, N/2, N: the last is the reference) and a
-    second method's cost; `within(disagreement)` says whether the two agree."""
+    second method's cost.  check(cost, second) -> (the disagreement kept in the entry, the signed
+    one a flag shows, whether they agree, our name in the flag, the allowed range as text)."""
     main = fine[-1]
     cost = main["cost"]
     ok = main["status"] == "optimal" and main["feasible"] and cost is not None
     rich, order = richardson(*(r["cost"] or math.nan for r in fine)) if ok else (None, None)
     sc = second_cost
-    disagreement = (cost - sc) / sc if ok and sc else None
+    kept, shown, agree, ours, allowed = check(cost, sc) if ok and sc else (None, None, False, "", "")
     flags = []
     if not ok:
         flags.append(f"fine {method.split()[0]} not usable: {main['status']} {main.get('message', '')}")
-    name = method.split()[0]
-    if disagreement is None:
-        flags.append(f"{second_name} gives no cost to check {name} against")
-    elif not within(disagreement):  # signed, to three significant digits: never "-0.000%"
-        flags.append(f"{name} is {100 * disagreement:+.3g} % from {second_name} "
-                     f"({cost:.9g} against {sc:.9g})")
+    if not agree:
+        flags.append(disagreement_flag(second_name, ours or method.split()[0], shown, allowed))
     values = [v for v in (cost, sc, rich) if v is not None]
     return {
         "fixture": fixture, "kappa": problem.kappa, "cost": cost if ok else None,
         "method": method, "status": main["status"], "feasible": main["feasible"],
-        "second_method": second_method, "second_cost": sc, "disagreement": disagreement,
+        "second_method": second_method, "second_cost": sc, "disagreement": kept,
         "richardson": rich, "richardson_order": order, "ladder": [r["cost"] for r in fine],
         "spread": (max(values) - min(values)) / min(values) if values else None,
         "flagged": bool(flags), "flags": flags,
     }
+
+
+def _second_order_check(cost: float, sc: float):
+    """Either side of the SOCP by more than AGREEMENT (relative to the SOCP) is flagged."""
+    d = (cost - sc) / cost
+    return abs(d), d, abs(d) <= AGREEMENT, "the SOCP", f"+-{AGREEMENT:.0e}"
+
+
+def _third_order_check(cost: float, sc: float):
+    """copp's claim is a relaxation's: ours may lie up to AGREEMENT3 above it, 1e-6 below."""
+    d = (cost - sc) / sc
+    return d, d, -1e-6 <= d <= AGREEMENT3, "socp3-clarabel", f"-1e-06 to {AGREEMENT3:+.0e}"
 
 
 def compute_reference(problem: Problem, fixture: str, grid: int, second_grid: int) -> dict:
@@ -95,7 +120,7 @@ def compute_reference(problem: Problem, fixture: str, grid: int, second_grid: in
         second = solve_and_judge(problem, second_name, fixture, grid=second_at, warmup=False)[0]
     return _record(problem, fixture, fine=fine, method=f"socp-clarabel N={grid}",
                    second_name=second_name, second_method=f"{second_name} N={second_at}",
-                   second_cost=second["cost"], within=lambda d: abs(d) <= AGREEMENT)
+                   second_cost=second["cost"], check=_second_order_check)
 
 
 # The jerk reference.  Our socp3-clarabel imposes every row at the referee's points, copp's
@@ -118,7 +143,7 @@ def compute_jerk_reference(problem: Problem, fixture: str, grid: int) -> dict:
     sc = (sol2.claimed_cost if kappa1 else row2["cost"]) if sol2.has_profile else None
     return _record(problem, fixture, fine=fine, method=f"socp3-clarabel N={grid}",
                    second_name=second_name, second_method=f"{second_name} N={grid}",
-                   second_cost=sc, within=lambda d: -1e-6 <= d <= AGREEMENT3)
+                   second_cost=sc, check=_third_order_check)
 
 
 def _digest(ref: dict) -> str:

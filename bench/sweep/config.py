@@ -22,7 +22,7 @@ from paths.arm_fixtures import JERK
 from paths.textfile import InputFileError, read_text
 from robots import get_robot
 from solvers import REGISTRY
-from solvers.problem import Problem
+from solvers.problem import Problem, lone_lower
 
 
 class ConfigError(ValueError):
@@ -87,7 +87,6 @@ class Config:
                     out.append({"solver": name, "fixture": fx, "kappa": kappa, "grid": grid,
                                 "nv": nv, "tol": tol, "limits": self.limits})
         return out
-
 
     def _case_tasks(self) -> list[dict]:
         """A row per case and solver: the case's own stations where it states them (a DP keeps
@@ -386,6 +385,9 @@ def _limits(path: Path, raw: dict, fixtures: list[str]) -> dict:
                               f"got {v!r}")
     for f in fixtures:
         robot = get_robot(fixture_robot(f))
+        lone = lone_lower(robot, lim, spell=lambda k: f"limits.{k}")  # taken, or refused here
+        if lone is not None:
+            raise ConfigError(f"{path}: {lone}")
         for key, v in lim.items():
             if isinstance(v, list) and len(v) != robot.n_joints:
                 raise ConfigError(f"{path}: limits.{key}: {len(v)} values for {f}'s "
