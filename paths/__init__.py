@@ -116,13 +116,15 @@ def get_fixture(name: str) -> GeometricPath:
 
 
 def load_path(fixture: str | None = None, csv: str | None = None, robot: Robot | None = None,
-              allow_near_singular: bool = False, smooth: float | None = None) -> GeometricPath:
+              allow_near_singular: bool = False, smooth: float | None = None,
+              interp: str = "cubic") -> GeometricPath:
     """A fixture by name or a CSV file, checked for reachability (and a user file for its distance
-    to singularities) when a robot is given; `smooth`: read_path_csv's smoothing tolerance."""
+    to singularities) when a robot is given; `smooth`, `interp`: read_path_csv's smoothing
+    tolerance and interpolant (cubic or quintic)."""
     if (fixture is None) == (csv is None):
         raise PathError("give exactly one of a fixture name or a CSV file")
     try:
-        path = get_fixture(fixture) if fixture is not None else read_path_csv(csv, smooth)
+        path = get_fixture(fixture) if fixture is not None else read_path_csv(csv, smooth, interp)
     except PathFileError as e:
         raise PathError(str(e)) from None
     if robot is not None:

@@ -1,7 +1,14 @@
-"""User paths from CSV: a C^2 cubic spline through the rows.
+"""User paths from CSV: a spline through the rows, cubic (C2, the default) or quintic (C4).
 
 Header x,y,z (metres) for a Cartesian path, or q1,...,qn (rad) for a joint-space one; either may
 add an s column (the parameter of each row; chord length when absent).
+
+The quintic interpolant is scipy's make_interp_spline(k=5), the one paths.copp_spline.QuinticPath
+uses, with p'' = p''' = 0 at both ends instead of QuinticPath's p' = p'' = 0: the natural cubic's
+p'' = 0 and one more, so that, like the cubic, it is exact on rows along a straight line (a line
+meets both end conditions, and the interpolant of a polynomial of degree <= 5 that meets them is
+that polynomial; QuinticPath's p' = 0 would stop the line at its ends).  Only the quintic may
+carry jerk limits (`c3`): the cubic's p''' jumps at every row.
 """
 
 from __future__ import annotations
@@ -11,13 +18,14 @@ import math
 from pathlib import Path
 
 import numpy as np
-from scipy.interpolate import CubicSpline
+from scipy.interpolate import CubicSpline, make_interp_spline
 
 from paths.base import GeometricPath
 from paths.resolution import NOISE_SHARE, check_near_repeats, file_quanta, noise_ratio, quantum, smooth_points
 from paths.textfile import InputFileError, read_text
 
 MAX_COORD = 1e3  # metres: any robot cell; larger values only overflow the kinematics
+INTERPS = ("cubic", "quintic")
 
 
 class PathFileError(InputFileError):
@@ -26,11 +34,14 @@ class PathFileError(InputFileError):
 
 class SplinePath(GeometricPath):
     """Natural cubic spline through points (Cartesian, or joint vectors with space="joint"),
-    parameter normalised to [0, 1]."""
+    parameter normalised to [0, 1]; interp="quintic": the quintic spline (module docstring)."""
 
     def __init__(self, name: str, points: np.ndarray, s: np.ndarray | None = None,
-                 space: str = "cartesian"):
-        self.space = space
+                 space: str = "cartesian", interp: str = "cubic"):
+        if interp not in INTERPS:
+            raise ValueError(f"interp must be one of {', '.join(INTERPS)}, got {interp!r}")
+        self.space, self.interp = space, interp
+        self.c3 = interp == "quintic"
         points = np.asarray(points, float)
         if s is None:
             chord = np.linalg.norm(np.diff(points, axis=0), axis=1)
@@ -39,23 +50,29 @@ class SplinePath(GeometricPath):
         s = (s - s[0]) / (s[-1] - s[0])
         self.name, self.points, self.knots = name, points, s
         # natural end conditions: p'' = 0 at both ends, so the path adds no centripetal load at rest
-        self._sp = CubicSpline(s, points, bc_type="natural")
+        if interp == "cubic":
+            self._sp = CubicSpline(s, points, bc_type="natural")
+        else:
+            z = np.zeros(points.shape[1])
+            self._sp = make_interp_spline(s, points, k=5, bc_type=([(2, z), (3, z)], [(2, z), (3, z)]))
 
     def evaluate(self, s):
         s = np.clip(np.asarray(s, float), 0, 1)
         return self._sp(s), self._sp(s, 1), self._sp(s, 2)
 
     def third(self, s):
-        """Piecewise constant, jumping at every knot: the path is only C2 (`c3` stays False), so a
-        problem on it cannot state jerk limits; a jerk-limited path needs a C3 interpolant, such as
-        scipy's make_interp_spline(k=5) (paths.copp_spline.QuinticPath)."""
+        """The cubic's: piecewise constant, jumping at every knot (only C2, `c3` False), so a
+        problem on it cannot state jerk limits; the quintic's: continuous (C4)."""
         return self._sp(np.clip(np.asarray(s, float), 0, 1), 3)
 
 
-def read_path_csv(filename: str | Path, smooth: float | None = None) -> SplinePath:
-    """The spline through a CSV's rows; `smooth` (same unit as the rows): move the rows onto a
-    smoothing spline within that root-mean-square distance instead of refusing rows whose digits
-    are too coarse for their spacing (paths/resolution.py)."""
+def read_path_csv(filename: str | Path, smooth: float | None = None,
+                  interp: str = "cubic") -> SplinePath:
+    """The spline through a CSV's rows (`interp`: cubic or quintic); `smooth` (same unit as the
+    rows): move the rows onto a smoothing spline within that root-mean-square distance instead of
+    refusing rows whose digits are too coarse for their spacing (paths/resolution.py)."""
+    if interp not in INTERPS:
+        raise PathFileError(f"{filename}: interp must be one of {', '.join(INTERPS)}, got {interp!r}")
     filename = Path(filename)
     try:
         text = read_text(filename)
@@ -128,7 +145,7 @@ def read_path_csv(filename: str | Path, smooth: float | None = None) -> SplinePa
             if not s[k] > s[k - 1]:
                 raise PathFileError(f"{filename}: line {lines[k]}: s must increase strictly")
     pts = _checked_rows(filename, pts, s, np.array(quanta), lines, unit, smooth)
-    path = SplinePath(filename.stem, pts, s, space=space)
+    path = SplinePath(filename.stem, pts, s, space=space, interp=interp)
     path.source_lines = lines
     path.source = str(filename)
     return path

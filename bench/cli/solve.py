@@ -8,6 +8,7 @@ import numpy as np
 
 from bench.cli.args import kappa, limit_values, param_value, path_speed, positive_float, positive_int
 from paths import ALL_FIXTURES, fixture_robot, load_path
+from paths.csv_path import INTERPS
 from robots import ROBOTS, get_robot
 from solvers.problem import Problem
 
@@ -49,6 +50,9 @@ def add_commands(sub) -> None:
     s.add_argument("--smooth", type=positive_float, default=None, metavar="TOL",
                    help="fit a --path-csv whose rows are too coarse for their spacing by a smoothing "
                         "spline within TOL (root mean square, the file's units) of the rows")
+    s.add_argument("--interp", choices=INTERPS, default=None,
+                   help="the spline through a --path-csv's rows: cubic (C2, the default) or quintic "
+                        "(C4, needed for jerk limits)")
 
 
 def cmd_list(args) -> int:
@@ -85,10 +89,17 @@ def cmd_list(args) -> int:
 def build_problem(args) -> Problem:
     if args.smooth is not None and args.path_csv is None:
         raise ValueError("--smooth applies to a --path-csv, not to a fixture")
+    if args.interp is not None and args.path_csv is None:
+        raise ValueError("--interp applies to a --path-csv, not to a fixture")
+    if args.path_csv is not None and args.jmax is not None and args.interp != "quintic":
+        raise ValueError(f"--jmax needs a C3 path: the spline through a --path-csv is "
+                         f"{args.interp or 'cubic'} (C2, its third derivative jumps at every "
+                         f"row); add --interp quintic")
+    interp = args.interp or "cubic"
     if args.robot == "kinematic":  # sized by the path: one joint per q column
         if args.path_csv is None:
             raise ValueError("--robot kinematic takes a joint-space --path-csv (header q1,...,qn)")
-        path = load_path(csv=args.path_csv, smooth=args.smooth)
+        path = load_path(csv=args.path_csv, smooth=args.smooth, interp=interp)
         if path.space != "joint":
             raise ValueError(f"{args.path_csv}: --robot kinematic needs a joint-space path "
                              "(header q1,...,qn)")
@@ -96,7 +107,8 @@ def build_problem(args) -> Problem:
     else:
         robot = get_robot(args.robot or (fixture_robot(args.fixture) if args.fixture else "delta"))
     path = load_path(fixture=args.fixture, csv=args.path_csv, robot=robot,
-                     allow_near_singular=args.allow_near_singular, smooth=args.smooth)
+                     allow_near_singular=args.allow_near_singular, smooth=args.smooth,
+                     interp=interp)
     n = robot.n_joints
     for opt in ("tau_max", "tau_min", "vmax", "vmin", "amax", "amin", "jmax", "jmin"):
         v = getattr(args, opt)
