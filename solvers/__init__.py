@@ -19,13 +19,14 @@ from solvers.socp.clarabel import SocpClarabel
 from solvers.socp.copp_socp import CoppSocp
 from solvers.socp.cvxpy import SocpCvxpy
 from solvers.third_order.copp3 import CoppCopp3Socp, CoppTopp3Lp, CoppTopp3Socp
+from solvers.third_order.ruckig import Ruckig
 from solvers.third_order.socp3_clarabel import Socp3Clarabel
 
 REGISTRY: dict[str, type[Solver]] = {
     cls.name: cls
     for cls in (Singh, SinghAll, SinghModified, Shin, Idp, Toppra, SocpCvxpy,
                 SocpClarabel, SocpCasadi, CoppRa, CoppSocp, Socp3Clarabel,
-                CoppTopp3Socp, CoppTopp3Lp, CoppCopp3Socp)
+                CoppTopp3Socp, CoppTopp3Lp, CoppCopp3Socp, Ruckig)
 }
 
 

@@ -14,6 +14,10 @@ the segment, where every quantity is affine in the segment's b and a); on a rest
 and the Gauss-Legendre points in time (s = s_0 + ds tau^3).  Joint jerk
     q''' s'^3 + 3 q'' s' s'' + q' s''',   s''' = s' ds''/ds (moving), = a_1 s'_1 / (3 ds) (rest).
 Time on a moving segment: 24-point Gauss-Legendre of 1/s' in s (s' stays away from zero there).
+
+A moving end (s'_0 > 0 or s'_N > 0) is judged as a moving segment; under jerk limits its state must
+be (s', s'' = 0) (solvers/third_order/boundary.py): s'' != 0 there would be a jump in s'' from the
+motion before, an infinite jerk, so such a profile is not feasible.
 """
 
 from __future__ import annotations
@@ -53,6 +57,17 @@ def check_profile(s, sd, sdd) -> str:
         k = int(bad[0])
         return (f"s'^2 and s'' disagree on segment {k} (residual {r[k]:.3g}, "
                 f"{bad.size} segment(s)): not a third-order profile")
+    return ""
+
+
+def moving_end_acceleration(s, sd, sdd) -> str:
+    """'' when s'' = 0 at every moving end (to RELATION_TOL, as at rest), else why not."""
+    b, a, ds = np.asarray(sd, float) ** 2, np.asarray(sdd, float), np.diff(s)
+    scale = max(float(b.max()), 1e-300)
+    for k, label in ((0, "start"), (-1, "end")):
+        if b[k] > 1e-12 * scale and abs(a[k]) > RELATION_TOL * scale / ds[k]:
+            return (f"s'' = {a[k]:.3g} at the moving {label} (s' = {sd[k]:.6g}): under jerk limits "
+                    f"a moving end has s'' = 0, or s'' jumps there (an infinite jerk)")
     return ""
 
 
@@ -107,6 +122,10 @@ def jerk_ratio(problem: Problem, jerk: np.ndarray) -> np.ndarray:
 def samples(problem: Problem, s, sd, sdd, points: int = 8) -> dict:
     """The referee's samples of a third-order profile: everything `referee.Samples` holds, plus
     the joint jerk (None without jerk limits: q''' is only evaluated for a jerk problem)."""
+    if problem.j_hi is not None:
+        why = moving_end_acceleration(s, sd, sdd)
+        if why:
+            raise ValueError(why)
     sk, sdk, acc, jerk_s, tin, wtime, dt = layout(s, sd, sdd, points)
     s_eval = sk.copy()
     if problem.path.breakpoints:

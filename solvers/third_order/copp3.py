@@ -13,6 +13,10 @@ rest, a_1 = 3/2 ds b_1, and copp's own `s_to_t_topp3` times them as 3 ds / s'_1 
 representation's rest segments.  So sd = sqrt(a), sdd = b converts exactly; the referee checks
 the relations anyway.  The claimed cost is copp's own: `s_to_t_topp3`'s time (kappa = 1), or
 COPP3's objective value.
+
+Boundary speeds: copp's a_boundary = (sd_start^2, sd_end^2) for the TOPP2-RA seed and every pass,
+b_boundary = (0, 0): a moving end is the state (s', s'' = 0), as in socp3-clarabel
+(solvers/third_order/boundary.py refuses, as `infeasible`, a state the limits forbid).
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from robots.base import PathDynamics
 from solvers.base import Solver, Supports
 from solvers.copp_backend import PathInverseDynamics, copp, copp_error, copp_robot
 from solvers.problem import Problem, Solution
+from solvers.third_order.boundary import boundary_reason
 
 REL_STOP = 1e-7
 
@@ -41,7 +46,7 @@ def _robot3(problem: Problem, dyn: PathDynamics, callback=None):
 class _Copp3(Solver):
     backends = ("copp_py",)
     family = "socp"
-    supports = Supports(mixed_cost=False, final_time=False, jerk_limits=True)
+    supports = Supports(mixed_cost=False, final_time=False, jerk_limits=True, boundary_speeds=True)
     params = {"grid": 1000, "passes": 12}
     bytes_per_node = 3e4
 
@@ -49,7 +54,7 @@ class _Copp3(Solver):
 
     def _problem(self, robot, a_lin, b_lin):
         module = getattr(copp.solver, self.topp3)
-        return module.Problem(robot.constraints, a_lin, b_linearization=b_lin)
+        return module.Problem(robot.constraints, a_lin, b_linearization=b_lin, **self._ends)
 
     def _run(self, pr, robot):
         return getattr(copp.solver, self.topp3).solve(pr), None
@@ -57,11 +62,16 @@ class _Copp3(Solver):
     def _solve(self, problem: Problem, dyn: PathDynamics, grid, passes) -> Solution:
         if not (isinstance(passes, int) and passes >= 1):
             raise ValueError(f"{self.name}: passes must be an integer >= 1, got {passes!r}")
+        why = boundary_reason(problem)
+        if why:
+            return Solution(self.name, "infeasible", message=why)
         robot = self._robot(problem, dyn)
         N = len(dyn.s) - 1
+        a_ends = (problem.sd_start**2, problem.sd_end**2)
+        self._ends = {"a_boundary": a_ends, "b_boundary": (0.0, 0.0)}
         try:
             a_lin = np.asarray(copp.solver.topp2_ra.solve(copp.solver.topp2_ra.Problem(
-                robot.constraints, (0, N), (0.0, 0.0))), float).ravel()
+                robot.constraints, (0, N), a_ends)), float).ravel()
         except copp.CoppError as e:
             sol = copp_error(self.name, e)
             sol.message = f"TOPP2-RA seed: {sol.message}"
@@ -114,7 +124,7 @@ class CoppTopp3Lp(_Copp3):
 class CoppCopp3Socp(_Copp3):
     name = "copp-copp3-socp"
     description = "copp-py COPP3-SOCP, Time + ThermalEnergy objectives, jerk rows re-linearised"
-    supports = Supports(mixed_cost=True, final_time=False, jerk_limits=True)
+    supports = Supports(mixed_cost=True, final_time=False, jerk_limits=True, boundary_speeds=True)
 
     def _solve(self, problem, dyn, grid, passes):
         self._kappa, self._tau_max = problem.kappa, problem.tau_max
@@ -130,7 +140,8 @@ class CoppCopp3Socp(_Copp3):
             obj.append(copp.objective.Time(self._kappa))
         if self._kappa < 1:
             obj.append(copp.objective.ThermalEnergy(1 - self._kappa, 1.0 / self._tau_max))
-        return copp.solver.copp3_socp.Problem(robot, obj, a_lin, b_linearization=b_lin)
+        return copp.solver.copp3_socp.Problem(robot, obj, a_lin, b_linearization=b_lin,
+                                              **self._ends)
 
     def _run(self, pr, robot):
         res = copp.solver.copp3_socp.solve_expert(pr)

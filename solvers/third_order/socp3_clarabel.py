@@ -3,7 +3,9 @@
 Variables at the nodes: b = s'^2 and a = s'' (scaled by B, a typical b), the profile being the one
 third-order representation (docs/third_order.md): s'' linear in s between moving nodes, so
 b_k+1 - b_k = ds_k (a_k + a_k+1); on the two rest segments constant path jerk in time, so
-b_1 = 3/2 ds_0 a_1 (and mirrored at the end), rest to rest with a = 0 at both ends.
+b_1 = 3/2 ds_0 a_1 (and mirrored at the end), with a = 0 at both ends.  A moving end (sd_start or
+sd_end > 0) is the state (s' = sd, s'' = 0): its b is a constant, its segment a moving one
+(solvers/third_order/boundary.py says which limits forbid such a state: `infeasible`).
 
 Between nodes: every torque, acceleration and velocity row is imposed exactly at the referee's own
 points (both ends + 8 Gauss-Legendre points per segment; `interior=False`: ends only), as linear
@@ -51,6 +53,7 @@ from solvers.socp import (
     solve_conic,
     solve_socp,
 )
+from solvers.third_order.boundary import boundary_reason
 from solvers.third_order.rows import JerkRows, end_torques, equalities, fractions, limit_block, point_maps
 
 REL_STOP = 1e-7
@@ -63,6 +66,7 @@ def _cones(s: np.ndarray, b_guess, B: float, ni: int, nx: int, kappa: float, J0:
     """The speed cones c_k^2 <= bt_k and per segment one rotated cone d_k sigma_k >= w2_k (kappa +
     (1 - kappa) (|u_start|^2 + |u_end|^2) / 2) / J0 (w2 = 2 ds, 3 ds on a rest segment), balanced
     as (lam d + sigma / lam, lam d - sigma / lam, 2 w...); torq = (A_u, g_u) of the end torques.
+    b_guess's ends are the boundary b (0 at rest; a moving end's c is the constant sqrt(b / B)).
     Returns (A, b, soc_blocks)."""
     K = len(s) - 1
     mu = np.maximum(b_guess[1:-1] / B, 1e-6)
@@ -74,10 +78,13 @@ def _cones(s: np.ndarray, b_guess, B: float, ni: int, nx: int, kappa: float, J0:
     b_c = np.stack([mu, np.zeros(ni), -mu], 1).ravel()
     ds = np.diff(s)
     w2 = 2 * ds
-    w2[0], w2[-1] = 3 * ds[0], 3 * ds[-1]
     sq = np.sqrt(np.maximum(b_guess / B, 1e-6))
     sig = sq[:-1] + sq[1:]
-    sig[0], sig[-1] = sq[1], sq[-2]
+    rest = b_guess[0] == 0, b_guess[-1] == 0
+    if rest[0]:
+        w2[0], sig[0] = 3 * ds[0], sq[1]
+    if rest[1]:
+        w2[-1], sig[-1] = 3 * ds[-1], sq[-2]
     lam = np.sqrt(sig / (w2 / sig))
     k = np.arange(K)
     st, en = k[k >= 1], k[k <= K - 2]  # segments with an interior start / end node
@@ -86,6 +93,11 @@ def _cones(s: np.ndarray, b_guess, B: float, ni: int, nx: int, kappa: float, J0:
     vals = np.concatenate([-1 / lam[st], 1 / lam[st], -1 / lam[en], 1 / lam[en], -lam, -lam])
     cone_t = sp.csr_matrix((vals, (rows, cols)), shape=(3 * K, nx))
     b_t = np.stack([np.zeros(K), np.zeros(K), 2 * np.sqrt(w2 * kappa / J0)], 1).ravel()
+    for k, node, moving in ((0, 0, not rest[0]), (K - 1, -1, not rest[1])):
+        if moving:  # sigma_k holds the end's constant speed c = sqrt(b_end / B)
+            c_end = np.sqrt(b_guess[node] / B)
+            b_t[3 * k] += c_end / lam[k]
+            b_t[3 * k + 1] -= c_end / lam[k]
     if kappa == 1:
         return sp.vstack([cone_c, cone_t]), np.concatenate([b_c, b_t]), [(3, ni + K)]
     A_u, g_u = torq
@@ -136,9 +148,15 @@ class _Fixed:
         K, F = maps["S"].shape[:2]
         self.K, self.F, self.ni, self.B = K, F, K - 1, B
         self.nx = 3 * self.ni + K
-        self.eq = equalities(s).matrix(self.nx) * B
-        blk = limit_block(problem, pdyn, maps, K, F, cap)
-        self.G, self.h = blk.matrix(self.nx) * B, np.concatenate(blk.rhs)
+        self.ends = ends = (problem.sd_start**2, problem.sd_end**2)
+        eq = equalities(s, ends)
+        self.eq, self.eq_rhs = eq.matrix(self.nx) * B, -eq.const
+        blk = limit_block(problem, pdyn, maps, K, F, cap, ends)
+        self.G, self.h = blk.matrix(self.nx) * B, np.concatenate(blk.rhs) - blk.const
+        # a row on an end's constants alone holds there (boundary_reason proved it before the
+        # solve): kept within rounding, it cannot make the problem infeasible
+        empty = blk.empty(self.nx)
+        self.h[empty] = np.maximum(self.h[empty], 0.0)
         # the velocity rows (the second last block) stay in every screened solve: they bound b, so
         # a relaxation is never unbounded however far its answer moves from the reference
         ends = np.cumsum([0] + [len(r) for r in blk.rhs])
@@ -148,8 +166,8 @@ class _Fixed:
         self.J0 = cost_scale(problem, dyn, B)
         self.torq = None
         if self.kappa < 1:
-            tq = end_torques(problem, pdyn, maps, K, F)
-            self.torq = (tq.matrix(self.nx), np.concatenate(tq.rhs))
+            tq = end_torques(problem, pdyn, maps, K, F, ends)
+            self.torq = (tq.matrix(self.nx), np.concatenate(tq.rhs) + tq.const)
 
 
 def _solve_pass(fx: _Fixed, s, b_guess, G, h, x_ref, screen: bool):
@@ -172,7 +190,7 @@ def _solve_pass(fx: _Fixed, s, b_guess, G, h, x_ref, screen: bool):
         if rounds == MAX_ROUNDS + 1:
             keep[:] = True  # screening did not settle: every row
         A = sp.vstack([fx.eq, G[keep], A_c]).tocsc()
-        conic = Conic(q=q, A=A, b=np.concatenate([np.zeros(fx.eq.shape[0]), h[keep], b_c]),
+        conic = Conic(q=q, A=A, b=np.concatenate([fx.eq_rhs, h[keep], b_c]),
                       n_zero=fx.eq.shape[0], n_nonneg=int(keep.sum()), soc_blocks=socs, B=fx.B,
                       J0=fx.J0, n_inner=fx.ni)
         raw, x, obj = _solve_conic(conic)
@@ -192,14 +210,17 @@ def _solve_pass(fx: _Fixed, s, b_guess, G, h, x_ref, screen: bool):
 
 def profile_time(s: np.ndarray, b: np.ndarray, a: np.ndarray) -> float:
     """Travel time in the representation: 24-point Gauss-Legendre of 1/s' on moving segments,
-    3 ds / s' on the rest segments."""
+    3 ds / s' on the rest segments (those at an end with b = 0)."""
     ds = np.diff(s)
     xt, wt = np.polynomial.legendre.leggauss(24)
     xt, wt = 0.5 * (xt + 1), 0.5 * wt
     bx = b[:-1, None] + ds[:, None] * (a[:-1, None] * (2 * xt - xt**2) + a[1:, None] * xt**2)
     with np.errstate(divide="ignore", invalid="ignore"):
         dt = ds * (wt / np.sqrt(np.maximum(bx, 0.0))).sum(1)
-    dt[0], dt[-1] = 3 * ds[0] / np.sqrt(b[1]), 3 * ds[-1] / np.sqrt(b[-2])
+    if b[0] == 0:
+        dt[0] = 3 * ds[0] / np.sqrt(b[1])
+    if b[-1] == 0:
+        dt[-1] = 3 * ds[-1] / np.sqrt(b[-2])
     return float(dt.sum())
 
 
@@ -217,8 +238,9 @@ def profile_energy(problem: Problem, s, b, a, maps, pdyn: PathDynamics) -> float
     ds = np.diff(s)
     with np.errstate(divide="ignore", invalid="ignore"):
         e = ds * (w * u2 / np.sqrt(np.maximum(sq[..., 0], 1e-300))).sum(1)
-    for k, node in ((0, 1), (K - 1, K - 1)):  # time fractions: dt = 3 ds / s'_node
-        e[k] = 3 * ds[k] / np.sqrt(b[node]) * (w * u2[k]).sum()
+    for k, node, end in ((0, 1, 0), (K - 1, K - 1, K)):  # rest: dt = 3 ds / s'_node
+        if b[end] == 0:
+            e[k] = 3 * ds[k] / np.sqrt(b[node]) * (w * u2[k]).sum()
     return float(e.sum())
 
 
@@ -252,7 +274,7 @@ class Socp3Clarabel(Solver):
     family = "socp"
     description = ("jerk-limited J(kappa) SOCP in (b, a): limits at the referee's points, jerk by "
                    "conservative tangents, re-linearised to a fixed point (Clarabel)")
-    supports = Supports(mixed_cost=True, final_time=False, jerk_limits=True)
+    supports = Supports(mixed_cost=True, final_time=False, jerk_limits=True, boundary_speeds=True)
     params = {"grid": 400, "passes": 12, "interior": True, "screen": True}
     bytes_per_node = 2e5
 
@@ -263,25 +285,33 @@ class Socp3Clarabel(Solver):
         s = dyn.s
         if len(s) < 4:
             raise ValueError(f"{self.name}: needs at least 3 segments")
+        why = boundary_reason(problem)
+        if why:
+            return Solution(self.name, "infeasible", message=why)
         second = solve_socp("socp-clarabel", replace(problem, j_lo=None, j_hi=None), dyn,
                             solve_conic)
         if second.status != "optimal":
             return Solution(self.name, second.status,
                             message=f"second-order seed: {second.message}")
         frac = fractions(bool(interior))
-        maps, pdyn = self._points(problem, s, frac)
         b_ref = second.sd**2
+        b_ref[0], b_ref[-1] = problem.sd_start**2, problem.sd_end**2  # exactly the constants
+        rest = (b_ref[0] == 0, b_ref[-1] == 0)
+        maps, pdyn = self._points(problem, s, frac, rest)
         B = float(np.median(b_ref[1:-1]))
         fx = _Fixed(problem, s, dyn, pdyn, maps, B, 100 * float(b_ref.max()))
-        energy = (maps, pdyn) if interior else self._points(problem, s, fractions(True))
+        energy = (maps, pdyn) if interior else self._points(problem, s, fractions(True), rest)
         # the seed: b linear in s per segment (its own representation), a its mean slope at a node
         slope = np.diff(b_ref) / (2 * np.diff(s))
         x_ref = _pack(fx, b_ref, np.r_[0.0, 0.5 * (slope[:-1] + slope[1:]), 0.0])
         Bj_ref = b_ref[:-1, None] + (b_ref[1:] - b_ref[:-1])[:, None] * frac[None]
-        Bj_ref[0], Bj_ref[-1] = b_ref[1], b_ref[-2]
+        if rest[0]:
+            Bj_ref[0] = b_ref[1]
+        if rest[1]:
+            Bj_ref[-1] = b_ref[-2]
         history, times, screening, best, raw = [], [], [], None, ""
         jerk = problem.j_hi is not None
-        rows3 = JerkRows(problem, pdyn, maps, fx.K, fx.F, fx.nx) if jerk else None
+        rows3 = JerkRows(problem, pdyn, maps, fx.K, fx.F, fx.nx, fx.ends) if jerk else None
         for _ in range(passes if jerk else 1):
             G, h = fx.G, fx.h
             if jerk:
@@ -292,7 +322,7 @@ class Socp3Clarabel(Solver):
             if x is None:
                 break
             ni = fx.ni
-            b = np.concatenate([[0.0], np.maximum(x[:ni], 0.0) * B, [0.0]])
+            b = np.concatenate([[fx.ends[0]], np.maximum(x[:ni], 0.0) * B, [fx.ends[1]]])
             a = np.concatenate([[0.0], x[ni: 2 * ni] * B, [0.0]])
             T = profile_time(s, b, a)
             J = T if fx.kappa == 1 else fx.kappa * T + (1 - fx.kappa) * profile_energy(
@@ -318,9 +348,9 @@ class Socp3Clarabel(Solver):
                                            "screening": screening})
 
     @staticmethod
-    def _points(problem: Problem, s: np.ndarray, frac: np.ndarray):
+    def _points(problem: Problem, s: np.ndarray, frac: np.ndarray, rest=(True, True)):
         """(maps, dynamics) at the fractions frac of every segment (just inside a breakpoint)."""
-        sp_, maps = point_maps(s, frac)
+        sp_, maps = point_maps(s, frac, rest)
         s_eval = sp_.copy()
         if problem.path.breakpoints:
             s_eval[:, 0] += BREAK_EPS

@@ -1,0 +1,150 @@
+"""ruckig: the time-optimal jerk-limited motion along a straight line in joint space, in closed form.
+
+Along a line q(s) = q0 + d s, path following is a point-to-point motion whose joints stay in phase:
+ruckig with `Synchronization.Phase` from (q0, d sd_start, 0) to (q1, d sd_end, 0) under the joint
+velocity, acceleration and jerk limits gives every joint the same double-S profile scaled by d_j,
+so sigma(t) = (q_j(t) - q0_j) / d_j is the path parameter: s = sigma.  Anything else is refused:
+- a path that is not that line: `straight_line` samples q(s) and asks q(s) = q0 + d s to 1e-9 of
+  |d| (collinear rows of a CSV through a cubic or quintic spline are exactly that);
+- torque limits (a robot with dynamics), asymmetric jerk limits (ruckig's jerk is symmetric),
+  kappa < 1, a deadline;
+- and, after the solve, a profile that did not phase-synchronise or runs backwards (`failed`).
+
+The conversion to the third-order representation (bench/judge/third.py).  ruckig's profile has up
+to 7 phases of constant jerk in time.  A phase of zero jerk has s'' constant: one segment is exact
+(s'' linear in s, s'^2 its integral).  A jerk phase from rest (or to rest) is s = s0 + sigma t^3:
+the representation's rest segment, exact as one segment.  Any other jerk phase is cut into `grid`
+/ (their count) segments uniform in time, each then halved until s' changes by at most SPEED_STEP
+(relative) across it, with the exact s, s', s'' at every node.  The referee's time then differs
+from ruckig's duration by O(segments^-3) (3e-11 s at 1000 per phase, measured), and its jerk,
+s' ds''/ds with ds''/ds constant on a segment, from ruckig's constant jerk by at most the change of
+s' across a segment: SPEED_STEP.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from robots.base import PathDynamics
+from solvers.base import Backend, Solver, Supports
+from solvers.problem import Problem, Solution
+from solvers.third_order.boundary import boundary_reason
+
+rk = Backend("ruckig")
+
+LINE_TOL = 1e-9  # relative to |d|: the path is the line q0 + d s
+LINE_SAMPLES = 4001
+SPEED_STEP = 2e-4  # the largest relative change of s' across a segment of a moving jerk phase
+MAX_NODES = 400_000
+
+
+def straight_line(problem: Problem) -> tuple[np.ndarray, np.ndarray] | str:
+    """(q0, d) when q(s) = q0 + d s on the whole path (sampled; a spline's rows and the midpoints
+    between them too), else why not."""
+    s = np.linspace(0.0, 1.0, LINE_SAMPLES)
+    knots = getattr(problem.path, "knots", None)
+    if knots is not None:
+        s = np.union1d(s, np.concatenate([knots, 0.5 * (knots[:-1] + knots[1:])]))
+    q = problem.robot.inverse_kinematics(problem.path(s))
+    q0, d = q[0], q[-1] - q[0]
+    size = float(np.linalg.norm(d))
+    if size == 0:
+        return "the path does not move (q(0) = q(1))"
+    off = np.abs(q - q0 - np.outer(s, d)).max(axis=1) / size
+    k = int(np.argmax(off))
+    if off[k] > LINE_TOL:
+        return (f"ruckig plans along straight joint-space lines only: q(s) leaves the line "
+                f"q(0) + (q(1) - q(0)) s by {off[k]:.3g} of its length at s = {s[k]:.4g} "
+                f"(tolerance {LINE_TOL:g})")
+    return q0, d
+
+
+def _phases(profile, scale: float, rest_ends, grid: int):
+    """Nodes (s, s', s'') of one joint's 7-phase profile divided by its d_j."""
+    t, j = np.asarray(profile.t, float), np.asarray(profile.j, float)
+    live = np.flatnonzero(t > 0)
+    moving_jerk = [k for k in live if j[k] != 0 and not (
+        (k == live[0] and rest_ends[0]) or (k == live[-1] and rest_ends[1]))]
+    m = max(1, grid // max(1, len(moving_jerk)))
+    S, V, A = [profile.p[0]], [profile.v[0]], [profile.a[0]]
+    for k in live:
+        n = m if k in moving_jerk else 1
+        tt = t[k] * np.arange(0, n + 1) / n
+        p, v, a = profile.p[k], profile.v[k], profile.a[k]
+        while k in moving_jerk and len(tt) < MAX_NODES:
+            speed = v + a * tt + j[k] * tt**2 / 2
+            wide = np.abs(np.diff(speed)) > SPEED_STEP * np.minimum(speed[:-1], speed[1:])
+            if not wide.any():
+                break
+            tt = np.sort(np.concatenate([tt, 0.5 * (tt[:-1] + tt[1:])[wide]]))
+        tt = tt[1:]
+        S.extend(p + v * tt + a * tt**2 / 2 + j[k] * tt**3 / 6)
+        V.extend(v + a * tt + j[k] * tt**2 / 2)
+        A.extend(a + j[k] * tt)
+    S, V, A = (np.asarray(x, float) / scale for x in (S, V, A))
+    return S, V, A
+
+
+class Ruckig(Solver):
+    name = "ruckig"
+    family = "closed-form"
+    backends = ("ruckig",)
+    description = ("ruckig's time-optimal double-S, phase-synchronised: straight joint-space lines "
+                   "only, velocity, acceleration and jerk limits")
+    supports = Supports(mixed_cost=False, final_time=False, jerk_limits=True, boundary_speeds=True)
+    params = {"grid": 2000}
+    bytes_per_node = 2e3
+
+    def unsupported_reason(self, problem: Problem) -> str | None:
+        why = super().unsupported_reason(problem)
+        if why:
+            return why
+        if problem.has_dynamics:
+            return "ruckig takes kinematic limits only (velocity, acceleration, jerk), not torques"
+        if problem.j_hi is not None and not np.array_equal(-problem.j_lo, problem.j_hi):
+            return "ruckig's jerk limits are symmetric: this problem's lower and upper differ"
+        line = straight_line(problem)
+        return line if isinstance(line, str) else None
+
+    def _solve(self, problem: Problem, dyn: PathDynamics, grid) -> Solution:
+        why = boundary_reason(problem)
+        if why:
+            return Solution(self.name, "infeasible", message=why)
+        q0, d = straight_line(problem)
+        n = problem.robot.n_joints
+        inf = np.full(n, np.inf)
+        inp = rk.InputParameter(n)
+        inp.current_position, inp.target_position = list(q0), list(q0 + d)
+        inp.current_velocity = list(d * problem.sd_start)
+        inp.target_velocity = list(d * problem.sd_end)
+        inp.current_acceleration = inp.target_acceleration = [0.0] * n
+        inp.max_velocity, inp.min_velocity = list(problem.v_hi), list(problem.v_lo)
+        inp.max_acceleration = list(inf if problem.a_hi is None else problem.a_hi)
+        inp.min_acceleration = list(-inf if problem.a_lo is None else problem.a_lo)
+        inp.max_jerk = list(inf if problem.j_hi is None else problem.j_hi)
+        inp.synchronization = rk.Synchronization.Phase
+        traj = rk.Trajectory(n)
+        result = rk.Ruckig(n).calculate(inp, traj)
+        if result not in (rk.Result.Working, rk.Result.Finished):
+            return Solution(self.name, "failed", message=f"ruckig: {result}")
+        T = float(traj.duration)
+        lead = int(np.argmax(np.abs(d)))  # the best-resolved joint carries s
+        profiles = traj.profiles[0]
+        for jn in range(n):  # phase synchronised: every joint is the lead's profile times d_j / d_lead
+            gap = np.abs(np.asarray(profiles[jn].p) - q0[jn]
+                         - d[jn] / d[lead] * (np.asarray(profiles[lead].p) - q0[lead])).max()
+            if gap > LINE_TOL * np.linalg.norm(d) or profiles[jn].brake.duration > 0:
+                return Solution(self.name, "failed",
+                                message=f"ruckig did not phase-synchronise joint {jn + 1}: its "
+                                        "motion leaves the line")
+        lp = profiles[lead]
+        rest = (problem.sd_start == 0, problem.sd_end == 0)
+        s, sd, sdd = _phases(lp, d[lead], rest, int(grid))
+        s -= q0[lead] / d[lead]
+        if np.any(np.diff(s) <= 0) or np.any(sd < -1e-12):
+            return Solution(self.name, "failed",
+                            message="ruckig's profile runs backwards along the path")
+        s[0], s[-1], sd = 0.0, 1.0, np.maximum(sd, 0.0)
+        sdd[0] = sdd[-1] = 0.0  # ruckig's end accelerations are 0 to rounding
+        return Solution(self.name, "optimal", s=s, sd=sd, sdd=sdd, claimed_cost=T,
+                        info={"duration": T, "segments": len(s) - 1, "lead_joint": lead + 1})
