@@ -22,6 +22,9 @@ L = 4.0  # rad: q = L s, so s' = 1 is 4 rad/s of the joint
 A_UP, A_DOWN = 5.0, 3.0  # rad/s^2: the joint accelerates at 5 and brakes at 3 (limits [-3, 5])
 N = 400
 TAKERS = [name for name, cls in REGISTRY.items() if cls.supports.boundary_speeds]
+# the trapezoid is second order: a jerk-limited motion leaves a moving end with s'' = 0 (tested
+# against the double-S with boundary speeds in tests/test_third_order_boundary.py)
+SECOND_TAKERS = [name for name in TAKERS if not REGISTRY[name].supports.jerk_limits]
 DPS = [name for name in TAKERS if REGISTRY[name].family == "dp"]  # speed levels: their own bound
 REST_ONLY = [name for name in REGISTRY if name not in TAKERS]
 
@@ -66,7 +69,7 @@ CASES = {"cruise": (2.0, 1.0, 0.5, 2), "triangle": (5.0, 1.5, 3.0, 1),
          "start at the cap": (2.0, 2.0, 0.0, 1)}
 
 
-@pytest.mark.parametrize("solver", [name for name in TAKERS if name not in DPS])
+@pytest.mark.parametrize("solver", [name for name in SECOND_TAKERS if name not in DPS])
 @pytest.mark.parametrize("case", list(CASES))
 def test_trapezoid_with_boundary_speeds(solver, case):
     """The referee's time against the closed form: never below it (beyond the solvers' 1e-6), and

@@ -3,7 +3,11 @@
 Along a line q(s) = q0 + d s, path following is a point-to-point motion whose joints stay in phase:
 ruckig with `Synchronization.Phase` from (q0, d sd_start, 0) to (q1, d sd_end, 0) under the joint
 velocity, acceleration and jerk limits gives every joint the same double-S profile scaled by d_j,
-so sigma(t) = (q_j(t) - q0_j) / d_j is the path parameter: s = sigma.  Anything else is refused:
+so sigma(t) = (q_j(t) - q0_j) / d_j is the path parameter: s = sigma.  Each joint's limits are
+passed as the path's: along the line every joint moves d_j s(t), so the path allows s' <= V, s'' in
+[A_lo, A_hi], |s'''| <= J, the tightest over the joints, and joint j gets d_j times those (the same
+constraints; with each joint's own limits ruckig's phase synchronisation fails whenever two joints
+limit different orders, and it falls back to a motion off the line).  Anything else is refused:
 - a path that is not that line: `straight_line` samples q(s) and asks q(s) = q0 + d s to 1e-9 of
   |d| (collinear rows of a CSV through a cubic or quintic spline are exactly that);
 - torque limits (a robot with dynamics), asymmetric jerk limits (ruckig's jerk is symmetric),
@@ -57,6 +61,23 @@ def straight_line(problem: Problem) -> tuple[np.ndarray, np.ndarray] | str:
                 f"q(0) + (q(1) - q(0)) s by {off[k]:.3g} of its length at s = {s[k]:.4g} "
                 f"(tolerance {LINE_TOL:g})")
     return q0, d
+
+
+def _path_limits(problem: Problem, d: np.ndarray):
+    """(V, (A_lo, A_hi), J): the path speed, acceleration and jerk the joints allow along q0 + d s
+    (inf where no joint limits them)."""
+    move = np.abs(d) > 0
+    dm = d[move]
+
+    def span(lo, hi):  # the s'' (or s''') range with lo_j <= d_j x <= hi_j for every moving joint
+        if hi is None:
+            return -np.inf, np.inf
+        a, b = lo[move] / dm, hi[move] / dm
+        return float(np.max(np.minimum(a, b))), float(np.min(np.maximum(a, b)))
+
+    V = span(problem.v_lo, problem.v_hi)[1]
+    J = span(problem.j_lo, problem.j_hi)[1]
+    return V, span(problem.a_lo, problem.a_hi), J
 
 
 def _phases(profile, scale: float, rest_ends, grid: int):
@@ -115,13 +136,21 @@ class Ruckig(Solver):
         inf = np.full(n, np.inf)
         inp = rk.InputParameter(n)
         inp.current_position, inp.target_position = list(q0), list(q0 + d)
-        inp.current_velocity = list(d * problem.sd_start)
-        inp.target_velocity = list(d * problem.sd_end)
+        # a boundary speed on the velocity limit (allowed within 1e-9 by solvers.feasibility) is
+        # put on it exactly: ruckig refuses a state beyond a limit by any rounding
+        inp.current_velocity = list(np.clip(d * problem.sd_start, problem.v_lo, problem.v_hi))
+        inp.target_velocity = list(np.clip(d * problem.sd_end, problem.v_lo, problem.v_hi))
         inp.current_acceleration = inp.target_acceleration = [0.0] * n
-        inp.max_velocity, inp.min_velocity = list(problem.v_hi), list(problem.v_lo)
-        inp.max_acceleration = list(inf if problem.a_hi is None else problem.a_hi)
-        inp.min_acceleration = list(-inf if problem.a_lo is None else problem.a_lo)
-        inp.max_jerk = list(inf if problem.j_hi is None else problem.j_hi)
+        V, (A_lo, A_hi), J = _path_limits(problem, d)
+        # |d_j| V both ways: a path speed below zero is not path following, but ruckig may need
+        # it to answer at all (then `_backwards` says why there is no forward motion)
+        vj = np.where(np.abs(d) > 0, np.abs(d) * V, inf)
+        inp.max_velocity, inp.min_velocity = list(vj), list(-vj)
+        hi = np.where(d >= 0, d * A_hi, d * A_lo)
+        lo = np.where(d >= 0, d * A_lo, d * A_hi)
+        inp.max_acceleration = list(np.where(np.abs(d) > 0, hi, inf))
+        inp.min_acceleration = list(np.where(np.abs(d) > 0, lo, -inf))
+        inp.max_jerk = list(np.where(np.abs(d) > 0, np.abs(d) * J, inf))
         inp.synchronization = rk.Synchronization.Phase
         traj = rk.Trajectory(n)
         result = rk.Ruckig(n).calculate(inp, traj)
@@ -142,9 +171,25 @@ class Ruckig(Solver):
         s, sd, sdd = _phases(lp, d[lead], rest, int(grid))
         s -= q0[lead] / d[lead]
         if np.any(np.diff(s) <= 0) or np.any(sd < -1e-12):
-            return Solution(self.name, "failed",
-                            message="ruckig's profile runs backwards along the path")
+            return self._backwards(inp, n, d, lead)
         s[0], s[-1], sd = 0.0, 1.0, np.maximum(sd, 0.0)
         sdd[0] = sdd[-1] = 0.0  # ruckig's end accelerations are 0 to rounding
         return Solution(self.name, "optimal", s=s, sd=sd, sdd=sdd, claimed_cost=T,
                         info={"duration": T, "segments": len(s) - 1, "lead_joint": lead + 1})
+
+    def _backwards(self, inp, n: int, d, lead: int) -> Solution:
+        """ruckig's fastest motion overshoots the end and comes back.  The shortest way to change
+        the speed from sd_start to sd_end is the time-optimal speed change (its acceleration is
+        the largest the limits allow at every speed): if even that needs more than the path, no
+        motion along it exists; otherwise a forward motion may exist that ruckig did not give."""
+        inp.control_interface = rk.ControlInterface.Velocity
+        traj = rk.Trajectory(n)
+        result = rk.Ruckig(n).calculate(inp, traj)
+        if result in (rk.Result.Working, rk.Result.Finished):
+            need = (traj.at_time(traj.duration)[0][lead] - inp.current_position[lead]) / d[lead]
+            if need > 1:
+                return Solution(self.name, "infeasible", message=(
+                    f"changing the path speed from sd_start to sd_end needs {need:.6g} of the path "
+                    f"at the limits (joint {lead + 1}'s fastest speed change): the path is 1"))
+        return Solution(self.name, "failed", message="ruckig's fastest motion runs backwards along "
+                        "the path (it overshoots the end), so it is no path-following answer")
