@@ -68,11 +68,9 @@ class SplinePath(GeometricPath):
 
 def read_path_csv(filename: str | Path, smooth: float | None = None,
                   interp: str = "cubic") -> SplinePath:
-    """The spline through a CSV's rows (`interp`: cubic or quintic); `smooth` (same unit as the
-    rows): move the rows onto a smoothing spline within that root-mean-square distance instead of
-    refusing rows whose digits are too coarse for their spacing (paths/resolution.py)."""
-    if interp not in INTERPS:
-        raise PathFileError(f"{filename}: interp must be one of {', '.join(INTERPS)}, got {interp!r}")
+    """The spline through a CSV's rows (`interp`: INTERPS); `smooth` (the rows' unit): move the rows
+    onto a smoothing spline within that root-mean-square distance instead of refusing rows whose
+    digits are too coarse for their spacing (paths/resolution.py)."""
     filename = Path(filename)
     try:
         text = read_text(filename)
