@@ -68,9 +68,8 @@ class SplinePath(GeometricPath):
 
 def read_path_csv(filename: str | Path, smooth: float | None = None,
                   interp: str = "cubic") -> SplinePath:
-    """The spline through a CSV's rows (`interp`: INTERPS); `smooth` (the rows' unit): move the rows
-    onto a smoothing spline within that root-mean-square distance instead of refusing rows whose
-    digits are too coarse for their spacing (paths/resolution.py)."""
+    """The spline (`interp`: INTERPS) through a CSV's rows; `smooth` (the rows' unit): move them onto
+    a smoothing spline within that rms distance rather than refuse too coarse digits."""
     filename = Path(filename)
     try:
         text = read_text(filename)
