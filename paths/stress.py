@@ -75,3 +75,27 @@ def line_limits(dq, vmax, amax) -> tuple[float, float]:
     moving = dq > 0
     return (float(np.min(np.broadcast_to(vmax, dq.shape)[moving] / dq[moving])),
             float(np.min(np.broadcast_to(amax, dq.shape)[moving] / dq[moving])))
+
+
+def double_s_time(distance: float, v: float, a: float, j: float, v0: float = 0.0,
+                  v1: float = 0.0) -> float:
+    """Minimum time to move `distance` > 0 from speed v0 to v1 (accelerations 0 at both ends)
+    under |speed| <= v, |acceleration| <= a, |jerk| <= j: the double-S of Biagiotti & Melchiorri
+    (2008) sec. 3.4, in its closed-form cases -- v reached, or v not reached with a reached in both
+    phases, or (from rest to rest) neither reached; B&M iterate on a reduced a for the rest, and
+    those cases raise ValueError."""
+    def ramp(dv):  # the time of the fastest speed change by dv >= 0
+        return 2 * np.sqrt(dv / j) if dv * j < a * a else a / j + dv / a
+    Ta, Td = ramp(v - v0), ramp(v - v1)
+    Tv = distance / v - Ta / 2 * (1 + v0 / v) - Td / 2 * (1 + v1 / v)
+    if Tv >= 0:
+        return Ta + Tv + Td
+    Tj = a / j
+    delta = a**4 / j**2 + 2 * (v0**2 + v1**2) + a * (4 * distance - 2 * a / j * (v0 + v1))
+    Ta = (a * a / j - 2 * v0 + np.sqrt(delta)) / (2 * a)
+    Td = (a * a / j - 2 * v1 + np.sqrt(delta)) / (2 * a)
+    if Ta >= 2 * Tj and Td >= 2 * Tj:
+        return float(Ta + Td)
+    if v0 == 0 and v1 == 0:  # neither v nor a reached: four jerk pulses of T / 4
+        return float(4 * (distance / (2 * j)) ** (1 / 3))
+    raise ValueError("the double-S reaches neither v nor a: B&M iterate, no closed form")

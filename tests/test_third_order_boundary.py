@@ -1,8 +1,10 @@
 """Third order with boundary speeds, and ruckig as an exact peer on straight joint-space lines.
 
 The oracle: Biagiotti & Melchiorri (2008) sec. 3.4, the double-S from (v0, a0 = 0) to (v1, a1 = 0)
-under symmetric velocity, acceleration and jerk limits, in its two closed-form cases (vmax reached;
-vmax not reached but amax reached in both phases)."""
+under symmetric velocity, acceleration and jerk limits (paths.stress.double_s_time), in its two
+closed-form cases with v0, v1 != 0 (vmax reached; vmax not reached but amax reached in both
+phases); ruckig, an independent implementation, agrees with it to 1e-9.  Rest to rest it is
+checked against test_third_order's own formula and simulation."""
 
 from dataclasses import replace
 
@@ -13,29 +15,12 @@ from test_third_order import JointLine, double_s_time
 from bench.judge.referee import judge
 from bench.judge.row import solve_and_judge
 from paths.csv_path import read_path_csv
-from paths.stress import ProfilePath
+from paths.stress import ProfilePath, double_s_time as double_s
 from robots.kinematic import Kinematic
 from solvers import get_solver
 from solvers.problem import Problem
 
 pytest.importorskip("ruckig")
-
-
-def double_s_boundary(h: float, v0: float, v1: float, v: float, a: float, j: float) -> float:
-    """B&M (3.25)-(3.27): the time of the double-S over h > 0 from speed v0 to v1 (a0 = a1 = 0);
-    only the closed-form cases (a reduced amax, their iteration, is refused)."""
-    def ramp(dv):  # (Tj, T) of the speed change dv >= 0
-        return (np.sqrt(dv / j), 2 * np.sqrt(dv / j)) if dv * j < a * a else (a / j, a / j + dv / a)
-    (_, Ta), (_, Td) = ramp(v - v0), ramp(v - v1)
-    Tv = h / v - Ta / 2 * (1 + v0 / v) - Td / 2 * (1 + v1 / v)
-    if Tv > 0:
-        return Ta + Tv + Td
-    Tj = a / j
-    delta = a**4 / j**2 + 2 * (v0**2 + v1**2) + a * (4 * h - 2 * a / j * (v0 + v1))
-    Ta = (a * a / j - 2 * v0 + np.sqrt(delta)) / (2 * a)
-    Td = (a * a / j - 2 * v1 + np.sqrt(delta)) / (2 * a)
-    assert Ta >= 2 * Tj and Td >= 2 * Tj, "amax not reached: B&M iterate, no closed form"
-    return Ta + Td
 
 
 # (h, vmax, amax, jmax, v0, v1): one cruises at vmax, one does not reach it (but reaches amax)
@@ -45,13 +30,14 @@ CASES = {"cruise": (1.5, 1.0, 2.0, 5.0, 0.4, 0.2), "no-cruise": (2.0, 3.0, 2.0, 
 def _line(case):
     h, v, a, j, v0, v1 = CASES[case]
     return Problem.make(Kinematic(1), JointLine(h), vmax=v, amax=a, jmax=j, sd_start=v0 / h,
-                        sd_end=v1 / h), double_s_boundary(h, v0, v1, v, a, j)
+                        sd_end=v1 / h), double_s(h, v, a, j, v0, v1)
 
 
-def test_the_no_cruise_case_does_not_cruise():
-    h, v, a, j, v0, v1 = CASES["no-cruise"]
-    T = double_s_boundary(h, v0, v1, v, a, j)
-    assert T < double_s_boundary(h, v0, v1, 10 * v, a, j) * (1 + 1e-12)  # vmax does not bind
+def test_one_case_reaches_vmax_and_the_other_does_not():
+    for case, binds in (("cruise", True), ("no-cruise", False)):
+        h, v, a, j, v0, v1 = CASES[case]
+        T, free = double_s(h, v, a, j, v0, v1), double_s(h, 10 * v, a, j, v0, v1)
+        assert (T > free * (1 + 1e-3)) if binds else T == pytest.approx(free, rel=1e-12)
 
 
 @pytest.mark.parametrize("case", CASES)

@@ -15,7 +15,7 @@ The public reports each case stands for are cited in docs/robustness.md.  `outco
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -23,8 +23,9 @@ from paths import get_fixture
 from paths.base import FunctionPath
 from paths.fixtures import PiecewisePath
 from paths.robust_paths import cusp_path, turning_point_path
-from paths.stress import line_limits, out_and_back, straight, trapezoid_time, turning_point
+from paths.stress import double_s_time, line_limits, out_and_back, straight, trapezoid_time, turning_point
 from robots import Kinematic, get_robot
+from solvers import REGISTRY
 from solvers.problem import Problem
 
 NAME = "robustness"
@@ -153,6 +154,50 @@ CASES = {c.name: c for c in [
     Case("tiny-velocity-limit", lambda: _arch(vmax=1e-4), "reference", 0.05, source="toppra #104",
          what="velocity limits 2e5 times below the default (a motion of hours)"),
 ]}
+
+
+# --- third order: jerk limits.  Only the jerk-limited solvers run these, and only these (a second-
+# order solver answers `unsupported` to each; a third-order one on a second-order case repeats its
+# second-order seed).  A path that is not C3 cannot carry jerk limits at all: Problem.make refuses
+# it in one line before any solver runs (tests/test_robustness_third.py), so it is no case here.
+JERK_SOLVERS = tuple(n for n, cls in REGISTRY.items() if cls.supports.jerk_limits)
+SECOND_ORDER = tuple(n for n in REGISTRY if n not in JERK_SOLVERS)
+_J3 = 2000.0  # rad/s^3 on the DELTA: binds on the arch (its unlimited optimum reaches ~1.5e6)
+
+
+def _jerk_line(name, L, v, a, j, v0=0.0, v1=0.0) -> Problem:
+    return Problem.make(Kinematic(1), straight(name, L), vmax=v, amax=a, jmax=j, sd_start=v0 / L,
+                        sd_end=v1 / L)
+
+
+def _jerk_cusp() -> Problem:
+    return Problem.make(Kinematic(3), out_and_back("cusp", _DQ3), vmax=_V3, amax=_A3, jmax=8.0)
+
+
+# the rest segments carry the jerk from rest, s'' ~ s^(1/3): a rest-to-rest double-S on 60
+# segments comes within 2 % (tests/test_third_order.py), so 5 % on 100; 20 segments of the arch
+# that far from its reference: 15 %
+THIRD_CASES = [
+    Case("jerk-tiny-path", lambda: _jerk_line("tiny3", 1e-5, 1.0, 10.0, 1e3), "time", 0.05,
+         time=double_s_time(1e-5, 1.0, 10.0, 1e3), skip=SECOND_ORDER, source="as tiny-path: toppra #104",
+         what="jerk limits on a path 1e-5 rad long: s' ~ 1e2, s''' ~ 1e8"),
+    Case("jerk-bound", lambda: _jerk_line("jerk-bound", 1.0, 1.0, 2.0, 0.05), "time", 0.05,
+         time=double_s_time(1.0, 1.0, 2.0, 0.05), skip=SECOND_ORDER,
+         source="no report: the jerk-bound extreme of the double-S (B&M sec. 3.4)",
+         what="jmax 0.05: neither v nor a is reached, the jerk binds throughout (four pulses)"),
+    Case("jerk-sparse-20", lambda: _arch(jmax=_J3), "reference", 0.15, grid=20, ref_grid=400,
+         skip=SECOND_ORDER, source="as sparse-20: toppra #51, #16, #150",
+         what="the arch with jmax 2000 rad/s^3 on 20 segments: jerk held between far-apart nodes"),
+    Case("jerk-boundary-speeds", lambda: _jerk_line("moving3", 1.5, 1.0, 2.0, 5.0, 0.4, 0.2),
+         "time", 0.02, time=double_s_time(1.5, 1.0, 2.0, 5.0, 0.4, 0.2), skip=SECOND_ORDER,
+         source="as start-speed-over-limit: toppra #226, #33, #166",
+         what="the double-S from 0.4 to 0.2 rad/s (s'' = 0 at both moving ends)"),
+    Case("jerk-cusp", _jerk_cusp, "reference", 0.05, ref_grid=400, skip=SECOND_ORDER,
+         source="as cusp: toppra #44, Drake PR #15964",
+         what="the cusp with jmax 8: every joint reverses at s = 1/2, where q' = 0"),
+]
+CASES = {**{name: replace(c, skip=c.skip + JERK_SOLVERS) for name, c in CASES.items()},
+         **{c.name: c for c in THIRD_CASES}}
 
 
 def case_of(fixture: str) -> Case | None:
