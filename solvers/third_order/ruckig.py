@@ -53,7 +53,8 @@ def straight_line(problem: Problem) -> tuple[np.ndarray, np.ndarray] | str:
     q0, d = q[0], q[-1] - q[0]
     size = float(np.linalg.norm(d))
     if size == 0:
-        return "the path does not move (q(0) = q(1))"
+        return ("ruckig plans along straight joint-space lines only: q(1) = q(0), the path returns "
+                "to its start")
     off = np.abs(q - q0 - np.outer(s, d)).max(axis=1) / size
     k = int(np.argmax(off))
     if off[k] > LINE_TOL:
