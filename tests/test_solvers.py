@@ -148,6 +148,9 @@ def test_socp_meets_a_fixed_final_time(robot, reference):
 def test_infeasible_problem_gives_infeasible_never_a_profile(robot, solver):
     pr = Problem.make(robot, get_fixture("arch"), tau_max=0.3)  # gravity needs ~0.65 Nm
     sol = get_solver(solver).solve(pr, grid=40, warmup=False)
+    if not REGISTRY[solver].supports.torque_limits:  # ruckig: kinematic limits only
+        assert sol.status == "unsupported" and not sol.has_profile
+        return
     assert sol.status == "infeasible", (sol.status, sol.message)
     assert not sol.has_profile
 

@@ -113,7 +113,8 @@ class Ruckig(Solver):
     backends = ("ruckig",)
     description = ("ruckig's time-optimal double-S, phase-synchronised: straight joint-space lines "
                    "only, velocity, acceleration and jerk limits")
-    supports = Supports(mixed_cost=False, final_time=False, jerk_limits=True, boundary_speeds=True)
+    supports = Supports(mixed_cost=False, final_time=False, torque_limits=False, jerk_limits=True,
+                        boundary_speeds=True)
     params = {"grid": 2000}
     bytes_per_node = 2e3
 
