@@ -14,8 +14,11 @@ from test_third_order import JointLine, double_s_time
 
 from bench.judge.referee import judge
 from bench.judge.row import solve_and_judge
+from paths import get_fixture
 from paths.csv_path import read_path_csv
-from paths.stress import ProfilePath, double_s_time as double_s
+from paths.stress import ProfilePath
+from paths.stress import double_s_time as double_s
+from robots import get_robot
 from robots.kinematic import Kinematic
 from solvers import get_solver
 from solvers.problem import Problem
@@ -141,3 +144,21 @@ def test_the_referee_refuses_an_acceleration_at_a_moving_end():
         v = judge(replace(pr, sd_end=float(sd[-1])), s, sd, sdd=np.full_like(s, c))
         assert v.feasible == ok, v.message
     assert "at the moving start" in v.message
+
+
+def test_the_energy_socp3_optimises_at_moving_ends_is_its_profiles_own():
+    """kappa = 0.5 on the DELTA arch, leaving at 30 % and arriving at 20 % of the velocity-limit
+    curve: Clarabel's objective is sum dt_k (kappa + (1 - kappa) mean |u|^2 at the segment's two
+    ends), dt_k = 2 ds / (s'_k + s'_k+1).  Recomputed from the returned profile with the robot's
+    own torques at the nodes -- the moving ends' s'^2 included -- it agrees to 1e-6; leaving the
+    ends' s'^2 out of the end torques' constants (a bug this caught) moves it by 1e-4."""
+    robot, path = get_robot("delta"), get_fixture("arch")
+    cap = Problem.make(robot, path).speed_limit(robot.path_dynamics(*path.evaluate(np.array([0.0, 1.0]))))
+    pr = Problem.make(robot, path, kappa=0.5, jmax=1e7, sd_start=0.3 * cap[0], sd_end=0.2 * cap[1])
+    sol = get_solver("socp3-clarabel").solve(pr, grid=40, warmup=False)
+    assert sol.status == "optimal"
+    dyn = pr.dynamics(sol.s)
+    u2 = (((dyn.m * sol.sdd[:, None] + dyn.c * sol.sd[:, None] ** 2 + dyn.g) / pr.tau_max) ** 2).sum(1)
+    dt = 2 * np.diff(sol.s) / (sol.sd[:-1] + sol.sd[1:])
+    J = float((dt * (0.5 + 0.5 * (u2[:-1] + u2[1:]) / 2)).sum())
+    assert J == pytest.approx(sol.info["screening"][-1]["objective"], rel=1e-6)

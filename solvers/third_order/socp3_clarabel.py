@@ -159,14 +159,14 @@ class _Fixed:
         self.h[empty] = np.maximum(self.h[empty], 0.0)
         # the velocity rows (the second last block) stay in every screened solve: they bound b, so
         # a relaxation is never unbounded however far its answer moves from the reference
-        ends = np.cumsum([0] + [len(r) for r in blk.rhs])
+        cuts = np.cumsum([0] + [len(r) for r in blk.rhs])
         self.always = np.zeros(len(self.h), bool)
-        self.always[ends[-3]: ends[-2]] = True
+        self.always[cuts[-3]: cuts[-2]] = True
         self.kappa = float(problem.kappa)
         self.J0 = cost_scale(problem, dyn, B)
         self.torq = None
         if self.kappa < 1:
-            tq = end_torques(problem, pdyn, maps, K, F, ends)
+            tq = end_torques(problem, pdyn, maps, K, F, self.ends)
             self.torq = (tq.matrix(self.nx), np.concatenate(tq.rhs) + tq.const)
 
 
