@@ -21,12 +21,14 @@ from solvers.problem import Problem
 L = 4.0  # rad: q = L s, so s' = 1 is 4 rad/s of the joint
 A_UP, A_DOWN = 5.0, 3.0  # rad/s^2: the joint accelerates at 5 and brakes at 3 (limits [-3, 5])
 N = 400
-TAKERS = [name for name, cls in REGISTRY.items() if cls.supports.boundary_speeds]
+# ruckig takes jerk-limited problems only: its boundary speeds are tested with jerk limits
+# (tests/test_third_order_boundary.py)
+TAKERS = [name for name, cls in REGISTRY.items() if cls.supports.boundary_speeds and name != "ruckig"]
 # the trapezoid is second order: a jerk-limited motion leaves a moving end with s'' = 0 (tested
 # against the double-S with boundary speeds in tests/test_third_order_boundary.py)
 SECOND_TAKERS = [name for name in TAKERS if not REGISTRY[name].supports.jerk_limits]
 DPS = [name for name in TAKERS if REGISTRY[name].family == "dp"]  # speed levels: their own bound
-REST_ONLY = [name for name in REGISTRY if name not in TAKERS]
+REST_ONLY = [name for name in REGISTRY if name not in TAKERS and name != "ruckig"]
 
 
 def straight() -> SplinePath:
@@ -216,7 +218,7 @@ def test_no_repair_at_a_fixed_boundary_speed():
             assert "not repaired" in v.message and "sd_start = 0.25" in v.message
 
 
-@pytest.mark.parametrize("solver", list(REGISTRY))
+@pytest.mark.parametrize("solver", [name for name in REGISTRY if name != "ruckig"])
 def test_boundary_speed_over_the_velocity_limit(solver):
     """1 % over the cap at the end: infeasible before any solve, the joint and numbers named; the
     cap itself (and 1e-10 over it) is a problem like any other."""

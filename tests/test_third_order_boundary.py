@@ -162,3 +162,24 @@ def test_the_energy_socp3_optimises_at_moving_ends_is_its_profiles_own():
     dt = 2 * np.diff(sol.s) / (sol.sd[:-1] + sol.sd[1:])
     J = float((dt * (0.5 + 0.5 * (u2[:-1] + u2[1:]) / 2)).sum())
     assert J == pytest.approx(sol.info["screening"][-1]["objective"], rel=1e-6)
+
+
+def test_ruckig_refuses_what_it_cannot_state():
+    line = JointLine(1.0)
+    for kw, why in (({}, "no jerk limits"), ({"jmax": 5.0, "jmin": -4.0}, "symmetric")):
+        sol = get_solver("ruckig").solve(Problem.make(Kinematic(1), line, vmax=1.0, amax=2.0, **kw),
+                                         warmup=False)
+        assert sol.status == "unsupported" and why in sol.message
+
+
+def test_ruckig_says_why_a_boundary_speed_cannot_be():
+    """Over the velocity limit: the pre-check's reason.  Braking 2 rad/s to rest at 0.3 rad/s^2
+    needs more than the 4 rad path (2^2 / 0.6 = 6.7 rad even without the jerk limit): ruckig's
+    fastest motion overshoots and comes back, and its fastest speed change needs > 1 of the path."""
+    line = JointLine(4.0)
+    over = Problem.make(Kinematic(1), line, vmax=2.0, amax=5.0, jmax=50.0, sd_start=0.6)
+    sol = get_solver("ruckig").solve(over, warmup=False)
+    assert sol.status == "infeasible" and "sd_start = 0.6 moves joint 1 at 2.4 rad/s" in sol.message
+    brake = Problem.make(Kinematic(1), line, vmax=2.0, amax=0.3, jmax=50.0, sd_start=0.5)
+    sol = get_solver("ruckig").solve(brake, warmup=False)
+    assert sol.status == "infeasible" and "needs" in sol.message and not sol.has_profile

@@ -124,7 +124,9 @@ class Ruckig(Solver):
             return why
         if problem.has_dynamics:
             return "ruckig takes kinematic limits only (velocity, acceleration, jerk), not torques"
-        if problem.j_hi is not None and not np.array_equal(-problem.j_lo, problem.j_hi):
+        if problem.j_hi is None:  # its profile would jump in s'', which no third-order profile does
+            return "ruckig is run for jerk-limited problems only: this problem states no jerk limits"
+        if not np.array_equal(-problem.j_lo, problem.j_hi):
             return "ruckig's jerk limits are symmetric: this problem's lower and upper differ"
         line = straight_line(problem)
         return line if isinstance(line, str) else None
@@ -152,7 +154,7 @@ class Ruckig(Solver):
         lo = np.where(d >= 0, d * A_lo, d * A_hi)
         inp.max_acceleration = list(np.where(np.abs(d) > 0, hi, inf))
         inp.min_acceleration = list(np.where(np.abs(d) > 0, lo, -inf))
-        inp.max_jerk = list(np.where(np.abs(d) > 0, np.abs(d) * J, inf))
+        inp.max_jerk = list(np.where(np.abs(d) > 0, np.abs(d) * J, inf))  # J finite: jerk limits
         inp.synchronization = rk.Synchronization.Phase
         traj = rk.Trajectory(n)
         result = rk.Ruckig(n).calculate(inp, traj)
