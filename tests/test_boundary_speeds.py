@@ -276,7 +276,7 @@ def test_gravity_beyond_a_torque_limit_where_the_delta_stands_still():
     assert abs(hold[0, 2]) > 0.8 > np.max(np.abs(hold[0, :2])) and abs(hold[1, 0]) > 0.7
     pr = Problem.make(robot, path, tau_max=[35.2, 35.2, 0.8])
     expect = f"joint 3 needs {hold[0, 2]:.4g} Nm at s = 0 to hold still, limit -0.8"
-    for name in REGISTRY:
+    for name in (n for n, cls in REGISTRY.items() if cls.supports.torque_limits):  # not ruckig
         sol = get_solver(name).solve(pr, grid=40, warmup=False)
         assert sol.status == "infeasible" and sol.message.startswith(expect), (name, sol.message)
     why = infeasible_reason(Problem.make(robot, path, tau_max=[0.7, 35.2, 35.2]))
