@@ -183,3 +183,14 @@ def test_ruckig_says_why_a_boundary_speed_cannot_be():
     brake = Problem.make(Kinematic(1), line, vmax=2.0, amax=0.3, jmax=50.0, sd_start=0.5)
     sol = get_solver("ruckig").solve(brake, warmup=False)
     assert sol.status == "infeasible" and "needs" in sol.message and not sol.has_profile
+
+
+def test_screening_changes_nothing_at_moving_ends():
+    """Row screening (a relaxation checked against every row) gives the full problem's answer at
+    moving ends too: the same cost to 1e-6, the same pass count within one (measured 2e-8)."""
+    pr, _ = _line("cruise")
+    on, off = (get_solver("socp3-clarabel").solve(pr, grid=40, warmup=False, screen=sc)
+               for sc in (True, False))
+    assert on.status == off.status == "optimal"
+    assert on.claimed_cost == pytest.approx(off.claimed_cost, rel=1e-6)
+    assert abs(on.info["passes"] - off.info["passes"]) <= 1
