@@ -21,9 +21,14 @@ from solvers.problem import Problem
 L = 4.0  # rad: q = L s, so s' = 1 is 4 rad/s of the joint
 A_UP, A_DOWN = 5.0, 3.0  # rad/s^2: the joint accelerates at 5 and brakes at 3 (limits [-3, 5])
 N = 400
-TAKERS = [name for name, cls in REGISTRY.items() if cls.supports.boundary_speeds]
+# ruckig takes jerk-limited problems only: its boundary speeds are tested with jerk limits
+# (tests/test_third_order_boundary.py)
+TAKERS = [name for name, cls in REGISTRY.items() if cls.supports.boundary_speeds and name != "ruckig"]
+# the trapezoid is second order: a jerk-limited motion leaves a moving end with s'' = 0 (tested
+# against the double-S with boundary speeds in tests/test_third_order_boundary.py)
+SECOND_TAKERS = [name for name in TAKERS if not REGISTRY[name].supports.jerk_limits]
 DPS = [name for name in TAKERS if REGISTRY[name].family == "dp"]  # speed levels: their own bound
-REST_ONLY = [name for name in REGISTRY if name not in TAKERS]
+REST_ONLY = [name for name in REGISTRY if name not in TAKERS and name != "ruckig"]
 
 
 def straight() -> SplinePath:
@@ -66,7 +71,7 @@ CASES = {"cruise": (2.0, 1.0, 0.5, 2), "triangle": (5.0, 1.5, 3.0, 1),
          "start at the cap": (2.0, 2.0, 0.0, 1)}
 
 
-@pytest.mark.parametrize("solver", [name for name in TAKERS if name not in DPS])
+@pytest.mark.parametrize("solver", [name for name in SECOND_TAKERS if name not in DPS])
 @pytest.mark.parametrize("case", list(CASES))
 def test_trapezoid_with_boundary_speeds(solver, case):
     """The referee's time against the closed form: never below it (beyond the solvers' 1e-6), and
@@ -213,7 +218,7 @@ def test_no_repair_at_a_fixed_boundary_speed():
             assert "not repaired" in v.message and "sd_start = 0.25" in v.message
 
 
-@pytest.mark.parametrize("solver", list(REGISTRY))
+@pytest.mark.parametrize("solver", [name for name in REGISTRY if name != "ruckig"])
 def test_boundary_speed_over_the_velocity_limit(solver):
     """1 % over the cap at the end: infeasible before any solve, the joint and numbers named; the
     cap itself (and 1e-10 over it) is a problem like any other."""
@@ -271,7 +276,7 @@ def test_gravity_beyond_a_torque_limit_where_the_delta_stands_still():
     assert abs(hold[0, 2]) > 0.8 > np.max(np.abs(hold[0, :2])) and abs(hold[1, 0]) > 0.7
     pr = Problem.make(robot, path, tau_max=[35.2, 35.2, 0.8])
     expect = f"joint 3 needs {hold[0, 2]:.4g} Nm at s = 0 to hold still, limit -0.8"
-    for name in REGISTRY:
+    for name in (n for n, cls in REGISTRY.items() if cls.supports.torque_limits):  # not ruckig
         sol = get_solver(name).solve(pr, grid=40, warmup=False)
         if name == "drake-toppra":  # no Drake plant for the DELTA: its torque rows cannot be stated
             assert sol.status == "unsupported", sol.message
