@@ -3,7 +3,7 @@ test session and shared by the report tests."""
 
 from pathlib import Path
 
-from bench.report.sweep import write_report
+from bench.report.sweep_report import write_report
 from bench.sweep.config import load_config
 from bench.sweep.runner import run_sweep
 

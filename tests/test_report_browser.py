@@ -15,7 +15,7 @@ import pandas as pd
 import pytest
 from report_run import small_run
 
-from bench.report import html as H
+from bench.report import html_page as H
 
 BROWSER = os.environ.get("TRAJBENCH_CHROMIUM") or shutil.which("chromium") or \
     shutil.which("chromium-browser")

@@ -13,9 +13,9 @@ import plotly.graph_objects as go  # noqa: E402
 from matplotlib.collections import PathCollection  # noqa: E402
 from report_run import small_run  # noqa: E402
 
-from bench.report import html as H  # noqa: E402
-from bench.report.sweep import _load, gap_vs_grid_fig, pareto_fig, torque_phase_figs  # noqa: E402
+from bench.report import html_page as H  # noqa: E402
 from bench.report.sweep_html import pareto_figure  # noqa: E402
+from bench.report.sweep_report import _load, gap_vs_grid_fig, pareto_fig, torque_phase_figs  # noqa: E402
 
 
 def covered(fig) -> list[str]:

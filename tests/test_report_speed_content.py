@@ -12,9 +12,9 @@ import pytest
 from plotly.subplots import make_subplots
 from report_run import small_run
 
-from bench.report import html as H
-from bench.report.sweep import _load, best_profiles
+from bench.report import html_page as H
 from bench.report.sweep_html import HOVER, MARK, _custom, _decimate, pareto_figure, profile_figures
+from bench.report.sweep_report import _load, best_profiles
 
 # -- the reference: the same figures through plotly's API (the report's code before the dicts) --
 

@@ -159,7 +159,7 @@ def test_every_infeasible_answer_says_why(quick):
 
 
 def test_the_report_has_the_case_by_solver_table(quick, tmp_path):
-    from bench.report.sweep import write_report
+    from bench.report.sweep_report import write_report
 
     md = write_report(quick, tmp_path).read_text()
     cfg = load_config(QUICK)
@@ -181,7 +181,7 @@ def test_the_main_report_counts_each_solvers_correct_cases(quick, tmp_path):
     """A sweep's report beside a robustness run (same results folder): each solver's count."""
     import shutil
 
-    from bench.report.sweep import write_report
+    from bench.report.sweep_report import write_report
 
     results = tmp_path / "results"
     shutil.copytree(quick, results / "robust", ignore=shutil.ignore_patterns("report"))

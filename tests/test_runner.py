@@ -190,7 +190,7 @@ def test_run_refuses_to_overwrite_without_resume(baseline_run):
 
 
 def test_report_is_rebuilt_from_a_results_directory(baseline_run, tmp_path):
-    from bench.report.sweep import write_report
+    from bench.report.sweep_report import write_report
 
     shutil.copytree(baseline_run, tmp_path / "r")
     md = write_report(tmp_path / "r", tmp_path / "rep").read_text()
@@ -245,7 +245,7 @@ def test_a_row_per_stopping_tolerance_with_its_own_key_and_pareto_line(tmp_path)
     """`tols` gives idp a row per tolerance (key ...|tol=0.01), run at that tolerance: the looser
     one stops after fewer passes and costs no less; a resumed run recomputes neither; the report
     draws them as two lines."""
-    from bench.report.sweep import write_report
+    from bench.report.sweep_report import write_report
 
     cfg_file = tmp_path / "tols.toml"
     cfg_file.write_text("""

@@ -96,7 +96,7 @@ def test_copps_published_travel_time_is_reproduced(suite_run):
 
 
 def test_the_suite_report_shows_both_and_the_published_rows(suite_run, tmp_path):
-    from bench.report.sweep import write_report
+    from bench.report.sweep_report import write_report
 
     md = write_report(suite_run, tmp_path / "rep").read_text()
     rows = read_rows(suite_run / "results.csv")

@@ -107,7 +107,7 @@ def add_commands(sub) -> None:
 
 
 def cmd_report(args) -> int:
-    from bench.report.sweep import default_report_dir, write_report
+    from bench.report.sweep_report import default_report_dir, write_report
     from bench.store.table import writable_dir
 
     # checked before the plots are drawn: never a report half written
@@ -149,7 +149,7 @@ def cmd_run(args) -> int:
                  "robot": args.robot}
     config = args.config or (SUITE_CONFIGS[args.suite] if args.suite else DEFAULT_CONFIG)
     cfg = load_config(config, overrides)  # rejected here, before anything runs
-    from bench.report.sweep import write_report
+    from bench.report.sweep_report import write_report
 
     results = ROOT / "results"
     latest = results / "latest"

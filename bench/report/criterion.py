@@ -130,7 +130,7 @@ def write_criterion_html(summary: list[dict], study: dict, report_dir: Path, csv
     import plotly.graph_objects as go
     from plotly.subplots import make_subplots
 
-    from bench.report import html as H
+    from bench.report import html_page as H
 
     page = H.Page("trajbench joint selection study")
     page.add(H.table(["", ""], [[k, json.dumps(v)] for k, v in study.items()], left=2,

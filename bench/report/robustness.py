@@ -105,7 +105,7 @@ def _plot(table: pd.DataFrame, counts: dict, file: Path) -> None:
 
 
 def _html(table, counts, df, out: Path, title: str, meta: dict, results_dir: Path) -> None:
-    from bench.report import html as H
+    from bench.report import html_page as H
 
     page = H.Page(f"trajbench robustness report: {title}")
     H.header(page, meta, out, results_dir)

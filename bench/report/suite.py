@@ -65,7 +65,7 @@ def write_suite_html(table: pd.DataFrame, df: pd.DataFrame, out: Path, title: st
     publishes, and box plots of gaps and compute times (hover: the instance)."""
     import plotly.graph_objects as go
 
-    from bench.report import html as H
+    from bench.report import html_page as H
 
     page = H.Page(f"trajbench suite report: {title}")
     H.header(page, meta, out, results_dir)

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from bench.report import html as H
+from bench.report import html_page as H
 from bench.report.common import records
 from bench.report.summary import best_and_fastest
 
@@ -66,7 +66,7 @@ def pareto_figure(df: pd.DataFrame, fixture: str, sty: dict) -> dict:
     """Cost against compute time (log), a subplot per kappa; a line per solver (and tolerance)
     through its `ok` rows; other rows as marks of their flag; off-scale rows pinned to the top edge
     as a hollow triangle, their true cost in the hover.  Clicking a legend entry hides a solver.
-    A plotly figure dict (bench.report.html.figure_dict)."""
+    A plotly figure dict (bench.report.html_page.figure_dict)."""
     kappas = sorted(df.kappa.unique(), reverse=True)
     layout = H.subplots(1, len(kappas), titles=[f"kappa = {k:g}" for k in kappas])
     data, shapes, shown = [], [], set()
@@ -212,7 +212,7 @@ FLAGS_NOTE = ('<p class="legend-flags note">Rows: <span>ok: optimal, feasible as
 
 def write_sweep_html(df: pd.DataFrame, results_dir: Path, out: Path, meta: dict, refs: list,
                      profiles, robust: tuple[dict, str] | None = None) -> Path:
-    """`profiles(fixture, kappa)` gives best_profiles' answer (bench.report.sweep); `robust` the
+    """`profiles(fixture, kappa)` gives best_profiles' answer (bench.report.sweep_report); `robust` the
     newest robustness run's counts and where they come from (bench.report.robustness)."""
     page = H.Page(f"trajbench report: {results_dir.name}")
     H.header(page, meta, out, results_dir)
