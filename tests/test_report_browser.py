@@ -53,15 +53,18 @@ def report(tmp_path_factory):
 
 def test_plotly_draws_every_figure_with_data_and_no_script_error(chromium, report, tmp_path):
     results, page = report
-    n_figs = len(re.findall(r'<div id="fig\d+"', page.read_text()))
-    assert n_figs >= 2 + 2 * 4  # a Pareto plot per fixture, torques and phase per (fixture, kappa)
+    n_figs = len(re.findall(r'<div id="fig-', page.read_text()))
+    # the gap against the grid, a Pareto plot per fixture, torques and phase per (fixture, kappa)
+    assert n_figs >= 1 + 2 + 2 * 4
     res = _chromium(chromium, tmp_path, page.as_uri(), "--dump-dom")
     dom = res.stdout
     assert dom.count('class="main-svg"') >= n_figs  # plotly drew each one
     assert len(re.findall(r'class="[^"]*js-plotly-plot', dom)) == n_figs
-    # a marker per row with a cost (the Pareto plots), drawn as an SVG path of class "point"
-    points = len(re.findall(r'<path class="point[ "]', dom))
-    assert points == len(pd.read_csv(results / "results.csv").dropna(subset=["cost", "compute_s"]))
+    # in the Pareto plots a marker per row with a time, drawn as an SVG path of class "point"
+    parts = re.split(r'<div id="fig-', dom)[1:]
+    points = sum(len(re.findall(r'<path class="point[ "]', p)) for p in parts
+                 if p.startswith("pareto_"))
+    assert points == len(pd.read_csv(results / "results.csv").dropna(subset=["compute_s"]))
     assert _problems(dom, res.stderr) == []
     shot = tmp_path / "report.png"
     _chromium(chromium, tmp_path, page.as_uri(), f"--screenshot={shot}", "--window-size=1280,2000",

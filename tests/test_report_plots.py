@@ -13,9 +13,13 @@ import plotly.graph_objects as go  # noqa: E402
 from matplotlib.collections import PathCollection  # noqa: E402
 from report_run import small_run  # noqa: E402
 
-from bench.report import html_page as H  # noqa: E402
-from bench.report.sweep_html import pareto_figure  # noqa: E402
-from bench.report.sweep_report import _load, gap_vs_grid_fig, pareto_fig, torque_phase_figs  # noqa: E402
+from bench.report import render_plotly, render_png, sweep_figures  # noqa: E402
+from bench.report.common import solver_styles  # noqa: E402
+from bench.report.sweep_report import _load, best_profiles  # noqa: E402
+
+
+def pareto_fig(df, fx):
+    return render_png.render(sweep_figures.pareto(df, fx, solver_styles(df.solver.unique())))
 
 
 def covered(fig) -> list[str]:
@@ -63,13 +67,15 @@ def test_the_check_finds_a_legend_over_the_data():
 def test_no_legend_covers_a_point_or_a_label(tmp_path_factory):
     results, _ = small_run(tmp_path_factory)
     df = _load(results)
+    sty = solver_styles(df.solver.unique())
     figs = {f"pareto {fx}": pareto_fig(df, fx) for fx in df.fixture.unique()}
-    figs["gap vs grid"] = gap_vs_grid_fig(df)
+    figs["gap vs grid"] = render_png.render(sweep_figures.gap_vs_grid(df, sty))
     for fx in df.fixture.unique():
         for kappa in df.kappa.unique():
-            got = torque_phase_figs(df, results, fx, kappa)
+            got = best_profiles(df, results, fx, kappa)
             assert got is not None  # the small sweep keeps its profiles
-            figs[f"torques {fx} {kappa:g}"], figs[f"phase {fx} {kappa:g}"] = got
+            figs[f"torques {fx} {kappa:g}"], figs[f"phase {fx} {kappa:g}"] = [
+                render_png.render(f) for f in sweep_figures.profiles(got, fx, kappa, sty)]
     problems = {}
     for name, fig in figs.items():
         assert fig.legends or any(ax.get_legend() for ax in fig.axes), name  # there is a legend
@@ -80,24 +86,30 @@ def test_no_legend_covers_a_point_or_a_label(tmp_path_factory):
     assert problems == {}
 
 
-def test_an_off_scale_label_stays_inside_its_axes(tmp_path_factory):
-    """Pareto plots pin an off-scale row to the top edge with a label: the label is drawn inside
-    the axes, wherever the point is (else it could run under the legend beside them)."""
+def test_an_off_scale_row_is_drawn_whole_and_labelled_inside_its_axes(tmp_path_factory):
+    """Pareto plots draw an off-scale row in a band at the top with a label: the marker lies
+    wholly inside the axes (not cut at the edge) and so does the label, wherever the point is
+    (else it could run under the legend beside them)."""
     results, _ = small_run(tmp_path_factory)
     df = _load(results).copy()
-    # two rows made off scale (10x the cost, status failed), one at each end of the time axis
+    # two rows made off scale, one at each end of the time axis: 100x the cost, and no cost
     sub = df[(df.fixture == "arch") & df.cost.notna()].sort_values("compute_s")
-    for i in (sub.index[0], sub.index[-1]):
-        df.loc[i, ["cost", "status"]] = [df.loc[i, "cost"] * 10, "failed"]
+    i, j = sub.index[0], sub.index[-1]
+    df.loc[i, ["cost", "gap", "status"]] = [df.loc[i, "cost"] * 100, 99.0, "failed"]
+    df.loc[j, ["cost", "gap", "status"]] = [np.nan, np.nan, "failed"]
     fig = pareto_fig(df, "arch")
     fig.canvas.draw()
     r = fig.canvas.get_renderer()
-    labels = [t for ax in fig.axes for t in ax.texts if "off scale" in t.get_text()]
-    assert len(labels) == 2
+    labels = [t for ax in fig.axes for t in ax.texts if t.get_gid() == "off-scale"]
+    assert sorted(t.get_text().split(": ")[1] for t in labels) == ["+9.9e+03 %", "failed"]
     for t in labels:
         inner = t.axes.get_window_extent(r)
         box = t.get_window_extent(r)
         assert inner.x0 <= box.x0 and box.x1 <= inner.x1 and inner.y0 <= box.y0 and box.y1 <= inner.y1
+        ms = [ln for ln in t.axes.lines if ln.get_marker() == "^" and len(ln.get_xdata())]
+        assert ms
+        for ln in ms:  # the marker's whole extent, drawn, lies inside the axes
+            assert ln.get_window_extent(r).y1 <= inner.y1 and ln.get_window_extent(r).y0 >= inner.y0
     assert covered(fig) == []
     plt.close(fig)
 
@@ -116,24 +128,33 @@ def test_the_page_is_self_contained(tmp_path_factory):
 
 
 def test_the_pareto_plot_marks_each_row_by_its_flag(tmp_path_factory):
-    """Every row with a cost and a time is a point, its hover names it; filled `ok`, dotted
-    `repaired`, hollow otherwise (from the row's own status and repair, read independently)."""
+    """Every row with a time is a point, its hover names it; filled `ok`, dotted `repaired`,
+    hollow otherwise (from the row's own status and repair, read independently)."""
     results, _ = small_run(tmp_path_factory)
-    df = _load(results)
-    sty = H.styles(df.solver.unique())
+    df = _load(results).copy()
+    arch = df[(df.fixture == "arch") & df.cost.notna()].index
+    df.loc[arch[0], ["feasible", "repair_scale"]] = [False, 0.97]
+    df.loc[arch[1], "status"] = "inaccurate"
+    df.loc[arch[2], "status"] = "failed"
+    sty = solver_styles(df.solver.unique())
+    seen_flags = set()
     for fx in df.fixture.unique():
-        fig = go.Figure(pareto_figure(df, fx, sty))  # a dict: read back through plotly's API
+        # a dict: read back through plotly's API, which validates every property
+        fig = go.Figure(render_plotly.render(sweep_figures.pareto(df, fx, sty)))
         seen = {}
         for tr in fig.data:
-            syms = tr.marker.symbol if isinstance(tr.marker.symbol, tuple) else [tr.marker.symbol]
-            for cd, sym in zip(tr.customdata, syms, strict=True):
-                seen[(cd[0], cd[1], cd[2], cd[3])] = (cd[8], sym)
-        sub = df[(df.fixture == fx) & df.cost.notna() & df.compute_s.notna()]
+            for key, text, sym in zip(tr.customdata, tr.text, tr.marker.symbol, strict=True):
+                assert key not in seen
+                seen[key] = (text, sym)
+        sub = df[(df.fixture == fx) & df.compute_s.notna()]
         assert len(seen) == len(sub) > 0
         for r in sub.itertuples():
-            f, sym = seen[(r.solver, r.grid_label, r.status, H.num(r.cost, ".6f"))]
+            text, sym = seen[r.key]
+            assert text.startswith(f"<b>{r.solver}</b> {r.grid_label}<br>status {r.status}")
             repaired = r.status == "optimal" and (r.repair_scale < 1 or not r.feasible)
-            assert f == ("repaired" if repaired else "ok" if r.status == "optimal" else r.status)
-            base = sty[r.solver][1]
-            want = {"ok": [base], "repaired": [base + "-dot"], "inaccurate": [base + "-open-dot"]}
-            assert sym in want.get(f, [base + "-open", "triangle-up-open"]), (r, sym)
+            f = "repaired" if repaired else "ok" if r.status == "optimal" else r.status
+            seen_flags.add(f)
+            base = sty[r.solver]["marker"]
+            want = {"ok": base, "repaired": base + "-dot", "inaccurate": base + "-open-dot"}
+            assert sym == want.get(f, base + "-open"), (r, sym)
+    assert seen_flags >= {"ok", "repaired", "inaccurate", "failed"}

@@ -1,10 +1,13 @@
-"""report.html's figures are built as plain dicts (plotly's validation was most of the report's
-time): they hold what the same figures built through plotly's own API (go.Figure, make_subplots,
-add_hline -- the way the report was built before) hold, trace by trace and shape by shape, and the
-facts read from the results table independently: a point per row at its compute time and cost, a
-dotted reference line per kappa at the reference cost, a dashed line per limit per joint."""
+"""The figures of a sweep's report hold what the results table says, checked against the table
+itself and not against a second copy of the code that builds them: in each Pareto plot every row
+with a time is one point, at its compute time and its gap to the reference (or, past the scale or
+without a gap, in the band at the top with a label); one colour per solver that no other solver
+shares, one marker per parameter set; the plotly dict and the PNG draw the specification's points;
+report.md and report.html show the same figures; the hand-made subplot grid is make_subplots'."""
 
 import base64
+import math
+import re
 
 import numpy as np
 import plotly.graph_objects as go
@@ -13,96 +16,14 @@ from plotly.subplots import make_subplots
 from report_run import small_run
 
 from bench.report import html_page as H
-from bench.report.sweep_html import HOVER, MARK, _custom, _decimate, pareto_figure, profile_figures
+from bench.report import render_plotly, render_png, sweep_figures
+from bench.report.common import plt, solver_styles
+from bench.report.figures import SYMLOG_LIN
 from bench.report.sweep_report import _load, best_profiles
+from solvers import REGISTRY
 
-# -- the reference: the same figures through plotly's API (the report's code before the dicts) --
+CAP_PCT = 1000.0  # the scale's documented end: a gap past 10x the reference is off scale
 
-def _ref_pareto(df, fixture, sty):
-    kappas = sorted(df.kappa.unique(), reverse=True)
-    fig = make_subplots(rows=1, cols=len(kappas), subplot_titles=[f"kappa = {k:g}" for k in kappas])
-    shown = set()
-    for col, kappa in enumerate(kappas, start=1):
-        sub = df[(df.fixture == fixture) & (df.kappa == kappa) & df.cost.notna() & df.compute_s.notna()]
-        flags = sub.apply(H.flag, axis=1)
-        ok = sub[flags.isin(["ok", "repaired"])]
-        top = float(ok.cost.max()) * 1.002 if len(ok) else None
-        for line, g in sub.groupby("line", sort=False):
-            name = g.solver.iloc[0]
-            color, symbol = sty[name]
-            g = g.sort_values("compute_s")
-            fl = flags[g.index]
-            for kind, part in (("line", g[fl == "ok"]), ("marks", g[fl != "ok"])):
-                if part.empty:
-                    continue
-                f = fl[part.index]
-                off = top is not None and kind == "marks"
-                y = [min(c, top) if off else c for c in part.cost]
-                sym = ["triangle-up-open" if (off and c > top) else symbol + MARK.get(x, "-open")
-                       for c, x in zip(part.cost, f, strict=True)]
-                fig.add_trace(go.Scatter(
-                    x=part.compute_s * 1e3, y=y, mode="lines+markers" if kind == "line" else "markers",
-                    name=name, legendgroup=name, showlegend=name not in shown,
-                    line={"color": color, "dash": "solid" if line == name else "dash"},
-                    marker={"color": color, "symbol": sym, "size": 9 if kind == "line" else 11,
-                            "line": {"color": ["black" if x == "repaired" else color for x in f],
-                                     "width": [2 if x == "repaired" else 1 for x in f]}},
-                    customdata=[_custom(r, x) for r, x in zip(part.itertuples(), f, strict=True)],
-                    hovertemplate=HOVER), row=1, col=col)
-                shown.add(name)
-        ref = sub.reference_cost.dropna()
-        if len(ref):
-            fig.add_hline(y=float(ref.iloc[0]), line={"color": "black", "dash": "dot", "width": 1},
-                          row=1, col=col)
-            if top is not None:
-                fig.update_yaxes(range=[float(ref.iloc[0]) * 0.9995, top], row=1, col=col)
-        fig.update_xaxes(type="log", title_text="compute time per solve (ms, log)", row=1, col=col)
-        fig.update_yaxes(title_text="verified cost J (s); dotted: reference", row=1, col=col)
-    fig.update_layout(height=480, margin={"t": 80, "b": 40}, legend={"title": "solver (click: hide)"},
-                      title=f"{fixture}: cost against compute time")
-    return fig
-
-
-def _ref_profiles(got, fixture, kappa):
-    pr, profiles = got
-    n = pr.robot.n_joints
-    torque = pr.tau_lo is not None
-    lo, hi = (pr.tau_lo, pr.tau_hi) if torque else (pr.v_lo, pr.v_hi)
-    what = "torque (Nm)" if torque else "velocity (rad/s)"
-    fig = make_subplots(rows=n, cols=1, shared_xaxes=True, vertical_spacing=0.03)
-    colors = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2"]
-    phase = go.Figure()
-    s_f = np.linspace(0, 1, 1001)
-    vlc = pr.speed_limit(pr.dynamics(s_f))
-    phase.add_trace(go.Scatter(x=s_f, y=vlc, name="velocity-limit curve",
-                               line={"color": "black", "width": 1.5}))
-    for k, (r, prof, smp) in enumerate(profiles):
-        lab, c = f"{r.family}: {r.solver} {r.grid_label}", colors[k % len(colors)]
-        y = smp.tau if torque else smp.qd
-        t, y = _decimate(smp.t, y)
-        for i in range(n):
-            fig.add_trace(go.Scatter(x=t, y=y[:, i], name=lab, legendgroup=lab, showlegend=i == 0,
-                                     line={"color": c, "width": 1.2}), row=i + 1, col=1)
-        s, sd = _decimate(prof[0], prof[1])
-        phase.add_trace(go.Scatter(x=s, y=sd, name=lab, line={"color": c, "width": 1.2}))
-    for i in range(n):
-        if lo is not None:
-            for lim in (lo[i], hi[i]):
-                fig.add_hline(y=float(lim), line={"color": "red", "dash": "dash", "width": 1},
-                              row=i + 1, col=1)
-        fig.update_yaxes(title_text=f"{'tau' if torque else 'qd'}_{i + 1}", row=i + 1, col=1)
-    fig.update_xaxes(title_text="t (s)", row=n, col=1)
-    fig.update_layout(height=170 * n + 80, margin={"t": 40},
-                      title=f"joint {what} of the best answer per family: {fixture}, kappa = "
-                            f"{kappa:g} (limits dashed red)")
-    finite = vlc[np.isfinite(vlc)]
-    phase.update_layout(height=380, margin={"t": 40}, title=f"phase plane: {fixture}, kappa = {kappa:g}",
-                        xaxis_title="s", yaxis_title="s' (1/s)",
-                        yaxis_range=[0, 1.15 * float(finite.max())] if len(finite) else None)
-    return [fig, phase]
-
-
-# -- comparing --
 
 def _decode(v):
     dt = {"f8": "<f8", "f4": "<f4", "i1": "i1", "i2": "<i2", "i4": "<i4", "u1": "u1"}[v["dtype"]]
@@ -143,17 +64,172 @@ def run(tmp_path_factory):
 
 
 def _perturbed(df):
-    """Every kind of point: off scale (failed at 10x), repaired (feasible False, repair < 1),
-    inaccurate, a second tolerance's line (dashed), a row without a time."""
+    """Every kind of point: off scale (100x the cost, failed), no cost at all (failed), repaired,
+    inaccurate, a second parameter set of one solver, a row without a time."""
     df = df.copy()
     arch = df[(df.fixture == "arch") & df.cost.notna()].sort_values("compute_s")
-    i, j, k, m, q = arch.index[:5]
-    df.loc[i, ["cost", "status"]] = [df.loc[i, "cost"] * 10, "failed"]
+    i, j, k, m, q, u = arch.index[:6]
+    df.loc[i, ["cost", "gap", "status"]] = [df.loc[i, "cost"] * 100, 99.0, "failed"]
+    df.loc[u, ["cost", "gap", "status"]] = [np.nan, np.nan, "failed"]
     df.loc[j, ["feasible", "repair_scale"]] = [False, 0.97]
     df.loc[k, "status"] = "inaccurate"
     df.loc[m, "line"] = f"{df.loc[m, 'solver']} tol=0.001"
     df.loc[q, "compute_s"] = np.nan
     return df
+
+
+def _points(fig):
+    """{row key: (x, y, panel index, series)} of a figure specification."""
+    out = {}
+    for n, p in enumerate(fig.panels):
+        for s in p.series:
+            for key, x, y in zip(s.keys or [], s.x, s.y, strict=True):
+                assert key not in out, f"row {key} drawn twice"
+                out[key] = (x, y, n, s)
+    return out
+
+
+@pytest.mark.parametrize("perturb", [False, True])
+def test_every_row_is_one_point_at_its_time_and_gap(run, perturb):
+    df = _perturbed(run[1]) if perturb else run[1]
+    sty = solver_styles(df.solver.unique())
+    kappas = sorted(df.kappa.unique(), reverse=True)
+    for fx in df.fixture.unique():
+        fig = sweep_figures.pareto(df, fx, sty)
+        pts = _points(fig)
+        rows = df[df.fixture == fx]
+        timed = rows[rows.compute_s.notna()]
+        assert set(pts) == set(timed.key)
+        for r in timed.itertuples():
+            x, y, n, s = pts[r.key]
+            assert n == kappas.index(r.kappa)
+            assert x == pytest.approx(r.compute_s * 1e3, rel=1e-12)
+            panel = fig.panels[n]
+            on_scale = [v for v, t in panel.yticks if t != "off scale"]
+            if math.isfinite(r.gap) and r.gap * 100 <= CAP_PCT:
+                assert y == pytest.approx(r.gap * 100, rel=1e-12, abs=1e-15)
+                assert panel.ylim[0] < y < max(on_scale) * 1.0001
+            else:  # in the band above the scale, wholly inside the axes, with a label
+                assert max(on_scale) < y < panel.ylim[1]
+                assert s.marker == "triangle-up" and set(s.fills) == {"hollow"}
+                text = [lab.text for lab in panel.labels if lab.x == x and lab.y == y]
+                want = "failed" if math.isnan(r.gap) else f"{r.gap * 100:+.3g} %"
+                assert text == [f"{r.line}: {want}"]
+            assert s.color == sty[r.solver]["color"] and s.group == r.line
+        for p in fig.panels:  # the reference at 0
+            assert [h.y for h in p.hlines if h.name.startswith("reference")] == [0.0]
+        for r in rows[rows.compute_s.isna()].itertuples():  # not drawn: named under the plot
+            assert f"{r.solver} {r.grid_label} ({r.status}) at kappa {r.kappa:g}" in fig.caption
+
+
+def _lab(hex_colour: str):
+    """CIELAB (D65) of an sRGB colour, the textbook formulas."""
+    c = np.array([int(hex_colour[i:i + 2], 16) / 255 for i in (1, 3, 5)])
+    c = np.where(c > 0.04045, ((c + 0.055) / 1.055) ** 2.4, c / 12.92)
+    x, y, z = np.array([[0.4124564, 0.3575761, 0.1804375], [0.2126729, 0.7151522, 0.0721750],
+                        [0.0193339, 0.1191920, 0.9503041]]) @ c / np.array([0.95047, 1.0, 1.08883])
+    f = [t ** (1 / 3) if t > 216 / 24389 else (24389 / 27 * t + 16) / 116 for t in (x, y, z)]
+    return np.array([116 * f[1] - 16, 500 * (f[0] - f[1]), 200 * (f[1] - f[2])])
+
+
+def test_no_two_solvers_share_a_colour_up_to_25_solvers():
+    """The registry's solvers and ten more each get a colour clearly apart from every other
+    (CIELAB distance; about 2.3 is a just noticeable difference), whichever run shows them."""
+    names = [*REGISTRY, *[f"new-{i}" for i in range(25 - len(REGISTRY))]]
+    sty = solver_styles(names)
+    labs = {n: _lab(s["color"]) for n, s in sty.items()}
+    worst = min((np.linalg.norm(labs[a] - labs[b]), a, b) for a in labs for b in labs if a < b)
+    assert worst[0] > 20, worst
+    assert all(20 < labs[n][0] < 80 for n in labs)  # readable on white
+    # a solver keeps its style in a run of a few solvers
+    assert solver_styles(["toppra", "shin"])["toppra"] == sty["toppra"]
+    assert len({(s["color"], s["marker"]) for s in sty.values()}) == len(names)
+
+
+def test_each_parameter_set_has_its_own_marker(run):
+    df = _perturbed(run[1])
+    fig = sweep_figures.pareto(df, "arch", solver_styles(df.solver.unique()))
+    style = {}
+    for p in fig.panels:
+        for s in p.series:
+            if s.legend or s.group not in style:
+                style.setdefault(s.group, (s.color, s.marker, s.dash))
+    by_solver = {}
+    for line, (colour, marker, dash) in style.items():
+        by_solver.setdefault(line.split(" tol=")[0], []).append((colour, marker, dash))
+    assert max(len(v) for v in by_solver.values()) == 2  # the perturbed second set
+    for sets in by_solver.values():
+        assert len({c for c, _, _ in sets}) == 1  # one colour per solver
+        assert len({m for _, m, _ in sets}) == len(sets) == len({d for _, _, d in sets})
+    colours = [sets[0][0] for sets in by_solver.values()]
+    assert len(set(colours)) == len(colours)
+
+
+def _inv_symlog(v):
+    return np.sign(v) * SYMLOG_LIN * (10.0 ** np.abs(v) - 1.0)
+
+
+def test_the_plotly_dict_draws_the_specification(run):
+    df = _perturbed(run[1])
+    sty = solver_styles(df.solver.unique())
+    for fx in df.fixture.unique():
+        spec = sweep_figures.pareto(df, fx, sty)
+        d = render_plotly.render(spec)
+        go.Figure(d)  # every property is one plotly knows (it raises on an unknown one)
+        traces = [s for p in spec.panels for s in p.series]
+        assert len(d["data"]) == len(traces)
+        for tr, s in zip(d["data"], traces, strict=True):
+            assert _decode(tr["x"]).tolist() == pytest.approx(s.x, rel=1e-12)
+            assert _inv_symlog(_decode(tr["y"])) == pytest.approx(s.y, rel=1e-9, abs=1e-12)
+            assert tr["customdata"] == s.keys and len(tr["text"]) == len(s.x)
+        legend = [tr["name"] for tr in d["data"] if tr["showlegend"]]
+        assert sorted(legend) == sorted(set(df[df.fixture == fx].line))  # each set once
+        n_labels = sum(len(p.labels) for p in spec.panels)
+        assert len([a for a in d["layout"].get("annotations", []) if "kappa" not in a["text"]]) \
+            == n_labels
+
+
+def test_the_png_draws_the_specification(run):
+    df = _perturbed(run[1])
+    spec = sweep_figures.pareto(df, "arch", solver_styles(df.solver.unique()))
+    fig = render_png.render(spec)
+    for ax, p in zip(fig.axes, spec.panels, strict=False):
+        drawn = {(round(x, 9), round(y, 9)) for ln in ax.lines for x, y in ln.get_xydata()}
+        for s in p.series:
+            for x, y in zip(s.x, s.y, strict=True):
+                assert (round(x, 9), round(y, 9)) in drawn
+        assert ax.get_yscale() == "function"
+    plt.close(fig)
+
+
+def test_the_profile_limits_and_traces(run):
+    """A series per family per joint, the joint's two limits dashed at its torque limits."""
+    results, df = run
+    got = best_profiles(df, results, "arch", 1.0)
+    pr, best = got
+    joints, phase = sweep_figures.profiles(got, "arch", 1.0, solver_styles(df.solver.unique()))
+    n = pr.robot.n_joints
+    assert len(joints.panels) == n and len(phase.panels[0].series) == 1 + len(best)
+    for i, p in enumerate(joints.panels):
+        assert sorted(h.y for h in p.hlines) == sorted([float(pr.tau_lo[i]), float(pr.tau_hi[i])])
+        assert len(p.series) == len(best)
+        for s, (_, _, smp) in zip(p.series, best, strict=True):
+            assert s.x[0] == smp.t[0] and s.x[-1] == smp.t[-1]
+            assert s.y[-1] == pytest.approx(float(smp.tau[-1, i]), rel=1e-12)
+    for s, (_, prof, _) in zip(phase.panels[0].series[1:], best, strict=True):
+        assert s.y[0] == pytest.approx(float(prof[1][0]), rel=1e-12)
+
+
+def test_both_reports_show_the_same_figures(tmp_path_factory):
+    """Every PNG report.md shows is a plot of report.html (the div's id is the figure's name),
+    and the other way round; each exists."""
+    rep = small_run(tmp_path_factory)[1]
+    md = set(re.findall(r"!\[[^\]]*\]\(([^)]+)\.png\)", (rep / "report.md").read_text()))
+    page = (rep / "report.html").read_text()
+    html = set(re.findall(r'<div id="fig-([^"]+)"', page))
+    assert md == html and len(md) >= 1 + 2 + 2 * 2 * 2  # gap vs grid; a Pareto per fixture, ...
+    assert all((rep / f"{n}.png").is_file() for n in md)
+    assert len(re.findall(r'<div id="fig', page)) == len(html)  # no plot without a name
 
 
 def test_the_row_flags_at_once_are_the_rows_own(run):
@@ -162,83 +238,6 @@ def test_the_row_flags_at_once_are_the_rows_own(run):
         want = [H.flag(r) for r in df.itertuples()]
         assert H.flags(df).tolist() == want
         assert {"repaired", "failed", "inaccurate"} <= set(H.flags(_perturbed(run[1])))
-
-
-@pytest.mark.parametrize("perturb", [False, True])
-def test_the_pareto_dict_is_the_plotly_api_figure(run, perturb):
-    df = _perturbed(run[1]) if perturb else run[1]
-    sty = H.styles(df.solver.unique())
-    for fx in df.fixture.unique():
-        new = pareto_figure(df, fx, sty)
-        go.Figure(new)  # every property is one plotly knows (it raises on an unknown one)
-        assert _diff(_plain(new), _plain(_ref_pareto(df, fx, sty).to_dict())) == []
-
-
-def test_the_profile_dicts_are_the_plotly_api_figures(run):
-    results, df = run
-    for fx in df.fixture.unique():
-        for kappa in df.kappa.unique():
-            got = best_profiles(df, results, fx, kappa)
-            assert got is not None
-            new, ref = profile_figures(got, fx, kappa), _ref_profiles(got, fx, kappa)
-            for a, b in zip(new, ref, strict=True):
-                go.Figure(a)
-                assert _diff(_plain(a), _plain(b.to_dict())) == []
-
-
-def test_the_pareto_points_are_the_rows(run):
-    """Independently of plotly: each row with a cost and a time is one point at (compute_s * 1e3,
-    cost) (or pinned to the top when off scale), one dotted line per kappa at the reference cost."""
-    df = _perturbed(run[1])
-    sty = H.styles(df.solver.unique())
-    for fx in df.fixture.unique():
-        fig = _plain(pareto_figure(df, fx, sty))
-        sub = df[(df.fixture == fx) & df.cost.notna() & df.compute_s.notna()]
-        pts = {}
-        for tr in fig["data"]:
-            assert len(tr["x"]) == len(tr["y"]) == len(tr["customdata"]) == len(tr["marker"]["symbol"])
-            for x, y, cd in zip(tr["x"], tr["y"], tr["customdata"], strict=True):
-                pts[(cd[0], cd[1], cd[2], cd[3])] = (x, y, tr["xaxis"])
-        assert len(pts) == len(sub)
-        kappas = sorted(df.kappa.unique(), reverse=True)
-        for r in sub.itertuples():
-            x, y, xa = pts[(r.solver, r.grid_label, r.status, H.num(r.cost, ".6f"))]
-            assert x == pytest.approx(r.compute_s * 1e3, rel=1e-12)
-            # a row not optimal above the optimal ones' range is pinned to its top edge
-            same = sub[(sub.kappa == r.kappa) & sub.status.eq("optimal")]
-            top = same.cost.max() * 1.002
-            pinned = r.status != "optimal" and r.cost > top
-            assert y == pytest.approx(top if pinned else r.cost, rel=1e-12)
-            assert xa == H.axis_ref(kappas.index(r.kappa) + 1)[0]
-        lines = fig["layout"]["shapes"]
-        assert len(lines) == len(kappas)
-        for k, sh in enumerate(lines, start=1):
-            want = sub[sub.kappa == kappas[k - 1]].reference_cost.dropna().iloc[0]
-            assert (sh["y0"], sh["y1"], sh["line"]["dash"]) == (want, want, "dot")
-            assert (sh["xref"], sh["yref"]) == (f"{H.axis_ref(k)[0]} domain", H.axis_ref(k)[1])
-        names = {tr["name"] for tr in fig["data"] if tr["showlegend"]}
-        assert names == set(sub.solver)  # one legend entry per solver: a click hides all of it
-
-
-def test_the_profile_limits_and_traces(run):
-    """A trace per family per joint, the joint's two limits dashed at their values on its axes."""
-    results, df = run
-    got = best_profiles(df, results, "arch", 1.0)
-    pr, profiles = got
-    joints, phase = map(_plain, profile_figures(got, "arch", 1.0))
-    n = pr.robot.n_joints
-    assert len(joints["data"]) == n * len(profiles) and len(phase["data"]) == 1 + len(profiles)
-    shapes = joints["layout"]["shapes"]
-    assert len(shapes) == 2 * n
-    for i in range(n):
-        mine = [sh for sh in shapes if sh["yref"] == H.axis_ref(i + 1)[1]]
-        assert sorted(sh["y0"] for sh in mine) == sorted([float(pr.tau_lo[i]), float(pr.tau_hi[i])])
-        assert all(sh["line"]["dash"] == "dash" for sh in mine)
-    for k, (_, prof, smp) in enumerate(profiles):
-        tr = joints["data"][k * n]
-        assert tr["x"][0] == smp.t[0] and tr["x"][-1] == smp.t[-1]
-        assert tr["y"][-1] == pytest.approx(float(smp.tau[-1, 0]), rel=1e-12)
-        assert phase["data"][k + 1]["y"][0] == pytest.approx(float(prof[1][0]), rel=1e-12)
 
 
 def test_the_subplot_layout_is_make_subplots(run):
@@ -250,5 +249,5 @@ def test_the_subplot_layout_is_make_subplots(run):
                             **({"vertical_spacing": kw["vspace"]} if kw else {}))
         want = ref.to_dict()["layout"]
         want.pop("template")
-        got = H.subplots(rows, cols, titles=titles, shared_x=rows > 1, **kw)
+        got = render_plotly.subplots(rows, cols, titles=titles, shared_x=rows > 1, **kw)
         assert _diff(_plain(got), _plain(want)) == []

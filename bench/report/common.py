@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import functools
 import math
 import os
 import select
@@ -14,6 +15,7 @@ import time
 from pathlib import Path
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")  # reports are files: no display, the same plots on every machine
 import matplotlib.pyplot as plt  # noqa: E402
@@ -24,18 +26,57 @@ from solvers import REGISTRY  # noqa: E402
 # closed once written
 plt.rcParams["figure.max_open_warning"] = 0
 
-MARKERS = "os^vDPX*<h>dp8H"
+# plotly's symbol names and matplotlib's for the same shapes, in the order solvers take them
+SYMBOLS = ["circle", "square", "triangle-up", "diamond", "triangle-down", "cross", "x", "star",
+           "pentagon", "hexagon", "triangle-left", "triangle-right", "octagon", "hexagon2",
+           "diamond-wide"]
+MPL_MARKERS = dict(zip(SYMBOLS, "os^DvPX*ph<>8Hd", strict=True))
+DASHES = ("solid", "dash", "dot", "dashdot")  # a solver's parameter sets (tolerances), in turn
+
+
+@functools.cache
+def _palette(n: int) -> tuple[str, ...]:
+    """n colours, each as far (CIELAB distance) from the ones before it as the sRGB cube allows,
+    of a lightness readable on white: a prefix of the same greedy sequence whatever n is."""
+    g = np.linspace(0, 1, 13)
+    rgb = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3)
+    lab = _lab(rgb)
+    keep = (lab[:, 0] > 30) & (lab[:, 0] < 75)  # not too light on white, not black
+    rgb, lab = rgb[keep], lab[keep]
+    first = int(np.argmin(np.abs(rgb - [0.12, 0.47, 0.71]).sum(1)))  # matplotlib's blue
+    chosen, dist = [first], np.linalg.norm(lab - lab[first], axis=1)
+    while len(chosen) < n:
+        i = int(np.argmax(dist))
+        chosen.append(i)
+        dist = np.minimum(dist, np.linalg.norm(lab - lab[i], axis=1))
+    return tuple("#" + "".join(f"{round(255 * v):02x}" for v in rgb[i]) for i in chosen)
+
+
+def _lab(rgb: np.ndarray) -> np.ndarray:
+    """CIELAB (D65) of sRGB rows in [0, 1]."""
+    lin = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
+    xyz = lin @ np.array([[0.4124, 0.3576, 0.1805], [0.2126, 0.7152, 0.0722],
+                          [0.0193, 0.1192, 0.9505]]).T / [0.95047, 1.0, 1.08883]
+    f = np.where(xyz > (6 / 29) ** 3, np.cbrt(xyz), xyz / (3 * (6 / 29) ** 2) + 4 / 29)
+    return np.stack([116 * f[:, 1] - 16, 500 * (f[:, 0] - f[:, 1]), 200 * (f[:, 1] - f[:, 2])], 1)
 
 
 def solver_styles(names) -> dict[str, dict]:
-    """{solver: {"color", "marker"}}: registry order first, so a solver keeps its style from run to
-    run; tab10 while it lasts, then evenly spaced hues, so any number of solvers differ."""
-    order = [n for n in REGISTRY if n in set(names)] + sorted(set(names) - set(REGISTRY))
-    n = len(order)
-    colors = (list(plt.get_cmap("tab10").colors) if n <= 10
-              else [plt.get_cmap("hsv")(i / n) for i in range(n)])
-    return {name: {"color": colors[i], "marker": MARKERS[i % len(MARKERS)]}
-            for i, name in enumerate(order)}
+    """{solver: {"color": "#rrggbb", "marker": plotly symbol}}, from the solver's place in the
+    registry (a name it does not know comes after it, in sorted order): a solver keeps its style
+    from run to run, and no two solvers share a colour, however many there are."""
+    extra = sorted(set(names) - set(REGISTRY))
+    index = {n: i for i, n in enumerate([*REGISTRY, *extra])}
+    colors = _palette(len(index))
+    return {n: {"color": colors[index[n]], "marker": SYMBOLS[index[n] % len(SYMBOLS)]}
+            for n in sorted(set(names), key=index.get)}
+
+
+def line_style(style: dict, k: int) -> tuple[str, str]:
+    """(marker, dash) of a solver's k-th parameter set: its own marker and solid first, then
+    another marker and dash each, so the sets differ by more than their colour."""
+    i = SYMBOLS.index(style["marker"])
+    return SYMBOLS[(i + 7 * k) % len(SYMBOLS)], DASHES[k % len(DASHES)]
 
 
 def family(solver: str) -> str:
@@ -43,6 +84,19 @@ def family(solver: str) -> str:
     from another version) is its own family."""
     cls = REGISTRY.get(solver)
     return cls.family if cls is not None else solver
+
+
+def timing_note(meta: dict) -> str:
+    """What a run's timings are worth, from how they were taken.  Two rows at a time (one per
+    core) was measured against serial runs on a quiet machine (docs/benchmarks.md): the medians
+    moved 0.95-1.13x, against 0.97-1.06x between two serial runs -- the machine's own drift,
+    the SOCPs up to 5-9 % slower beside a second worker -- so it is no warning, only a fact."""
+    if not meta.get("timings_parallel"):
+        return ""
+    return (f"{meta.get('jobs', 'several')} rows at a time (one per core). Measured on a quiet "
+            "machine, that moves the medians by 0.95-1.13x of a serial run's (two serial runs: "
+            "0.97-1.06x), the SOCPs up to 5-9 % slower; compare within this run, as ratios. "
+            "Serial timings: `make bench JOBS=1`.")
 
 
 def fmt(x, spec=".5f") -> str:

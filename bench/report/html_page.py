@@ -9,10 +9,7 @@ rows filled, `repaired` ones with a dot and a black rim, the rest hollow; tables
 
 from __future__ import annotations
 
-import base64
-import functools
 import html
-import json
 import math
 import os
 from pathlib import Path
@@ -20,11 +17,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from bench.report.common import solver_styles
-
-SYMBOLS = ["circle", "square", "triangle-up", "triangle-down", "diamond", "cross", "x", "star",
-           "triangle-left", "hexagon", "triangle-right", "diamond-wide", "pentagon", "octagon",
-           "hexagon2"]  # as bench.report.common.MARKERS, in plotly's names
+from bench.report.common import timing_note
 
 CSS = """
 body{font-family:system-ui,sans-serif;margin:1.5em;max-width:1400px;color:#222}
@@ -145,15 +138,18 @@ class Page:
     def p(self, text: str, cls: str = "") -> Page:
         return self.add(f'<p class="{cls}">{esc(text)}</p>' if cls else f"<p>{esc(text)}</p>")
 
-    def figure(self, fig) -> Page:
-        """A plotly figure, or a figure dict as `figure_dict` makes (written as it is: plotly's
-        validation of a figure's every property was most of a report's time)."""
+    def figure(self, fig, name: str | None = None, caption: str = "") -> Page:
+        """A plotly figure, or a figure dict as render_plotly makes (written as it is: plotly's
+        validation of a figure's every property was most of a report's time).  `name`: the div's
+        id, `fig-<name>` (a figure's name, as its PNG's in report.md)."""
         import plotly.io as pio
 
         self.n_figures += 1
-        return self.add(pio.to_html(fig, full_html=False, include_plotlyjs=False,
-                                    div_id=f"fig{self.n_figures}", validate=not isinstance(fig, dict),
-                                    config={"displaylogo": False, "responsive": True}))
+        self.add(pio.to_html(fig, full_html=False, include_plotlyjs=False,
+                             div_id=f"fig-{name}" if name else f"fig{self.n_figures}",
+                             validate=not isinstance(fig, dict),
+                             config={"displaylogo": False, "responsive": True}))
+        return self.p(caption, "note caption") if caption else self
 
     def write(self, file: Path) -> Path:
         from plotly.offline import get_plotlyjs
@@ -179,8 +175,8 @@ def header(page: Page, meta: dict, out: Path, results_dir: Path) -> None:
             ["started", meta.get("start", "?")], ["ended", meta.get("end", "?")]]
     if meta.get("resumed"):
         rows.append(["resumed", ", ".join(meta["resumed"])])
-    if meta.get("timings_parallel"):
-        rows.append(["timings", "taken in parallel (several rows at once): compare them with care"])
+    if timing_note(meta):
+        rows.append(["timings", timing_note(meta)])
     page.add(table(["", ""], rows, left=2, sortable=False))
     links = []
     for name in ("results.csv", "results.parquet", "meta.json", "references.json"):
@@ -201,89 +197,9 @@ def references_table(refs: list[dict]) -> str:
                   "Richardson", "spread", "flag"], rows, left=1)
 
 
-def hex_color(c) -> str:
-    from matplotlib.colors import to_hex
-
-    return to_hex(c)
-
-
-def styles(solvers) -> dict[str, tuple[str, str]]:
-    """{solver: (colour, plotly symbol)}, the same as the PNG plots'."""
-    return {k: (hex_color(v["color"]), SYMBOLS[i % len(SYMBOLS)])
-            for i, (k, v) in enumerate(solver_styles(solvers).items())}
-
-
 def heat(v: float, lo: float, hi: float) -> str:
     """A cell's background: green at lo, red at hi, on a log scale."""
     if v is None or not np.isfinite(v) or v <= 0:
         return "background:hsl(120,55%,82%)" if v is not None and v == 0 else ""
     t = min(max(math.log10(v / lo) / math.log10(hi / lo), 0.0), 1.0)
     return f"background:hsl({120 * (1 - t):.0f},65%,80%)"
-
-
-# Figures as plain dicts, in plotly's JSON schema: what go.Figure + make_subplots + add_hline
-# produce, without their validation (tests/test_report_speed_content.py compares the two).
-
-def typed(a) -> dict:
-    """A float array as plotly's typed-array JSON (base64 little-endian f8), as plotly writes a
-    numpy array itself: compact, and every bit of every number kept."""
-    v = np.ascontiguousarray(np.asarray(a, dtype="<f8"))
-    return {"dtype": "f8", "bdata": base64.b64encode(v.tobytes()).decode("ascii")}
-
-
-@functools.cache
-def _template() -> str:
-    import plotly.io as pio
-
-    return json.dumps(pio.templates[pio.templates.default].to_plotly_json())
-
-
-def figure_dict(data: list[dict], layout: dict) -> dict:
-    """A figure with plotly's default template, as go.Figure writes it (the look of the page)."""
-    return {"data": data, "layout": {"template": json.loads(_template()), **layout}}
-
-
-def axis_ref(k: int) -> tuple[str, str]:
-    """The k-th subplot's (x, y) axis names, as traces and shapes refer to them."""
-    return ("x", "y") if k == 1 else (f"x{k}", f"y{k}")
-
-
-def axis_key(letter: str, k: int) -> str:
-    """The k-th subplot's layout key: xaxis, xaxis2, ..."""
-    return f"{letter}axis" if k == 1 else f"{letter}axis{k}"
-
-
-def hline(y: float, k: int, line: dict) -> dict:
-    """A horizontal line across the k-th subplot at y (add_hline's shape)."""
-    x, yref = axis_ref(k)
-    return {"line": line, "type": "line", "x0": 0, "x1": 1, "xref": f"{x} domain",
-            "y0": y, "y1": y, "yref": yref}
-
-
-def subplots(rows: int, cols: int, titles: list[str] | None = None, shared_x: bool = False,
-             vspace: float | None = None) -> dict:
-    """make_subplots' layout of a rows x cols grid (subplot k counts along the rows from the top
-    left): the axes' domains, their anchors, titles as annotations, the x axes of a column matched
-    to the bottom one when shared."""
-    hs = 0.2 / cols  # make_subplots' default spacings
-    vs = ((0.5 if titles is not None else 0.3) / rows) if vspace is None else vspace
-    w, h = (1.0 - hs * (cols - 1)) / cols, (1.0 - vs * (rows - 1)) / rows
-    layout, notes = {}, []
-    for r in range(rows):
-        for c in range(cols):
-            k = r * cols + c + 1
-            x0, y0 = sum([w] * c) + c * hs, sum([h] * (rows - 1 - r)) + (rows - 1 - r) * vs
-            xd, yd = [x0, x0 + w], [min(y0, 1.0), min(y0 + h, 1.0)]
-            x, y = axis_ref(k)
-            layout[axis_key("x", k)] = {"anchor": y, "domain": xd}
-            layout[axis_key("y", k)] = {"anchor": x, "domain": yd}
-            if shared_x and r < rows - 1:
-                layout[axis_key("x", k)] |= {"matches": axis_ref((rows - 1) * cols + c + 1)[0],
-                                            "showticklabels": False}
-            if titles and k <= len(titles) and titles[k - 1]:
-                notes.append({"font": {"size": 16}, "showarrow": False, "text": titles[k - 1],
-                              "x": sum(xd) / 2.0, "xanchor": "center", "xref": "paper",
-                              "y": yd[1], "yanchor": "bottom", "yref": "paper"})
-    if notes:
-        layout["annotations"] = notes
-    return layout

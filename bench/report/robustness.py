@@ -10,8 +10,12 @@ import numpy as np
 import pandas as pd
 
 from bench.judge.outcome import MARKS
+from bench.report import html_page as H
 from bench.report.common import plt, save
+from bench.store.provenance import read_json
+from bench.store.schema import read_rows
 from bench.sweep.robustness import CASES
+from solvers import REGISTRY
 
 # one colour per mark, worst last; "not run": a case too big for that solver (the suite skips it)
 COLOURS = {"correct": "#2e7d32", "unsupported": "#bdbdbd", "wrong outcome": "#ef6c00",
@@ -23,8 +27,6 @@ def mark_table(df: pd.DataFrame) -> pd.DataFrame:
     """Cases (rows, the suite's order) x solvers (columns, the run's order): each row's mark,
     "not run" where the suite skips that pair."""
     cases = [c for c in CASES if c in set(df.case)]
-    from solvers import REGISTRY  # the registry's order, whichever order the rows finished in
-
     order = {name: i for i, name in enumerate(REGISTRY)}
     solvers = sorted(dict.fromkeys(df.solver), key=lambda s: order.get(s, len(order)))
     marks = df.drop_duplicates(["case", "solver"], keep="last").set_index(["case", "solver"])
@@ -105,7 +107,6 @@ def _plot(table: pd.DataFrame, counts: dict, file: Path) -> None:
 
 
 def _html(table, counts, df, out: Path, title: str, meta: dict, results_dir: Path) -> None:
-    from bench.report import html_page as H
 
     page = H.Page(f"trajbench robustness report: {title}")
     H.header(page, meta, out, results_dir)
@@ -130,9 +131,6 @@ def _html(table, counts, df, out: Path, title: str, meta: dict, results_dir: Pat
 def latest_robustness(root: Path) -> tuple[dict[str, tuple[int, int]], str] | None:
     """The newest robustness run among the folders of `root` (the main report's results folder):
     ({solver: (cases correct, cases run)}, "run <name>, commit <c>"), or None when there is none."""
-    from bench.store.provenance import read_json
-    from bench.store.schema import read_rows
-
     runs = []
     for meta_file in Path(root).glob("*/meta.json"):
         try:
@@ -154,12 +152,19 @@ def latest_robustness(root: Path) -> tuple[dict[str, tuple[int, int]], str] | No
     return correct_counts(df), where
 
 
-def robustness_md(robust: tuple[dict, str] | None, solvers) -> list[str]:
-    """The main report's robustness lines: each solver's correct cases in the newest suite run."""
+def robustness_text(robust: tuple[dict, str] | None, results_dir: Path, solvers=None) -> str:
+    """The main report's robustness line: each solver's correct cases in the newest suite run
+    beside this one, or how to make one."""
     if robust is None:
-        return ["Robustness: no robustness run in this results folder yet "
-                "(`trajbench run --suite robustness`).", ""]
+        parent = Path(results_dir).parent
+        return (f"Robustness: no robustness run beside this one (in {parent}/). Make one with "
+                f"`trajbench run --suite robustness --out {parent}/robustness` (some minutes; "
+                "`--cases` for a few), then `trajbench report` this run again: each solver's "
+                "cases answered correctly appear here and as a column of the gap table.")
     counts, where = robust
+    if solvers is None:
+        return (f"Robustness: the cases of the robustness suite each solver answered correctly "
+                f"(the gap table's last column), from {where}.")
     cells = [f"{s} {counts[s][0]}/{counts[s][1]}" if s in counts else f"{s} not run"
              for s in solvers]
-    return [f"Robustness (cases correct, {where}): " + ", ".join(cells) + ".", ""]
+    return f"Robustness (cases correct, {where}): " + ", ".join(cells) + "."

@@ -13,10 +13,14 @@ import pandas as pd
 
 from bench import ROOT
 from bench.judge.referee import dense_profile
-from bench.report.common import DeferredSaves, family, legend_outside, plt, records, solver_styles
+from bench.report import render_png, sweep_figures
+from bench.report.common import DeferredSaves, family, records, solver_styles, timing_note
 from bench.report.common import fmt as _fmt
+from bench.report.robustness import latest_robustness, robustness_text, write_robustness_report
+from bench.report.suite import write_suite_report
 from bench.report.summary import summary_md
-from bench.report.sweep_html import ROW_COLS, velocity_limit_curve, write_sweep_html
+from bench.report.sweep_figures import ROW_COLS
+from bench.report.sweep_html import heat_rows, write_sweep_html
 from bench.store.provenance import read_json
 from bench.store.schema import COLUMNS, profile_file, read_results, results_file, write_parquet
 from bench.store.table import ResultsError, warn, writable_dir
@@ -50,61 +54,6 @@ def _best_rows(df: pd.DataFrame) -> pd.DataFrame:
     ok = df[df.status.eq("optimal") & df.cost.notna()]
     fam = ok.solver.map(family)
     return ok.assign(family=fam).sort_values("cost").groupby(["fixture", "kappa", "family"]).head(1)
-
-
-def pareto_fig(df, fixture):
-    styles = solver_styles(df.solver.unique())
-    kappas = sorted(df.kappa.unique(), reverse=True)
-    fig, axes = plt.subplots(1, len(kappas), figsize=(5.5 * len(kappas) + 2.5, 4.2), squeeze=False,
-                             layout="constrained")
-    for ax, kappa in zip(axes[0], kappas, strict=True):
-        sub = df[(df.fixture == fixture) & (df.kappa == kappa) & df.cost.notna() & df.compute_s.notna()]
-        ok = sub[sub.status == "optimal"]
-        # the y range follows the solvers that claim optimality; others are drawn hollow and, when
-        # off the scale (Singh's Step 17 failures are 2x the optimum), pinned to the top edge
-        top = float(ok.cost.max()) * 1.01 if len(ok) else None
-        dashes = {}  # the lines of one solver (one per tol) differ by their dash pattern
-        for line, g in sub.groupby("line"):
-            name = g.solver.iloc[0]
-            g = g.sort_values("compute_s")
-            style = styles[name]
-            ls = ("-", "--", ":", "-.")[len(dashes.setdefault(name, [])) % 4]
-            dashes[name].append(line)
-            good = g[g.status == "optimal"]
-            if len(good):
-                ax.plot(good.compute_s * 1e3, good.cost, ls=ls, label=line, **style)
-            for _, r in g[g.status != "optimal"].iterrows():
-                y = r.cost if top is None or r.cost <= top else top
-                ax.plot(r.compute_s * 1e3, y, ls="", mfc="none", ms=9, **style,
-                        label=f"{name} ({r.status})")
-                if top is not None and r.cost > top:
-                    ax.annotate(f"{name} J={r.cost:.3g} (off scale)", (r.compute_s * 1e3, y),
-                                textcoords="offset points", xytext=(4, -10), fontsize=7,
-                                gid="off-scale")
-        ref = sub.reference_cost.dropna()
-        if len(ref):
-            ax.axhline(ref.iloc[0], color="k", lw=0.8, ls="--", label="reference")
-            if top is not None:
-                ax.set_ylim(float(ref.iloc[0]) * 0.999, top)
-        ax.set_xscale("log")
-        ax.set_xlabel("compute time per solve (ms, log)")
-        ax.set_ylabel("verified cost J (s)")
-        ax.set_title(f"{fixture}, kappa = {kappa:g} (hollow: status not optimal)", fontsize=10)
-        ax.grid(alpha=0.3)
-        _labels_inside(ax)
-    legend_outside(fig, axes[0])
-    return fig
-
-
-def _labels_inside(ax) -> None:
-    """An off-scale label near the right edge runs leftwards, so it stays inside its axes (and off
-    the legend beside them)."""
-    ax.get_xlim()  # applies the pending autoscale, so transData is the one drawn
-    to_axes = ax.transData + ax.transAxes.inverted()  # data -> [0, 1] across the axes
-    for t in ax.texts:
-        if to_axes.transform(t.xy)[0] > 0.5:
-            t.set_horizontalalignment("right")
-            t.xyann = (-4, t.xyann[1])
 
 
 def _profile(results_dir: Path, key: str):
@@ -143,63 +92,6 @@ def best_profiles(df, results_dir, fixture, kappa, best=None):
     return pr, [(r, p, dense_profile(pr, p[0], p[1], sdd=p[2])) for r, p in profiles]
 
 
-def torque_phase_figs(df, results_dir, fixture, kappa):
-    got = best_profiles(df, results_dir, fixture, kappa)
-    return None if got is None else profile_pngs(got, fixture, kappa)
-
-
-def profile_pngs(got, fixture, kappa):
-    """The torques and the phase plane of best_profiles' answer `got`."""
-    pr, profiles = got
-    n = pr.robot.n_joints
-    fig, axes = plt.subplots(n, 1, figsize=(10.5, 2.1 * n), sharex=True, layout="constrained")
-    fig2, ax2 = plt.subplots(figsize=(10.5, 4), layout="constrained")
-    s_f, vlc = velocity_limit_curve(pr)
-    ax2.plot(s_f, vlc, "k-", lw=1.2, label="velocity-limit curve")
-    for r, prof, smp in profiles:
-        lab = f"{r.family}: {r.solver} {r.grid_label}"
-        for i in range(n):
-            axes[i].plot(smp.t, smp.tau[:, i], lw=1, label=lab)
-        ax2.plot(prof[0], prof[1], lw=1, label=lab)
-    for i in range(n):
-        for lim in (pr.tau_lo[i], pr.tau_hi[i]):
-            axes[i].axhline(lim, color="r", lw=0.8, ls="--")
-        axes[i].set_ylabel(f"tau_{i + 1} (Nm)")
-        axes[i].grid(alpha=0.3)
-    legend_outside(fig, axes[:1])
-    axes[0].set_title(f"joint torques of the best solution per family: {fixture}, kappa = {kappa:g}"
-                      " (limits dashed)", fontsize=10)
-    axes[-1].set_xlabel("t (s)")
-    ax2.set_ylim(0, 1.15 * float(np.nanmax(np.where(np.isfinite(vlc), vlc, np.nan))))
-    ax2.set_xlabel("s")
-    ax2.set_ylabel("s' (1/s)")
-    ax2.set_title(f"phase plane: {fixture}, kappa = {kappa:g}")
-    ax2.grid(alpha=0.3)
-    legend_outside(fig2, [ax2])
-    return fig, fig2
-
-
-def gap_vs_grid_fig(df):
-    styles = solver_styles(df.solver.unique())
-    kappas = sorted(df.kappa.unique(), reverse=True)
-    fig, axes = plt.subplots(1, len(kappas), figsize=(5.5 * len(kappas) + 2, 4), squeeze=False,
-                             layout="constrained")
-    for ax, kappa in zip(axes[0], kappas, strict=True):
-        sub = df[(df.kappa == kappa) & df.gap.notna()]
-        for name, g in sub.groupby("solver"):
-            med = g.groupby("grid").gap.median().clip(lower=1e-6)
-            ax.plot(med.index, med.values * 100, **styles[name],
-                    label=name)
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xlabel("path segments N (DP: Np)")
-        ax.set_ylabel("median gap over fixtures (%)")
-        ax.set_title(f"optimality gap vs grid, kappa = {kappa:g}")
-        ax.grid(alpha=0.3, which="both")
-    legend_outside(fig, axes[0])
-    return fig
-
-
 def default_report_dir(results_dir: str | Path) -> Path:
     """reports/<run> for a run in the checkout's results/ (where `run` puts it), else DIR/report:
     a report is never written outside the results folder or the --out given."""
@@ -236,45 +128,68 @@ def _references(results_dir: Path, gone: str) -> list[dict]:
 def _suite_report(df: pd.DataFrame, out: Path, results_dir: Path, meta: dict) -> Path:
     """The robustness suite's case x solver report, or a generated suite's statistics."""
     if df.suite.eq("robustness").any():
-        from bench.report.robustness import write_robustness_report
-
         return write_robustness_report(df[df.suite.eq("robustness")], out, results_dir.name,
                                        html_header=(meta, results_dir))
-    from bench.report.suite import write_suite_report
-
     return write_suite_report(df[df.suite.notna()], out, results_dir.name,
                               html_header=(meta, results_dir))
 
 
-def _md_fixtures(df: pd.DataFrame, profs: dict, out: Path, pngs: DeferredSaves) -> list[str]:
-    """Per fixture its rows per kappa, its Pareto plot, its torques and phase planes; the plots
-    are drawn by `pngs` (built there too: in a child, beside the HTML report)."""
+def figures(df: pd.DataFrame, profs: dict) -> dict:
+    """{fixture: [its figures], None: [the run's]}: the specifications both reports draw."""
+    styles = solver_styles(df.solver.unique())
+    kappas = sorted(df.kappa.unique(), reverse=True)
+    out = {None: [sweep_figures.gap_vs_grid(df, styles)]}
+    for fx in df.fixture.unique():
+        out[fx] = [sweep_figures.pareto(df, fx, styles)]
+        for kappa in kappas:
+            if profs.get((fx, kappa)) is not None:
+                out[fx] += sweep_figures.profiles(profs[fx, kappa], fx, kappa, styles)
+    return out
+
+
+def _md_figure(fig, out: Path, pngs: DeferredSaves) -> list[str]:
+    """The figure's PNG, drawn by `pngs` (in a child, beside the HTML report); the costliest
+    (rough seconds, measured on the 168-row run) go first."""
+    cost = 1.0 + 0.1 * len(fig.panels)
+    pngs.later(lambda: [render_png.render(fig)], [out / f"{fig.name}.png"], cost=cost)
+    return [f"![{fig.title}]({fig.name}.png)", ""] + ([f"*{fig.caption}*", ""] if fig.caption else [])
+
+
+def _md_fixtures(df: pd.DataFrame, figs: dict, out: Path, pngs: DeferredSaves) -> list[str]:
+    """Per fixture its figures, then its rows per kappa."""
     md = []
     kappas = sorted(df.kappa.unique(), reverse=True)
     groups = dict(tuple(df.groupby(["fixture", "kappa"], sort=False)))
     for fx in df.fixture.unique():
         md += [f"## {fx}", ""]
+        for fig in figs.get(fx, []):
+            md += _md_figure(fig, out, pngs)
         for kappa in kappas:
-            md += [f"### kappa = {kappa:g}", "", "| solver | grid | status | verified J | claimed J | "
-                   "gap | feasible | repair | compute (ms) |", "|---|---|---|---|---|---|---|---|---|"]
+            md += [f"### {fx}, kappa = {kappa:g}: every row", "", "| solver | grid | status | "
+                   "verified J | claimed J | gap | feasible | repair | compute (ms) |",
+                   "|---|---|---|---|---|---|---|---|---|"]
             sub = groups.get((fx, kappa), df.iloc[:0])
             for r in records(sub, ROW_COLS):
                 md.append(f"| {r.solver} | {r.grid_label} | {r.status} | {_fmt(r.cost)} | "
                           f"{_fmt(r.claimed_cost)} | {_fmt(r.gap, '+.3%')} | {r.feasible} | "
                           f"{_fmt(r.repair_scale, '.4f')} | {_fmt(r.compute_s * 1e3, '.2f')} |")
             md.append("")
-        # cost: rough seconds to build and draw (measured on the 168-row run): the longest go first
-        pngs.later(lambda fx=fx: [pareto_fig(df, fx)], [out / f"pareto_{fx}.png"], cost=1.0)
-        md += [f"![pareto](pareto_{fx}.png)", ""]
-        for kappa in kappas:
-            if profs.get((fx, kappa)) is not None:
-                names = [f"torque_{fx}_k{kappa:g}.png", f"phase_{fx}_k{kappa:g}.png"]
-                pngs.later(lambda got=profs[fx, kappa], fx=fx, kappa=kappa:
-                           profile_pngs(got, fx, kappa), [out / n for n in names],
-                           cost=0.4 + 0.1 * profs[fx, kappa][0].robot.n_joints)
-                md += [f"![{n}]({n})" for n in names]
-            md.append("")
     return md
+
+
+def _md_heat(df: pd.DataFrame) -> list[str]:
+    """The gap table of report.html: each solver at its grid nearest the common one."""
+    n, cols, rows = heat_rows(df)
+    md = [f"## Best gap per solver and fixture, at each solver's grid nearest N = {n}", "",
+          "Rows by family, then by median gap; a cell: the best optimal row at the row's grid, "
+          "and its median compute time.", "",
+          "| solver (its grid) | family | " + " | ".join(f"{fx} k={k:g}" for fx, k in cols) + " |",
+          "|---|---|" + "---|" * len(cols)]
+    for r in rows:
+        cells = [(f"{r['gaps'][c]:+.3%}" if c in r["gaps"] else "no optimal row")
+                 + (f", {r['times'][c] * 1e3:.3g} ms" if c in r["times"] else "") for c in cols]
+        md.append(f"| {r['label']} | {r['family']} | " + " | ".join(cells) + " |")
+    return md + [""]
 
 
 def _md_joint_selection(df: pd.DataFrame) -> list[str]:
@@ -296,16 +211,14 @@ def _md_joint_selection(df: pd.DataFrame) -> list[str]:
 
 
 def _md_head(df, results_dir: Path, meta: dict, refs: list, robust) -> list[str]:
-    from bench.report.robustness import robustness_md
-
     md = [f"# trajbench report: {results_dir.name}", ""] + summary_md(df)
-    md += robustness_md(robust, df.solver.unique())
+    md += [robustness_text(robust, results_dir, df.solver.unique()), ""]
     md += ["The interactive report (hover, zoom, sortable tables, offline): "
            "[report.html](report.html).", ""]
     m = meta.get("machine") if isinstance(meta.get("machine"), dict) else {}
     md += [f"Machine: {m.get('cpu', '?')}, {m.get('cores', '?')} cores; commit "
            f"`{str(meta.get('git_commit') or '?')[:10]}`; {meta.get('start', '?')} to {meta.get('end', '?')}."
-           + (" **Timings were taken in parallel.**" if meta.get("timings_parallel") else ""), ""]
+           + (f" Timings: {timing_note(meta)}" if timing_note(meta) else ""), ""]
     md += ["Cost is the referee's verified cost (the repaired cost where the profile broke a limit "
            "between nodes); gap = (cost - reference) / reference.", ""]
     md += ["## Reference optima", "", "| fixture | kappa | reference J | second method | its J | "
@@ -332,20 +245,19 @@ def write_report(results_dir: str | Path, reports_dir: str | Path | None = None)
     out.mkdir(parents=True, exist_ok=True)
     if df.suite.notna().any():  # a suite has a report of its own
         return _suite_report(df, out, results_dir, meta)
-    from bench.report.robustness import latest_robustness
-
     robust = latest_robustness(results_dir.parent)
     best = _best_rows(df)  # the profiles of the best rows, once for the PNGs and the HTML
     pairs = list(dict.fromkeys(zip(best.fixture, best.kappa, strict=True)))
     profs = {(fx, k): best_profiles(df, results_dir, fx, k, best) for fx, k in pairs}
+    figs = figures(df, profs)  # each figure once: a PNG for report.md, a plot in report.html
     pngs = DeferredSaves()  # the PNGs are built and drawn beside the HTML report
-    md = _md_head(df, results_dir, meta, refs, robust) + _md_fixtures(df, profs, out, pngs)
-    pngs.later(lambda: [gap_vs_grid_fig(df)], [out / "gap_vs_grid.png"], cost=1.3)
-    md += _md_joint_selection(df) + ["", "![gap vs grid](gap_vs_grid.png)", ""]
+    md = _md_head(df, results_dir, meta, refs, robust) + _md_heat(df)
+    for fig in figs[None]:
+        md += [f"## {fig.title}", ""] + _md_figure(fig, out, pngs)
+    md += _md_fixtures(df, figs, out, pngs) + _md_joint_selection(df)
     pngs.start()
     try:
-        write_sweep_html(df, results_dir, out, meta, refs, lambda fx, kappa: profs.get((fx, kappa)),
-                         robust)
+        write_sweep_html(df, results_dir, out, meta, refs, figs, robust)
     finally:
         pngs.finish()
     (out / "report.md").write_text("\n".join(md) + "\n")
