@@ -1,6 +1,7 @@
 """The random corpus and the joint selection study, through both executors."""
 
 import csv
+import re
 
 import numpy as np
 import pytest
@@ -138,7 +139,8 @@ def test_study_resumes_and_reports(tmp_path):
     assert "criterion-1" in md and "Compute:" in md
     assert (tmp_path / "rep" / "regret_cdf.png").exists()
     page = (tmp_path / "rep" / "report.html").read_text()
-    assert ">criterion-1<" in page and page.count('<div id="fig') == 1
+    shown = set(re.findall(r"\]\(([^)]+)\.png\)", md))  # the same figures in both reports
+    assert ">criterion-1<" in page and set(re.findall(r'<div id="fig-([^"]+)"', page)) == shown
 
 
 def test_best_joint_is_the_cheapest_verified_joint(tmp_path):

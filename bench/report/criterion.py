@@ -4,52 +4,18 @@ plots, and the source paper's examples beside what the study finds."""
 from __future__ import annotations
 
 import json
-import math
+import os
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from bench.criterion.analysis import BASE_GRID, SENSITIVITY_RULES, load_rows, sensitivity_table, summarise
-from bench.criterion.rules import EXACT_RANDOM, RULES
-from bench.report.common import legend_outside, plt, save
+from bench.criterion.analysis import SENSITIVITY_RULES, load_rows, sensitivity_table, summarise
+from bench.criterion.rules import EXACT_RANDOM
+from bench.report import criterion_figures, render_plotly, render_png
+from bench.report import html_page as H
+from bench.report.common import save
 from bench.store.provenance import read_json
-
-
-def mechanism_plot(rows: list[dict], file: Path) -> float | None:
-    """Per path and joint, the share of its levels under the velocity-limit curve against its
-    regret (kappa = 1 at 80 x 80, or the study's middle grid); returns how often the largest-share
-    joint is the best one (None when the study has no kappa = 1 rows)."""
-    grids = sorted({int(r["grid"]) for r in rows if r["kappa"] == 1.0})
-    if not grids:
-        return None
-    grid = BASE_GRID[0] if BASE_GRID[0] in grids else grids[len(grids) // 2]
-    sub = [r for r in rows if r["kappa"] == 1.0 and int(r["grid"]) == grid and r["best_joint"]]
-    fig, ax = plt.subplots(figsize=(8.5, 4.5), layout="constrained")
-    xs, ys, best = [], [], []
-    wins = 0
-    for r in sub:
-        shares = {int(k): v for k, v in json.loads(r["shares"]).items()}
-        costs, b = r["joint_costs"], r["best_joint"]
-        for j, c in costs.items():
-            if c is not None and j in shares:
-                xs.append(shares[j])
-                ys.append(max((c - costs[b]) / costs[b], 1e-5) * 100)
-                best.append(j == b)
-        wins += max(shares, key=shares.get) == b
-    xs, ys, best = np.array(xs), np.array(ys), np.array(best, bool)
-    ax.scatter(xs[~best], ys[~best], s=9, alpha=0.5, label="other joints")
-    ax.scatter(xs[best], ys[best], s=9, alpha=0.7, color="C3", label="best joint (plotted at 1e-3 %)")
-    ax.set_yscale("log")
-    ax.set_xlabel("share of the joint's velocity levels at or below the velocity-limit curve")
-    ax.set_ylabel("regret of the joint as reference (%)")
-    rate = wins / len(sub) if sub else math.nan
-    ax.set_title(f"the mechanism ({grid}x{grid}): largest share best on {rate:.0%} of {len(sub)} paths")
-    ax.grid(alpha=0.3, which="both")
-    legend_outside(fig, [ax], fontsize=8)
-    save(fig, file)
-    return rate
-
 
 # The source paper's two examples (Tables 2-3, 80 x 80 and 50 x 50, time-optimal): per joint as
 # i*, (sum of absolute angle differences in degrees, modified Singh cost in s)
@@ -100,8 +66,10 @@ def write_criterion_report(csv_file: str | Path, report_dir: str | Path,
     md = _summary_md(rows, summary, study)
     if variants:
         md += _sensitivity_md(rows, variants)
-    rate = mechanism_plot(rows, report_dir / "mechanism.png")
-    if rate is not None:
+    mech, rate = criterion_figures.mechanism(rows)
+    figs = [criterion_figures.hit_rate(summary), criterion_figures.regret_cdf(summary)]
+    if mech is not None:
+        figs.append(mech)
         md += [f"The mechanism (base case): the joint with the largest share of levels under the "
                f"velocity-limit curve is the best reference joint on {rate:.1%} of the paths.", "",
                "![mechanism](mechanism.png)", ""]
@@ -112,56 +80,36 @@ def write_criterion_report(csv_file: str | Path, report_dir: str | Path,
     md += ["", f"Compute: solving only Criterion 1's joint takes a median {np.median(tp) * 1e3:.2f} ms "
            f"per (path, kappa, grid) against {np.median(ta) * 1e3:.2f} ms for every joint: "
            f"ratio {np.median(tp / ta):.2f} (saves {1 - np.median(tp / ta):.0%}).", ""]
-    _regret_plot(summary, report_dir / "regret_cdf.png")
-    _hit_rate_plot(summary, report_dir / "hit_rate_vs_grid.png")
     md += ["![regret](regret_cdf.png)", "", "![hit rate](hit_rate_vs_grid.png)", ""]
+    for fig in figs:  # the same figures, as PNGs here and as plots in report.html
+        save(render_png.render(fig), report_dir / f"{fig.name}.png")
     (report_dir / "criterion.md").write_text("\n".join(md) + "\n")
-    write_criterion_html(summary, study, report_dir, Path(csv_file))
+    write_criterion_html(summary, study, report_dir, Path(csv_file), figs, md[:4])
     (report_dir / "criterion_summary.json").write_text(json.dumps(
         [{k: v for k, v in s.items() if k != "regrets"} for s in summary], indent=1))
     return report_dir / "criterion.md"
 
 
-def write_criterion_html(summary: list[dict], study: dict, report_dir: Path, csv_file: Path) -> Path:
-    """report.html of the study: its parameters, the summary table (sortable) and the hit rate of
-    each rule against the grid (hover: interval, n)."""
-    import os
-
-    import plotly.graph_objects as go
-    from plotly.subplots import make_subplots
-
-    from bench.report import html_page as H
-
-    page = H.Page("trajbench joint selection study")
-    page.add(H.table(["", ""], [[k, json.dumps(v)] for k, v in study.items()], left=2,
-                     sortable=False))
+def write_criterion_html(summary: list[dict], study: dict, report_dir: Path, csv_file: Path,
+                         figs: list, head: list[str]) -> Path:
+    """report.html of the study: its headline, the figures of criterion.md, the summary table
+    (sortable) and the study's parameters."""
+    page = H.Page(head[0].lstrip("# "))
     rel = os.path.relpath(csv_file, report_dir)
     page.add(f'<p>Data: <a href="{H.esc(rel)}">{H.esc(csv_file.name)}</a> · '
              '<a href="criterion.md">criterion.md</a></p>')
+    for line in head[1:]:
+        if line:
+            page.p(line.replace("**", ""))
+    for fig in figs:
+        page.h(2, fig.title).figure(render_plotly.render(fig, title=False), fig.name, fig.caption)
     cols = ["kappa", "grid", "nv", "ranking", "rule", "n", "hit_rate", "ci_lo", "ci_hi",
             "regret_median", "regret_p90", "regret_max", "gap_median", "no_profile"]
     page.h(2, "Hit rate, regret and gap per (kappa, grid, ranking, rule)")
     page.add(H.df_table(pd.DataFrame([{c: s[c] for c in cols} for s in summary]), left=5))
-    kappas = sorted({s["kappa"] for s in summary}, reverse=True)
-    fig = make_subplots(rows=1, cols=len(kappas), subplot_titles=[f"kappa = {k:g}" for k in kappas])
-    for col, kappa in enumerate(kappas, start=1):
-        for rule in dict.fromkeys(s["rule"] for s in summary):
-            pts = [s for s in summary if s["kappa"] == kappa and s["rule"] == rule
-                   and s["ranking"] == "verified"]
-            fig.add_trace(go.Scatter(
-                x=[s["grid"] for s in pts], y=[s["hit_rate"] for s in pts], name=rule,
-                legendgroup=rule, showlegend=col == 1, mode="lines+markers",
-                error_y={"type": "data", "symmetric": False,
-                         "array": [s["ci_hi"] - s["hit_rate"] for s in pts],
-                         "arrayminus": [s["hit_rate"] - s["ci_lo"] for s in pts]},
-                customdata=[[s["n"], s["ci_lo"], s["ci_hi"]] for s in pts],
-                hovertemplate=f"{rule}: %{{y:.1%}} (95 %: %{{customdata[1]:.1%}}–"
-                              "%{customdata[2]:.1%}), n = %{customdata[0]}<extra></extra>"),
-                row=1, col=col)
-        fig.update_xaxes(type="log", title_text="grid Np", row=1, col=col)
-        fig.update_yaxes(title_text="hit rate (verified ranking)", row=1, col=col)
-    fig.update_layout(height=450, title="hit rate of each rule against the grid")
-    page.figure(fig)
+    page.h(2, "The study's parameters")
+    page.add(H.table(["", ""], [[k, json.dumps(v)] for k, v in study.items()], left=2,
+                     sortable=False))
     return page.write(report_dir / "report.html")
 
 
@@ -213,45 +161,3 @@ def _sensitivity_md(rows: list[dict], variants: dict[str, Path]) -> list[str]:
                  for r in SENSITIVITY_RULES]
         md.append(f"| {v['variant']} | {v['n']} | {v['repaired']:.1%} | " + " | ".join(cells) + " |")
     return md + [""]
-
-
-def _regret_plot(summary: list[dict], file: Path) -> None:
-    kappas = sorted({s["kappa"] for s in summary}, reverse=True)
-    grids = sorted({s["grid"] for s in summary})
-    fig, axes = plt.subplots(1, len(kappas), figsize=(6 * len(kappas) + 2, 4), squeeze=False,
-                             layout="constrained")
-    for ax, kappa in zip(axes[0], kappas, strict=True):
-        g = 80 if 80 in grids else grids[-1]
-        for s in summary:
-            if s["kappa"] == kappa and s["grid"] == g and s["regrets"] and s["ranking"] == "verified":
-                x = np.sort(np.maximum(s["regrets"], 1e-6)) * 100
-                ax.step(x, np.arange(1, len(x) + 1) / len(x), where="post", label=s["rule"])
-        ax.set_xscale("log")
-        ax.set_xlabel("regret (%, log; 0 plotted at 1e-4 %)")
-        ax.set_ylabel("fraction of paths")
-        ax.set_title(f"regret CDF, kappa = {kappa:g}, grid {g}")
-        ax.grid(alpha=0.3, which="both")
-    legend_outside(fig, axes[0], fontsize=8)
-    save(fig, file)
-
-
-def _hit_rate_plot(summary: list[dict], file: Path) -> None:
-    kappas = sorted({s["kappa"] for s in summary}, reverse=True)
-    fig, axes = plt.subplots(1, len(kappas), figsize=(6 * len(kappas) + 2, 4), squeeze=False,
-                             layout="constrained")
-    for ax, kappa in zip(axes[0], kappas, strict=True):
-        for rule in [*RULES, EXACT_RANDOM]:
-            ss = [s for s in summary if s["kappa"] == kappa and s["rule"] == rule
-                  and s["ranking"] == "verified"]
-            ax.errorbar([s["grid"] for s in ss], [s["hit_rate"] * 100 for s in ss],
-                        yerr=[[max(0.0, 100 * (s["hit_rate"] - s["ci_lo"])) for s in ss],
-                              [max(0.0, 100 * (s["ci_hi"] - s["hit_rate"])) for s in ss]],
-                        marker="o", capsize=3, label=rule)
-        ax.set_xscale("log")
-        ax.set_xlabel("Np (grid Np x Nv)")
-        ax.set_ylabel("hit rate (%)")
-        ax.set_ylim(0, 100)
-        ax.set_title(f"hit rate vs grid, kappa = {kappa:g}")
-        ax.grid(alpha=0.3)
-    legend_outside(fig, axes[0], fontsize=8)
-    save(fig, file)

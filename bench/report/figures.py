@@ -34,6 +34,8 @@ class Series:
     legend: bool = True
     size: float = 7.0
     width: float = 1.2
+    err_lo: list[float] | None = None  # per point: error bar below y, above y (distances)
+    err_hi: list[float] | None = None
 
     def fill(self, i: int) -> str:
         return "filled" if self.fills is None else self.fills[i]

@@ -87,19 +87,20 @@ def _row_class(f: str) -> str:
 
 
 def table(headers: list[str], rows: list[list], row_classes: list[str] | None = None,
-          left: int = 1, sortable: bool = True) -> str:
-    """An HTML table; a cell is text or (text, sort value, style).  The first `left` columns are
-    left-aligned (names), the rest are numbers."""
+          left: int | set = 1, sortable: bool = True) -> str:
+    """An HTML table; a cell is text or (text, sort value, style).  The first `left` columns (or
+    the columns in the set `left`) are left-aligned (names, messages), the rest are numbers."""
+    left = set(range(left)) if isinstance(left, int) else left
     cls = ' class="sortable"' if sortable else ""
     out = [f"<table{cls}><thead><tr>"]
-    out += [f'<th class="{"l" if i < left else ""}">{esc(h)}</th>' for i, h in enumerate(headers)]
+    out += [f'<th class="{"l" if i in left else ""}">{esc(h)}</th>' for i, h in enumerate(headers)]
     out.append("</tr></thead><tbody>")
     for k, r in enumerate(rows):
         rc = row_classes[k] if row_classes else ""
         out.append(f'<tr class="{rc}">' if rc else "<tr>")
         for i, c in enumerate(r):
             text, v, style = (c + (None,) * (3 - len(c))) if isinstance(c, tuple) else (c, None, None)
-            attrs = (' class="l"' if i < left else "") + \
+            attrs = (' class="l"' if i in left else "") + \
                     (f' data-v="{esc(v)}"' if v is not None else "") + \
                     (f' style="{style}"' if style else "")
             out.append(f"<td{attrs}>{esc(text)}</td>")
@@ -109,13 +110,16 @@ def table(headers: list[str], rows: list[list], row_classes: list[str] | None = 
 
 
 def df_table(df: pd.DataFrame, left: int = 1) -> str:
+    """`df` as a sortable table: its first `left` columns and every column of text left-aligned."""
     def cell(v):
         if isinstance(v, float):
             return (num(v, ".4g"), "" if math.isnan(v) else repr(v))
         return "" if v is None else str(v)  # table() escapes it
 
+    text = {i for i, c in enumerate(df.columns) if df[c].dtype == object and not
+            pd.to_numeric(df[c], errors="coerce").notna().any()}
     return table(list(df.columns), [[cell(v) for v in r] for r in df.itertuples(index=False)],
-                 left=left)
+                 left=set(range(left)) | text)
 
 
 class Page:

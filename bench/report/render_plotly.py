@@ -39,6 +39,9 @@ def _trace(s, p: Panel, k: int, shown: set) -> dict:
                               "width": [2 if f == "rim" else 1 for f in fills]}}}
     if s.legend:
         shown.add(s.group or s.name)
+    if s.err_lo is not None:
+        tr["error_y"] = {"type": "data", "symmetric": False, "array": list(s.err_hi),
+                         "arrayminus": list(s.err_lo), "color": s.color, "thickness": 1}
     if s.keys is not None:  # the rows drawn, for whoever reads the page's data
         tr["customdata"] = s.keys
     if s.hover is not None:
@@ -83,7 +86,8 @@ def _labels(p: Panel, k: int) -> list[dict]:
     return out
 
 
-def render(fig: Figure) -> dict:
+def render(fig: Figure, title: bool = True) -> dict:
+    """`title`: False where the page's heading above the plot already says it."""
     stacked = fig.columns == 1 and fig.rows > 1
     titles = [p.title for p in fig.panels] if any(p.title for p in fig.panels) else None
     layout = subplots(fig.rows, fig.columns, titles=titles, shared_x=stacked,
@@ -102,8 +106,9 @@ def render(fig: Figure) -> dict:
         layout["shapes"] = shapes
     if notes:
         layout["annotations"] = layout.get("annotations", []) + notes
-    layout |= {"height": fig.height, "margin": {"t": 80, "b": 40},
-               "title": {"text": fig.title}}
+    layout |= {"height": fig.height, "margin": {"t": 80 if title else 40, "b": 40}}
+    if title:
+        layout["title"] = {"text": fig.title}
     if fig.legend_title:
         layout["legend"] = {"title": {"text": fig.legend_title}}
     return figure_dict(data, layout)

@@ -36,6 +36,9 @@ def _series(ax, s) -> None:
                     label="_nolegend_")
             if f == "hollow-dot":
                 ax.plot(x[i], y[i], ls="", marker=".", ms=3, color=s.color, label="_nolegend_")
+    if s.err_lo is not None:
+        ax.errorbar(x, y, yerr=[s.err_lo, s.err_hi], fmt="none", ecolor=s.color, capsize=3,
+                    lw=0.8, label="_nolegend_")
     if s.legend:  # a handle with no data: the legend shows the line and its marker
         ax.plot([], [], color=s.color, ls=LS[s.dash] if "lines" in s.mode else "",
                 marker=m if "markers" in s.mode else "", ms=s.size, label=s.name)

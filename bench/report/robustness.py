@@ -106,12 +106,18 @@ def _plot(table: pd.DataFrame, counts: dict, file: Path) -> None:
     save(fig, file)
 
 
+def _ink(colour: str) -> str:
+    """Black or white text, whichever reads on the background `colour` ("#rrggbb")."""
+    r, g, b = (int(colour[i:i + 2], 16) for i in (1, 3, 5))
+    return "#000" if 0.299 * r + 0.587 * g + 0.114 * b > 150 else "#fff"
+
+
 def _html(table, counts, df, out: Path, title: str, meta: dict, results_dir: Path) -> None:
 
     page = H.Page(f"trajbench robustness report: {title}")
     H.header(page, meta, out, results_dir)
-    cell = {k: f'<td style="background:{c}" title="{H.esc(k)}">{H.esc(MARKS.get(k, "-"))}</td>'
-            for k, c in COLOURS.items()}
+    cell = {k: f'<td style="background:{c};color:{_ink(c)}" title="{H.esc(k)}">'
+               f'{H.esc(MARKS.get(k, "-"))}</td>' for k, c in COLOURS.items()}
     head = "".join(f"<th>{H.esc(s)}</th>" for s in table.columns)
     body = [f"<tr><td class=l>{H.esc(case)}</td>" + "".join(cell.get(v, cell["not run"])
                                                             for v in row) + "</tr>"
@@ -124,7 +130,10 @@ def _html(table, counts, df, out: Path, title: str, meta: dict, results_dir: Pat
     page.h(2, "Every row")
     cols = ["case", "solver", "status", "outcome", "expected", "cost", "gap", "repair_scale",
             "compute_s", "message"]
-    page.add(H.df_table(df[[c for c in cols if c in df.columns]], left=2))
+    order = {c: i for i, c in enumerate(table.index)}
+    rank = {s: i for i, s in enumerate(table.columns)}
+    rows = df.assign(_c=df.case.map(order), _s=df.solver.map(rank)).sort_values(["_c", "_s"])
+    page.add(H.df_table(rows[[c for c in cols if c in df.columns]], left=2))
     page.write(out / "report.html")
 
 
