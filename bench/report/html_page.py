@@ -25,7 +25,7 @@ h1{font-size:1.5em}h2{margin-top:1.6em;border-bottom:1px solid #ccc}h3{margin-to
 table{border-collapse:collapse;font-size:0.85em;margin:0.5em 0}
 th,td{border:1px solid #ccc;padding:2px 6px;text-align:right}
 th{background:#eee;cursor:pointer;user-select:none}th.sorted-asc:after{content:" \\25B2"}
-th.sorted-desc:after{content:" \\25BC"}td.l,th.l{text-align:left}
+th.sorted-desc:after{content:" \\25BC"}td.l,th.l{text-align:left}td:not(.l){white-space:nowrap}
 tr.flag-repaired td{background:#fff3cd}tr.flag-inaccurate td{background:#fde2c8}
 tr.flag-bad td{background:#f8d7da;color:#555}
 .note{color:#555;font-size:0.9em}#page-errors{color:#b00;font-weight:bold}
@@ -116,8 +116,8 @@ def df_table(df: pd.DataFrame, left: int = 1) -> str:
             return (num(v, ".4g"), "" if math.isnan(v) else repr(v))
         return "" if v is None else str(v)  # table() escapes it
 
-    text = {i for i, c in enumerate(df.columns) if df[c].dtype == object and not
-            pd.to_numeric(df[c], errors="coerce").notna().any()}
+    text = {i for i, c in enumerate(df.columns) if not pd.api.types.is_numeric_dtype(df[c])
+            and not pd.to_numeric(df[c], errors="coerce").notna().any()}
     return table(list(df.columns), [[cell(v) for v in r] for r in df.itertuples(index=False)],
                  left=set(range(left)) | text)
 

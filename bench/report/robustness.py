@@ -23,6 +23,11 @@ COLOURS = {"correct": "#2e7d32", "unsupported": "#bdbdbd", "wrong outcome": "#ef
            "crashed": "#b71c1c", "not run": "#ffffff"}
 
 
+CORRECT = ("A row is *correct* when its status is the expected one, its verified cost lies within "
+           "the case's tolerance above the expected cost (never below a closed form), and an "
+           "`optimal` answer needed no repair by the referee.")
+
+
 def mark_table(df: pd.DataFrame) -> pd.DataFrame:
     """Cases (rows, the suite's order) x solvers (columns, the run's order): each row's mark,
     "not run" where the suite skips that pair."""
@@ -49,9 +54,7 @@ def write_robustness_report(df: pd.DataFrame, out: Path, title: str,
           f"Machine: {m.get('cpu', '?')}, {m.get('cores', '?')} cores; commit "
           f"`{str(meta.get('git_commit') or '?')[:10]}`; {meta.get('start', '?')} to "
           f"{meta.get('end', '?')}.", "",
-          "A row is *correct* when its status is the expected one, its verified cost lies within "
-          "the case's tolerance above the expected cost (never below a closed form), and an "
-          "`optimal` answer needed no repair by the referee.  Marks: "
+          CORRECT + "  Marks: "
           + ", ".join(f"`{v}` {k}" for k, v in MARKS.items()) + ", `-` not run (too big for that "
           "solver).", "",
           "| case | " + " | ".join(table.columns) + " |", "|---|" + "---|" * len(table.columns)]
@@ -125,6 +128,8 @@ def _html(table, counts, df, out: Path, title: str, meta: dict, results_dir: Pat
     body.append("<tr><td class=l><b>correct</b></td>" + "".join(
         f"<td><b>{counts[s][0]}/{counts[s][1]}</b></td>" for s in table.columns) + "</tr>")
     page.h(2, "Case x solver")
+    page.p(CORRECT.replace("*", "").replace("`", "") + " Marks: " + ", ".join(
+        f"{v}: {k}" for k, v in MARKS.items()) + "; -: not run (too big for that solver).", "note")
     page.add(f'<table><thead><tr><th class=l>case</th>{head}</tr></thead><tbody>'
              + "".join(body) + "</tbody></table>")
     page.h(2, "Every row")

@@ -25,7 +25,10 @@ def line_styles(df: pd.DataFrame, styles: dict) -> dict[str, tuple[str, str, str
     """{line: (colour, marker, dash)}: a line is a solver's parameter set (its tolerance); the
     solver's colour, a marker and a dash per set."""
     out, seen = {}, {}
-    for line, solver in dict.fromkeys(zip(df.line, df.solver, strict=True)):
+    rank = {name: i for i, name in enumerate(styles)}  # the registry's order: the legend's
+    pairs = sorted(dict.fromkeys(zip(df.line, df.solver, strict=True)),
+                   key=lambda p: (rank[p[1]], p[0] != p[1], p[0]))
+    for line, solver in pairs:
         k = seen[solver] = seen.get(solver, -1) + 1
         out[line] = (styles[solver]["color"], *line_style(styles[solver], k))
     return out
@@ -66,7 +69,9 @@ def _pareto_panel(sub: pd.DataFrame, kappa: float, lines: dict) -> tuple[Panel, 
               yticks=[*symlog_ticks(lo, top), (band, "off scale")],
               hlines=[HLine(0.0, "black", "dot", 1.0, "reference (gap 0)"),
                       HLine(top, "#999999", "dash", 0.8)])
-    for line, g in timed.groupby("line", sort=False):
+    groups = dict(tuple(timed.groupby("line", sort=False)))
+    for line in [x for x in lines if x in groups]:  # in the legend's order
+        g = groups[line]
         color, marker, dash = lines[line]
         g = g.sort_values("compute_s")
         parts = {"answers": g[on[g.index] & fl[g.index].isin(["ok", "repaired"])],
@@ -130,8 +135,9 @@ def gap_vs_grid(df: pd.DataFrame, styles: dict) -> Figure:
         lo = min(float(sub.gap.min() * 100) if len(sub) else 0.0, 0.0)
         p.ylim = (lo * 1.5 if lo < -1e-3 else symlog_inv(-0.25), symlog_inv(symlog(hi) + 0.3))
         p.yticks = symlog_ticks(*p.ylim)
-        for line, g in sub.groupby("line", sort=False):
-            med = g.groupby("grid").gap.median()
+        groups = dict(tuple(sub.groupby("line", sort=False)))
+        for line in [x for x in lines if x in groups]:
+            med = groups[line].groupby("grid").gap.median()
             color, marker, dash = lines[line]
             p.series.append(Series(name=line, x=[float(v) for v in med.index],
                                    y=(med.to_numpy() * 100).tolist(), color=color, marker=marker,
