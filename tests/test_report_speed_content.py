@@ -19,6 +19,7 @@ from bench.report import html_page as H
 from bench.report import render_plotly, render_png, sweep_figures
 from bench.report.common import plt, solver_styles
 from bench.report.figures import SYMLOG_LIN
+from bench.report.sweep_html import heat_rows
 from bench.report.sweep_report import _load, best_profiles
 from solvers import REGISTRY
 
@@ -251,3 +252,29 @@ def test_the_subplot_layout_is_make_subplots(run):
         want.pop("template")
         got = render_plotly.subplots(rows, cols, titles=titles, shared_x=rows > 1, **kw)
         assert _diff(_plain(got), _plain(want)) == []
+
+
+def test_the_heat_tables_compare_like_with_like(run):
+    """Each row of the gap table is one parameter set at one grid, the one nearest the grid most
+    rows share, named in the row; rows by family (DPs first), then by median gap."""
+    df = run[1]
+    n, cols, rows = heat_rows(df)
+    assert n == 50  # the small sweep: shin 20x20, toppra 50, socp-clarabel 50 and 100
+    clarabel = next(r for r in rows if r["solver"] == "socp-clarabel")
+    assert clarabel["label"] == "socp-clarabel (N = 50)"
+    at50 = df[(df.solver == "socp-clarabel") & (df.grid == 50) & df.status.eq("optimal")]
+    assert clarabel["gaps"] == {(r.fixture, r.kappa): r.gap for r in at50.itertuples()}
+    families = [r["family"] for r in rows]
+    assert families == sorted(families, key=["dp", "phase-plane", "socp"].index)
+    for fam in set(families):
+        gaps = [r["median_gap"] for r in rows if r["family"] == fam]
+        assert gaps == sorted(gaps)
+
+
+def test_the_robustness_line_says_how_to_get_one(tmp_path_factory):
+    """The small sweep has no robustness run beside it: both reports say how to make one."""
+    results, rep = small_run(tmp_path_factory)
+    for name in ("report.md", "report.html"):
+        text = (rep / name).read_text()
+        assert f"trajbench run --suite robustness --out {results.parent}/robustness" in text
+        assert "no run yet" not in text
