@@ -25,7 +25,7 @@ class Series:
     y: list[float]
     color: str  # "#rrggbb"
     marker: str = "circle"  # plotly's symbol name; render_png maps it to matplotlib's
-    mode: str = "lines+markers"  # "lines", "markers" or "lines+markers"
+    mode: str = "lines+markers"  # "lines", "markers", "lines+markers", or "box" (of y; x unused)
     dash: str = "solid"  # solid, dash, dot, dashdot
     fills: list[str] | None = None  # per point, one of FILLS (None: all filled)
     keys: list[str] | None = None  # per point: the results row it draws

@@ -26,6 +26,10 @@ def _trace(s, p: Panel, k: int, shown: set) -> dict:
     """The series as a scatter trace; its legend entry only where its group is first drawn (a
     panel per kappa draws each solver again)."""
     x_ref, y_ref = axis_ref(k)
+    if s.mode == "box":  # every point shown beside its box, its hover the row
+        return {"type": "box", "name": s.name, "y": typed(s.y), "boxpoints": "all",
+                "jitter": 0.4, "xaxis": x_ref, "yaxis": y_ref, "showlegend": False,
+                **({"text": s.hover} if s.hover is not None else {})}
     n = len(s.x)
     fills = [s.fill(i) for i in range(n)]
     tr = {"type": "scatter", "mode": s.mode, "name": s.name, "legendgroup": s.group or s.name,

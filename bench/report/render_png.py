@@ -45,8 +45,13 @@ def _series(ax, s) -> None:
 
 
 def _panel(ax, p: Panel) -> None:
+    boxes = [s for s in p.series if s.mode == "box"]
+    if boxes:  # one box per series, side by side, named on the x axis
+        ax.boxplot([np.asarray(s.y, float) if len(s.y) else np.array([np.nan]) for s in boxes],
+                   tick_labels=[s.name.replace(" ", "\n", 1) for s in boxes])
     for s in p.series:
-        _series(ax, s)
+        if s.mode != "box":
+            _series(ax, s)
     for h in p.hlines:
         ax.axhline(h.y, color=h.color, ls=LS[h.dash], lw=h.width, label=h.name or "_nolegend_")
     for lab in p.labels:
@@ -92,6 +97,7 @@ def render(fig: Figure):
         _panel(ax, p)
     for ax in axes[len(fig.panels):]:
         ax.set_visible(False)
-    legend_outside(mfig, axes[:len(fig.panels)])
+    if any(s.mode != "box" for p in fig.panels for s in p.series):
+        legend_outside(mfig, axes[:len(fig.panels)])
     mfig.suptitle(fig.title, fontsize=11)
     return mfig

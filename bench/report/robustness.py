@@ -119,7 +119,7 @@ def _html(table, counts, df, out: Path, title: str, meta: dict, results_dir: Pat
 
     page = H.Page(f"trajbench robustness report: {title}")
     H.header(page, meta, out, results_dir)
-    cell = {k: f'<td style="background:{c};color:{_ink(c)}" title="{H.esc(k)}">'
+    cell = {k: f'<td style="background:{c};color:{_ink(c)};text-align:center" title="{H.esc(k)}">'
                f'{H.esc(MARKS.get(k, "-"))}</td>' for k, c in COLOURS.items()}
     head = "".join(f"<th>{H.esc(s)}</th>" for s in table.columns)
     body = [f"<tr><td class=l>{H.esc(case)}</td>" + "".join(cell.get(v, cell["not run"])

@@ -15,8 +15,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from bench.report.common import plt
+from bench.judge.row import solve_and_judge
+from bench.report import html_page as H
+from bench.report import render_plotly, render_png
+from bench.report.common import save
+from bench.report.figures import Figure, Panel, Series
 from bench.report.stats import wilson
+from bench.sweep.runner import make_problem
 from paths import copp_spline
 
 
@@ -59,14 +64,26 @@ def suite_table(df: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(out), df
 
 
+def figures(df: pd.DataFrame) -> list[Figure]:
+    """Box plots over the instances per (solver, grid): the gap to the best verified answer of
+    each instance, and the compute time (log)."""
+    out = []
+    for name, col, what, log in (("suite_gaps", "gap_best", "gap to the best verified answer", False),
+                                 ("suite_times", "compute_s", "compute time (s)", True)):
+        boxes = [Series(f"{solver} {grid}", [], g[col].dropna().tolist(), "#1f77b4", mode="box",
+                        hover=[f"instance {i}, {s}" for i, s in zip(
+                            g.dropna(subset=[col]).instance, g.dropna(subset=[col]).status,
+                            strict=True)])
+                 for (solver, grid), g in df.groupby(["solver", "grid_label"], sort=False)]
+        out.append(Figure(name=name, title=what, height=420, panels=[Panel(
+            ylabel=what, yscale="log" if log else "linear", series=boxes)]))
+    return out
+
+
 def write_suite_html(table: pd.DataFrame, df: pd.DataFrame, out: Path, title: str,
                      meta: dict, results_dir: Path) -> Path:
     """report.html of a suite: provenance, the statistics table (sortable), the rows copp
     publishes, and box plots of gaps and compute times (hover: the instance)."""
-    import plotly.graph_objects as go
-
-    from bench.report import html_page as H
-
     page = H.Page(f"trajbench suite report: {title}")
     H.header(page, meta, out, results_dir)
     page.p("Solved = status optimal and feasible between stations as well; Tf is the referee's "
@@ -75,16 +92,8 @@ def write_suite_html(table: pd.DataFrame, df: pd.DataFrame, out: Path, title: st
     page.h(2, "Per solver and grid").add(H.df_table(table.drop(columns=["failures"]), left=2))
     page.h(2, "Published by copp's README (another machine: compare as ratios)")
     page.add(H.df_table(pd.DataFrame(copp_spline.PUBLISHED), left=2))
-    for col, what, log in (("gap_best", "gap to the best verified answer", False),
-                           ("compute_s", "compute time (s)", True)):
-        fig = go.Figure()
-        for (solver, grid), g in df.groupby(["solver", "grid_label"], sort=False):
-            fig.add_trace(go.Box(y=g[col], name=f"{solver} {grid}", boxpoints="all", jitter=0.4,
-                                 text=[f"instance {i}, {s}" for i, s in zip(g.instance, g.status,
-                                                                           strict=True)]))
-        fig.update_layout(height=420, showlegend=False, title=what,
-                          yaxis={"type": "log" if log else "linear", "title": what})
-        page.figure(fig)
+    for fig in figures(df):
+        page.h(2, fig.title).figure(render_plotly.render(fig, title=False), fig.name)
     return page.write(out / "report.html")
 
 
@@ -125,22 +134,9 @@ def write_suite_report(df: pd.DataFrame, out: Path, title: str,
     if len(bad):
         md += ["", "Not optimal (status: first words of the message):", ""]
         md += [f"- {r.solver} {r.grid}: {r.failures}" for r in bad.itertuples()]
-    labels = [f"{r.solver}\n{r.grid}" for r in table.itertuples()]
-    groups = list(df.groupby(["solver", "grid_label"], sort=False))
-    for name, col, ylabel, log in (("suite_gaps.png", "gap_best", "gap to the best verified answer",
-                                    False),
-                                   ("suite_times.png", "compute_s", "compute time (s)", True)):
-        fig, ax = plt.subplots(figsize=(max(6, 1.1 * len(labels)), 4))
-        data = [g[col].dropna().to_numpy() for _, g in groups]
-        ax.boxplot([d if len(d) else np.array([np.nan]) for d in data], tick_labels=labels)
-        if log:
-            ax.set_yscale("log")
-        ax.set_ylabel(ylabel)
-        ax.grid(alpha=0.3)
-        fig.tight_layout()
-        fig.savefig(out / name, dpi=110)
-        plt.close(fig)
-        md += ["", f"![{ylabel}]({name})"]
+    for fig in figures(df):  # the same figures as report.html's
+        save(render_png.render(fig), out / f"{fig.name}.png")
+        md += ["", f"![{fig.title}]({fig.name}.png)"]
     f = out / "report.md"
     f.write_text("\n".join(md) + "\n")
     return f
@@ -150,9 +146,6 @@ def second_order_times(seed: int, instances, grid: int) -> dict[int, tuple[float
     """copp-ra's time on each instance without its jerk limits, as given and verified: Tf3/Tf2's
     denominators, solved here (a millisecond each) so a third-order run needs no second-order
     rows."""
-    from bench.judge.row import solve_and_judge
-    from bench.sweep.runner import make_problem
-
     out = {}
     for i in instances:
         name = copp_spline.fixture_name(seed, int(i))
