@@ -113,8 +113,10 @@ def render(fig: Figure, title: bool = True) -> dict:
     layout |= {"height": fig.height, "margin": {"t": 80 if title else 40, "b": 40}}
     if title:
         layout["title"] = {"text": fig.title}
+    # every series is its own legend group: without a gap between groups the entries fit
+    layout["legend"] = {"tracegroupgap": 0, "font": {"size": 11}}
     if fig.legend_title:
-        layout["legend"] = {"title": {"text": fig.legend_title}}
+        layout["legend"]["title"] = {"text": fig.legend_title}
     return figure_dict(data, layout)
 
 

@@ -42,8 +42,12 @@ def heat_rows(df: pd.DataFrame) -> tuple[int, list, list[dict]]:
         gaps = ok.groupby(["fixture", "kappa"]).gap.min().to_dict()
         times = at.dropna(subset=["compute_s"]).groupby(["fixture", "kappa"]).compute_s.median()
         label = at.grid_label.iloc[0].split(" tol=")[0]
+        # a column without an optimal row: its rows' one status (say "unsupported"), if one
+        status = {c: st.iloc[0] for c, st in at.groupby(["fixture", "kappa"]).status
+                  if st.nunique() == 1 and st.iloc[0] != "optimal"}
         out.append({"line": line, "solver": g.solver.iloc[0], "family": family(g.solver.iloc[0]),
                     "label": f"{line} (N = {label})", "gaps": gaps, "times": times.to_dict(),
+                    "status": status,
                     "median_gap": float(np.median(list(gaps.values()))) if gaps else math.inf})
     rank = {f: i for i, f in enumerate(FAMILY_ORDER)}
     out.sort(key=lambda r: (rank.get(r["family"], len(rank)), r["family"], r["median_gap"]))
@@ -61,7 +65,7 @@ def heat_tables(df: pd.DataFrame, robust: dict | None = None) -> tuple[str, str,
         g_row, t_row = [r["label"], r["family"]], [r["label"], r["family"]]
         for c in cols:
             if c not in r["gaps"]:
-                g_row.append(("no optimal row", "", "background:#eee"))
+                g_row.append((r["status"].get(c, "no optimal row"), "", "background:#eee"))
             else:
                 gap = float(r["gaps"][c])
                 g_row.append((f"{gap:+.3%}", repr(gap), H.heat(max(gap, 0.0), 1e-4, 1e-1)))

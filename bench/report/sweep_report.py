@@ -186,7 +186,7 @@ def _md_heat(df: pd.DataFrame) -> list[str]:
           "| solver (its grid) | family | " + " | ".join(f"{fx} k={k:g}" for fx, k in cols) + " |",
           "|---|---|" + "---|" * len(cols)]
     for r in rows:
-        cells = [(f"{r['gaps'][c]:+.3%}" if c in r["gaps"] else "no optimal row")
+        cells = [(f"{r['gaps'][c]:+.3%}" if c in r["gaps"] else r["status"].get(c, "no optimal row"))
                  + (f", {r['times'][c] * 1e3:.3g} ms" if c in r["times"] else "") for c in cols]
         md.append(f"| {r['label']} | {r['family']} | " + " | ".join(cells) + " |")
     return md + [""]
