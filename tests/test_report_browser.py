@@ -3,7 +3,7 @@ figure with data, the page raises no script error, the tables sort, and nothing 
 
 Without Chromium the browser tests skip with one line saying how to get it; CI (.ci/run) installs
 it and sets TRAJBENCH_BROWSER_TEST=required, which makes them mandatory.  With
-TRAJBENCH_REPORT_SCREENSHOT=FILE the screenshot is also copied there (docs/report.png)."""
+TRAJBENCH_REPORT_SCREENSHOT=FILE the screenshot is also copied there."""
 
 import os
 import re
