@@ -8,7 +8,7 @@ results table without drawing it."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import KW_ONLY, dataclass, field
 
 # Gaps to the reference span 1e-5 (a fine SOCP) to 1 (a DP twice the optimum), and a few are
 # slightly negative: a symmetric log axis, linear within +-SYMLOG_LIN (in the axis' own unit, %),
@@ -24,6 +24,7 @@ class Series:
     x: list[float]
     y: list[float]
     color: str  # "#rrggbb"
+    _: KW_ONLY  # the rest by name: a series has many
     marker: str = "circle"  # plotly's symbol name; render_png maps it to matplotlib's
     mode: str = "lines+markers"  # "lines", "markers", "lines+markers", or "box" (of y; x unused)
     dash: str = "solid"  # solid, dash, dot, dashdot
@@ -61,6 +62,7 @@ class Label:
 
 @dataclass
 class Panel:
+    _: KW_ONLY
     title: str = ""
     xlabel: str = ""
     ylabel: str = ""
@@ -78,6 +80,7 @@ class Figure:
     name: str  # the PNG's file name without .png; the HTML div's id
     title: str
     panels: list[Panel]
+    _: KW_ONLY
     columns: int = 1  # panels side by side; 1: stacked, sharing the x axis
     height: int = 460  # in the HTML, px; the PNG's height follows from it
     caption: str = ""  # a line under the figure, in both reports
