@@ -10,8 +10,12 @@ import numpy as np
 import pandas as pd
 
 from bench.judge.outcome import MARKS
+from bench.report import html_page as H
 from bench.report.common import plt, save
+from bench.store.provenance import read_json
+from bench.store.schema import read_rows
 from bench.sweep.robustness import CASES
+from solvers import REGISTRY
 
 # one colour per mark, worst last; "not run": a case too big for that solver (the suite skips it)
 COLOURS = {"correct": "#2e7d32", "unsupported": "#bdbdbd", "wrong outcome": "#ef6c00",
@@ -19,12 +23,15 @@ COLOURS = {"correct": "#2e7d32", "unsupported": "#bdbdbd", "wrong outcome": "#ef
            "crashed": "#b71c1c", "not run": "#ffffff"}
 
 
+CORRECT = ("A row is *correct* when its status is the expected one, its verified cost lies within "
+           "the case's tolerance above the expected cost (never below a closed form), and an "
+           "`optimal` answer needed no repair by the referee.")
+
+
 def mark_table(df: pd.DataFrame) -> pd.DataFrame:
     """Cases (rows, the suite's order) x solvers (columns, the run's order): each row's mark,
     "not run" where the suite skips that pair."""
     cases = [c for c in CASES if c in set(df.case)]
-    from solvers import REGISTRY  # the registry's order, whichever order the rows finished in
-
     order = {name: i for i, name in enumerate(REGISTRY)}
     solvers = sorted(dict.fromkeys(df.solver), key=lambda s: order.get(s, len(order)))
     marks = df.drop_duplicates(["case", "solver"], keep="last").set_index(["case", "solver"])
@@ -47,9 +54,7 @@ def write_robustness_report(df: pd.DataFrame, out: Path, title: str,
           f"Machine: {m.get('cpu', '?')}, {m.get('cores', '?')} cores; commit "
           f"`{str(meta.get('git_commit') or '?')[:10]}`; {meta.get('start', '?')} to "
           f"{meta.get('end', '?')}.", "",
-          "A row is *correct* when its status is the expected one, its verified cost lies within "
-          "the case's tolerance above the expected cost (never below a closed form), and an "
-          "`optimal` answer needed no repair by the referee.  Marks: "
+          CORRECT + "  Marks: "
           + ", ".join(f"`{v}` {k}" for k, v in MARKS.items()) + ", `-` not run (too big for that "
           "solver).", "",
           "| case | " + " | ".join(table.columns) + " |", "|---|" + "---|" * len(table.columns)]
@@ -104,13 +109,18 @@ def _plot(table: pd.DataFrame, counts: dict, file: Path) -> None:
     save(fig, file)
 
 
+def _ink(colour: str) -> str:
+    """Black or white text, whichever reads on the background `colour` ("#rrggbb")."""
+    r, g, b = (int(colour[i:i + 2], 16) for i in (1, 3, 5))
+    return "#000" if 0.299 * r + 0.587 * g + 0.114 * b > 150 else "#fff"
+
+
 def _html(table, counts, df, out: Path, title: str, meta: dict, results_dir: Path) -> None:
-    from bench.report import html as H
 
     page = H.Page(f"trajbench robustness report: {title}")
     H.header(page, meta, out, results_dir)
-    cell = {k: f'<td style="background:{c}" title="{H.esc(k)}">{H.esc(MARKS.get(k, "-"))}</td>'
-            for k, c in COLOURS.items()}
+    cell = {k: f'<td style="background:{c};color:{_ink(c)};text-align:center" title="{H.esc(k)}">'
+               f'{H.esc(MARKS.get(k, "-"))}</td>' for k, c in COLOURS.items()}
     head = "".join(f"<th>{H.esc(s)}</th>" for s in table.columns)
     body = [f"<tr><td class=l>{H.esc(case)}</td>" + "".join(cell.get(v, cell["not run"])
                                                             for v in row) + "</tr>"
@@ -118,21 +128,23 @@ def _html(table, counts, df, out: Path, title: str, meta: dict, results_dir: Pat
     body.append("<tr><td class=l><b>correct</b></td>" + "".join(
         f"<td><b>{counts[s][0]}/{counts[s][1]}</b></td>" for s in table.columns) + "</tr>")
     page.h(2, "Case x solver")
+    page.p(CORRECT.replace("*", "").replace("`", "") + " Marks: " + ", ".join(
+        f"{v}: {k}" for k, v in MARKS.items()) + "; -: not run (too big for that solver).", "note")
     page.add(f'<table><thead><tr><th class=l>case</th>{head}</tr></thead><tbody>'
              + "".join(body) + "</tbody></table>")
     page.h(2, "Every row")
     cols = ["case", "solver", "status", "outcome", "expected", "cost", "gap", "repair_scale",
             "compute_s", "message"]
-    page.add(H.df_table(df[[c for c in cols if c in df.columns]], left=2))
+    order = {c: i for i, c in enumerate(table.index)}
+    rank = {s: i for i, s in enumerate(table.columns)}
+    rows = df.assign(_c=df.case.map(order), _s=df.solver.map(rank)).sort_values(["_c", "_s"])
+    page.add(H.df_table(rows[[c for c in cols if c in df.columns]], left=2))
     page.write(out / "report.html")
 
 
 def latest_robustness(root: Path) -> tuple[dict[str, tuple[int, int]], str] | None:
     """The newest robustness run among the folders of `root` (the main report's results folder):
     ({solver: (cases correct, cases run)}, "run <name>, commit <c>"), or None when there is none."""
-    from bench.store.provenance import read_json
-    from bench.store.schema import read_rows
-
     runs = []
     for meta_file in Path(root).glob("*/meta.json"):
         try:
@@ -154,12 +166,19 @@ def latest_robustness(root: Path) -> tuple[dict[str, tuple[int, int]], str] | No
     return correct_counts(df), where
 
 
-def robustness_md(robust: tuple[dict, str] | None, solvers) -> list[str]:
-    """The main report's robustness lines: each solver's correct cases in the newest suite run."""
+def robustness_text(robust: tuple[dict, str] | None, results_dir: Path, solvers=None) -> str:
+    """The main report's robustness line: each solver's correct cases in the newest suite run
+    beside this one, or how to make one."""
     if robust is None:
-        return ["Robustness: no robustness run in this results folder yet "
-                "(`trajbench run --suite robustness`).", ""]
+        parent = Path(results_dir).parent
+        return (f"Robustness: no robustness run beside this one (in {parent}/). Make one with "
+                f"`trajbench run --suite robustness --out {parent}/robustness` (some minutes; "
+                "`--cases` for a few), then `trajbench report` this run again: each solver's "
+                "cases answered correctly appear here and as a column of the gap table.")
     counts, where = robust
+    if solvers is None:
+        return (f"Robustness: the cases of the robustness suite each solver answered correctly "
+                f"(the gap table's last column), from {where}.")
     cells = [f"{s} {counts[s][0]}/{counts[s][1]}" if s in counts else f"{s} not run"
              for s in solvers]
-    return [f"Robustness (cases correct, {where}): " + ", ".join(cells) + ".", ""]
+    return f"Robustness (cases correct, {where}): " + ", ".join(cells) + "."
