@@ -142,7 +142,8 @@ def read_path_csv(filename: str | Path, smooth: float | None = None,
             if not s[k] > s[k - 1]:
                 raise PathFileError(f"{filename}: line {lines[k]}: s must increase strictly")
     given = pts
-    pts = _checked_rows(filename, pts, s, np.array(quanta), lines, unit, smooth)
+    pts = _checked_rows(filename, pts, s, quanta=np.array(quanta), lines=lines, unit=unit,
+                        smooth=smooth)
     path = SplinePath(filename.stem, pts, s, space=space, interp=interp)
     path.source_lines = lines
     path.source = str(filename)
@@ -175,7 +176,7 @@ def moved(given: np.ndarray, smoothed: np.ndarray, tol: float, unit: str, lines:
     return out
 
 
-def _checked_rows(filename, pts, s, quanta, lines, unit, smooth):
+def _checked_rows(filename, pts, s, *, quanta, lines, unit, smooth):
     """The rows, refused if one nearly repeats the previous one or if their digits are too coarse
     for their spacing (paths/resolution.py) -- or, with `smooth`, moved onto a smoothing spline."""
     k = check_near_repeats(pts)

@@ -79,7 +79,8 @@ def write_robustness_report(df: pd.DataFrame, out: Path, title: str,
         md.append(f"- {r.case} / {r.solver}: {r.outcome} ({r.status}{gap}{rep}) {msg}".rstrip())
     _plot(table, counts, out / "robustness.png")
     if html_header is not None:
-        _html(table, counts, df, out, title, *html_header)
+        meta, results_dir = html_header
+        _html(table, counts, df, out, title=title, meta=meta, results_dir=results_dir)
     f = out / "report.md"
     f.write_text("\n".join(md) + "\n")
     return f
@@ -115,7 +116,7 @@ def _ink(colour: str) -> str:
     return "#000" if 0.299 * r + 0.587 * g + 0.114 * b > 150 else "#fff"
 
 
-def _html(table, counts, df, out: Path, title: str, meta: dict, results_dir: Path) -> None:
+def _html(table, counts, df, out: Path, *, title: str, meta: dict, results_dir: Path) -> None:
 
     page = H.Page(f"trajbench robustness report: {title}")
     H.header(page, meta, out, results_dir)

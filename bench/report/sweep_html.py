@@ -108,7 +108,7 @@ def _summary(df: pd.DataFrame) -> str:
                     "its compute (ms)"], summ, left=2)
 
 
-def write_sweep_html(df: pd.DataFrame, results_dir: Path, out: Path, meta: dict, refs: list, *,
+def write_sweep_html(df: pd.DataFrame, results_dir: Path, out: Path, *, meta: dict, refs: list,
                      figures: dict, robust: tuple[dict, str] | None = None) -> Path:
     """`figures`: {fixture: [figure specification, ...]} and {None: [...]} for the run's own (the
     ones report.md draws as PNGs); `robust` the newest robustness run's counts and where they

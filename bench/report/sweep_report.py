@@ -257,7 +257,7 @@ def write_report(results_dir: str | Path, reports_dir: str | Path | None = None)
     md += _md_fixtures(df, figs, out, pngs) + _md_joint_selection(df)
     pngs.start()
     try:
-        write_sweep_html(df, results_dir, out, meta, refs, figures=figs, robust=robust)
+        write_sweep_html(df, results_dir, out, meta=meta, refs=refs, figures=figs, robust=robust)
     finally:
         pngs.finish()
     (out / "report.md").write_text("\n".join(md) + "\n")

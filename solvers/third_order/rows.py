@@ -109,7 +109,7 @@ class Rows:
         return sp.csr_matrix((v, (r, c)), shape=(self.n, nx))
 
 
-def limit_block(problem: Problem, dyn: PathDynamics, maps, K: int, F: int, cap: float,
+def limit_block(problem: Problem, dyn: PathDynamics, maps, *, K: int, F: int, cap: float,
                 ends=(0.0, 0.0)) -> Rows:
     """The point rows that do not depend on the linearisation, <= rhs: torque/acceleration rows
     both ways, velocities and b >= 0 (built once per solve)."""
@@ -137,7 +137,7 @@ class JerkRows:
     coefficients, Bj's) are built once; `at` only scales rows (a pass's cost was mostly rebuilding
     them)."""
 
-    def __init__(self, problem: Problem, dyn: PathDynamics, maps, K: int, F: int, nx: int,
+    def __init__(self, problem: Problem, dyn: PathDynamics, maps, *, K: int, F: int, nx: int,
                  ends=(0.0, 0.0)):
         n = problem.robot.n_joints
         sh = (K, F, n)

@@ -62,12 +62,13 @@ VIOLATION = 1e-9  # relative: a screened-out row broken by more than this enters
 MAX_ROUNDS = 6  # screening rounds per pass before every row is imposed
 
 
-def _cones(s: np.ndarray, b_guess, B: float, ni: int, nx: int, kappa: float, J0: float, torq):
+def _cones(s: np.ndarray, b_guess, fx: _Fixed):
     """The speed cones c_k^2 <= bt_k and per segment one rotated cone d_k sigma_k >= w2_k (kappa +
     (1 - kappa) (|u_start|^2 + |u_end|^2) / 2) / J0 (w2 = 2 ds, 3 ds on a rest segment), balanced
     as (lam d + sigma / lam, lam d - sigma / lam, 2 w...); torq = (A_u, g_u) of the end torques.
     b_guess's ends are the boundary b (0 at rest; a moving end's c is the constant sqrt(b / B)).
-    Returns (A, b, soc_blocks)."""
+    Returns (A, b, soc_blocks); the problem's sizes, kappa, J0 and torq come from `fx`."""
+    B, ni, nx, kappa, J0, torq = fx.B, fx.ni, fx.nx, fx.kappa, fx.J0, fx.torq
     K = len(s) - 1
     mu = np.maximum(b_guess[1:-1] / B, 1e-6)
     kn = np.arange(ni)
@@ -144,14 +145,14 @@ class _Fixed:
     """What one solve's passes share: the equalities, the rows that do not depend on the
     linearisation (scaled by B), the end torques and the cost scale J0."""
 
-    def __init__(self, problem: Problem, s, dyn: PathDynamics, pdyn: PathDynamics, maps, B, cap):
+    def __init__(self, problem: Problem, s, dyn: PathDynamics, *, pdyn: PathDynamics, maps, B, cap):
         K, F = maps["S"].shape[:2]
         self.K, self.F, self.ni, self.B = K, F, K - 1, B
         self.nx = 3 * self.ni + K
         self.ends = ends = (problem.sd_start**2, problem.sd_end**2)
         eq = equalities(s, ends)
         self.eq, self.eq_rhs = eq.matrix(self.nx) * B, -eq.const
-        blk = limit_block(problem, pdyn, maps, K, F, cap, ends)
+        blk = limit_block(problem, pdyn, maps, K=K, F=F, cap=cap, ends=ends)
         self.G, self.h = blk.matrix(self.nx) * B, np.concatenate(blk.rhs) - blk.const
         # a row on an end's constants alone holds there (boundary_reason proved it before the
         # solve): kept within rounding, it cannot make the problem infeasible
@@ -170,12 +171,12 @@ class _Fixed:
             self.torq = (tq.matrix(self.nx), np.concatenate(tq.rhs) + tq.const)
 
 
-def _solve_pass(fx: _Fixed, s, b_guess, G, h, x_ref, screen: bool):
+def _solve_pass(fx: _Fixed, s, b_guess, *, G, h, x_ref, screen: bool):
     """One linearised problem, min J s.t. G x <= h and the rest, with row screening around x_ref
     (G's first rows are fx.G's): (raw status, x or None, {"rows": imposed rows, "rounds": solves}).
     A screened solve that does not end `optimal` or `inaccurate` is solved again with every row,
     so screening never changes a status."""
-    A_c, b_c, socs = _cones(s, b_guess, fx.B, fx.ni, fx.nx, fx.kappa, fx.J0, fx.torq)
+    A_c, b_c, socs = _cones(s, b_guess, fx)
     q = np.zeros(fx.nx)
     q[3 * fx.ni:] = fx.J0 / np.sqrt(fx.B)
     absG = abs(G)
@@ -299,7 +300,7 @@ class Socp3Clarabel(Solver):
         rest = (b_ref[0] == 0, b_ref[-1] == 0)
         maps, pdyn = self._points(problem, s, frac, rest)
         B = float(np.median(b_ref[1:-1]))
-        fx = _Fixed(problem, s, dyn, pdyn, maps, B, 100 * float(b_ref.max()))
+        fx = _Fixed(problem, s, dyn, pdyn=pdyn, maps=maps, B=B, cap=100 * float(b_ref.max()))
         energy = (maps, pdyn) if interior else self._points(problem, s, fractions(True), rest)
         # the seed: b linear in s per segment (its own representation), a its mean slope at a node
         slope = np.diff(b_ref) / (2 * np.diff(s))
@@ -311,13 +312,13 @@ class Socp3Clarabel(Solver):
             Bj_ref[-1] = b_ref[-2]
         history, times, screening, best, raw = [], [], [], None, ""
         jerk = problem.j_hi is not None
-        rows3 = JerkRows(problem, pdyn, maps, fx.K, fx.F, fx.nx, fx.ends) if jerk else None
+        rows3 = JerkRows(problem, pdyn, maps, K=fx.K, F=fx.F, nx=fx.nx, ends=fx.ends) if jerk else None
         for _ in range(passes if jerk else 1):
             G, h = fx.G, fx.h
             if jerk:
                 Mj, hj = rows3.at(np.maximum(Bj_ref, 1e-9 * float(Bj_ref.max())))
                 G, h = sp.vstack([G, Mj * B]).tocsr(), np.r_[h, hj]
-            raw, x, st = _solve_pass(fx, s, b_ref, G, h, x_ref, bool(screen))
+            raw, x, st = _solve_pass(fx, s, b_ref, G=G, h=h, x_ref=x_ref, screen=bool(screen))
             screening.append(st)
             if x is None:
                 break
