@@ -13,6 +13,7 @@ from solvers.dp.idp import Idp
 from solvers.dp.shin import Shin
 from solvers.dp.singh import Singh, SinghAll, SinghModified
 from solvers.phase_plane.copp_ra import CoppRa
+from solvers.phase_plane.ra_certified import RaCertified
 from solvers.phase_plane.toppra import Toppra
 from solvers.socp.casadi import SocpCasadi
 from solvers.socp.clarabel import SocpClarabel
@@ -25,7 +26,7 @@ REGISTRY: dict[str, type[Solver]] = {
     cls.name: cls
     for cls in (Singh, SinghAll, SinghModified, Shin, Idp, Toppra, SocpCvxpy,
                 SocpClarabel, SocpCasadi, CoppRa, CoppSocp, Socp3Clarabel,
-                CoppTopp3Socp, CoppTopp3Lp, CoppCopp3Socp)
+                CoppTopp3Socp, CoppTopp3Lp, CoppCopp3Socp, RaCertified)
 }
 
 

@@ -74,10 +74,19 @@ def polygon(P, Q, R, box, V, L, W, M):
     vertex count and, when it is 0, the row that emptied it (else -1); on emptiness V[:2], L[:2]
     hold the vertex of the last non-empty polygon that broke that row least and its two edges."""
     n = box_polygon(box[0], box[1], box[2], box[3], V, L)
+    xlo, xhi, ulo, uhi = box[0], box[1], box[2], box[3]
     for i in range(len(P)):
-        if P[i] == 0.0 and Q[i] == 0.0 and R[i] >= 0.0:
-            continue  # padding
-        m = clip(V, L, n, P[i], Q[i], R[i], i, W, M)
+        p, q = P[i], Q[i]
+        # a row that holds on the polygon's bounding box cuts nothing (padding rows among them)
+        if p * (xhi if p > 0 else xlo) + q * (uhi if q > 0 else ulo) <= R[i]:
+            continue
+        worst = -np.inf  # a row every vertex keeps cuts nothing: no copy
+        for k in range(n):
+            worst = max(worst, p * V[k, 0] + q * V[k, 1] - R[i]
+                        - EPS * (abs(p * V[k, 0]) + abs(q * V[k, 1]) + abs(R[i])))
+        if worst <= 0.0:
+            continue
+        m = clip(V, L, n, p, q, R[i], i, W, M)
         if m == 0:
             best, kb = np.inf, 0
             for k in range(n):
@@ -87,8 +96,11 @@ def polygon(P, Q, R, box, V, L, W, M):
             x, u, e0, e1 = V[kb, 0], V[kb, 1], L[kb - 1 if kb > 0 else n - 1], L[kb]
             V[0, 0], V[0, 1], L[0], L[1] = x, u, e0, e1
             return 0, i
+        xlo, xhi, ulo, uhi = np.inf, -np.inf, np.inf, -np.inf
         for k in range(m):
             V[k, 0], V[k, 1], L[k] = W[k, 0], W[k, 1], M[k]
+            xlo, xhi = min(xlo, W[k, 0]), max(xhi, W[k, 0])
+            ulo, uhi = min(ulo, W[k, 1]), max(uhi, W[k, 1])
         n = m
     return n, -1
 
