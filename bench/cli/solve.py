@@ -44,6 +44,7 @@ def add_commands(sub) -> None:
                    help="another solver parameter, repeatable (idp: passes, shrink, grid_schedule, tol)")
     s.add_argument("--repeat", type=int, default=1, help="timed solves (median reported)")
     s.add_argument("--json", action="store_true")
+    s.add_argument("--audit", action="store_true", help="also audit the answer densely")
     s.add_argument("--allow-near-singular", action="store_true",
                    help="accept a --path-csv that comes closer to a singularity than the margins")
     s.add_argument("--smooth", type=positive_float, default=None, metavar="TOL",
@@ -141,7 +142,8 @@ def cmd_solve(args) -> int:
     except ValueError as e:
         raise ValueError(f"--param: {e}") from None
     fixture = args.fixture or args.path_csv
-    row, sol = solve_and_judge(problem, args.solver, fixture, repeat=args.repeat, **params)
+    row, sol = solve_and_judge(problem, args.solver, fixture, repeat=args.repeat,
+                               audit=args.audit, **params)
     if not row.get("message"):
         row.pop("message", None)
     if args.json:

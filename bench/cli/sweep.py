@@ -61,6 +61,8 @@ def add_commands(sub) -> None:
     r.add_argument("--robot", choices=fixture_robots(),
                    help="run that robot's fixtures (of the config's list, or all it has)")
     r.add_argument("--quiet", action="store_true")
+    r.add_argument("--audit", action="store_true",
+                   help="also audit every answer densely (audit.csv beside results.csv)")
 
     p = sub.add_parser("report", help="rebuild report.md and plots from a results directory")
     p.add_argument("dir")
@@ -169,7 +171,7 @@ def cmd_run(args) -> int:
     writable_dir(report_dir, "the report folder")  # before the sweep, not after it
     with writing(out):
         run_sweep(cfg, out, resume=args.resume, quiet=args.quiet, executor=args.executor,
-                  scheduler=args.scheduler)
+                  scheduler=args.scheduler, audit=args.audit)
     if default:  # replaced atomically: two runs ending together never find it half made
         tmp = results / f".latest-{os.getpid()}"
         if tmp.is_symlink() or tmp.exists():

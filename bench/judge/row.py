@@ -6,6 +6,7 @@ import math
 import os
 import resource
 
+from bench.judge.audit import audit_fields
 from bench.judge.referee import BYTES_PER_NODE, judge
 from solvers import REGISTRY, get_solver
 from solvers.problem import Problem, Solution
@@ -76,7 +77,9 @@ def check_memory(solver_name: str, grid: int | None, nv: int | None = None, n_jo
                                "grid or nv")
 
 
-def row_from_solution(problem: Problem, sol: Solution, fixture: str) -> dict:
+def row_from_solution(problem: Problem, sol: Solution, fixture: str, audit: bool = False) -> dict:
+    """The result row; `audit`: with the dense second opinion of bench.judge.audit (audit_* keys,
+    not results.csv columns)."""
     params = sol.info.get("params", {})
     row = {
         "solver": sol.solver, "fixture": fixture, "grid": params.get("grid"),
@@ -111,6 +114,9 @@ def row_from_solution(problem: Problem, sol: Solution, fixture: str) -> dict:
                    max_velocity_ratio=_num(v.max_velocity_ratio),
                    max_accel_ratio=_num(v.max_accel_ratio), max_jerk_ratio=_num(v.max_jerk_ratio),
                    repair_scale=_num(v.repair_scale))
+        if audit:
+            row.update(audit_fields(problem, sol.s, sol.sd, v, sol.sdd),
+                       referee_within=bool(v.feasible or v.repair_scale > 0))
         if v.message and not row["message"]:
             row["message"] = v.message
         elif v.message:
@@ -126,9 +132,9 @@ def _num(x):
 
 
 def solve_and_judge(problem: Problem, solver_name: str, fixture: str, repeat: int = 1,
-                    warmup: bool = True, **params) -> tuple[dict, Solution]:
+                    warmup: bool = True, audit: bool = False, **params) -> tuple[dict, Solution]:
     solver = get_solver(solver_name)
     full = solver.check_params(params)
     check_memory(solver_name, full.get("grid"), full.get("nv"), problem.robot.n_joints)
     sol = solver.solve(problem, repeat=repeat, warmup=warmup, **params)
-    return row_from_solution(problem, sol, fixture), sol
+    return row_from_solution(problem, sol, fixture, audit), sol

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from bench import ROOT
+from bench.judge.audit import write_audit
 from bench.judge.optimum import get_reference
 from bench.judge.outcome import expected_text, outcome
 from bench.store import provenance
@@ -98,7 +99,8 @@ def row_task(task: dict, repeat: int):
     # a warm-up solve on every row, not only a worker's first of each solver, so every row is
     # timed alike whatever its worker ran before (docs/benchmarks.md: the difference was not
     # measurable above the machine's drift, and the rule is the simpler one to state)
-    row, sol = solve_and_judge(problem, task["solver"], task["fixture"], repeat=repeat, **params)
+    row, sol = solve_and_judge(problem, task["solver"], task["fixture"], repeat=repeat,
+                               audit=bool(task.get("audit")), **params)
     if not sol.has_profile:
         return row, None, None, None
     return row, sol.s, sol.sd, sol.sdd
@@ -143,8 +145,9 @@ def _expected(cfg: Config, cache_dir: Path, quiet: bool) -> dict:
 
 def run_sweep(cfg: Config, out_dir: Path, resume: bool = False, quiet: bool = False,
               cache_dir: Path | None = None, save_profiles: bool = True, executor: str = "local",
-              scheduler: str | None = None) -> Path:
-    """Run (or resume) the sweep into out_dir, which it holds locked; returns out_dir."""
+              scheduler: str | None = None, audit: bool = False) -> Path:
+    """Run (or resume) the sweep into out_dir, which it holds locked; returns out_dir.  `audit`:
+    every row also audited (bench.judge.audit), the audits written to out_dir/audit.csv."""
     out_dir = Path(out_dir)
     writable_dir(out_dir, "--out", files=OUT_FILES, dirs=("profiles",))
     cache_dir = Path(cache_dir) if cache_dir else CACHE
@@ -163,7 +166,7 @@ def run_sweep(cfg: Config, out_dir: Path, resume: bool = False, quiet: bool = Fa
         refs = references(cfg, cache_dir, quiet)
         (out_dir / "references.json").write_text(json.dumps(
             [{**v, "fixture": k[0], "kappa": k[1]} for k, v in refs.items()], indent=1))
-        _rows(cfg, out_dir, run, refs, quiet, save_profiles, meta["timings_parallel"])
+        _rows(cfg, out_dir, run, refs, quiet, save_profiles, meta["timings_parallel"], audit)
         meta["end"] = dt.datetime.now().isoformat(timespec="seconds")
         (out_dir / "meta.json").write_text(json.dumps(meta, indent=1))
         write_parquet(read_rows(out_dir / "results.csv"), out_dir / "results.parquet")
@@ -223,13 +226,13 @@ def _start_meta(cfg: Config, out_dir: Path, resume: bool, executor: str, schedul
 
 
 def _rows(cfg: Config, out_dir: Path, run, refs: dict, quiet: bool, save_profiles: bool,
-          parallel: bool) -> None:
+          parallel: bool, audit: bool = False) -> None:
     """Every row not yet in results.csv, appended as it finishes."""
     (out_dir / "profiles").mkdir(exist_ok=True)
     csv_file = out_dir / "results.csv"
     done = {r["key"] for r in repair_table(csv_file, RESULTS)}
     every = cfg.tasks()
-    todo = [t for t in every if task_key(t) not in done]
+    todo = [{**t, "audit": True} if audit else t for t in every if task_key(t) not in done]
     progress = Progress(len(every), len(every) - len(todo), enabled=not quiet)
     events = run(row_task, [(i, (t, cfg.repeat)) for i, t in enumerate(todo)])
     try:
@@ -245,7 +248,10 @@ def _rows(cfg: Config, out_dir: Path, run, refs: dict, quiet: bool, save_profile
                 if save_profiles and s is not None:  # a third-order profile keeps its s''
                     extra = {} if sdd is None else {"sdd": sdd}
                     np.savez(profile_file(out_dir, task_key(t)), s=s, sd=sd, **extra)
-                add([_finish(row, t, refs, parallel)])
+                done_row = _finish(row, t, refs, parallel)
+                add([done_row])
+                if audit:
+                    write_audit(out_dir / "audit.csv", done_row)
                 progress.record(row.get("status"))
                 progress.show(_label(t))
     finally:

@@ -23,12 +23,14 @@ k Gauss-Legendre fractions (and the peaks) without margin, the rows socp-clarabe
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from robots.base import PathDynamics
 from solvers.base import Solver, Supports
-from solvers.interior_peaks import rows_with_peaks
+from solvers.interior_peaks import rows_with_peaks, sample_rows
+from solvers.phase_plane.ra_refine import REFINE_ROUNDS, worst_points
 from solvers.phase_plane.reach import STRIP_HI, STRIP_LO, controllable, forward
 from solvers.problem import Problem, Solution, gauss_fractions
 
@@ -72,7 +74,41 @@ def sample_points(problem: Problem, dyn: PathDynamics, k: int, certify: bool):
     if inner is not None and inner[4] is not None:
         use[:, nfrac + 2] = inner[4]  # the peak column (padding where no row peaks)
     uniform = k + 1 if certify and k > 0 else 0
-    return sig, A / h, B / h, C / h, _vel_weights(problem, DQ), use, uniform, t_dyn
+    peaks = np.zeros(0, int) if inner is None or inner[4] is None else np.flatnonzero(inner[4])
+    return Points(sig, A / h, B / h, C / h, _vel_weights(problem, DQ), use, uniform, t_dyn, peaks)
+
+
+@dataclass
+class Points:
+    """Where a stage's rows are imposed: fractions sig (N, J) of each segment, the rows there
+    (a, b, c over h: A, B, C (N, J, r)), the velocity weights w (N, J, n), use (N, J) (False:
+    padding), the leading `uniform` columns carry margins; t_dyn: the seconds the path dynamics
+    inside the segments took; peaks: the segments where a row peaks sharply."""
+
+    sig: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    w: np.ndarray
+    use: np.ndarray
+    uniform: int
+    t_dyn: float
+    peaks: np.ndarray
+
+
+def with_column(problem: Problem, dyn: PathDynamics, pts: Points, segs, frac) -> Points:
+    """`pts` and one more point, at fraction frac[i] of segment segs[i] (padding elsewhere)."""
+    N = len(dyn.s) - 1
+    a, b, c, h, dq, _ = sample_rows(problem, dyn.s[:-1][segs], dyn.s[1:][segs], frac[:, None])
+    h = h if len(h) else np.ones(0)
+    col = [np.zeros((N, 1) + x.shape[2:]) for x in (a, a, a, dq)]
+    for x, y in zip(col, (a / h, b / h, c / h, _vel_weights(problem, dq)), strict=True):
+        x[segs] = y
+    sig, use = np.zeros((N, 1)), np.zeros((N, 1), bool)
+    sig[segs, 0], use[segs, 0] = frac, True
+    cat = lambda x, y: np.concatenate([x, y], axis=1)  # noqa: E731
+    return replace(pts, sig=cat(pts.sig, sig), A=cat(pts.A, col[0]), B=cat(pts.B, col[1]),
+                   C=cat(pts.C, col[2]), w=cat(pts.w, col[3]), use=cat(pts.use, use))
 
 
 def _margins(f: np.ndarray, k: int) -> np.ndarray:
@@ -87,12 +123,13 @@ def _margins(f: np.ndarray, k: int) -> np.ndarray:
     return MARGIN / 8.0 * near
 
 
-def stage_rows(problem: Problem, dyn: PathDynamics, k: int, certify: bool):
+def stage_rows(problem: Problem, dyn: PathDynamics, pts: Points):
     """Every stage's half-planes P x + Q u <= R (S, m) and its box, and a label table
     (what each row is, its point) for the reasons."""
     s = dyn.s
     ds = np.diff(s)
-    sig, A, B, C, w, use, uniform, t_dyn = sample_points(problem, dyn, k, certify)
+    sig, A, B, C, w, use, uniform = pts.sig, pts.A, pts.B, pts.C, pts.w, pts.use, pts.uniform
+    k = uniform - 1
     N, J, r = A.shape
     n = w.shape[2]
     g = 2 * sig * ds[:, None]  # s'^2 at sigma is x + g u
@@ -134,7 +171,7 @@ def stage_rows(problem: Problem, dyn: PathDynamics, k: int, certify: bool):
     X = np.minimum(X, cap)
     box = np.stack([np.zeros(N), X[:-1], -X[:-1] / (2 * ds), X[1:] / (2 * ds)], axis=1)
     return (np.ascontiguousarray(P), np.ascontiguousarray(Q), np.ascontiguousarray(R),
-            np.ascontiguousarray(box), ds, sig, what, cap, t_dyn)
+            np.ascontiguousarray(box), ds, sig, what, cap)
 
 
 def describe(problem: Problem, label: int, what, sig, dyn: PathDynamics, i: int) -> str:
@@ -166,32 +203,53 @@ class RaCertified(Solver):
 
     def _solve(self, problem: Problem, dyn: PathDynamics, grid, interior, certify) -> Solution:
         t0 = time.perf_counter()
-        P, Q, R, box, ds, sig, what, cap, t_dyn = stage_rows(problem, dyn, interior, certify)
+        pts = sample_points(problem, dyn, interior, certify)
         t_rows = time.perf_counter() - t0
+        info = {"interior_dynamics_s": pts.t_dyn, "refine_rounds": 0}
+        for _ in range(REFINE_ROUNDS + 1):
+            sol, x = self._pass(problem, dyn, pts, info)
+            if x is None or not (certify and pts.peaks.size):
+                break
+            # where a row peaks too sharply for the margins: the profile's own worst point of
+            # each such segment, added while any breaks a limit (cutting planes)
+            t1 = time.perf_counter()
+            frac, worst = worst_points(problem, dyn, x, pts.peaks)
+            bad = worst > 1 + 1e-9
+            if not bad.any():
+                break
+            pts = with_column(problem, dyn, pts, pts.peaks[bad], frac[bad])
+            info["refine_rounds"] += 1
+            info["interior_dynamics_s"] += time.perf_counter() - t1
+        info["rows_s"] = t_rows
+        return sol
+
+    def _pass(self, problem: Problem, dyn: PathDynamics, pts: Points, info: dict):
+        """Both passes over the rows at `pts`: (Solution, s'^2 at the nodes or None)."""
+        P, Q, R, box, ds, sig, what, cap = stage_rows(problem, dyn, pts)
         S, m = P.shape
         V, L = np.empty((S, m + 7, 2)), np.empty((S, m + 7), np.int64)
         nv = np.zeros(S, np.int64)
         x_end, x_start = problem.sd_end**2, problem.sd_start**2
         K, stage, why = controllable(P, Q, R, box, ds, x_end, V, L, nv)
-        # the path dynamics inside the segments, which a node-only solver does not need
-        info = {"rows_s": t_rows, "interior_dynamics_s": t_dyn, "rows_per_stage": int(m)}
+        info["rows_per_stage"] = int(m)
         if stage >= 0:
             words = [describe(problem, int(x), what, sig, dyn, stage) for x in why]
             return Solution(self.name, "infeasible", info=info | {"empty_at": float(dyn.s[stage])},
                             message=f"the controllable set is empty at s = {dyn.s[stage]:.6g}: "
-                                    f"{words[0]} cannot be met with {words[1]} and {words[2]}")
+                                    f"{words[0]} cannot be met with {words[1]} and "
+                                    f"{words[2]}"), None
         lo, hi = K[0]
         if not lo * (1 - 1e-9) - 1e-12 <= x_start <= hi * (1 + 1e-9) + 1e-12:
             return Solution(self.name, "infeasible", info=info | {"empty_at": 0.0},
                             message=f"the start speed sd_start = {problem.sd_start:.6g} is outside "
                                     f"the speeds from which the end can be reached, s' in "
-                                    f"[{np.sqrt(lo):.6g}, {np.sqrt(hi):.6g}] at s = 0")
+                                    f"[{np.sqrt(lo):.6g}, {np.sqrt(hi):.6g}] at s = 0"), None
         x = forward(V, nv, K, ds, x_start)
         if np.any(x >= cap * (1 - 1e-9)):
             return Solution(self.name, "failed", info=info,
-                            message="no limit bounds the path speed somewhere (s'^2 at its cap)")
+                            message="no limit bounds the path speed somewhere (s'^2 at its cap)"), None
         sd = np.sqrt(np.maximum(x, 0.0))
         T = float(np.sum(2 * ds / np.maximum(sd[:-1] + sd[1:], 1e-300)))
         if not np.isfinite(T):
-            return Solution(self.name, "failed", info=info, message=f"travel time {T}")
-        return Solution(self.name, "optimal", s=dyn.s, sd=sd, claimed_cost=T, info=info)
+            return Solution(self.name, "failed", info=info, message=f"travel time {T}"), None
+        return Solution(self.name, "optimal", s=dyn.s, sd=sd, claimed_cost=T, info=info), x
