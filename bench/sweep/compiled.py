@@ -1,4 +1,4 @@
-"""The sweep's machine code: numba compiles the DP's and idp's kernels on first use and keeps them
+"""The sweep's machine code: numba compiles the DP's, idp's and ra-certified's kernels on first use and keeps them
 in its on-disk cache.  `compile_all` makes every kernel a row calls ready, on toy problems with the
 argument types of the real calls; run as a script it is the forkserver's compile-ahead process.
 
@@ -25,6 +25,10 @@ def compile_all() -> None:
     sol = get_solver("idp").solve(toy, grid=8, nv=3, warmup=False)
     if sol.status != "optimal":  # the kernels ran; a changed toy would show here, not in a row
         raise RuntimeError(f"idp's compile run ended {sol.status}: {sol.message}")
+    # ra-certified's polygon LP and passes (their argument types do not depend on the problem)
+    sol = get_solver("ra-certified").solve(toy, grid=8, warmup=False)
+    if sol.status != "optimal":
+        raise RuntimeError(f"ra-certified's compile run ended {sol.status}: {sol.message}")
 
 
 if __name__ == "__main__":  # the forkserver's compile-ahead child: `compiled.py <its pid>`
