@@ -45,7 +45,7 @@ lint: $(STAMP)
 # against the convex solvers at matched accuracy) and reports/speed_third.md (socp3-clarabel
 # against copp-topp3-socp); not part of `make test`.
 bench-speed: $(STAMP)
-	$(PY) -m pytest tests/speed/test_speed.py tests/speed/test_speed_third.py --benchmark-enable -p no:cacheprovider
+	$(PY) -m pytest tests/speed/test_speed.py tests/speed/test_speed_third.py tests/speed/test_speed_ra.py --benchmark-enable -p no:cacheprovider
 
 # Mutation testing of the judge, compare, the DP core, idp, the conic builder and the DELTA's path
 # dynamics (mutmut), and of dp_core's and idp's numba kernels (tests/mutate_kernels.py: mutmut

@@ -29,6 +29,7 @@ import numpy as np
 
 from robots.base import PathDynamics
 from solvers.base import Solver, Supports
+from solvers.feasibility import SLACK
 from solvers.interior_peaks import rows_with_peaks, sample_rows
 from solvers.phase_plane.ra_refine import REFINE_ROUNDS, worst_points
 from solvers.phase_plane.reach import STRIP_HI, STRIP_LO, controllable, forward
@@ -141,6 +142,13 @@ def stage_rows(problem: Problem, dyn: PathDynamics, pts: Points):
         U = slice(0, uniform)
         mal[:, U], mbe[:, U], mga[:, U] = (_margins(f[:, U], k) for f in (al, be, ga))
         mvl[:, U], mvb[:, U] = (_margins(f[:, U], k) for f in (vl, vb))
+        # the path's two ends, where a boundary speed may sit right on a limit, are imposed
+        # exactly: on an interval [0, 1/k] the bow tau (1 - tau) r''/(2 k^2) is also below
+        # (1 - tau) r_0 + tau (r_1 + r''/(2 k^2)), so point 0 needs no margin if point 1 takes
+        # four times its own
+        for m in (mal, mbe, mga, mvl, mvb):
+            m[0, 1], m[-1, k - 1] = 4 * m[0, 1], 4 * m[-1, k - 1]
+            m[0, 0], m[-1, k] = 0.0, 0.0
     signs = (1.0, -1.0) if uniform else (1.0,)
     P, Q, R, what = [], [], [], []
     for side in (1.0, -1.0):  # upper and lower side of every limit row
@@ -159,7 +167,8 @@ def stage_rows(problem: Problem, dyn: PathDynamics, pts: Points):
     R = np.concatenate([x.reshape(N, -1) for x in R], axis=1)
     pad = np.concatenate([np.repeat(use, r, axis=1)] * (2 * len(signs))
                          + [np.repeat(use, n, axis=1)] * len(signs), axis=1)
-    P, Q, R = np.where(pad, P, 0.0), np.where(pad, Q, 0.0), np.where(pad, R, 1.0)
+    # a state on a limit is allowed, rounding included (a boundary speed given at the cap)
+    P, Q, R = np.where(pad, P, 0.0), np.where(pad, Q, 0.0), np.where(pad, R + SLACK, 1.0)
     # s'^2 >= 0 at the segment's far end
     P = np.concatenate([P, -np.ones((N, 1))], axis=1)
     Q = np.concatenate([Q, -2 * ds[:, None]], axis=1)
@@ -168,7 +177,7 @@ def stage_rows(problem: Problem, dyn: PathDynamics, pts: Points):
     X = problem.speed_limit(dyn) ** 2
     fin = np.isfinite(X)
     cap = X_CAP * (X[fin].max() if fin.any() else 1.0)
-    X = np.minimum(X, cap)
+    X = np.minimum(X, cap) * (1 + 2 * SLACK)
     box = np.stack([np.zeros(N), X[:-1], -X[:-1] / (2 * ds), X[1:] / (2 * ds)], axis=1)
     return (np.ascontiguousarray(P), np.ascontiguousarray(Q), np.ascontiguousarray(R),
             np.ascontiguousarray(box), ds, sig, what, cap)
