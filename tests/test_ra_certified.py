@@ -121,3 +121,19 @@ def test_an_empty_controllable_set_says_where_and_why():
 def test_kappa_below_one_is_unsupported():
     problem = Problem.make(Delta(), get_fixture("arch"), kappa=0.5)
     assert get_solver("ra-certified").solve(problem, warmup=False).status == "unsupported"
+
+
+def test_a_spline_at_rest_at_both_ends_is_certified_and_beats_copp_ras_repair():
+    """copp's random splines stop with q' = 0 at both ends: the velocity curve is unbounded
+    there (a box far from the answer, which once cost the polygons their precision)."""
+    from bench.sweep.runner import make_problem
+    from paths.copp_spline import fixture_name
+
+    name = fixture_name(0, 0)
+    problem = make_problem(name, 1.0)
+    sol = _solve(problem, grid=400)
+    v = judge(problem, sol.s, sol.sd)
+    assert v.feasible and v.repair_scale == 1.0 and audit(problem, sol.s, sol.sd).within
+    copp = get_solver("copp-ra").solve(problem, warmup=False, grid=400)
+    if copp.status == "optimal":
+        assert v.verified_cost < judge(problem, copp.s, copp.sd).verified_cost

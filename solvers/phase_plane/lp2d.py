@@ -38,9 +38,42 @@ def box_polygon(xlo, xhi, ulo, uhi, V, L):
 
 
 @numba.njit(cache=True)
-def clip(V, L, n, p, q, r, label, W, M):
+def special_lines(box):
+    """The lines of the negative labels (box sides, then two strip rows set by the caller), in
+    the order `_line` reads them: (8, 3) rows p, q, r of p x + q u <= r."""
+    S = np.zeros((8, 3))
+    S[0, 1], S[0, 2] = -1.0, -box[2]  # u >= ulo
+    S[1, 0], S[1, 2] = 1.0, box[1]  # x <= xhi
+    S[2, 1], S[2, 2] = 1.0, box[3]  # u <= uhi
+    S[3, 0], S[3, 2] = -1.0, -box[0]  # x >= xlo
+    return S
+
+
+@numba.njit(cache=True)
+def _line(label, P, Q, R, S):
+    if label >= 0:
+        return P[label], Q[label], R[label]
+    j = -label - 10 if label > -20 else -label - 16  # box sides 0..3, strip rows 4, 5
+    return S[j, 0], S[j, 1], S[j, 2]
+
+
+@numba.njit(cache=True)
+def _cut(x0, u0, x1, u1, t, edge, p, q, r, P, Q, R, S):
+    """Where the edge from (x0, u0) to (x1, u1), on the line of label `edge`, crosses
+    p x + q u = r: the two lines' intersection, solved from their own coefficients so that no
+    rounding of earlier vertices accumulates (the chord's point t when they are near parallel)."""
+    pe, qe, re = _line(edge, P, Q, R, S)
+    det = pe * q - p * qe
+    if abs(det) > 1e-9 * (abs(pe * q) + abs(p * qe)):
+        return (re * q - r * qe) / det, (pe * r - p * re) / det
+    return x0 + t * (x1 - x0), u0 + t * (u1 - u0)
+
+
+@numba.njit(cache=True)
+def clip(V, L, n, p, q, r, label, W, M, P, Q, R, S):
     """The convex polygon V[:n] (edge k from vertex k to k + 1 on row L[k]) cut by p x + q u <= r,
-    written to W, M; returns its vertex count (0: empty).  At most n + 1 vertices come out."""
+    written to W, M; returns its vertex count (0: empty).  At most n + 1 vertices come out.
+    P, Q, R, S: the lines of the labels (rows, and `special_lines`)."""
     m = 0
     for k in range(n):
         k1 = k + 1 if k + 1 < n else 0
@@ -57,12 +90,14 @@ def clip(V, L, n, p, q, r, label, W, M):
                 if t <= 0.0:
                     M[m - 1] = label
                 else:
-                    W[m, 0], W[m, 1], M[m] = x0 + t * (x1 - x0), u0 + t * (u1 - u0), label
+                    W[m, 0], W[m, 1] = _cut(x0, u0, x1, u1, t, L[k], p, q, r, P, Q, R, S)
+                    M[m] = label
                     m += 1
         elif in1:  # entering: from the cut along the old edge
             t = d0 / (d0 - d1)
             if t < 1.0:
-                W[m, 0], W[m, 1], M[m] = x0 + t * (x1 - x0), u0 + t * (u1 - u0), L[k]
+                W[m, 0], W[m, 1] = _cut(x0, u0, x1, u1, t, L[k], p, q, r, P, Q, R, S)
+                M[m] = L[k]
                 m += 1
     return m
 
@@ -74,6 +109,7 @@ def polygon(P, Q, R, box, V, L, W, M):
     vertex count and, when it is 0, the row that emptied it (else -1); on emptiness V[:2], L[:2]
     hold the vertex of the last non-empty polygon that broke that row least and its two edges."""
     n = box_polygon(box[0], box[1], box[2], box[3], V, L)
+    S = special_lines(box)
     xlo, xhi, ulo, uhi = box[0], box[1], box[2], box[3]
     for i in range(len(P)):
         p, q = P[i], Q[i]
@@ -86,7 +122,7 @@ def polygon(P, Q, R, box, V, L, W, M):
                         - EPS * (abs(p * V[k, 0]) + abs(q * V[k, 1]) + abs(R[i])))
         if worst <= 0.0:
             continue
-        m = clip(V, L, n, p, q, R[i], i, W, M)
+        m = clip(V, L, n, p, q, R[i], i, W, M, P, Q, R, S)
         if m == 0:
             best, kb = np.inf, 0
             for k in range(n):

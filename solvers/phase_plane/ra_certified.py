@@ -36,7 +36,7 @@ from solvers.phase_plane.reach import STRIP_HI, STRIP_LO, controllable, forward
 from solvers.problem import Problem, Solution, gauss_fractions
 
 MARGIN = 2.0  # the bound on |f''| over a sub-interval: this times the nearby second differences
-X_CAP = 1e6  # s'^2 where no joint bounds it: this times the largest finite velocity-curve value
+X_CAP = 1e6  # s'^2 where no joint bounds it: this times the median finite velocity-curve value
 
 
 def _vel_weights(problem: Problem, dq: np.ndarray) -> np.ndarray:
@@ -176,7 +176,7 @@ def stage_rows(problem: Problem, dyn: PathDynamics, pts: Points):
     what.append(("rest", 1.0, J - 1, 0))
     X = problem.speed_limit(dyn) ** 2
     fin = np.isfinite(X)
-    cap = X_CAP * (X[fin].max() if fin.any() else 1.0)
+    cap = X_CAP * (np.median(X[fin]) if fin.any() else 1.0)
     X = np.minimum(X, cap) * (1 + 2 * SLACK)
     box = np.stack([np.zeros(N), X[:-1], -X[:-1] / (2 * ds), X[1:] / (2 * ds)], axis=1)
     return (np.ascontiguousarray(P), np.ascontiguousarray(Q), np.ascontiguousarray(R),

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from solvers.phase_plane.lp2d import best_vertex, clip, polygon
+from solvers.phase_plane.lp2d import best_vertex, clip, polygon, special_lines
 
 STRIP_HI, STRIP_LO = -20, -21  # labels: the next stage's highest / lowest controllable x
 
@@ -37,8 +37,12 @@ def controllable(P, Q, R, box, ds, x_end, V, L, nv):
             return K, i, why
         nv[i] = n
         g = 2.0 * ds[i]
-        n1 = clip(Vi, Li, n, 1.0, g, K[i + 1, 1], STRIP_HI, W, M)
-        n2 = clip(W, M, n1, -1.0, -g, -K[i + 1, 0], STRIP_LO, W2, M2) if n1 > 0 else 0
+        Sp = special_lines(box[i])
+        Sp[4, 0], Sp[4, 1], Sp[4, 2] = 1.0, g, K[i + 1, 1]
+        Sp[5, 0], Sp[5, 1], Sp[5, 2] = -1.0, -g, -K[i + 1, 0]
+        n1 = clip(Vi, Li, n, 1.0, g, K[i + 1, 1], STRIP_HI, W, M, P[i], Q[i], R[i], Sp)
+        n2 = clip(W, M, n1, -1.0, -g, -K[i + 1, 0], STRIP_LO, W2, M2, P[i], Q[i], R[i],
+                  Sp) if n1 > 0 else 0
         if n2 == 0:
             if n1 == 0:  # even the slowest state the rows allow lands above K_{i+1}
                 k, why[0] = best_vertex(Vi, n, 1.0, g), STRIP_HI
@@ -55,21 +59,24 @@ def controllable(P, Q, R, box, ds, x_end, V, L, nv):
 
 @numba.njit(cache=True)
 def _slice_top(V, n, x):
-    """The largest u of the polygon V[:n] on the vertical line at x (x within its x-range)."""
+    """The largest u of the polygon V[:n] on the vertical line at x, x first clamped into the
+    polygon's x-range (a controllable set's end can pass its vertex by an ulp), an edge within
+    rounding of vertical taken as vertical (its two ends' x an ulp apart)."""
+    lo, hi = np.inf, -np.inf
+    for k in range(n):
+        lo, hi = min(lo, V[k, 0]), max(hi, V[k, 0])
+    x = min(max(x, lo), hi)
+    tol = 1e-12 * max(abs(lo), abs(hi))  # an edge this close to vertical is one (rounding)
     top = -np.inf
     for k in range(n):
         k1 = k + 1 if k + 1 < n else 0
         x0, u0, x1, u1 = V[k, 0], V[k, 1], V[k1, 0], V[k1, 1]
-        if min(x0, x1) <= x <= max(x0, x1):
-            if x1 != x0:
-                top = max(top, u0 + (x - x0) / (x1 - x0) * (u1 - u0))
+        if min(x0, x1) - tol <= x <= max(x0, x1) + tol:
+            if abs(x1 - x0) > tol:
+                f = min(max((x - x0) / (x1 - x0), 0.0), 1.0)
+                top = max(top, u0 + f * (u1 - u0))
             else:
                 top = max(top, max(u0, u1))
-    if top == -np.inf:  # x off the range by rounding: the nearest vertex
-        best = np.inf
-        for k in range(n):
-            if abs(V[k, 0] - x) < best:
-                best, top = abs(V[k, 0] - x), V[k, 1]
     return top
 
 
