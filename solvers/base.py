@@ -114,7 +114,6 @@ PARAM_RULES = {
     "shrink": _number(0, 1, low_open=True),
     "tol": _number(0, 1, high_open=True),
     "interior": _points_inside,  # limit rows at that many points inside every segment
-    "certify": _flag,  # ra-certified: its rows tightened to hold on the whole segment
     "lazy": _flag,  # the SOCPs' interior rows entering only where broken (solvers.socp.interior)
     "grid_schedule": _numbers(_whole(1), "whole divisors of the grid, descending, ending in 1"),
 }
