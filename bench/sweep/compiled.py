@@ -1,6 +1,7 @@
 """The sweep's machine code: numba compiles the DP's, idp's and ra-certified's kernels on first
-use and keeps them in its on-disk cache.  `compile_all` makes every kernel a row calls ready, on toy problems with the
-argument types of the real calls; run as a script it is the forkserver's compile-ahead process.
+use and keeps them in its on-disk cache.  `compile_all` makes every kernel a row calls ready, on
+toy problems with the argument types of the real calls; run as a script it is the forkserver's
+compile-ahead process.
 
 On a fresh clone numba's cache is empty and compiling takes 15-20 s of one core; the forkserver
 starts this as a process of its own on the other core while it imports the backends, then loads
