@@ -1,6 +1,7 @@
-"""The sweep's machine code: numba compiles the DP's and idp's kernels on first use and keeps them
-in its on-disk cache.  `compile_all` makes every kernel a row calls ready, on toy problems with the
-argument types of the real calls; run as a script it is the forkserver's compile-ahead process.
+"""The sweep's machine code: numba compiles the DP's, idp's and ra-certified's kernels on first
+use and keeps them in its on-disk cache.  `compile_all` makes every kernel a row calls ready, on
+toy problems with the argument types of the real calls; run as a script it is the forkserver's
+compile-ahead process.
 
 On a fresh clone numba's cache is empty and compiling takes 15-20 s of one core; the forkserver
 starts this as a process of its own on the other core while it imports the backends, then loads
@@ -25,6 +26,10 @@ def compile_all() -> None:
     sol = get_solver("idp").solve(toy, grid=8, nv=3, warmup=False)
     if sol.status != "optimal":  # the kernels ran; a changed toy would show here, not in a row
         raise RuntimeError(f"idp's compile run ended {sol.status}: {sol.message}")
+    # ra-certified's polygon LP and passes (their argument types do not depend on the problem)
+    sol = get_solver("ra-certified").solve(toy, grid=8, warmup=False)
+    if sol.status != "optimal":
+        raise RuntimeError(f"ra-certified's compile run ended {sol.status}: {sol.message}")
 
 
 if __name__ == "__main__":  # the forkserver's compile-ahead child: `compiled.py <its pid>`
