@@ -28,7 +28,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from robots.base import PathDynamics
-from solvers.base import Solver, Supports, _flag
+from solvers.base import Solver, Supports
 from solvers.feasibility import SLACK
 from solvers.interior_peaks import rows_with_peaks, sample_rows
 from solvers.phase_plane.ra_refine import REFINE_ROUNDS, worst_points
@@ -209,16 +209,6 @@ class RaCertified(Solver):
     supports = Supports(mixed_cost=False, final_time=False, boundary_speeds=True)
     params = {"grid": 400, "interior": 8, "certify": True}
     bytes_per_node = 2e4
-
-    def check_param(self, key: str, value):
-        """`certify` is a yes / no parameter (its rule is solvers.base's `_flag`, applied here so
-        that the reference optimum's key, which hashes solvers/base.py, is not moved by it)."""
-        if key != "certify":
-            return super().check_param(key, value)
-        try:
-            return _flag(value)
-        except ValueError as e:
-            raise ValueError(f"{self.name}: {key} must be {e}, got {value!r}") from None
 
     def _solve(self, problem: Problem, dyn: PathDynamics, grid, interior, certify) -> Solution:
         t0 = time.perf_counter()
