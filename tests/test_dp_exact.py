@@ -10,8 +10,9 @@ from paths import get_fixture
 from paths.random_paths import corpus_path
 from robots import Delta, get_robot
 from solvers import get_solver
-from solvers.dp.core import accel_windows, bellman, interior_rows, u2_coeffs
+from solvers.dp.core import accel_windows, bellman, u2_coeffs
 from solvers.dp.idp import between_nodes, restrict, subgrid
+from solvers.dp.interior import interior_rows
 from solvers.dp.singh import abs_diff_sums, criterion_pick, singh_inputs
 from solvers.problem import Problem
 

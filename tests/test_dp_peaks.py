@@ -13,7 +13,7 @@ from bench.judge.referee import judge
 from paths.robust_paths import EPS, S0, cusp_path, turning_point_path
 from robots import get_robot
 from solvers import get_solver, interior_peaks
-from solvers.dp.core import interior_rows
+from solvers.dp.interior import interior_rows
 from solvers.problem import Problem
 
 

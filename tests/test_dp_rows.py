@@ -11,7 +11,8 @@ from test_boundary_speeds import kinematic  # one joint, q = 4 s, given end spee
 from bench.sweep.runner import make_problem
 from paths import get_fixture
 from robots import Delta
-from solvers.dp.core import boundary_levels, interior_rows, u2_coeffs
+from solvers.dp.core import boundary_levels, u2_coeffs
+from solvers.dp.interior import interior_rows
 from solvers.problem import Problem
 
 

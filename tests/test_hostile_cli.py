@@ -326,7 +326,7 @@ def test_a_bad_solver_parameter_is_an_input_error_not_a_failed_row(capsys, argv,
 
 def test_the_parameter_rules_name_the_solvers_own_choices_and_take_a_one_grid_schedule(capsys):
     from solvers.base import PARAM_RULES
-    from solvers.dp.core import CHECKS
+    from solvers.dp.interior import CHECKS
     from solvers.dp.singh import SEGMENT_TIMES
 
     for good in CHECKS:

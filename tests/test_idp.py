@@ -9,8 +9,8 @@ import pytest
 from bench.judge.row import solve_and_judge
 from robots import Kinematic
 from solvers import get_solver
-from solvers.dp.core import interior_rows
 from solvers.dp.idp import reachable_top
+from solvers.dp.interior import interior_rows
 from solvers.problem import Problem
 from tests.test_constraints import L, straight, trapezoid
 

@@ -17,8 +17,8 @@ import pytest
 from scipy.optimize import linprog
 
 from robots import Kinematic
-from solvers.dp.core import interior_rows
 from solvers.dp.idp import between_nodes, reachable_top, restrict, subgrid
+from solvers.dp.interior import interior_rows
 from solvers.problem import Problem
 from tests.test_constraints import L, straight
 

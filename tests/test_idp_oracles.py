@@ -10,8 +10,8 @@ import pytest
 from bench.judge.row import solve_and_judge
 from paths.random_paths import random_path
 from solvers import get_solver
-from solvers.dp.core import no_interior
 from solvers.dp.idp import reachable_top
+from solvers.dp.interior import no_interior
 from solvers.problem import Problem
 
 SEED, PATHS = 11, 8

@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 from robots import Kinematic
-from solvers.dp.core import accel_windows, bellman, interior_rows
+from solvers.dp.core import accel_windows, bellman
+from solvers.dp.interior import interior_rows
 from solvers.problem import LimitRows, Problem
 from tests.test_constraints import straight
 
@@ -200,7 +201,7 @@ def test_the_plain_scan_keeps_the_start_window_on_a_coarse_grid(problems, grid):
     """On a coarse grid a segment's two ends see different dynamics, so the start's acceleration
     window binds where the end's does not: the plain scan (search=False, node check) must still
     give the exhaustive reference's answer (test_dp_exact's, with no interior points)."""
-    from solvers.dp.core import no_interior
+    from solvers.dp.interior import no_interior
     from tests.test_dp_exact import _shin_inputs, reference_bellman
 
     for fx in ("arch", "adept"):
@@ -223,7 +224,7 @@ def test_a_transition_exactly_at_an_acceleration_limit_is_admissible(search, ama
     are exact in binary.  With a in [-3, 5] the optimum brakes at exactly -3 / L (0.5 -> 0.25),
     with a in [-5, 3] it accelerates at exactly 3 / L (0.25 -> 0.5), and it is the exhaustive
     reference's answer (test_dp_exact's)."""
-    from solvers.dp.core import no_interior
+    from solvers.dp.interior import no_interior
     from tests.test_dp_exact import reference_bellman
 
     pr = Problem.make(Kinematic(1), straight(1.0), vmax=8.0, vmin=-8.0, amax=amax, amin=amin)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from bench.store.schema import RESULTS
+from bench.store.schema import RESULTS, read_parquet_rows, results_file
 from bench.store.table import ResultsError, read_table_with_header
 
 BAD = {"failed", "timeout", "infeasible", "inaccurate"}  # anything but optimal or unsupported
@@ -44,15 +44,11 @@ def _load(p: str | Path, which: str) -> dict:
 
 
 def _parquet(p: Path) -> Path | None:
-    from bench.store.schema import results_file
-
     f = results_file(p)
     return f if f.suffix == ".parquet" and f.exists() else None
 
 
 def _load_parquet(f: Path, which: str) -> dict:
-    from bench.store.schema import read_parquet_rows
-
     rows = read_parquet_rows(f)  # every row checked; a bad one is a ResultsError
     if which == "A" and not rows:
         raise ResultsError(f"{f}: no result rows; an empty A would let any B pass")

@@ -20,6 +20,7 @@ from bench.store.table import (
     check_status,
     need,
     read_table,
+    write_table,
 )
 from bench.sweep.robustness import CASES, PREFIX
 
@@ -239,8 +240,6 @@ def restore_csv(out_dir: Path) -> bool:
     """For --resume of a directory that holds results.parquet but no results.csv (the CSV lost or
     left out of a copy): write the CSV from the parquet, so the run goes on from its rows.
     Returns whether it did."""
-    from bench.store.table import write_table
-
     out_dir = Path(out_dir)
     if (out_dir / "results.csv").exists() or not (out_dir / "results.parquet").exists():
         return False

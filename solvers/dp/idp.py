@@ -50,8 +50,9 @@ import numpy as np
 
 from robots.base import PathDynamics
 from solvers.base import Solver, Supports
-from solvers.dp.core import bellman, interior_rows
+from solvers.dp.core import bellman
 from solvers.dp.idp_refine import refine as refine_grid
+from solvers.dp.interior import interior_rows
 from solvers.problem import Problem, Solution
 
 SCAN = 32  # feasibility probes before the bisection, when the top and rest both fail

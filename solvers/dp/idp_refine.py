@@ -19,7 +19,8 @@ import time
 import numpy as np
 
 from robots.base import PathDynamics
-from solvers.dp.core import bellman, segment_interior_rows
+from solvers.dp.core import bellman
+from solvers.dp.interior import segment_interior_rows
 
 SPLIT_SHARE = 0.7  # the segments halved in a round carry this share of the estimated loss
 ROUND_PASSES = 2  # band passes per refined grid, fewer once one changes the cost by < tol

@@ -27,7 +27,8 @@ import numpy as np
 
 from robots.base import PathDynamics
 from solvers.base import Solver, Supports
-from solvers.dp.core import bellman, check_profile, interior_rows
+from solvers.dp.core import bellman, check_profile
+from solvers.dp.interior import interior_rows
 from solvers.problem import Problem, Solution, velocity_bound
 
 # Near a turning point of the reference joint |q'_i*| -> 0 and its velocity levels stop resolving
