@@ -46,16 +46,25 @@ def _os_error(e: OSError) -> str:
     return f"{where}{e.strerror or e}"
 
 
+def parser() -> argparse.ArgumentParser:
+    """The whole command line (also walked by the tests: every option has help text, every option
+    a doc names exists)."""
+    from bench.cli import solve, sweep
+
+    p = argparse.ArgumentParser(prog="trajbench", description=__doc__)
+    sub = p.add_subparsers(dest="cmd", required=True)
+    solve.add_commands(sub)
+    sweep.add_commands(sub)
+    return p
+
+
 def main(argv=None) -> int:
     from bench.cli import solve, sweep
 
     # a file grown past `ulimit -f` is an OSError (EFBIG) with the file's name, not a kill
     if hasattr(signal, "SIGXFSZ"):
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
-    p = argparse.ArgumentParser(prog="trajbench", description=__doc__)
-    sub = p.add_subparsers(dest="cmd", required=True)
-    solve.add_commands(sub)
-    sweep.add_commands(sub)
+    p = parser()
     args = p.parse_args(join_negative_values(list(sys.argv[1:] if argv is None else argv)))
     if args.cmd == "solve" and args.repeat < 1:
         p.error("--repeat must be at least 1")
