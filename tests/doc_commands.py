@@ -12,8 +12,9 @@ Any other ```sh / ```bash block fails the test, so a new command has to choose. 
 trailing comment may say `(exit N)`: the exit status it must end with (else 0).  `trajbench` runs
 as `python -m bench`, `.venv/bin/python` as this interpreter.
 
-`python tests/doc_commands.py [FILE.md ...]` runs the runnable and long blocks once on a fresh
-copy and prints each command's wall time: how the tour's stated times are measured.
+`python tests/doc_commands.py [FILE.md ...]` runs the runnable blocks (DOC_KINDS=runnable,long:
+the long ones too) once on a fresh copy per file and prints each command's wall time: how the
+tour's stated times are measured.
 """
 
 from __future__ import annotations
@@ -144,18 +145,18 @@ def run(cmd: Command, root: Path, timeout: float) -> subprocess.CompletedProcess
 def _time_all(docs: list[Path]) -> int:
     import tempfile
 
-    for doc in docs:
-        for b in blocks(doc):
-            if b.kind not in ("runnable", "long"):
-                continue
-            with tempfile.TemporaryDirectory() as tmp:
-                root = fresh_checkout(Path(tmp))
-                for c in b.commands:
-                    t0 = time.perf_counter()
-                    p = run(c, root, timeout=3600)
-                    dt = time.perf_counter() - t0
-                    print(f"{dt:8.1f} s  exit {p.returncode} (want {c.exit_code})  {c.where()}  "
-                          f"{c.text}", flush=True)
+    kinds = os.environ.get("DOC_KINDS", "runnable").split(",")
+    for doc in docs:  # as the test runs them: one fresh copy per doc, its blocks in order
+        with tempfile.TemporaryDirectory() as tmp:
+            root = fresh_checkout(Path(tmp))
+            for c in (c for b in blocks(doc) if b.kind in kinds for c in b.commands):
+                t0 = time.perf_counter()
+                p = run(c, root, timeout=3600)
+                dt = time.perf_counter() - t0
+                print(f"{dt:8.1f} s  exit {p.returncode} (want {c.exit_code})  {c.where()}  "
+                      f"{c.text}", flush=True)
+                if p.returncode != c.exit_code:
+                    print(p.stderr[-2000:], flush=True)
     return 0
 
 

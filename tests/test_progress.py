@@ -74,3 +74,31 @@ def test_a_terminal_gets_the_live_bar():
     text = out.decode(errors="replace")
     assert "\r" in text and "5/5" in text  # tqdm redraws the bar in place
     assert "trajbench: finished" not in text
+
+
+def test_the_eta_comes_from_the_rows_after_the_warm_up():
+    """Two workers' first rows take 100 s (numba's compile), every later row 1 s: the first line's
+    ETA is the 88 rows left at 1 s each, not 88 x 110 s / 12; before a row after the warm-up, "?"."""
+    log, clock = io.StringIO(), Clock()
+    p = Progress(100, 0, stream=log, clock=clock, warmup=2)
+    clock.t += 100
+    p.record("optimal")
+    p.record("optimal")  # both warm-up rows end together, 100 s in: no line says an ETA yet
+    assert log.getvalue() == "trajbench: 1/100 rows, 1m40s elapsed, ETA ? (warm-up)\n"
+    for _ in range(10):
+        clock.t += 1
+        p.record("optimal")
+    assert log.getvalue().splitlines()[-1] == "trajbench: 12/100 rows, 1m50s elapsed, ETA 1m28s"
+
+
+def test_the_bar_takes_its_rate_from_the_rows_after_the_warm_up():
+    clock = Clock()
+    p = Progress(100, 0, stream=io.StringIO(), clock=clock, warmup=1, tty=True)
+    clock.t += 60
+    p.record("optimal")
+    assert p._bar.format_dict["rate"] == 0  # tqdm prints "?" for the rate and the ETA
+    for _ in range(4):
+        clock.t += 0.5
+        p.record("optimal")
+    assert p._bar.format_dict["rate"] == 2.0  # rows per second since the warm-up row
+    p.close()

@@ -230,7 +230,8 @@ def _rows(cfg: Config, out_dir: Path, run, refs: dict, quiet: bool, save_profile
     done = {r["key"] for r in repair_table(csv_file, RESULTS)}
     every = cfg.tasks()
     todo = [t for t in every if task_key(t) not in done]
-    progress = Progress(len(every), len(every) - len(todo), enabled=not quiet)
+    progress = Progress(len(every), len(every) - len(todo), enabled=not quiet,
+                        warmup=min(cfg.jobs, len(todo)))  # each worker's first row compiles
     events = run(row_task, [(i, (t, cfg.repeat)) for i, t in enumerate(todo)])
     try:
         with appender(csv_file, RESULTS) as add:
