@@ -119,9 +119,11 @@ def _cached(f: Path, key: str) -> dict | None:
 
 
 def get_reference(problem: Problem, fixture: str, grid: int, second_grid: int,
-                  cache_dir: str | Path | None, shipped: str | Path | None = SHIPPED) -> dict:
+                  cache_dir: str | Path | None, shipped: str | Path | None = SHIPPED,
+                  announce=None) -> dict:
     """The reference from the shipped entries, else from the cache, else computed (and cached).
-    `source` says which: "shipped", "cache" or "computed"."""
+    `source` says which: "shipped", "cache" or "computed"; `announce()` is called before a
+    computation (seconds to minutes), so a caller can say what the wait is for."""
     key = reference_key(problem, grid, second_grid)
     f = Path(cache_dir) / f"{key}.json" if cache_dir is not None else None
     for where, folder in (("shipped", shipped), ("cache", cache_dir)):
@@ -132,6 +134,8 @@ def get_reference(problem: Problem, fixture: str, grid: int, second_grid: int,
                 return {**ref, "cached": True, "source": where}
     if shipped is not None:
         _say_why_not_shipped(Path(shipped), fixture, problem.kappa, grid, key)
+    if announce is not None:
+        announce()
     ref = compute_reference(problem, fixture, grid, second_grid)
     ref["key"] = key
     if f is not None:

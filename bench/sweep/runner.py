@@ -109,17 +109,35 @@ def references(cfg: Config, cache_dir: Path, quiet: bool = False) -> dict:
     verified answer per instance (bench.report.suite)."""
     refs = {}
     if cfg.suite == robustness.NAME:
-        return _expected(cfg, cache_dir, quiet)
-    if cfg.suite:
-        return refs
-    for fx in cfg.fixtures:
-        for kappa in cfg.kappas:
-            if not quiet:
-                print(f"reference: {fx} kappa={kappa:g} ...", file=sys.stderr,
-                      flush=True)
-            refs[(fx, kappa)] = get_reference(make_problem(fx, kappa, cfg.limits), fx,
-                                              cfg.reference_grid, cfg.second_grid, cache_dir)
+        refs = _expected(cfg, cache_dir, quiet)
+    elif not cfg.suite:
+        for fx in cfg.fixtures:
+            for kappa in cfg.kappas:
+                refs[(fx, kappa)] = get_reference(
+                    make_problem(fx, kappa, cfg.limits), fx, cfg.reference_grid,
+                    cfg.second_grid, cache_dir, announce=_announce(f"{fx} kappa={kappa:g}", quiet))
+    if refs and not quiet:  # one line when nothing happens; a computed one was announced
+        print(f"trajbench: references: {_sources(refs.values())}", file=sys.stderr, flush=True)
     return refs
+
+
+def _announce(what: str, quiet: bool):
+    """The line said before a reference is computed (a wait of seconds to minutes)."""
+    if quiet:
+        return None
+    return lambda: print(f"trajbench: reference {what}: not shipped or cached, computing ...",
+                         file=sys.stderr, flush=True)
+
+
+def _sources(refs) -> str:
+    """`8 shipped, 0 computed` (and the cached ones and closed forms, when there are any)."""
+    count = {}
+    for r in refs:
+        count[r.get("source", "closed form")] = count.get(r.get("source", "closed form"), 0) + 1
+    parts = [f"{count.pop('shipped', 0)} shipped", f"{count.pop('computed', 0)} computed"]
+    if "cache" in count:
+        parts.append(f"{count.pop('cache')} from the cache")
+    return ", ".join(parts + [f"{n} {k}" for k, n in sorted(count.items())])
 
 
 def _expected(cfg: Config, cache_dir: Path, quiet: bool) -> dict:
@@ -129,13 +147,12 @@ def _expected(cfg: Config, cache_dir: Path, quiet: bool) -> dict:
     for name in cfg.cases:
         case, fx = robustness.CASES[name], robustness.PREFIX + name
         if case.expect == "reference":
-            if not quiet:
-                print(f"reference: case {name} ...", file=sys.stderr, flush=True)
             ref = get_reference(case.problem(), fx, case.ref_grid or cfg.reference_grid,
-                                cfg.second_grid, cache_dir)
+                                cfg.second_grid, cache_dir, announce=_announce(f"case {name}", quiet))
         else:
             ref = {"cost": case.time, "method": "closed form" if case.expect == "time" else
-                   "infeasible (a proof: solvers.feasibility)", "flagged": False, "flags": []}
+                   "infeasible (a proof: solvers.feasibility)", "flagged": False, "flags": [],
+                   "source": "closed form" if case.expect == "time" else "infeasible"}
         refs[(fx, 1.0)] = {**ref, "fixture": fx, "kappa": 1.0, "expect": case.expect,
                            "tol": case.tol}
     return refs
