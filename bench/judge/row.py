@@ -6,6 +6,7 @@ import math
 import os
 import resource
 
+from bench.judge.capture import library_output
 from bench.judge.referee import BYTES_PER_NODE, judge
 from solvers import REGISTRY, get_solver
 from solvers.problem import Problem, Solution
@@ -130,5 +131,10 @@ def solve_and_judge(problem: Problem, solver_name: str, fixture: str, repeat: in
     solver = get_solver(solver_name)
     full = solver.check_params(params)
     check_memory(solver_name, full.get("grid"), full.get("nv"), problem.robot.n_joints)
-    sol = solver.solve(problem, repeat=repeat, warmup=warmup, **params)
-    return row_from_solution(problem, sol, fixture), sol
+    with library_output() as printed:  # a library's own prints go to the row, not the terminal
+        sol = solver.solve(problem, repeat=repeat, warmup=warmup, **params)
+    row = row_from_solution(problem, sol, fixture)
+    said = printed.summary()
+    if said:
+        row["message"] = " | ".join(x for x in (row["message"], f"{solver_name} printed: {said}") if x)
+    return row, sol
