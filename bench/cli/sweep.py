@@ -124,9 +124,12 @@ def cmd_compare(args) -> int:
     rows, worse = compare(args.a, args.b, args.tol_gap)
     print(format_table(rows))
     if getattr(args, "time_factor", None) is not None:
+        from bench.store.time_verdict import time_verdict
         from bench.store.timing import time_regressions
 
-        worse += time_regressions(args.a, args.b, args.time_factor)[1]
+        table, slower = time_regressions(args.a, args.b, args.time_factor)
+        print(f"\n{time_verdict(args.a, args.b, args.time_factor, table, slower)}")
+        worse += slower
     if worse:
         print(f"\n{len(worse)} row(s) worse in B than in A (tolerance {args.tol_gap:g}):")
         for w in worse:
