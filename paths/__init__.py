@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from paths.arm_fixtures import ARM_FIXTURE_ROBOT, ARM_FIXTURES
+from paths.arm_fixtures import ARM_FIXTURE_ROBOT, ARM_FIXTURES, RENAMED
 from paths.base import FunctionPath, GeometricPath
 from paths.csv_path import PathFileError, SplinePath, read_path_csv, write_path_csv
 from paths.fixtures import FIXTURES, FIXTURES_ROBOT
@@ -100,15 +100,24 @@ def fixture_robots() -> list[str]:
     return sorted(set(FIXTURE_ROBOTS.values()))
 
 
+def _unknown(name: str) -> PathError:
+    if name in RENAMED:
+        return PathError(f"fixture {name!r} is now {RENAMED[name]!r} (the quintic through "
+                         "ur5-reach's waypoints; it has no jerk limit unless one is given, e.g. --jmax)")
+    return PathError(f"unknown fixture {name!r}; valid: {', '.join(ALL_FIXTURES)}")
+
+
 def fixture_robot(name: str) -> str:
     """The robot a named fixture is for."""
     try:
         return FIXTURE_ROBOTS[name]
     except KeyError:
-        raise PathError(f"unknown fixture {name!r}; valid: {', '.join(ALL_FIXTURES)}") from None
+        raise _unknown(name) from None
 
 
 def get_fixture(name: str) -> GeometricPath:
+    if name in RENAMED:
+        raise _unknown(name)
     try:
         return ALL_FIXTURES[name]()
     except KeyError:

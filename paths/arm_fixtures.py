@@ -25,7 +25,10 @@ WAYPOINTS = {
                               [1.0, 0.0, 0.5, -1.6, 0.5, 2.1, 1.3],
                               [1.4, -0.4, 0.2, -2.0, 0.2, 1.7, 1.6]]),
 }
-JERK = {"ur5-reach-jerk": "ur5-reach"}  # the C3 variant -> the fixture whose waypoints it takes
+# the C3 variant -> the fixture whose waypoints it takes.  Named for its shape, not for jerk: it
+# carries no jerk limit of its own (the problem's jmax, e.g. --jmax or a config's [limits], does)
+JERK = {"ur5-reach-quintic": "ur5-reach"}
+RENAMED = {"ur5-reach-jerk": "ur5-reach-quintic"}  # old name -> new, refused with the new one
 
 
 def arm_fixture(name: str) -> SplinePath | QuinticPath:

@@ -1,5 +1,8 @@
-"""The jerk fixtures: ur5-reach-jerk (the quintic through ur5-reach's waypoints) and the DELTA's C3
+"""The jerk fixtures: ur5-reach-quintic (the quintic through ur5-reach's waypoints) and the DELTA's C3
 fixtures with a [limits] jmax (bench/configs/third_order.toml)."""
+
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -12,12 +15,12 @@ from paths.arm_fixtures import WAYPOINTS
 from solvers.problem import Problem
 
 
-def test_ur5_reach_jerk_is_the_same_reach_at_rest_and_c3():
+def test_ur5_reach_quintic_is_the_same_reach_at_rest_and_c3():
     """Through ur5-reach's waypoints at uniform s, q' = q'' = 0 at both ends, and its q''' the
     central difference of its q'' (1e-5 relative): a jerk limit is accepted on it, refused on the
     cubic ur5-reach."""
-    path = get_fixture("ur5-reach-jerk")
-    assert fixture_robot("ur5-reach-jerk") == fixture_robot("ur5-reach") == "ur5"
+    path = get_fixture("ur5-reach-quintic")
+    assert fixture_robot("ur5-reach-quintic") == fixture_robot("ur5-reach") == "ur5"
     pts = np.array(WAYPOINTS["ur5-reach"][1])
     q, dq, ddq = path.evaluate(np.linspace(0, 1, len(pts)))
     np.testing.assert_allclose(q, pts, atol=1e-12)
@@ -37,9 +40,18 @@ def test_the_jerk_config_binds_on_both_robots():
     UR5: socp3-clarabel's answer at grid 40 reaches the limit (ratio >= 0.999) and keeps it
     between nodes (<= 1 + 1e-3), certified without repair."""
     cfg = load_config(ROOT / "bench" / "configs" / "third_order.toml")
-    for fixture in ("arch", "ur5-reach-jerk"):
+    for fixture in ("arch", "ur5-reach-quintic"):
         assert fixture in cfg.fixtures
         row, _ = solve_and_judge(make_problem(fixture, 1.0, cfg.limits), "socp3-clarabel",
                                  fixture, warmup=False, grid=40)
         assert row["status"] == "optimal" and row["feasible"] and row["repair_scale"] == 1.0, row
         assert 0.999 <= row["max_jerk_ratio"] <= 1 + 1e-3, (fixture, row["max_jerk_ratio"])
+
+
+def test_the_old_jerk_name_is_refused_naming_the_new_one():
+    """`ur5-reach-jerk` carried no jerk limit; the fixture is `ur5-reach-quintic` now, and the old
+    name says so in one line (exit 2) instead of being an unknown fixture."""
+    p = subprocess.run([sys.executable, "-m", "bench", "solve", "--fixture", "ur5-reach-jerk",
+                        "--solver", "toppra"], capture_output=True, text=True, cwd=ROOT)
+    assert p.returncode == 2 and p.stderr.count("\n") == 1
+    assert "'ur5-reach-quintic'" in p.stderr and "--jmax" in p.stderr

@@ -3,8 +3,19 @@ library's own warnings in its row, compare's verdict on times either way."""
 
 from __future__ import annotations
 
+import csv
+import json
+import os
+import shutil
+import subprocess
+import sys
+import warnings
+
+from bench import ROOT
+from bench.judge import row as row_mod
+from bench.store.schema import COLUMNS, read_rows
 from bench.sweep.config import load_config
-from bench.sweep.runner import references
+from bench.sweep.runner import make_problem, references
 
 
 def test_references_are_one_line_and_a_computation_is_announced(tmp_path, capsys):
@@ -27,12 +38,6 @@ def test_a_solver_librarys_prints_go_to_its_rows_message(capfd, monkeypatch):
     """What a library writes to the file descriptors (as casadi's C++ does, past sys.stderr) and a
     Python warning land in the row's message, each line once with its count, and not on the
     terminal; the answer is the real solver's, judged as ever."""
-    import os
-    import warnings
-
-    from bench.judge import row as row_mod
-    from bench.sweep.runner import make_problem
-
     real = row_mod.get_solver("toppra")
 
     class Noisy:
@@ -58,13 +63,6 @@ def test_a_solver_librarys_prints_go_to_its_rows_message(capfd, monkeypatch):
 def _run_with_cpu(tmp_path, name, scale=None):
     """A copy of the committed baseline rows as a run on one CPU model, the times of the rows
     `scale` names (key -> factor) scaled."""
-    import csv
-    import json
-    import shutil
-
-    from bench import ROOT
-    from bench.store.schema import COLUMNS, read_rows
-
     d = tmp_path / name
     d.mkdir()
     shutil.copy(ROOT / "results" / "baseline.csv", d / "results.csv")
@@ -84,12 +82,6 @@ def _run_with_cpu(tmp_path, name, scale=None):
 def test_compare_time_factor_prints_its_verdict_passing_or_failing(tmp_path):
     """One row 6.6x slower is named with its ratio whether the solver's median passes (its other
     rows unchanged) or fails; the verdict says which."""
-    import subprocess
-    import sys
-
-    from bench import ROOT
-    from bench.store.schema import read_rows
-
     rows = read_rows(ROOT / "results" / "baseline.csv")
     timed = [r for r in rows if r["compute_s"]]
     per_solver = {}

@@ -16,14 +16,17 @@ def add_commands(sub) -> None:
     sub.add_parser("list", help="robots, fixtures and solvers")
     s = sub.add_parser("solve", help="solve one problem and print the referee's verdict")
     src = s.add_mutually_exclusive_group(required=True)
-    src.add_argument("--fixture")
-    src.add_argument("--path-csv")
-    s.add_argument("--solver", required=True)
+    src.add_argument("--fixture", help="a named path (trajbench list shows them)")
+    src.add_argument("--path-csv", help="a user path: CSV of x,y,z (m, the DELTA) or q1,...,qn "
+                                        "(rad), e.g. examples/delta_pick.csv")
+    s.add_argument("--solver", required=True, help="a solver name (trajbench list shows them)")
     s.add_argument("--robot", choices=list(ROBOTS),
                    help="default: the fixture's robot, else delta; kinematic sizes itself by the CSV")
     s.add_argument("--grid", type=positive_int, default=None, help="path segments")
     s.add_argument("--nv", type=positive_int, default=None, help="DP velocity levels")
-    s.add_argument("--kappa", type=kappa, default=1.0)
+    s.add_argument("--kappa", type=kappa, default=1.0,
+                   help="cost weight in [0, 1]: 1 time-optimal (default), below 1 trades time "
+                        "against the torque term")
     s.add_argument("--tf", type=positive_float, default=None, help="deadline (s)")
     lim = "one number for every joint, or a comma-separated list, one per joint"
     s.add_argument("--vmax", type=limit_values(1), default=None, help=f"rad/s upper velocity limit: {lim}")
@@ -43,7 +46,7 @@ def add_commands(sub) -> None:
     s.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
                    help="another solver parameter, repeatable (idp: passes, shrink, grid_schedule, tol)")
     s.add_argument("--repeat", type=int, default=1, help="timed solves (median reported)")
-    s.add_argument("--json", action="store_true")
+    s.add_argument("--json", action="store_true", help="print the result row as one JSON object")
     s.add_argument("--allow-near-singular", action="store_true",
                    help="accept a --path-csv that comes closer to a singularity than the margins")
     s.add_argument("--smooth", type=positive_float, default=None, metavar="TOL",

@@ -37,12 +37,12 @@ def writing(where: Path | str):
 def add_commands(sub) -> None:
     r = sub.add_parser("run", help="run a sweep, write results/<run-id>/ and reports/<run-id>/")
     r.add_argument("--config", help="sweep TOML (default bench/configs/default.toml)")
-    r.add_argument("--fixtures")
-    r.add_argument("--solvers")
+    r.add_argument("--fixtures", help="keep only these fixtures of the config, comma separated")
+    r.add_argument("--solvers", help="keep only these solvers of the config, comma separated")
     r.add_argument("--grids", help="keep only these grid sizes (N, or Np for a DP), comma separated")
-    r.add_argument("--kappas")
-    r.add_argument("--repeat", type=int)
-    r.add_argument("--jobs", type=int)
+    r.add_argument("--kappas", help="kappa values in place of the config's, comma separated")
+    r.add_argument("--repeat", type=int, help="timed solves per row, the median reported")
+    r.add_argument("--jobs", type=int, help="rows solved at once (default: the config's)")
     r.add_argument("--timeout", type=float, help="per-run limit (s)")
     r.add_argument("--out", help="results directory (default results/<timestamp>)")
     r.add_argument("--resume", action="store_true", help="continue the run in --out (or latest)")
@@ -60,30 +60,33 @@ def add_commands(sub) -> None:
                                    "all)")
     r.add_argument("--robot", choices=fixture_robots(),
                    help="run that robot's fixtures (of the config's list, or all it has)")
-    r.add_argument("--quiet", action="store_true")
+    r.add_argument("--quiet", action="store_true", help="no progress lines")
 
     p = sub.add_parser("report", help="rebuild report.md and plots from a results directory")
-    p.add_argument("dir")
-    p.add_argument("--out")
+    p.add_argument("dir", help="a run's results folder (results/latest: the run it links to)")
+    p.add_argument("--out", help="report folder (default reports/<run> for a run in results/, "
+                                 "else DIR/report)")
 
     c = sub.add_parser("compare", help="compare results A with B; exit 1 when B is worse")
-    c.add_argument("a")
-    c.add_argument("b")
-    c.add_argument("--tol-gap", type=float, default=0.002)
+    c.add_argument("a", help="results A (a run folder, results.csv or results.parquet)")
+    c.add_argument("b", help="results B, compared row by row with A")
+    c.add_argument("--tol-gap", type=float, default=0.002,
+                   help="how much a row's optimality gap may grow before it is worse (default 0.002)")
     c.add_argument("--time-factor", type=float, metavar="F",
                    help="also flag a solver whose median compute time grew by more than F times "
                         "(runs on the same CPU model only)")
 
     k = sub.add_parser("criterion", help="study the joint selection rules on a random path corpus")
-    k.add_argument("--paths", type=int, default=200)
-    k.add_argument("--seed", type=int, default=0)
+    k.add_argument("--paths", type=int, default=200, help="random paths in the corpus (default 200)")
+    k.add_argument("--seed", type=int, default=0, help="corpus seed (default 0)")
     k.add_argument("--grid", default="40,80,160", help="Np values, comma separated")
     k.add_argument("--nv", default="40,80,320", help="Nv values, paired with --grid")
     k.add_argument("--kappa", default="1,0.5", help="kappa values, comma separated")
     k.add_argument("--ref-grid", type=int, default=800, help="reference optimum grid")
-    k.add_argument("--executor", choices=["local", "dask"], default="local")
+    k.add_argument("--executor", choices=["local", "dask"], default="local",
+                   help="local child processes (default) or a dask.distributed cluster")
     k.add_argument("--scheduler", help="dask scheduler address (default: a local cluster)")
-    k.add_argument("--jobs", type=int, default=2)
+    k.add_argument("--jobs", type=int, default=2, help="paths solved at once (default 2)")
     k.add_argument("--out", help="results directory (default results/criterion-seed<S>-n<N>)")
     k.add_argument("--save-corpus", metavar="DIR", help="also write the corpus as CSV files")
     k.add_argument("--no-sensitivity", action="store_true",
@@ -92,29 +95,33 @@ def add_commands(sub) -> None:
                    help="the DPs' segment time: path form (what the referee judges) or eq. (15)")
     k.add_argument("--robot", default="delta", choices=fixture_robots(),
                    help="the corpus is Cartesian for the DELTA, joint-space for an arm")
-    k.add_argument("--quiet", action="store_true")
+    k.add_argument("--quiet", action="store_true", help="no progress lines")
 
     b = sub.add_parser("baseline", help="run the small baseline sweep; compare or --write it")
     b.add_argument("--write", metavar="CSV", help="store the sweep's rows as the new baseline")
-    b.add_argument("--against", default=str(ROOT / "results" / "baseline.csv"))
+    b.add_argument("--against", default=str(ROOT / "results" / "baseline.csv"),
+                   help="the baseline the sweep is compared with (default results/baseline.csv)")
     b.add_argument("--write-robustness", metavar="CSV",
                    help="store the robustness subset's rows as its new baseline")
     b.add_argument("--against-robustness",
                    default=str(ROOT / "results" / "robustness_baseline.csv"),
                    help="the robustness subset's baseline: a case one of its solvers got right "
                         "and gets wrong now fails the gate")
-    b.add_argument("--tol-gap", type=float, default=0.002)
+    b.add_argument("--tol-gap", type=float, default=0.002,
+                   help="how much a row's optimality gap may grow before it fails (default 0.002)")
 
 
 def cmd_report(args) -> int:
     from bench.report.sweep import default_report_dir, write_report
     from bench.store.table import writable_dir
 
+    # results/latest (a link) is the run it names: its report goes to that run's folder
+    run = Path(args.dir).resolve() if Path(args.dir).is_symlink() else Path(args.dir)
     # checked before the plots are drawn: never a report half written
     given = args.out is not None
-    out = writable_dir(args.out if given else default_report_dir(args.dir), "--out" if given else "report")
+    out = writable_dir(args.out if given else default_report_dir(run), "--out" if given else "report")
     with writing(out):
-        print(write_report(args.dir, out))
+        print(write_report(run, out))
     return 0
 
 
@@ -156,6 +163,8 @@ def cmd_run(args) -> int:
 
     results = ROOT / "results"
     latest = results / "latest"
+    if args.resume and args.out is not None and not Path(args.out).exists():
+        raise ValueError(f"--resume: {args.out}: no such run folder to continue")
     if args.out is not None:
         writable_dir(args.out, "--out")  # an empty --out is refused, not the default
         out = Path(args.out)
