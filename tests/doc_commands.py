@@ -118,13 +118,27 @@ def fresh_checkout(tmp: Path) -> Path:
                  "pyproject.toml", "requirements.lock", "README.md"):
         if (ROOT / name).exists():
             (root / name).symlink_to(ROOT / name)
-    venv = Path(sys.executable).parent.parent
-    (root / ".venv").symlink_to(venv)
+    _venv_view(Path(sys.prefix), root / ".venv")
     (root / "results").mkdir()
     (root / "reports").mkdir()
     for f in (ROOT / "results").glob("*baseline*.csv"):
         shutil.copy(f, root / "results" / f.name)
     return root
+
+
+def _venv_view(venv: Path, view: Path) -> None:
+    """A venv of the copy's own that uses this one's packages (its lib/ linked) with an install
+    stamp newer than the lock, so a documented `make bench` runs the sweep and never reinstalls:
+    a reinstall would point the shared venv's editable install at the copy."""
+    (view / "bin").mkdir(parents=True)
+    shutil.copy(venv / "pyvenv.cfg", view / "pyvenv.cfg")
+    for d in ("lib", "lib64", "include"):
+        if (venv / d).exists():
+            (view / d).symlink_to((venv / d).resolve())
+    name = f"python{sys.version_info.major}.{sys.version_info.minor}"
+    for exe in ("python", "python3", name):
+        (view / "bin" / exe).symlink_to(Path(sys.executable).resolve())
+    (view / ".installed").touch()
 
 
 def shell_line(cmd: str) -> str:
