@@ -66,19 +66,8 @@ class SplinePath(GeometricPath):
         return self._sp(np.clip(np.asarray(s, float), 0, 1), 3)
 
 
-def read_path_csv(filename: str | Path, smooth: float | None = None,
-                  interp: str = "cubic") -> SplinePath:
-    """The spline (`interp`: INTERPS) through a CSV's rows; `smooth` (the rows' unit): move them onto
-    a smoothing spline within that rms distance rather than refuse too coarse digits."""
-    filename = Path(filename)
-    try:
-        text = read_text(filename)
-    except InputFileError as e:
-        raise PathFileError(str(e)) from None
-    rows = list(csv.reader(text.splitlines()))
-    if not rows:
-        raise PathFileError(f"{filename}: line 1: empty file, expected a header x,y,z[,s] or q1,...,qn[,s]")
-    header = [h.strip().lower() for h in rows[0]]
+def _columns(filename: Path, first: list[str], header: list[str]):
+    """The header's meaning: (coordinate names, space, unit, columns read, their indices)."""
     joint = [h for h in header if h.startswith("q")]
     if joint and not {"x", "y", "z"} & set(header):
         n = len(joint)
@@ -92,14 +81,31 @@ def read_path_csv(filename: str | Path, smooth: float | None = None,
         missing = [c for c in names if c not in header]
         if missing:
             raise PathFileError(
-                f"{filename}: line 1: header {','.join(rows[0])!r} lacks column(s) {', '.join(missing)}"
+                f"{filename}: line 1: header {','.join(first)!r} lacks column(s) {', '.join(missing)}"
                 " (expected x,y,z or q1,...,qn, and optionally s)")
     unknown = [h for h in header if h not in names and h != "s"]
     if unknown or len(set(header)) != len(header):
         raise PathFileError(f"{filename}: line 1: unexpected or repeated column(s) "
-                            f"{', '.join(unknown) or 'in ' + ','.join(rows[0])}")
+                            f"{', '.join(unknown) or 'in ' + ','.join(first)}")
     cols = names + (["s"] if "s" in header else [])
     idx = [header.index(c) for c in cols]
+    return names, space, unit, cols, idx
+
+
+def read_path_csv(filename: str | Path, smooth: float | None = None,
+                  interp: str = "cubic") -> SplinePath:
+    """The spline (`interp`: INTERPS) through a CSV's rows; `smooth` (the rows' unit): move them onto
+    a smoothing spline within that rms distance rather than refuse too coarse digits."""
+    filename = Path(filename)
+    try:
+        text = read_text(filename)
+    except InputFileError as e:
+        raise PathFileError(str(e)) from None
+    rows = list(csv.reader(text.splitlines()))
+    if not rows:
+        raise PathFileError(f"{filename}: line 1: empty file, expected a header x,y,z[,s] or q1,...,qn[,s]")
+    header = [h.strip().lower() for h in rows[0]]
+    names, space, unit, cols, idx = _columns(filename, rows[0], header)
     data, lines, quanta = [], [], []
     for lineno, row in enumerate(rows[1:], start=2):
         if not row or all(not c.strip() for c in row):
