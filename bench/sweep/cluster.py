@@ -1,66 +1,18 @@
-"""The dask.distributed side of bench.sweep.executors: reaching a scheduler (one line for every way
-it can fail), checking that every worker runs the driver's environment, and `dask_map`, which
-yields the same events as the local executor and turns a lost scheduler into one line."""
+"""Reaching a dask.distributed scheduler (one line for every way it can fail), checking that every
+worker runs the driver's environment, and turning a lost scheduler into one line: what
+bench.sweep.dask_rows needs to run tasks on a cluster."""
 
 from __future__ import annotations
 
-import math
 import socket
 import struct
 import time
-from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 
-from bench.sweep.executors import Done, ExecutorError, Failed, Started, Task
+from bench.store import provenance
+from bench.sweep.executor_types import ExecutorError
 
 CONNECT_TIMEOUT_S = 10  # a live scheduler answers in milliseconds; a remote one may be slow
-
-
-def dask_map(fn: Callable, tasks: Iterable[Task], client, jobs: int = 1,
-             timeout_s: float = math.inf) -> Iterator[Started | Done | Failed]:
-    """The same on a dask.distributed cluster, with at most max(jobs, 2 x the cluster's threads)
-    tasks submitted at once, so a long study never floods the scheduler.
-
-    A worker that dies (SIGKILL, a lost node) costs nothing: the scheduler re-runs its tasks on
-    the others, and each task yields one event.  A lost scheduler is an ExecutorError naming its
-    address (what was written stays; --resume continues).  A result computed by a worker whose
-    environment differs from this process's is refused before it is yielded (`check_workers`).
-    A task past the limit is cancelled and recorded as `timeout`; dask cannot kill a running
-    task, so a truly hung solver keeps that worker busy -- the local executor can, and is the
-    default."""
-    from dask.distributed import wait
-
-    address = _address(client)
-    threads = sum(w.get("nthreads", 1) for w in _call(client.scheduler_info, address)["workers"]
-                  .values())
-    bound = max(jobs, 2 * threads, 1)
-    checked = check_workers(client)
-    queue, running = list(tasks), {}  # future -> (key, start)
-    try:
-        while queue or running:
-            while queue and len(running) < bound:
-                key, args = queue.pop(0)
-                running[_call(client.submit, address, fn, *args, pure=False)] = (key, time.monotonic())
-                yield Started(key)
-            try:
-                _call(wait, address, list(running), timeout=0.5, return_when="FIRST_COMPLETED")
-            except TimeoutError:  # nothing finished in this half second: check the limits
-                pass
-            _alive(client, address)
-            for fut, (key, t0) in list(running.items()):
-                if fut.done():
-                    event = _outcome(client, address, fut, key, checked)
-                elif time.monotonic() - t0 > timeout_s:
-                    fut.cancel()
-                    event = Failed(key, "timeout", f"no answer within {timeout_s:g} s")
-                else:
-                    continue
-                del running[fut]
-                yield event
-    finally:
-        if client.status == "running":  # a lost scheduler cannot be asked to cancel
-            for fut in running:
-                fut.cancel()
 
 
 # A client that lost its scheduler says "connecting" while it retries; one that has not found it
@@ -68,16 +20,16 @@ def dask_map(fn: Callable, tasks: Iterable[Task], client, jobs: int = 1,
 SCHEDULER_GRACE_S = 10.0
 
 
-def _address(client) -> str:
+def address_of(client) -> str:
     return getattr(client.scheduler, "address", None) or str(client.scheduler)
 
 
-def _lost(address: str, why: str) -> ExecutorError:
+def lost(address: str, why: str) -> ExecutorError:
     return ExecutorError(f"--scheduler {address}: lost the dask scheduler mid-run ({why}); the rows "
                          "written so far are kept, --resume continues the run")
 
 
-def _call(f, address: str, *args, **kw):
+def call(f, address: str, *args, **kw):
     """f(*args, **kw), a broken connection to the scheduler being an ExecutorError."""
     from asyncio import CancelledError
 
@@ -92,42 +44,25 @@ def _call(f, address: str, *args, **kw):
     except TimeoutError:  # an OSError, but wait()'s "nothing finished yet"
         raise
     except (CancelledError, FuturesCancelledError):  # the client cancels every future when it
-        raise _lost(address, "connection closed") from None  # loses the scheduler
+        raise lost(address, "connection closed") from None  # loses the scheduler
     except (CommClosedError, ConnectionError, BrokenPipeError) as e:
-        raise _lost(address, type(e).__name__) from None
+        raise lost(address, type(e).__name__) from None
     except OSError as e:
-        raise _lost(address, str(e).splitlines()[0] if str(e) else type(e).__name__) from None
+        raise lost(address, str(e).splitlines()[0] if str(e) else type(e).__name__) from None
 
 
-def _alive(client, address: str) -> None:
+def alive(client, address: str) -> None:
     """Raise when the client has been without its scheduler for SCHEDULER_GRACE_S."""
     deadline = time.monotonic() + SCHEDULER_GRACE_S
     while client.status != "running":
         if client.status in ("closing", "closed", "failed") or time.monotonic() > deadline:
-            raise _lost(address, f"client {client.status}")
+            raise lost(address, f"client {client.status}")
         time.sleep(0.2)
-
-
-def _outcome(client, address: str, fut, key, checked: set) -> Done | Failed:
-    """A finished future's event; its value only when the worker holding it passed the check.
-    What fn raised (an OSError among them) is the task's failure, not a lost connection."""
-    if fut.status == "cancelled":  # the client cancels every future when it loses the scheduler
-        raise _lost(address, "connection closed")
-    if fut.status != "finished":  # "error": fn raised, or its task killed too many workers
-        e = _call(fut.exception, address)
-        return Failed(key, "failed", f"{type(e).__name__}: {e}")
-    holders = _call(client.who_has, address, [fut]).get(fut.key, ())
-    new = [w for w in holders if w not in checked]
-    if new:
-        checked |= check_workers(client, new)
-    return Done(key, _call(fut.result, address))
 
 
 def environment() -> dict:
     """What must be the same on the driver and every worker for their rows to share one table:
     the trajbench commit, the lock it was installed from, the installed versions."""
-    from bench.store import provenance
-
     return {"git_commit": provenance.git_commit(), "lock_sha256": provenance.lock_hash(),
             "versions": provenance.versions()}
 
@@ -136,15 +71,13 @@ def check_workers(client, workers: list[str] | None = None) -> set[str]:
     """The addresses of `workers` (all: None) once each has shown the driver's environment; one
     that differs, or cannot tell, is an ExecutorError naming it and what differs.  Each piece is
     asked through bench.store.provenance's own functions, which any trajbench checkout has."""
-    from bench.store import provenance
-
-    address = _address(client)
+    address = address_of(client)
     mine = environment()
     theirs: dict[str, dict] = {}
     for field, f in (("git_commit", provenance.git_commit), ("lock_sha256", provenance.lock_hash),
                      ("versions", provenance.versions)):
         try:
-            got = _call(client.run, address, f, workers=workers)
+            got = call(client.run, address, f, workers=workers)
         except ExecutorError:
             raise
         except Exception as e:  # noqa: BLE001 -- its checkout lacks what this one has

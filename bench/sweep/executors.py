@@ -1,12 +1,14 @@
 """Where tasks run, for the sweep and the criterion study alike: on this machine, `jobs` long-lived
 worker processes (forked from a forkserver with the modules preloaded), each taking one task at a
-time; or a dask.distributed cluster (bench.sweep.cluster).
+time; or a dask.distributed cluster (bench.sweep.dask_rows).  Both yield the events of
+bench.sweep.executor_types, with the same rules.
 
-Both yield the same events, in the order things happen:
-- `Started(key)` when a task is handed out (the progress bar shows it);
-- `Done(key, value)` with what `fn(*args)` returned, or `Failed(key, status, message)` when it
-  raised, died, or did not answer within `timeout_s` (status `failed` or `timeout`).
-A worker that dies or runs past its limit is killed and replaced; the tasks after it go on.
+A task's clock starts when its worker starts it, told by the worker itself, not when it is handed
+out: a worker still starting up (forked, importing) or a parent slow to read its pipe does not
+count against the row.  A worker that runs past its limit is killed and replaced, and its task is
+a `timeout`; one that dies while running a task is replaced and the task run again
+(RERUNS_AFTER_A_DEATH times at most, then `failed`, saying so).  Workers that die before they
+start any task are the executor's failure, not a row's: an ExecutorError.
 A caller that stops iterating (Ctrl-C, an error) closes the generator, which kills what still runs.
 
 A worker serves many tasks because a fresh process per task cost about 0.2 s of forking, page
@@ -23,40 +25,24 @@ import multiprocessing.connection as mp_connection
 import multiprocessing.forkserver as mp_forkserver
 import os
 import time
+from collections import Counter, deque
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
-from typing import Any
 
+from bench.sweep import cluster, dask_rows
+from bench.sweep.executor_types import (  # noqa: F401 -- ExecutorError: this module's callers' too
+    RERUNS_AFTER_A_DEATH,
+    Done,
+    ExecutorError,
+    Failed,
+    Started,
+    Task,
+    late,
+)
 from bench.sweep.lifeline import die_with_parent
 
 # set in the forkserver's environment before it imports numpy: one BLAS thread per worker
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-
-
-class ExecutorError(ValueError):
-    """The cluster cannot be used; the message names the scheduler."""
-
-
-@dataclass(frozen=True)
-class Started:
-    key: Any
-
-
-@dataclass(frozen=True)
-class Done:
-    key: Any
-    value: Any
-
-
-@dataclass(frozen=True)
-class Failed:
-    key: Any
-    status: str  # "failed" or "timeout"
-    message: str
-
-
-Task = tuple[Any, tuple]  # (key, arguments of fn)
 
 
 @contextmanager
@@ -95,9 +81,10 @@ def core_plan(jobs: int) -> list[int | None]:
 
 
 def _worker(conn, core) -> None:  # pragma: no cover -- runs in the child
-    """Serve (fn, args) requests until the pipe closes; answer (ok, value or message, the monotonic
-    clock when it was ready): the parent holds the limit to that clock, not to when it got round
-    to reading the pipe."""
+    """Serve (fn, args) requests until the pipe closes.  For each: ("start", the monotonic clock
+    once it holds the task), then ("answer", ok, value or message, the clock when it was ready).
+    The parent holds the limit to these two clocks (one clock for the whole machine), not to when
+    it handed the task out or got round to reading the pipe."""
     die_with_parent()
     if core is not None:
         os.sched_setaffinity(0, {core})
@@ -106,15 +93,17 @@ def _worker(conn, core) -> None:  # pragma: no cover -- runs in the child
             request = conn.recv()
         except (EOFError, OSError):
             return
+        conn.send(("start", time.monotonic()))
         try:
             fn, args = request
             out = (True, fn(*args))
         except BaseException as e:  # noqa: BLE001 -- reported by the parent as a failed task
             out = (False, f"{type(e).__name__}: {e}")
         try:
-            conn.send((*out, time.monotonic()))
+            conn.send(("answer", *out, time.monotonic()))
         except (TypeError, AttributeError, ValueError) as e:  # an answer that does not pickle
-            conn.send((False, f"unpicklable answer: {type(e).__name__}: {e}", time.monotonic()))
+            conn.send(("answer", False, f"unpicklable answer: {type(e).__name__}: {e}",
+                       time.monotonic()))
 
 
 class _Worker:
@@ -124,23 +113,23 @@ class _Worker:
         self.proc = ctx.Process(target=_worker, args=(child, core), daemon=True)
         self.proc.start()
         child.close()
-        self.key, self.t0 = None, None
+        self.task, self.t0 = None, None  # t0: the worker's clock when it started the task
 
-    def give(self, fn, key, args) -> None:
-        self.key, self.t0 = key, time.monotonic()
-        self.conn.send((fn, args))
+    @property
+    def key(self):
+        return self.task[0]
 
-    def answer(self, timeout_s: float):
-        """The event for the task this worker holds, and whether the worker can take another."""
+    def give(self, fn, task: Task) -> None:
+        self.task, self.t0 = task, None
+        self.conn.send((fn, task[1]))
+
+    def receive(self):
+        """The worker's next message, or None when it died."""
         try:
-            ok, value, at = self.conn.recv()
+            return self.conn.recv()
         except (EOFError, OSError):
             self.proc.join(timeout=5)
-            return Failed(self.key, "failed", f"worker died (exit {self.proc.exitcode})"), False
-        if at - self.t0 > timeout_s:
-            return Failed(self.key, "timeout", f"answered after {at - self.t0:.3g} s, over the "
-                                               f"{timeout_s:g} s limit"), True
-        return (Done(self.key, value) if ok else Failed(self.key, "failed", value)), True
+            return None
 
     def stop(self, kill: bool) -> None:
         self.conn.close()  # an idle worker exits at the end of its pipe
@@ -152,33 +141,74 @@ class _Worker:
             self.proc.join(timeout=5)
 
 
+def _answer(w: _Worker, msg, timeout_s: float) -> Done | Failed:
+    _, ok, value, at = msg
+    why = late(at - w.t0, timeout_s)
+    if why:
+        return Failed(w.key, "timeout", why)
+    return Done(w.key, value) if ok else Failed(w.key, "failed", value)
+
+
+class _Deaths:
+    """Who pays for a dead worker: the task it was running (run again, then `failed`), or, when it
+    died before starting one, the executor (an ExecutorError once that keeps happening)."""
+
+    def __init__(self):
+        self.of_task, self.before_start = Counter(), 0
+
+    def verdict(self, w: _Worker) -> Failed | None:
+        code = w.proc.exitcode
+        if w.t0 is None:
+            self.before_start += 1
+            if self.before_start > RERUNS_AFTER_A_DEATH:
+                raise ExecutorError(f"the local executor: {self.before_start} workers died before "
+                                    f"starting a task (the last: exit {code}); cannot run")
+            return None
+        self.before_start = 0
+        self.of_task[w.key] += 1
+        n = self.of_task[w.key]
+        if n <= RERUNS_AFTER_A_DEATH:
+            return None
+        return Failed(w.key, "failed", f"worker died (exit {code}) running it, {n} times on "
+                                       f"{n} workers; not run again")
+
+
 def local_map(fn: Callable, tasks: Iterable[Task], jobs: int = 1,
               timeout_s: float = math.inf) -> Iterator[Started | Done | Failed]:
     """Run fn(*args) per task on `jobs` long-lived workers, one task per worker at a time.
 
-    A task's limit runs from when it is handed out; the parent sleeps until the next answer or the
-    nearest limit, and an answer the worker finished after its limit is a timeout as well."""
+    A task's limit runs from when its worker starts it; the parent sleeps until the next message
+    or the nearest limit, and an answer the worker finished after its limit is a timeout as well.
+    A task whose worker died goes back to the head of the queue (until _Deaths says otherwise)."""
     ctx = forkserver_context()
-    queue = list(tasks)
+    queue = deque(tasks)
     idle = [_Worker(ctx, core) for core in core_plan(max(1, jobs))[:len(queue)]]
     busy: list[_Worker] = []
+    deaths = _Deaths()
     try:
         while queue or busy:
             while queue and idle:
                 w = idle.pop(0)
-                key, args = queue.pop(0)
-                w.give(fn, key, args)
+                w.give(fn, queue.popleft())
                 busy.append(w)
-                yield Started(key)
-            nearest = min(w.t0 for w in busy) + timeout_s
+            clocks = [w.t0 for w in busy if w.t0 is not None]
+            nearest = min(clocks, default=math.inf) + timeout_s
             wait_s = None if math.isinf(nearest) else max(0.0, nearest - time.monotonic())
             ready = mp_connection.wait([w.conn for w in busy] + [w.proc.sentinel for w in busy],
                                        timeout=wait_s)
             now = time.monotonic()
             for w in list(busy):
                 if w.conn in ready or w.proc.sentinel in ready:
-                    event, reusable = w.answer(timeout_s)
-                elif now - w.t0 >= timeout_s:
+                    msg = w.receive()
+                    if msg is not None and msg[0] == "start":
+                        w.t0 = msg[1]
+                        yield Started(w.key)
+                        continue
+                    reusable = msg is not None
+                    event = _answer(w, msg, timeout_s) if reusable else deaths.verdict(w)
+                    if not reusable and event is None:
+                        queue.appendleft(w.task)
+                elif w.t0 is not None and now - w.t0 >= timeout_s:
                     event, reusable = Failed(w.key, "timeout", f"no answer within {timeout_s:g} s"), False
                 else:
                     continue
@@ -189,7 +219,8 @@ def local_map(fn: Callable, tasks: Iterable[Task], jobs: int = 1,
                     w.stop(kill=True)
                     if queue:
                         idle.append(_Worker(ctx, w.core))
-                yield event
+                if event is not None:
+                    yield event
     finally:
         for w in busy:
             w.stop(kill=True)
@@ -210,8 +241,6 @@ def executor(kind: str, scheduler: str | None, jobs: int, timeout_s: float = mat
         return
     # distributed's own logging would print a traceback per reconnection attempt; what goes wrong
     # reaches the user as one ExecutorError line, or as a failed row
-    from bench.sweep.cluster import check_workers, dask_client, dask_map, quiet
-
-    with quiet("distributed"), dask_client(scheduler, jobs) as client:
-        check_workers(client)
-        yield lambda fn, tasks: dask_map(fn, tasks, client, jobs, timeout_s)
+    with cluster.quiet("distributed"), cluster.dask_client(scheduler, jobs) as client:
+        cluster.check_workers(client)
+        yield lambda fn, tasks: dask_rows.dask_map(fn, tasks, client, jobs, timeout_s)
