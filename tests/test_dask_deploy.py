@@ -7,25 +7,22 @@ from __future__ import annotations
 import csv
 import json
 import os
-import signal
-import socket
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 import pytest
+from dask_deployment import HANG_S, ROOT, deployer
 
 from bench.criterion.study import CRITERION, TIMING_COLUMNS
 from bench.store.schema import RESULTS
 from bench.store.table import read_table
-from bench.sweep.cluster import dask_map
 from bench.sweep.config import load_config
-from bench.sweep.executors import Done, ExecutorError, Failed, Started
+from bench.sweep.dask_rows import dask_map
+from bench.sweep.executor_types import Done, ExecutorError, Failed, Started
 from bench.sweep.runner import run_sweep
 
-ROOT = Path(__file__).resolve().parent.parent
-HANG_S = 240  # a guard against a hung deployment, not a timing: the machine may be very loaded
 CONFIG = """
 fixtures = ["arch", "spring"]
 kappas = [1.0]
@@ -46,75 +43,9 @@ TIMING = {"setup_s", "compute_s", "compute_std_s", "wall_s", "peak_rss_mb", "pea
           "parallel"} | TIMING_COLUMNS
 
 
-def _dask(sub: str) -> list[str]:
-    script = Path(sys.executable).with_name("dask")
-    return [str(script), sub] if script.exists() else [sys.executable, "-m",
-                                                        f"distributed.cli.dask_{sub}"]
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-class Deployment:
-    """A scheduler and its workers, each in its own process group so a kill takes the nanny and
-    its worker process together; `stop` kills whatever is left."""
-
-    def __init__(self, tmp: Path):
-        self.tmp, self.procs, self.workers = tmp, [], {}
-        self.address = f"tcp://127.0.0.1:{_free_port()}"
-        self.scheduler = self._start("scheduler", _dask("scheduler") + [
-            "--host", "127.0.0.1", "--port", self.address.rsplit(":", 1)[1], "--no-dashboard"])
-
-    def _start(self, name: str, cmd: list[str], root: Path = ROOT) -> subprocess.Popen:
-        env = {**os.environ, "PYTHONPATH": str(root), "OMP_NUM_THREADS": "1"}
-        log = open(self.tmp / f"{name}.log", "w")
-        p = subprocess.Popen(cmd, cwd=root, env=env, stdout=log, stderr=subprocess.STDOUT,
-                             start_new_session=True)
-        log.close()
-        self.procs.append(p)
-        return p
-
-    def add_worker(self, name: str, root: Path = ROOT) -> None:
-        self.workers[name] = self._start(name, _dask("worker") + [
-            self.address, "--nthreads", "1", "--nworkers", "1", "--no-dashboard", "--host",
-            "127.0.0.1", "--name", name], root)
-
-    def client(self):
-        from dask.distributed import Client
-
-        return Client(self.address, timeout=HANG_S)
-
-    def wait(self, n: int) -> None:
-        with self.client() as c:
-            c.wait_for_workers(n, timeout=HANG_S)
-
-    @staticmethod
-    def kill(p: subprocess.Popen) -> None:
-        try:
-            os.killpg(p.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-        p.wait(timeout=30)
-
-    def stop(self) -> None:
-        for p in self.procs:
-            self.kill(p)
-
-
 @pytest.fixture
 def deploy(tmp_path_factory, request):
-    """deploy(n_workers) -> a ready Deployment, stopped after the test whatever happens."""
-    def make(n: int = 2) -> Deployment:
-        d = Deployment(tmp_path_factory.mktemp("dask"))
-        request.addfinalizer(d.stop)
-        for i in range(n):
-            d.add_worker(f"w{i}")
-        d.wait(n)
-        return d
-    return make
+    return deployer(tmp_path_factory, request)
 
 
 @pytest.fixture(scope="module")
@@ -291,22 +222,18 @@ def _identity(x):
 
 
 class _Fut:
-    def __init__(self, c, v):
-        self.c, self.v, self.key = c, v, f"k{v}"
-        self.status = "error" if isinstance(v, Exception) else "finished"
+    """A task the fake ran at submission: run_task's (ok, value or message, seconds)."""
+
+    def __init__(self, c, key, out, task):
+        self.c, self.key, self.out, self.task = c, key, out, task
+        self.status = "finished"
 
     def done(self):
         return True
 
-    def exception(self):
+    def result(self):
         self.c.live -= 1
-        return self.v
-
-    def result(self):  # as distributed's: what the task raised is raised here
-        self.c.live -= 1
-        if self.status == "error":
-            raise self.v
-        return self.v
+        return self.out
 
     def cancel(self):
         pass
@@ -315,14 +242,14 @@ class _Fut:
 class _FakeClient:
     """Counts what is submitted and not yet collected; workers a and b share this process's
     environment, a late joiner c (holding results from task `late_from` on) reports another
-    commit."""
+    commit.  It runs each task at once, as a worker would (run_task, its start event included)."""
     status, scheduler, live, peak = "running", "tcp://fake:1", 0, 0
 
     def __init__(self, late_from=None):
-        self.late_from = late_from
+        self.late_from, self.handlers, self.current = late_from, {}, None
 
-    def scheduler_info(self):
-        return {"workers": {"a": {"nthreads": 1}, "b": {"nthreads": 2}}}
+    def nthreads(self):
+        return {"a": 1, "b": 2}
 
     def run(self, f, workers=None):
         from bench.store import provenance
@@ -331,28 +258,49 @@ class _FakeClient:
                 for w in workers or ("a", "b")}
 
     def who_has(self, futs):
-        return {f.key: ("c" if self.late_from is not None and f.v >= self.late_from else "a",)
+        return {f.key: ("c" if self.late_from is not None and f.task >= self.late_from else "a",)
                 for f in futs}
 
-    def submit(self, fn, *args, pure):
+    def subscribe_topic(self, topic, handler):
+        self.handlers[topic] = handler
+
+    def unsubscribe_topic(self, topic):
+        del self.handlers[topic]
+
+    # what run_task asks of its worker
+    address = "a"
+
+    def log_event(self, topic, msg):
+        self.handlers[topic]((0.0, msg))
+
+    def get_current_task(self):
+        return self.current
+
+    def submit(self, run, fn, topic, args, pure):
         self.live += 1
         self.peak = max(self.peak, self.live)
-        try:
-            return _Fut(self, fn(*args))
-        except Exception as e:  # noqa: BLE001 -- what a worker would report
-            return _Fut(self, e)
+        self.current = f"k{args[0]}"
+        return _Fut(self, self.current, run(fn, topic, args), args[0])
 
 
-def test_dask_map_bounds_the_tasks_in_flight(monkeypatch):
+@pytest.fixture
+def fake(monkeypatch):
+    """A _FakeClient, dask's wait() not waiting and run_task's get_worker() answering with it."""
+    import dask.distributed
+    import distributed
+
+    c = _FakeClient()
+    monkeypatch.setattr(dask.distributed, "wait", lambda *a, **k: None)
+    monkeypatch.setattr(distributed, "get_worker", lambda: c)
+    return c
+
+
+def test_dask_map_bounds_the_tasks_in_flight(fake):
     """dask_map keeps what is submitted and not collected at max(jobs, 2 x threads) however many
     tasks there are (a long study must not flood the scheduler)."""
-    import dask.distributed
-
-    monkeypatch.setattr(dask.distributed, "wait", lambda *a, **k: None)
-    c = _FakeClient()
-    got = [e.value for e in dask_map(_identity, [(i, (i,)) for i in range(50)], c, jobs=1)
+    got = [e.value for e in dask_map(_identity, [(i, (i,)) for i in range(50)], fake, jobs=1)
            if isinstance(e, Done)]
-    assert sorted(got) == list(range(50)) and c.peak == 6
+    assert sorted(got) == list(range(50)) and fake.peak == 6
 
 
 def _no_file(x):
@@ -361,26 +309,21 @@ def _no_file(x):
     return x
 
 
-def test_a_task_raising_oserror_is_a_failed_row_not_a_lost_scheduler(monkeypatch):
-    import dask.distributed
-
-    monkeypatch.setattr(dask.distributed, "wait", lambda *a, **k: None)
-    events = [e for e in dask_map(_no_file, [(i, (i,)) for i in range(6)], _FakeClient())
+def test_a_task_raising_oserror_is_a_failed_row_not_a_lost_scheduler(fake):
+    events = [e for e in dask_map(_no_file, [(i, (i,)) for i in range(6)], fake)
               if not isinstance(e, Started)]
     assert sorted(e.key for e in events if isinstance(e, Done)) == [0, 2, 4]
     assert sorted(e.key for e in events if isinstance(e, Failed)) == [1, 3, 5]
     assert all("FileNotFoundError: no file" in e.message for e in events if isinstance(e, Failed))
 
 
-def test_a_late_worker_of_another_commit_yields_no_row(monkeypatch):
+def test_a_late_worker_of_another_commit_yields_no_row(fake):
     """A worker that joins after the start is checked before the first result it holds is
     yielded: the results before it come through, its own never does."""
-    import dask.distributed
-
-    monkeypatch.setattr(dask.distributed, "wait", lambda *a, **k: None)
     got = []
+    fake.late_from = 9
     with pytest.raises(ExecutorError, match="worker c runs another environment.*git_commit another"):
-        for e in dask_map(_identity, [(i, (i,)) for i in range(20)], _FakeClient(late_from=9)):
+        for e in dask_map(_identity, [(i, (i,)) for i in range(20)], fake):
             if isinstance(e, Done):
                 got.append(e.value)
     assert sorted(got) == list(range(9))
