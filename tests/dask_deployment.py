@@ -41,7 +41,9 @@ class Deployment:
 
     def _start(self, name: str, cmd: list[str], root: Path = ROOT,
                env: dict | None = None) -> subprocess.Popen:
-        env = {**os.environ, "PYTHONPATH": str(root), "OMP_NUM_THREADS": "1", **(env or {})}
+        # tests/ too: a test's own tasks (faulty_rows) are imported by the workers
+        env = {**os.environ, "PYTHONPATH": f"{root}{os.pathsep}{root / 'tests'}",
+               "OMP_NUM_THREADS": "1", **(env or {})}
         log = open(self.tmp / f"{name}.log", "w")
         p = subprocess.Popen(cmd, cwd=root, env=env, stdout=log, stderr=subprocess.STDOUT,
                              start_new_session=True)

@@ -185,7 +185,7 @@ def _starts(heard: queue.SimpleQueue, running: dict) -> Iterator[Started]:
     while not heard.empty():
         task, worker, at = heard.get()
         fut, row = by_key.get(task, (None, None))
-        if row is not None and not fut.done():
+        if row is not None:  # done already, perhaps: it did start, and says so first
             row.t0, row.worker, row.ran = at, worker, True
             yield Started(row.key)
 
