@@ -90,24 +90,31 @@ def test_a_worker_killed_during_a_row_costs_the_row_nothing(deploy, tmp_path):
 
 
 def test_no_worker_after_a_row_is_an_executor_error_and_no_row_is_blamed(deploy):
+    """The worker dies once the next row's answer sits on it, not yet fetched: that answer is lost
+    with it (the old executor waited for it for ever), and no row after the first is written."""
     d = deploy(1)
-    after = []
+    after, killed = [], []
 
-    def kill_after_first(ev):
-        if isinstance(ev, Done) and not after:
+    def kill_after_first(ev, c):
+        if isinstance(ev, Done) and not killed:
+            deadline = time.monotonic() + 30  # the first's future and the next one's, finished
+            while sum(st.status == "finished" for st in c.futures.values()) < 2:
+                if time.monotonic() > deadline:
+                    break
+                time.sleep(0.02)
             d.kill(d.workers["w0"])
-            after.append(ev)
-        elif after:
-            after.append(ev)
+            killed.append(ev)
+        after.append(ev)
 
     with d.client() as c, dask.config.set({NO_WORKER_KEY: 3}):
         with pytest.raises(ExecutorError) as e:
             for ev in dask_map(answer, [(k, (k,)) for k in range(6)], c, timeout_s=1.0):
-                kill_after_first(ev)
+                kill_after_first(ev, c)
     msg = str(e.value)
     assert d.address in msg and "no dask worker" in msg and "--resume" in msg, msg
     assert "\n" not in msg
-    assert not [ev for ev in after if isinstance(ev, Failed)], after  # nothing blamed on a row
+    done = [ev for ev in after if isinstance(ev, Done | Failed)]
+    assert done == [Done(0, 0)], after  # nothing blamed on a row, nothing written that did not run
 
 
 @pytest.mark.slow  # the hung worker's restart: a fresh interpreter, and its imports again

@@ -47,6 +47,11 @@ from bench.sweep.executor_types import (
 NO_WORKER_KEY = "trajbench.no-worker-timeout"
 NO_WORKER_S = 60.0
 RESTART_S = 60  # a nanny's restart of a worker holding a hung task: kill, start, register
+# A finished task's answer is fetched from its worker, which may die in between: the answer is
+# then computed again (or never, with no worker left), so the fetch is bounded and retried on the
+# next turn of the loop, never waited on for ever.
+FETCH_S = 5.0
+AGAIN = "submit again"  # _outcome's word for a task that never started and was given up on
 
 
 def run_task(fn: Callable, topic: str, args: tuple):  # pragma: no cover -- runs on a worker
@@ -167,8 +172,10 @@ def dask_map(fn: Callable, tasks: Iterable[Task], client, jobs: int = 1,
                     event = Failed(row.key, "timeout", f"no answer within {timeout_s:g} s")
                 else:
                     continue
+                if event is None:  # its answer went with its worker: the scheduler runs it again
+                    continue
                 del running[fut]
-                if event is None:
+                if event is AGAIN:
                     todo.appendleft(row)
                 else:
                     yield event
@@ -191,16 +198,20 @@ def _starts(heard: queue.SimpleQueue, running: dict) -> Iterator[Started]:
 
 
 def _outcome(client, address: str, fut, row: _Row, checked: set,
-             timeout_s: float) -> Done | Failed | None:
-    """A finished future's event (None: submit the row again); its value only when the worker
-    holding it passed the check.  What fn raised (an OSError among them) is the task's failure,
-    not a lost connection."""
+             timeout_s: float) -> Done | Failed | str | None:
+    """A finished future's event, AGAIN (submit the row again) or None (not finished after all:
+    its answer was lost with its worker); its value only when the worker holding it passed the
+    check.  What fn raised (an OSError among them) is the task's failure, not a lost
+    connection."""
     from distributed.scheduler import KilledWorker
 
     if fut.status == "cancelled":  # the client cancels every future when it loses the scheduler
         raise lost(address, "connection closed")
     if fut.status != "finished":  # the task could not run: it killed, or sat on, dying workers
-        e = call(fut.exception, address)
+        try:
+            e = call(fut.exception, address, timeout=FETCH_S)
+        except TimeoutError:
+            return None
         if not isinstance(e, KilledWorker):
             return Failed(row.key, "failed", f"{type(e).__name__}: {e}")
         if row.ran:
@@ -212,12 +223,15 @@ def _outcome(client, address: str, fut, row: _Row, checked: set,
             raise ExecutorError(f"--scheduler {address}: a row was lost with its workers "
                                 f"{row.resubmits} times before it could start; the workers keep "
                                 "dying; the rows written so far are kept, --resume continues")
-        return None
+        return AGAIN
     holders = call(client.who_has, address, [fut]).get(fut.key, ())
     new = [w for w in holders if w not in checked]
     if new:
         checked |= check_workers(client, new)
-    ok, value, took = call(fut.result, address)
+    try:
+        ok, value, took = call(fut.result, address, timeout=FETCH_S)
+    except TimeoutError:
+        return None
     why = late(took, timeout_s)
     if why:
         return Failed(row.key, "timeout", why)
