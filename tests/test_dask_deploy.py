@@ -231,7 +231,7 @@ class _Fut:
     def done(self):
         return True
 
-    def result(self):
+    def result(self, timeout=None):
         self.c.live -= 1
         return self.out
 
