@@ -1,8 +1,9 @@
 """The sweep: every solver x fixture x grid x kappa, each row judged and compared with the reference.
 
 Each row runs on a long-lived worker process (bench.sweep.executors), so a solver that hangs past
-the per-row limit is killed (its worker replaced) and recorded as `timeout`, and one that crashes as
-`failed`; the sweep goes on.  Rows are appended to results.csv and fsynced as they finish, under an
+the per-row limit (timed from the row's start) is killed (its worker replaced) and recorded as
+`timeout`, and one that kills its worker is run again, then recorded as `failed`; the sweep goes
+on.  Rows are appended to results.csv and fsynced as they finish, under an
 exclusive lock on the directory; `resume` validates the table (bench.store.table) and skips the
 rows it holds.  Timing: a warm-up call, then `repeat` timed calls, median
 reported; the problem set-up (path dynamics) is timed apart from the solve.
