@@ -327,3 +327,13 @@ def test_a_late_worker_of_another_commit_yields_no_row(fake):
             if isinstance(e, Done):
                 got.append(e.value)
     assert sorted(got) == list(range(9))
+
+
+@pytest.mark.parametrize("value", ["soon", 0, -5, True, 1e9])
+def test_a_bad_no_worker_wait_is_refused_naming_its_key(fake, value):
+    import dask.config
+
+    from bench.sweep.dask_rows import NO_WORKER_KEY
+
+    with dask.config.set({NO_WORKER_KEY: value}), pytest.raises(ExecutorError, match=NO_WORKER_KEY):
+        list(dask_map(_identity, [(0, (0,))], fake))
