@@ -225,6 +225,8 @@ def _outcome(client, address: str, fut, row: _Row, checked: set,
                                 "dying; the rows written so far are kept, --resume continues")
         return AGAIN
     holders = call(client.who_has, address, [fut]).get(fut.key, ())
+    if not holders:  # its worker died with it, and the client has not heard yet
+        return None
     new = [w for w in holders if w not in checked]
     if new:
         checked |= check_workers(client, new)

@@ -239,8 +239,10 @@ def executor(kind: str, scheduler: str | None, jobs: int, timeout_s: float = mat
         forkserver_context()  # its preload (seconds) runs while the caller reads its references
         yield lambda fn, tasks: local_map(fn, tasks, jobs, timeout_s)
         return
-    # distributed's own logging would print a traceback per reconnection attempt; what goes wrong
-    # reaches the user as one ExecutorError line, or as a failed row
-    with cluster.quiet("distributed"), cluster.dask_client(scheduler, jobs) as client:
+    # distributed's own logging would print a traceback per reconnection attempt, and asyncio's
+    # one for each fetch given up on (an answer lost with its worker); what goes wrong reaches the
+    # user as one ExecutorError line, or as a failed row
+    with cluster.quiet("distributed"), cluster.quiet("asyncio"), \
+            cluster.dask_client(scheduler, jobs) as client:
         cluster.check_workers(client)
         yield lambda fn, tasks: dask_rows.dask_map(fn, tasks, client, jobs, timeout_s)
