@@ -270,7 +270,7 @@ def test_copp_ra_at_a_tiny_velocity_limit_shows_in_the_judged_gap(robot):
     gaps = {}
     for vmax in (1e-4, 1e-3):
         pr = Problem.make(robot, get_fixture("arch"), vmax=vmax)
-        ref = get_reference(pr, "arch", 400, 400, None)
+        ref = get_reference(pr, "arch", 400, 400, cache_dir=None)
         assert not ref["flagged"], ref["flags"]  # the reference's two methods agree
         row, _ = solve_and_judge(pr, "copp-ra", "arch", warmup=False, grid=400)
         gaps[vmax] = _finish(row, task, {("arch", 1.0): ref}, types.SimpleNamespace(jobs=1))

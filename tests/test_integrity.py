@@ -174,23 +174,24 @@ def test_study_resume_repairs_its_table_and_completes_partial_paths(tmp_path, ca
 # --- 4. reference cache entries carry their key and a checksum -----------------------------------
 def test_a_damaged_or_foreign_cache_entry_is_recomputed_never_used(tmp_path, capsys):
     problem = Problem.make(__import__("robots").get_robot("delta"), get_fixture("arch"))
-    good = get_reference(problem, "arch", 100, 200, tmp_path)
+    good = get_reference(problem, "arch", 100, 200, cache_dir=tmp_path)
     key = reference_key(problem, 100, 200)
     f = tmp_path / f"{key}.json"
     entry = json.loads(f.read_text())
     assert entry["key"] == key and len(entry["sha256"]) == 64
-    assert get_reference(problem, "arch", 100, 200, tmp_path)["cached"] is True
-    other = get_reference(problem, "arch", 120, 240, tmp_path)
+    assert get_reference(problem, "arch", 100, 200, cache_dir=tmp_path)["cached"] is True
+    other = get_reference(problem, "arch", 120, 240, cache_dir=tmp_path)
     edited = {**entry, "reference": {**entry["reference"], "cost": entry["reference"]["cost"] * 1.35}}
     foreign = json.loads((tmp_path / f"{other['key']}.json").read_text())
     for content in (b"", f.read_bytes()[:50], b"{}", json.dumps(edited).encode(),
                     json.dumps(foreign).encode(), b"\xff\xfe{}"):
         f.write_bytes(content)
-        ref = get_reference(problem, "arch", 100, 200, tmp_path)
+        ref = get_reference(problem, "arch", 100, 200, cache_dir=tmp_path)
         assert ref["cached"] is False and ref["cost"] == pytest.approx(good["cost"], rel=1e-9)
         err = capsys.readouterr().err
         assert f"{f}: unusable cached reference" in err, content
-        assert get_reference(problem, "arch", 100, 200, tmp_path)["cached"] is True  # rewritten whole
+        # rewritten whole
+        assert get_reference(problem, "arch", 100, 200, cache_dir=tmp_path)["cached"] is True
 
 
 # --- 5. compare refuses what it cannot judge ----------------------------------------------------

@@ -233,12 +233,15 @@ def _function_imports(f: Path):
 def test_an_import_inside_a_function_says_why():
     """An import of the project's own module inside a function is a deliberate lazy load (a heavy
     import the command line or a child must not pay up front), never a cycle in disguise (the test
-    above): the line, or one of the two above it, says so."""
+    above): the line, or one of the two above its block of imports, says so."""
     unexplained = []
     for f in MODULES.values():
         lines = f.read_text().splitlines()
         for start, end in sorted(set(_function_imports(f))):
-            near = " ".join(lines[max(0, start - 3):end]).lower()
+            first = start - 1  # a block of imports under one comment: the comment above the block
+            while first > 0 and lines[first - 1].lstrip().startswith(("from ", "import ")):
+                first -= 1
+            near = " ".join(lines[max(0, first - 2):end]).lower()
             if not any(w in near for w in LAZY_WORDS):
                 unexplained.append(f"{f.relative_to(ROOT)}:{start}")
     assert not unexplained, "function-level imports without a reason: " + ", ".join(unexplained)

@@ -109,7 +109,7 @@ def test_verified_costs_at_400_agree_with_a_fine_grid_reference(arm, tmp_path):
     robot, pr, fixture = arm
     for kappa, solvers in ((1.0, ("toppra", "socp-clarabel", "copp-ra")), (0.5, ("socp-clarabel",))):
         p = Problem.make(robot, pr.path, kappa=kappa)
-        ref = get_reference(p, fixture, 1600, 3200, tmp_path)
+        ref = get_reference(p, fixture, 1600, 3200, cache_dir=tmp_path)
         assert not ref["flagged"], ref["flags"]
         for solver in solvers:
             row, _ = solve_and_judge(p, solver, fixture, grid=400, warmup=False)

@@ -31,7 +31,7 @@ def test_every_default_reference_is_shipped_current_and_used_as_is(config, tmp_p
     for fx in cfg.fixtures:
         for kappa in cfg.kappas:
             ref = get_reference(make_problem(fx, kappa, cfg.limits), fx, cfg.reference_grid,
-                                cfg.second_grid, tmp_path)
+                                cfg.second_grid, cache_dir=tmp_path)
             assert ref["source"] == "shipped", (fx, kappa)
             assert ref["fixture"] == fx and ref["kappa"] == kappa and not ref["flagged"]
     assert not list(tmp_path.iterdir())  # nothing written to the cache
@@ -53,7 +53,7 @@ def shipped(tmp_path):
     """A shipped folder holding the arch reference at a small grid, and the problem it is for."""
     problem = make_problem("arch", 1.0)
     ship = tmp_path / "ship"
-    made = get_reference(problem, "arch", GRID, SECOND, ship, shipped=None)
+    made = get_reference(problem, "arch", GRID, SECOND, cache_dir=ship, shipped=None)
     assert made["source"] == "computed"
     return problem, ship, made
 
@@ -61,14 +61,14 @@ def shipped(tmp_path):
 def test_the_shipped_entry_is_used_for_its_own_problem(shipped, tmp_path, monkeypatch):
     problem, ship, made = shipped
     monkeypatch.setattr(optimum, "compute_reference", _no_compute)
-    ref = get_reference(problem, "arch", GRID, SECOND, tmp_path / "cache", shipped=ship)
+    ref = get_reference(problem, "arch", GRID, SECOND, cache_dir=tmp_path / "cache", shipped=ship)
     assert ref["source"] == "shipped" and ref["cost"] == made["cost"]
 
 
 def test_a_changed_limit_misses_the_shipped_entry(shipped, tmp_path, capsys):
     problem, ship, made = shipped
     tighter = make_problem("arch", 1.0, {"vmax": float(problem.v_hi[0]) * 0.999})
-    ref = get_reference(tighter, "arch", GRID, SECOND, tmp_path / "cache", shipped=ship)
+    ref = get_reference(tighter, "arch", GRID, SECOND, cache_dir=tmp_path / "cache", shipped=ship)
     assert ref["source"] == "computed" and ref["key"] != made["key"]
     assert ref["cost"] >= made["cost"] * (1 - 1e-9)  # a tighter limit cannot make it faster
     err = capsys.readouterr().err
@@ -93,7 +93,7 @@ def test_a_changed_path_or_model_file_misses_the_shipped_entry(shipped, tmp_path
     with open(copy / source, "a") as f:
         f.write("\n# changed\n")
     assert reference_key(problem, GRID, SECOND) != made["key"]
-    ref = get_reference(problem, "arch", GRID, SECOND, tmp_path / "cache", shipped=ship)
+    ref = get_reference(problem, "arch", GRID, SECOND, cache_dir=tmp_path / "cache", shipped=ship)
     assert ref["source"] == "computed"
     assert ref["cost"] == pytest.approx(made["cost"], rel=1e-9)  # same problem, recomputed
 
@@ -104,6 +104,6 @@ def test_a_damaged_shipped_entry_is_rejected_by_its_checksum(shipped, tmp_path, 
     entry = json.loads(f.read_text())
     entry["reference"]["cost"] *= 0.9  # still valid JSON, still the right key: a lower optimum
     f.write_text(json.dumps(entry))
-    ref = get_reference(problem, "arch", GRID, SECOND, tmp_path / "cache", shipped=ship)
+    ref = get_reference(problem, "arch", GRID, SECOND, cache_dir=tmp_path / "cache", shipped=ship)
     assert ref["source"] == "computed" and ref["cost"] == pytest.approx(made["cost"], rel=1e-9)
     assert f"{f}: unusable cached reference (checksum mismatch" in capsys.readouterr().err

@@ -8,10 +8,12 @@ import sys
 import numpy as np
 
 from bench.cli.args import kappa, limit_values, param_value, path_speed, positive_float, positive_int
+from bench.judge.row import solve_and_judge
 from bench.store.table import warn
 from paths import ALL_FIXTURES, fixture_robot, load_path
 from paths.csv_path import INTERPS
 from robots import ROBOTS, get_robot
+from solvers import REGISTRY, get_solver
 from solvers.problem import LIMIT_KEYWORDS, Problem, lone_lower
 
 
@@ -62,8 +64,6 @@ def add_commands(sub) -> None:
 
 
 def cmd_list(args) -> int:
-    from solvers import REGISTRY
-
     def fmt(v):
         return ", ".join(f"{x:g}" for x in np.broadcast_to(v, (r.n_joints,)))
 
@@ -139,8 +139,6 @@ def _option(keyword: str) -> str:
 
 
 def cmd_solve(args) -> int:
-    from bench.judge.row import solve_and_judge
-    from solvers import REGISTRY, get_solver
 
     problem = build_problem(args)
     solver = get_solver(args.solver)
@@ -184,8 +182,6 @@ def cmd_solve(args) -> int:
 
 
 def _jsonable(o):
-    import numpy as np
-
     if isinstance(o, np.generic):
         return o.item()
     if isinstance(o, np.ndarray):

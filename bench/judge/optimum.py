@@ -167,7 +167,7 @@ def _cached(f: Path, key: str) -> dict | None:
     return entry["reference"]
 
 
-def get_reference(problem: Problem, fixture: str, grid: int, second_grid: int,
+def get_reference(problem: Problem, fixture: str, grid: int, second_grid: int, *,
                   cache_dir: str | Path | None, shipped: str | Path | None = SHIPPED,
                   announce=None) -> dict:
     """The reference from the shipped entries, else from the cache, else computed (and cached).

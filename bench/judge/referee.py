@@ -219,11 +219,11 @@ def judge(problem: Problem, s: np.ndarray, sd: np.ndarray, points: int = JUDGE_P
     if feasible or not ends:
         return Verdict(T, cost, tr, vr, feasible, 1.0 if feasible else 0.0,
                        cost if feasible else inf, T if feasible else inf, rest, msg, **given)
-    return _repaired(problem, s, sd, sdd, points, smp, Verdict(T, cost, tr, vr, False, 0.0, inf, inf,
-                                                               rest, msg, **given))
+    return _repaired(problem, s, sd, sdd, points=points, smp=smp,
+                     v=Verdict(T, cost, tr, vr, False, 0.0, inf, inf, rest, msg, **given))
 
 
-def _repaired(problem: Problem, s, sd, sdd, points: int, smp: Samples, v: Verdict) -> Verdict:
+def _repaired(problem: Problem, s, sd, sdd, *, points: int, smp: Samples, v: Verdict) -> Verdict:
     """The verdict `v` of a profile beyond a limit, with the referee's repair: the largest uniform
     speed scale that brings it within every limit, and the cost of the profile so scaled."""
     lam = repair_scale(problem, smp)

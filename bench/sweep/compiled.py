@@ -14,6 +14,8 @@ import sys
 
 
 def compile_all() -> None:
+    # lazily: run as a script this module is the compile-ahead child, which must tie its life to
+    # its parent (die_with_parent) before it spends seconds importing the solvers
     from paths.stress import straight
     from robots.kinematic import Kinematic
     from solvers import get_solver
@@ -35,7 +37,7 @@ def compile_all() -> None:
 if __name__ == "__main__":  # the forkserver's compile-ahead child: `compiled.py <its pid>`
     import os
 
-    from bench.sweep.lifeline import die_with_parent
+    from bench.sweep.lifeline import die_with_parent  # lazily: the script's own entry, see above
 
     # the pid given is the check: a parent that died before the request took effect leaves this
     # process adopted, with a parent id die_with_parent cannot tell from the first one

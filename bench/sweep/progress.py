@@ -31,7 +31,7 @@ def _elapsed(s: float) -> str:
 
 
 class Progress:
-    def __init__(self, total: int, done: int, stream=None, enabled: bool = True,
+    def __init__(self, total: int, done: int, *, stream=None, enabled: bool = True,
                  unit: str = "row", every_s: float = 10.0, clock=time.monotonic, tty=None,
                  warmup: int = 1):
         self._stream = sys.stderr if stream is None else stream

@@ -165,7 +165,7 @@ SECOND_ORDER = tuple(n for n in REGISTRY if n not in JERK_SOLVERS)
 _J3 = 2000.0  # rad/s^3 on the DELTA: binds on the arch (its unlimited optimum reaches ~1.5e6)
 
 
-def _jerk_line(name, L, v, a, j, v0=0.0, v1=0.0) -> Problem:
+def _jerk_line(name, L, v, a, *, j, v0=0.0, v1=0.0) -> Problem:
     return Problem.make(Kinematic(1), straight(name, L), vmax=v, amax=a, jmax=j, sd_start=v0 / L,
                         sd_end=v1 / L)
 
@@ -178,17 +178,17 @@ def _jerk_cusp() -> Problem:
 # segments comes within 2 % (tests/test_third_order.py), so 5 % on 100; 20 segments of the arch
 # that far from its reference: 15 %
 THIRD_CASES = [
-    Case("jerk-tiny-path", lambda: _jerk_line("tiny3", 1e-5, 1.0, 10.0, 1e3), "time", 0.05,
+    Case("jerk-tiny-path", lambda: _jerk_line("tiny3", 1e-5, 1.0, 10.0, j=1e3), "time", 0.05,
          time=double_s_time(1e-5, 1.0, 10.0, 1e3), skip=SECOND_ORDER, source="as tiny-path: toppra #104",
          what="jerk limits on a path 1e-5 rad long: s' ~ 1e2, s''' ~ 1e8"),
-    Case("jerk-bound", lambda: _jerk_line("jerk-bound", 1.0, 1.0, 2.0, 0.05), "time", 0.05,
+    Case("jerk-bound", lambda: _jerk_line("jerk-bound", 1.0, 1.0, 2.0, j=0.05), "time", 0.05,
          time=double_s_time(1.0, 1.0, 2.0, 0.05), skip=SECOND_ORDER,
          source="no report: the jerk-bound extreme of the double-S (B&M sec. 3.4)",
          what="jmax 0.05: neither v nor a is reached, the jerk binds throughout (four pulses)"),
     Case("jerk-sparse-20", lambda: _arch(jmax=_J3), "reference", 0.15, grid=20, ref_grid=400,
          skip=SECOND_ORDER, source="as sparse-20: toppra #51, #16, #150",
          what="the arch with jmax 2000 rad/s^3 on 20 segments: jerk held between far-apart nodes"),
-    Case("jerk-boundary-speeds", lambda: _jerk_line("moving3", 1.5, 1.0, 2.0, 5.0, 0.4, 0.2),
+    Case("jerk-boundary-speeds", lambda: _jerk_line("moving3", 1.5, 1.0, 2.0, j=5.0, v0=0.4, v1=0.2),
          "time", 0.02, time=double_s_time(1.5, 1.0, 2.0, 5.0, 0.4, 0.2), skip=SECOND_ORDER,
          source="as start-speed-over-limit: toppra #226, #33, #166",
          what="the double-S from 0.4 to 0.2 rad/s (s'' = 0 at both moving ends)"),

@@ -23,6 +23,7 @@ from bench import ROOT
 from bench.judge.audit import write_audit
 from bench.judge.optimum import get_reference
 from bench.judge.outcome import expected_text, outcome
+from bench.judge.row import solve_and_judge
 from bench.store import provenance
 from bench.store.schema import (
     JSON_COLUMNS,
@@ -89,8 +90,6 @@ def _problem(fixture: str, kappa: float, limits: dict | None) -> Problem:
 def row_task(task: dict, repeat: int):
     """One row: (row dict, s, sd, sdd) -- the profile's arrays, None where there is none (sdd: a
     second-order profile).  Runs in a child process or on a dask worker."""
-    from bench.judge.row import solve_and_judge
-
     problem = _problem(task["fixture"], task["kappa"], task.get("limits"))
     params = {"grid": task["grid"]}
     if task.get("nv"):
@@ -118,7 +117,8 @@ def references(cfg: Config, cache_dir: Path, quiet: bool = False) -> dict:
             for kappa in cfg.kappas:
                 refs[(fx, kappa)] = get_reference(
                     make_problem(fx, kappa, cfg.limits), fx, cfg.reference_grid,
-                    cfg.second_grid, cache_dir, announce=_announce(f"{fx} kappa={kappa:g}", quiet))
+                    cfg.second_grid, cache_dir=cache_dir,
+                    announce=_announce(f"{fx} kappa={kappa:g}", quiet))
     if refs and not quiet:  # one line when nothing happens; a computed one was announced
         print(f"trajbench: references: {_sources(refs.values())}", file=sys.stderr, flush=True)
     return refs
@@ -151,7 +151,8 @@ def _expected(cfg: Config, cache_dir: Path, quiet: bool) -> dict:
         case, fx = robustness.CASES[name], robustness.PREFIX + name
         if case.expect == "reference":
             ref = get_reference(case.problem(), fx, case.ref_grid or cfg.reference_grid,
-                                cfg.second_grid, cache_dir, announce=_announce(f"case {name}", quiet))
+                                cfg.second_grid, cache_dir=cache_dir,
+                                announce=_announce(f"case {name}", quiet))
         else:
             ref = {"cost": case.time, "method": "closed form" if case.expect == "time" else
                    "infeasible (a proof: solvers.feasibility)", "flagged": False, "flags": [],
@@ -161,7 +162,7 @@ def _expected(cfg: Config, cache_dir: Path, quiet: bool) -> dict:
     return refs
 
 
-def run_sweep(cfg: Config, out_dir: Path, resume: bool = False, quiet: bool = False,
+def run_sweep(cfg: Config, out_dir: Path, *, resume: bool = False, quiet: bool = False,
               cache_dir: Path | None = None, save_profiles: bool = True, executor: str = "local",
               scheduler: str | None = None, audit: bool = False) -> Path:
     """Run (or resume) the sweep into out_dir, which it holds locked; returns out_dir.  `audit`:
@@ -184,7 +185,8 @@ def run_sweep(cfg: Config, out_dir: Path, resume: bool = False, quiet: bool = Fa
         refs = references(cfg, cache_dir, quiet)
         (out_dir / "references.json").write_text(json.dumps(
             [{**v, "fixture": k[0], "kappa": k[1]} for k, v in refs.items()], indent=1))
-        _rows(cfg, out_dir, run, refs, quiet, save_profiles, meta["timings_parallel"], audit)
+        _rows(cfg, out_dir, run, refs, quiet=quiet, save_profiles=save_profiles,
+              parallel=meta["timings_parallel"], audit=audit)
         meta["end"] = dt.datetime.now().isoformat(timespec="seconds")
         (out_dir / "meta.json").write_text(json.dumps(meta, indent=1))
         write_parquet(read_rows(out_dir / "results.csv"), out_dir / "results.parquet")
@@ -243,7 +245,7 @@ def _start_meta(cfg: Config, out_dir: Path, resume: bool, executor: str, schedul
     return meta
 
 
-def _rows(cfg: Config, out_dir: Path, run, refs: dict, quiet: bool, save_profiles: bool,
+def _rows(cfg: Config, out_dir: Path, run, refs: dict, *, quiet: bool, save_profiles: bool,
           parallel: bool, audit: bool = False) -> None:
     """Every row not yet in results.csv, appended as it finishes."""
     (out_dir / "profiles").mkdir(exist_ok=True)

@@ -122,7 +122,7 @@ def test_idp_at_matched_accuracy():
     for fx in ("line", "arch", "spring", "adept"):
         for kappa in (1.0, 0.5):
             pr = make_problem(fx, kappa)
-            ref = get_reference(pr, fx, 1600, 3200, cache)["cost"]
+            ref = get_reference(pr, fx, 1600, 3200, cache_dir=cache)["cost"]
             cells, t = [], {}
             for name, params in MATCHED:
                 row, _ = solve_and_judge(pr, name, fx, repeat=REPEAT, **params)
