@@ -12,8 +12,10 @@ from solvers.base import Solver, Supports
 from solvers.dp.idp import Idp
 from solvers.dp.shin import Shin
 from solvers.dp.singh import Singh, SinghAll, SinghModified
+from solvers.phase_plane.bobrow import Bobrow
 from solvers.phase_plane.copp_ra import CoppRa
 from solvers.phase_plane.toppra import Toppra
+from solvers.phase_plane.totg import Totg
 from solvers.socp.casadi import SocpCasadi
 from solvers.socp.clarabel import SocpClarabel
 from solvers.socp.copp_socp import CoppSocp
@@ -25,7 +27,8 @@ REGISTRY: dict[str, type[Solver]] = {
     cls.name: cls
     for cls in (Singh, SinghAll, SinghModified, Shin, Idp, Toppra, SocpCvxpy,
                 SocpClarabel, SocpCasadi, CoppRa, CoppSocp, Socp3Clarabel,
-                CoppTopp3Socp, CoppTopp3Lp, CoppCopp3Socp)
+                CoppTopp3Socp, CoppTopp3Lp, CoppCopp3Socp,
+                Totg, Bobrow)
 }
 
 

@@ -1,0 +1,267 @@
+"""bobrow: time-optimal path parameterisation by numerical integration in the phase plane
+(Bobrow, Dubowsky & Gibson 1985; Shin & McKay 1985), with Pham's (2014) treatment of dynamic
+singularities.
+
+It works on the rows every solver gets, |a s'' + b s'^2 + c| <= h at the grid nodes, and the
+velocity-limit curve; x = s'^2 is linear in s on each segment (constant s'', the segment law the
+referee judges).  The method, in the phase plane (s, x):
+
+1. The maximum-velocity curve (MVC) at every node (`integration.max_x`).
+2. Integration: a forward curve takes on each segment the largest s'' that keeps every row at
+   both of its ends, a backward curve the smallest; a curve ends where it meets the MVC (its
+   last piece is the unclipped step, so its crossing with the MVC is found inside the segment)
+   or where no s'' is left.
+3. Switching points on the MVC, from which the optimal profile leaves and rejoins it: the nodes
+   where one backward and one forward step along the MVC stay under it (tangent points, the
+   kinks of a non-differentiable MVC, its jumps at path breakpoints, the points where the
+   velocity-limit curve can be followed again), and the segments where a row's a changes sign
+   (a dynamic singularity: there s'' drops out of the row and the MVC pinches; after Pham 2014,
+   the profile crosses such a segment along the MVC's own slope and the curves start at its two
+   nodes instead of integrating into the point).
+4. The profile is the lower envelope of the MVC and every curve: the forward curve from the start,
+   the backward curve from the end, a backward and a forward curve from each switching point.
+   Each is an upper bound on every feasible profile (a curve of extreme s'' from a point on or
+   below the MVC), so the envelope is the optimum once it is feasible itself; it is checked on
+   every segment, and where it is not (a switching point the search missed, a singularity the
+   MVC's slope cannot cross) the answer is `failed` with the s where it breaks -- never patched.
+
+Its claimed cost is the integrated time of the envelope, kinks inside segments included
+(`integration.segment_time`).  Time-optimal only; boundary path speeds are the curves' ends.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from robots.base import PathDynamics
+from solvers.base import Solver, Supports
+from solvers.phase_plane.integration import max_x, rows_of, segment_time, u_bounds
+from solvers.problem import Problem, Solution
+
+TOL = 1e-9  # relative slack of an interval or a touch of the MVC (rounding, not physics)
+CHECK = 1e-3  # the envelope's worst row ratio beyond 1 that is still rounding at a curve crossing
+MAX_WORK = 60  # curve steps per node before the switching-point search is declared runaway
+
+
+class _Plane:
+    """The rows at the grid nodes, seen from a segment: the node it leaves (right-hand values)
+    and the node it reaches (left-hand values at a path breakpoint)."""
+
+    def __init__(self, problem: Problem, dyn: PathDynamics):
+        self.s = dyn.s
+        self.ds = np.diff(dyn.s)
+        self.R = rows_of(problem, dyn)  # a, b, c, h, xv as a segment's start sees them
+        self.L = rows_of(problem, dyn.end)  # ... and as its end sees them
+        a, b, c, h, xv = self.R
+        aL, bL, cL, _, xvL = self.L
+        self.mvc = np.minimum(max_x(a, b, c, h, xv), max_x(aL, bL, cL, h, xvL))
+        self.h = h
+        # the arrival rows of a step, u-coefficient a' +- 2 ds b' (x' = x +- 2 ds u)
+        self.fwd_a = aL[1:] + 2 * self.ds[:, None] * bL[1:]
+        self.bwd_a = a[:-1] - 2 * self.ds[:, None] * b[:-1]
+
+    def forward(self, k, x):
+        """u interval of the step k -> k + 1 from x (arrays), and the departure-only top."""
+        a, b, c, h, _ = self.R
+        aL, bL, cL, _, xvL = self.L
+        lo, hi = u_bounds(a[k], b[k], c[k], h, x)
+        top = hi
+        lo2, hi2 = u_bounds(self.fwd_a[k], bL[k + 1], cL[k + 1], h, x)
+        two = 2 * self.ds[k]
+        lo = np.maximum(np.maximum(lo, lo2), -x / two)
+        hi = np.minimum(np.minimum(hi, hi2), (xvL[k + 1] - x) / two)
+        return lo, hi, top
+
+    def backward(self, k, x):
+        """u interval of the step k + 1 -> k from x at node k + 1, and the departure-only bottom."""
+        a, b, c, h, xv = self.R
+        aL, bL, cL, _, _ = self.L
+        lo, hi = u_bounds(aL[k + 1], bL[k + 1], cL[k + 1], h, x)
+        bottom = lo
+        lo2, hi2 = u_bounds(self.bwd_a[k], b[k], c[k], h, x)
+        two = 2 * self.ds[k]
+        lo = np.maximum(np.maximum(lo, lo2), (x - xv[k]) / two)
+        hi = np.minimum(np.minimum(hi, hi2), x / two)
+        return lo, hi, bottom
+
+
+def _slack(lo, hi):
+    return TOL * np.maximum(1.0, np.maximum(np.abs(lo), np.abs(hi)))
+
+
+def _curve(P: _Plane, k0: int, x0: float, forward: bool, budget: list) -> list[dict[int, float]]:
+    """Node values of one extreme-s'' curve from (k0, x0) until no s'' is left (or the path
+    ends).  Where it meets the MVC it rides it as long as the MVC can be followed; each meeting
+    ends one piece with the unclipped step (the envelope finds the crossing inside the segment)
+    and the ride starts a new piece on the MVC."""
+    N = len(P.s) - 1
+    pieces, out, k, x = [], {k0: x0}, k0, x0
+    while (k < N) if forward else (k > 0):
+        budget[0] -= 1
+        seg = k if forward else k - 1
+        lo, hi, free = (P.forward if forward else P.backward)(np.array([seg]), np.array([x]))
+        lo, hi, free = float(lo[0]), float(hi[0]), float(free[0])
+        nxt = seg + 1 if forward else seg
+        two = 2 * P.ds[seg]
+        empty = lo > hi + _slack(lo, hi)
+        u = free if empty else (hi if forward else lo)
+        if not np.isfinite(u):
+            break
+        xn = max(x + two * u if forward else x - two * u, 0.0)
+        unclipped = max(x + two * free if forward else x - two * free, 0.0)
+        if empty:
+            out[nxt] = unclipped
+            break
+        if xn >= P.mvc[nxt] * (1 - TOL) and np.isfinite(unclipped) and unclipped > xn and len(out) > 1:
+            out[nxt] = unclipped  # the piece that meets the MVC, unclipped
+            pieces.append(out)
+            out = {nxt: xn}
+        else:
+            out[nxt] = xn
+        k, x = nxt, xn
+    return [*pieces, out]
+
+
+def _candidates(P: _Plane, problem: Problem) -> list[tuple[int, str]]:
+    """Switching points on the MVC: (node, kind)."""
+    N = len(P.s) - 1
+    mvc = P.mvc
+    inner = np.arange(1, N)
+    ok = np.isfinite(mvc[inner]) & (mvc[inner] > 0)
+    x = mvc[inner] * (1 - TOL)
+    flo, fhi, _ = P.forward(inner, x)
+    blo, bhi, _ = P.backward(inner - 1, x)
+    passes = ok & (flo <= fhi + _slack(flo, fhi)) & (blo <= bhi + _slack(blo, bhi))
+    # a point whose one step either way already meets the MVC again starts no curve below it
+    # (a followable stretch of the MVC, e.g. the velocity-limit curve): no switching point
+    two_f, two_b = 2 * P.ds[inner], 2 * P.ds[inner - 1]
+    stays = (x + two_f * fhi < mvc[inner + 1] * (1 - TOL)) | (x - two_b * blo < mvc[inner - 1] * (1 - TOL))
+    breaks = {int(np.argmin(np.abs(P.s - b))) for b in problem.path.breakpoints}
+    at_break = np.isin(inner, sorted(breaks))
+    out = []
+    xv = np.minimum(P.R[4], P.L[4])
+    for j in inner[(passes & stays) | (ok & at_break)]:
+        ml = (mvc[j] - mvc[j - 1]) / P.ds[j - 1]
+        mr = (mvc[j + 1] - mvc[j]) / P.ds[j]
+        if mvc[j] >= xv[j] * (1 - 1e-7):
+            kind = "velocity"
+        elif j in breaks:
+            kind = "discontinuity"
+        elif abs(mr - ml) > 0.5 * max(abs(ml), abs(mr)) and np.sign(ml) != np.sign(mr):
+            kind = "non-differentiable"
+        else:
+            kind = "tangent"
+        out.append((int(j), kind))
+    # dynamic singularities: a row's u-coefficient a changes sign on a segment (or vanishes)
+    a, aL = P.R[0], P.L[0]
+    flip = (a[:-1] * aL[1:] <= 0).any(axis=1) if a.shape[1] else np.zeros(N, bool)
+    for k in np.flatnonzero(flip):
+        out += [(int(k), "singular"), (int(k) + 1, "singular")]
+    return out
+
+
+def _envelope(P: _Plane, curves: list[dict[int, float]]) -> tuple[np.ndarray, np.ndarray]:
+    """The dense matrix of curve values (inf where a curve is not), the MVC as its last row."""
+    N = len(P.s) - 1
+    V = np.full((len(curves) + 1, N + 1), np.inf)
+    for i, cv in enumerate(curves):
+        idx = np.fromiter(cv.keys(), int)
+        V[i, idx] = np.fromiter(cv.values(), float)
+    V[-1] = np.maximum(P.mvc, 0.0)
+    return V, np.minimum(V.min(axis=0), P.mvc)
+
+
+def _time(P: _Plane, V: np.ndarray, x: np.ndarray) -> float:
+    """The envelope's exact time: one line where a single curve is lowest across a segment,
+    the kinks found inside the segments where the lowest curve changes."""
+    arg = np.argmin(V, axis=0)
+    same = arg[:-1] == arg[1:]
+    den = np.sqrt(x[:-1]) + np.sqrt(x[1:])
+    with np.errstate(divide="ignore"):
+        t = np.where(same, 2 * P.ds / den, 0.0)
+    total = float(t[same].sum())
+    for k in np.flatnonzero(~same):
+        both = np.isfinite(V[:, k]) & np.isfinite(V[:, k + 1])
+        lines = [(V[i, k], V[i, k + 1]) for i in np.flatnonzero(both)]
+        lines = lines or [(x[k], x[k + 1])]
+        total += segment_time(P.ds[k], lines)
+    return total
+
+
+def _worst(P: _Plane, x: np.ndarray) -> tuple[float, int]:
+    """The envelope's worst row ratio (and its segment) at both ends of every segment."""
+    a, b, c, h, xv = P.R
+    aL, bL, cL, _, xvL = P.L
+    u = np.diff(x) / (2 * P.ds)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r0 = np.abs(a[:-1] * u[:, None] + b[:-1] * x[:-1, None] + c[:-1]) / h
+        r1 = np.abs(aL[1:] * u[:, None] + bL[1:] * x[1:, None] + cL[1:]) / h
+        v0 = np.where(np.isfinite(xv[:-1]), x[:-1] / xv[:-1], 0.0)
+        v1 = np.where(np.isfinite(xvL[1:]), x[1:] / xvL[1:], 0.0)
+    worst = np.maximum.reduce([r0.max(axis=1, initial=0), r1.max(axis=1, initial=0),
+                               np.sqrt(np.maximum(v0, 0)), np.sqrt(np.maximum(v1, 0))])
+    k = int(np.argmax(worst))
+    return float(worst[k]), k
+
+
+class Bobrow(Solver):
+    name = "bobrow"
+    family = "phase-plane"
+    description = ("numerical integration (Bobrow 1985, Shin & McKay 1985): extreme-s'' curves "
+                   "from switching points on the maximum-velocity curve, Pham 2014 at singularities")
+    supports = Supports(mixed_cost=False, final_time=False, boundary_speeds=True)
+    params = {"grid": 1000}
+    bytes_per_node = 4e3
+
+    def _solve(self, problem: Problem, dyn: PathDynamics, grid) -> Solution:
+        P = _Plane(problem, dyn)
+        N = len(P.s) - 1
+        if not np.all(np.isfinite(P.mvc)) or np.any(P.mvc < 0):
+            k = int(np.flatnonzero(~np.isfinite(P.mvc) | (P.mvc < 0))[0])
+            return Solution(self.name, "infeasible",
+                            message=f"bobrow: no state keeps every limit at s = {P.s[k]:.6g}")
+        x0, x1 = problem.sd_start ** 2, problem.sd_end ** 2
+        budget = [MAX_WORK * (N + 1)]
+        curves, kinds = [], []
+        for k, xk, fwd, kind in ((0, x0, True, "start"), (N, x1, False, "end")):
+            pieces = _curve(P, k, xk, fwd, budget)
+            curves += pieces
+            kinds += [(kind, k)] * len(pieces)
+        for j, kind in _candidates(P, problem):
+            xj = P.mvc[j] * (1 - TOL)
+            for fwd in (False, True):
+                pieces = _curve(P, j, xj, fwd, budget)
+                curves += pieces
+                kinds += [(kind, j)] * len(pieces)
+            if budget[0] < 0:
+                return Solution(self.name, "failed", message=(
+                    f"bobrow: the switching-point search ran away ({MAX_WORK} curve steps per "
+                    f"node) near s = {P.s[j]:.6g}"))
+        V, x = _envelope(P, curves)
+        x = np.maximum(x, 0.0)
+        x[0], x[-1] = min(x[0], x0), min(x[-1], x1)
+        used = sorted({(kinds[i][0], float(P.s[kinds[i][1]])) for i in set(np.argmin(V, axis=0))
+                       if i < len(kinds) and kinds[i][0] not in ("start", "end")},
+                      key=lambda t: t[1])
+        info = {"switching_points": used, "candidates": len(kinds) - 2}
+        stopped = np.flatnonzero((x[:-1] <= 0) & (x[1:] <= 0))
+        if stopped.size:
+            k = int(stopped[0])
+            return Solution(self.name, "infeasible", info=info, message=(
+                f"bobrow: every profile under the limits stops at s = {P.s[k]:.6g} (s' = 0 on a "
+                f"whole segment), so the path cannot be followed through it"))
+        worst, k = _worst(P, x)
+        if worst > 1 + CHECK:
+            near = [f"{kd} at s = {sv:.6g}" for kd, sv in used if abs(sv - P.s[k]) < 0.05]
+            sing = [j for kd, j in kinds if kd == "singular" and abs(j - k) <= 1]
+            why = ("at a dynamic singularity (a row's s'' coefficient changes sign there): "
+                   "the MVC's slope does not cross it" if sing else
+                   "no switching point found covers it (the profile rides the MVC where its slope "
+                   "is not admissible)")
+            return Solution(self.name, "failed", info=info, message=(
+                f"bobrow: the envelope breaks a limit by {worst - 1:.3g} (ratio) on the segment at "
+                f"s = {P.s[k]:.6g} {why}" + (f"; near: {', '.join(near)}" if near else "")))
+        T = _time(P, V, x)
+        if not np.isfinite(T):
+            return Solution(self.name, "failed", info=info, message=f"bobrow: travel time {T}")
+        return Solution(self.name, "optimal", s=dyn.s, sd=np.sqrt(x), claimed_cost=T, info=info)
