@@ -109,8 +109,9 @@ def _curve(P: _Plane, k0: int, x0: float, forward: bool, budget: list) -> list[d
             break
         xn = max(x + two * u if forward else x - two * u, 0.0)
         unclipped = max(x + two * free if forward else x - two * free, 0.0)
-        if empty:
-            out[nxt] = unclipped
+        if empty:  # out through the MVC: its crossing is inside the segment; else it just ends
+            if unclipped >= P.mvc[nxt] * (1 - TOL):
+                out[nxt] = unclipped
             break
         if xn >= P.mvc[nxt] * (1 - TOL) and np.isfinite(unclipped) and unclipped > xn and len(out) > 1:
             out[nxt] = unclipped  # the piece that meets the MVC, unclipped
@@ -152,11 +153,39 @@ def _candidates(P: _Plane, problem: Problem) -> list[tuple[int, str]]:
         else:
             kind = "tangent"
         out.append((int(j), kind))
-    # dynamic singularities: a row's u-coefficient a changes sign on a segment (or vanishes)
-    a, aL = P.R[0], P.L[0]
-    flip = (a[:-1] * aL[1:] <= 0).any(axis=1) if a.shape[1] else np.zeros(N, bool)
-    for k in np.flatnonzero(flip):
-        out += [(int(k), "singular"), (int(k) + 1, "singular")]
+    return out
+
+
+def _singular(P: _Plane) -> list[tuple[int, float, float, float]]:
+    """Dynamic singularities (Pham 2014): segments where a row's u-coefficient a changes sign,
+    so at s* inside, a = 0 and the row bounds x alone, x* = (+-h - c) / b, pinching the MVC.
+    Integrating into s* with the extreme s'' fails (it diverges as a -> 0); the optimal profile
+    crosses with the finite s'' that keeps the row active, from d/ds (a u + b x + c) = 0 at s*:
+    u* = -(b' x* + c') / (a' + 2 b).  Each: (segment, s*, x at its start node, x at its end)."""
+    a, b, c, h, _ = P.R
+    aL, bL, cL, _, _ = P.L
+    out = []
+    for k, i in zip(*np.nonzero(a[:-1] * aL[1:] < 0), strict=True):
+        ds = P.ds[k]
+        f = a[k, i] / (a[k, i] - aL[k + 1, i])  # where a = 0, linear on the segment
+        bs, cs = b[k, i] + f * (bL[k + 1, i] - b[k, i]), c[k, i] + f * (cL[k + 1, i] - c[k, i])
+        if bs == 0:
+            continue
+        xs = [x for x in ((h[i] - cs) / bs, (-h[i] - cs) / bs) if x > 0]
+        if not xs:
+            continue
+        xs = min(xs)
+        if xs > max(P.mvc[k], P.mvc[k + 1]) * (1 + 1e-6):
+            continue  # the row does not pinch the MVC here: no singular switching point
+        da, db, dc = ((aL[k + 1, i] - a[k, i]) / ds, (bL[k + 1, i] - b[k, i]) / ds,
+                      (cL[k + 1, i] - c[k, i]) / ds)
+        den = da + 2 * bs
+        if den == 0:
+            continue
+        us = -(db * xs + dc) / den
+        x0 = min(max(xs - 2 * f * ds * us, 0.0), P.mvc[k])
+        x1 = min(max(xs + 2 * (1 - f) * ds * us, 0.0), P.mvc[k + 1])
+        out.append((int(k), float(P.s[k] + f * ds), x0, x1))
     return out
 
 
@@ -222,7 +251,7 @@ class Bobrow(Solver):
                             message=f"bobrow: no state keeps every limit at s = {P.s[k]:.6g}")
         x0, x1 = problem.sd_start ** 2, problem.sd_end ** 2
         budget = [MAX_WORK * (N + 1)]
-        curves, kinds = [], []
+        curves, kinds, singular = [], [], []
         for k, xk, fwd, kind in ((0, x0, True, "start"), (N, x1, False, "end")):
             pieces = _curve(P, k, xk, fwd, budget)
             curves += pieces
@@ -237,6 +266,12 @@ class Bobrow(Solver):
                 return Solution(self.name, "failed", message=(
                     f"bobrow: the switching-point search ran away ({MAX_WORK} curve steps per "
                     f"node) near s = {P.s[j]:.6g}"))
+        for k, s_star, xa, xb in _singular(P):
+            back, ahead = _curve(P, k, xa, False, budget), _curve(P, k + 1, xb, True, budget)
+            back[0][k + 1], ahead[0][k] = xb, xa  # the segment across s*, at s'' = u*
+            curves += back + ahead
+            kinds += [("singular", k)] * (len(back) + len(ahead))
+            singular.append(s_star)
         V, x = _envelope(P, curves)
         x = np.maximum(x, 0.0)
         x[0], x[-1] = min(x[0], x0), min(x[-1], x1)
@@ -253,9 +288,10 @@ class Bobrow(Solver):
         worst, k = _worst(P, x)
         if worst > 1 + CHECK:
             near = [f"{kd} at s = {sv:.6g}" for kd, sv in used if abs(sv - P.s[k]) < 0.05]
-            sing = [j for kd, j in kinds if kd == "singular" and abs(j - k) <= 1]
-            why = ("at a dynamic singularity (a row's s'' coefficient changes sign there): "
-                   "the MVC's slope does not cross it" if sing else
+            sing = [sv for sv in singular if abs(sv - P.s[k]) <= 2 * P.ds[min(k, N - 1)]]
+            why = (f"at a dynamic singularity (a row's s'' coefficient changes sign at s = "
+                   f"{sing[0]:.6g}): the profile through it at the row's own s'' breaks a limit"
+                   if sing else
                    "no switching point found covers it (the profile rides the MVC where its slope "
                    "is not admissible)")
             return Solution(self.name, "failed", info=info, message=(
