@@ -165,7 +165,10 @@ def _singular(P: _Plane) -> list[tuple[int, float, float, float]]:
     a, b, c, h, _ = P.R
     aL, bL, cL, _, _ = P.L
     out = []
-    for k, i in zip(*np.nonzero(a[:-1] * aL[1:] < 0), strict=True):
+    scale = np.abs(a).max(axis=0, initial=0.0)
+    noise = 1e-9 * scale  # a sign change of rounding noise (q' = 0 over a stretch) is none
+    real = (a[:-1] * aL[1:] < 0) & (np.abs(a[:-1]) > noise) & (np.abs(aL[1:]) > noise)
+    for k, i in zip(*np.nonzero(real), strict=True):
         ds = P.ds[k]
         f = a[k, i] / (a[k, i] - aL[k + 1, i])  # where a = 0, linear on the segment
         bs, cs = b[k, i] + f * (bL[k + 1, i] - b[k, i]), c[k, i] + f * (cL[k + 1, i] - c[k, i])
@@ -175,7 +178,7 @@ def _singular(P: _Plane) -> list[tuple[int, float, float, float]]:
         if not xs:
             continue
         xs = min(xs)
-        if xs > max(P.mvc[k], P.mvc[k + 1]) * (1 + 1e-6):
+        if not xs <= min(P.mvc[k], P.mvc[k + 1]) * (1 + 1e-6):
             continue  # the row does not pinch the MVC here: no singular switching point
         da, db, dc = ((aL[k + 1, i] - a[k, i]) / ds, (bL[k + 1, i] - b[k, i]) / ds,
                       (cL[k + 1, i] - c[k, i]) / ds)
@@ -245,8 +248,8 @@ class Bobrow(Solver):
     def _solve(self, problem: Problem, dyn: PathDynamics, grid) -> Solution:
         P = _Plane(problem, dyn)
         N = len(P.s) - 1
-        if not np.all(np.isfinite(P.mvc)) or np.any(P.mvc < 0):
-            k = int(np.flatnonzero(~np.isfinite(P.mvc) | (P.mvc < 0))[0])
+        if np.any(np.isnan(P.mvc) | (P.mvc < 0)):  # inf: nothing bounds s' there (q' = q'' = 0)
+            k = int(np.flatnonzero(np.isnan(P.mvc) | (P.mvc < 0))[0])
             return Solution(self.name, "infeasible",
                             message=f"bobrow: no state keeps every limit at s = {P.s[k]:.6g}")
         x0, x1 = problem.sd_start ** 2, problem.sd_end ** 2

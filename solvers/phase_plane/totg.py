@@ -30,7 +30,7 @@ import numpy as np
 from robots.base import PathDynamics
 from solvers.base import Solver, Supports
 from solvers.phase_plane.integration import max_x, point_rows, profile_time, u_bounds
-from solvers.problem import Problem, Solution
+from solvers.problem import Problem, Solution, velocity_bound
 
 MAX_STEPS = 300_000  # time steps per solve: a motion that needs more is reported, not waited for
 SEARCH = 20  # switching-point search points per grid segment
@@ -44,29 +44,45 @@ class _Path:
         self.problem = problem
         self.steps = 0
         self._last = (None, None, None)
+        self.a_lo, self.a_hi = problem.a_lo, problem.a_hi
 
     def at(self, s: float):
-        """The rows at s and the VLC there (x = s'^2); the last point is kept (steps reuse it)."""
+        """q', q'' at s and the VLC there (x = s'^2); the last point is kept (steps reuse it)."""
         s = min(max(s, 0.0), 1.0)
         if s != self._last[0]:
             self.steps += 1
             if self.steps > MAX_STEPS:
                 raise _Budget(s)
-            a, b, c, h, xv = point_rows(self.problem, s)
-            self._last = (s, (a, b, c, h), float(xv[0]))
+            d = self.problem.dynamics(np.array([s]))
+            dq, ddq = d.dq[0], d.ddq[0]
+            xv = float(np.min(velocity_bound(dq, self.problem.v_lo, self.problem.v_hi)) ** 2)
+            self._last = (s, (dq, ddq), xv)
         return self._last[1], self._last[2]
 
     def bounds(self, rows, x: float) -> tuple[float, float]:
-        lo, hi = u_bounds(*rows, np.array([x]))
-        return float(lo[0]), float(hi[0])
+        """The s'' interval of the acceleration rows a_lo <= q' s'' + q'' x <= a_hi at x."""
+        if self.a_lo is None:
+            return -np.inf, np.inf
+        dq, ddq = rows
+        live = dq != 0
+        if not live.all() and np.any((ddq * x < self.a_lo) | (ddq * x > self.a_hi)):
+            return np.inf, -np.inf  # a joint at rest in q' whose q'' x alone breaks its limit
+        with np.errstate(divide="ignore", invalid="ignore"):
+            e1, e2 = (self.a_lo - ddq * x) / dq, (self.a_hi - ddq * x) / dq
+        lo = np.where(live, np.minimum(e1, e2), -np.inf).max()
+        hi = np.where(live, np.maximum(e1, e2), np.inf).min()
+        return float(lo), float(hi)
 
     def excess(self, s: float, x: float) -> float:
         """> 0 where (s, x) is above the MVC: how far past the VLC, or 1 where no s'' keeps
         the acceleration rows (x above the ALC: the feasible x at a point are an interval)."""
         rows, xv = self.at(s)
         lo, hi = self.bounds(rows, x)
-        if lo > hi + TOL * (1 + abs(hi)):
-            return 1.0
+        if lo > hi + TOL * (1 + abs(hi)):  # above the ALC: by how much (relative)
+            dq, ddq = rows
+            mid = 0.5 * (self.a_lo + self.a_hi)
+            alc = max_x(dq, ddq, -mid, 0.5 * (self.a_hi - self.a_lo), np.inf)[0]
+            return x / alc - 1 if alc > 0 else 1.0
         return x / xv - 1 - TOL if np.isfinite(xv) else -1.0
 
 
@@ -83,16 +99,19 @@ def _switching_points(problem: Problem, n: int) -> list[tuple[float, float, str]
     a, b, c, h, xv = point_rows(problem, s)
     alc = max_x(a, b, c, h, np.inf)
     out = []
-    ok = np.isfinite(alc) & (alc > 0) & (alc < xv)
-    if ok.any():
-        lo, hi = u_bounds(a, b, c, h, np.where(ok, alc, 0.0))
-        g = np.where(ok, np.gradient(np.where(ok, alc, 0.0), s) - (lo + hi), np.nan)
-        out += _sign_changes(s, g, alc, "acceleration")
-    vok = np.isfinite(xv) & (xv <= alc)
-    if vok.any():
-        lo, _ = u_bounds(a, b, c, h, np.where(vok, xv, 0.0))
-        g = np.where(vok, np.gradient(np.where(vok, xv, 0.0), s) - 2 * lo, np.nan)
-        out += _sign_changes(s, g, xv, "velocity")
+    with np.errstate(all="ignore"):
+        for curve, kind, bind in ((alc, "acceleration", alc < xv), (xv, "velocity", xv <= alc)):
+            ok = np.isfinite(curve) & (curve > 0) & bind
+            ok[1:-1] &= ok[:-2] & ok[2:]  # a slope from both neighbours on the same curve
+            ok[[0, -1]] = False
+            if not ok.any():
+                continue
+            lo, hi = u_bounds(a, b, c, h, np.where(ok, curve, 0.0))
+            slope = np.zeros_like(curve)
+            slope[1:-1] = (curve[2:] - curve[:-2]) / (s[2:] - s[:-2])
+            # the ALC: its slope against 2 s'' there (one value); the VLC: against 2 s''_min
+            g = slope - ((lo + hi) if kind == "acceleration" else 2 * lo)
+            out += _sign_changes(s, np.where(ok, g, np.nan), curve, kind)
     for sb in problem.path.breakpoints:  # the ALC jumps where q'' does: take its lower side
         left, right = point_rows(problem, [sb - 1e-9]), point_rows(problem, [sb + 1e-9])
         x = min(max_x(*left[:4], np.inf)[0], max_x(*right[:4], np.inf)[0])
@@ -155,6 +174,7 @@ class Totg(Solver):
     def _solve(self, problem: Problem, dyn: PathDynamics, grid, dt) -> Solution:
         P = _Path(problem)
         switches = _switching_points(problem, SEARCH * (len(dyn.s) - 1))
+        self.cap = 1.0 / (SEARCH * (len(dyn.s) - 1))
         try:
             S, X, used = self._integrate(P, problem, switches, dt)
         except _Budget as e:
@@ -173,12 +193,13 @@ class Totg(Solver):
 
     def _integrate(self, P: _Path, problem: Problem, switches, dt):
         S, X, used = [0.0], [problem.sd_start ** 2], []
+        cap = self.cap
         s, x, follow = 0.0, X[0], False
         while s < 1.0:
             rows, _ = P.at(s)
             lo, hi = P.bounds(rows, x)
             if follow:  # on the VLC: one time step along it, if its slope is admissible
-                s1 = min(1.0, s + dt * np.sqrt(max(x, 0.0)))
+                s1 = min(1.0, s + min(dt * np.sqrt(max(x, 0.0)), cap))
                 x1 = P.at(s1)[1]
                 need = (x1 - x) / (2 * (s1 - s))
                 if need <= hi + TOL * (1 + abs(hi)) and need >= lo - TOL * (1 + abs(lo)):
@@ -196,7 +217,7 @@ class Totg(Solver):
                 s1 = s + dt * (sd + sd1) / 2
                 if s1 <= s:
                     raise _Stuck("failed", f"the forward integration stalls at s = {s:.6g}")
-                s1 = min(s1, 1.0)
+                s1 = min(s1, s + cap, 1.0)  # a step also stays within one search spacing
                 x1 = x + 2 * hi * (s1 - s)
                 if P.excess(s1, x1) <= 0:
                     s, x = s1, x1
@@ -230,9 +251,16 @@ class Totg(Solver):
             lo, _ = P.bounds(rows, x)
             sd = np.sqrt(max(x, 0.0))
             sd0 = sd - dt * lo
-            s0 = s - dt * (sd + sd0) / 2
-            if s0 >= s:
+            d = min(dt * (sd + sd0) / 2, self.cap)
+            if not d > 0:
                 raise _Stuck("failed", f"the backward integration stalls at s = {s:.6g}")
+            # where the rows change fast (a step of constant s'' would end above the limit
+            # curve) the step is halved, down to 2^-20 of its length, before a failure is said
+            for _ in range(20):
+                if s - d <= 0 or P.excess(s - d, x - 2 * lo * d) <= 0:
+                    break
+                d *= 0.5
+            s0 = s - d
             x0 = x - 2 * lo * (s - s0)
             if s0 <= St[-1]:  # below the forward trajectory until it rises through it
                 a = max(s0, 0.0)
@@ -246,7 +274,7 @@ class Totg(Solver):
                     raise _Stuck("infeasible", f"the braking curve to s = {s:.6g} reaches s = 0 "
                                  f"below the start speed: s'(0) = {np.sqrt(Xt[0]):.6g} cannot "
                                  f"be braked in time")
-            if P.excess(s0, x0) > 1e-4:
+            if P.excess(s0, x0) > 1e-3:
                 raise _Stuck("failed", f"the backward curve from a switching point crosses the "
                              f"limit curve at s = {s0:.6g} (a switching point the search missed)")
             s, x = s0, x0
