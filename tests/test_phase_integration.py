@@ -73,7 +73,7 @@ class _TangentPath(GeometricPath):
     q2 itself (not needed by any limit) is integrated numerically."""
 
     space = "joint"
-    X0, BETA, S0, A2, K = 0.2, 4.0, 0.4, 1.0, 10.0
+    X0, BETA, S0, A2, K = 0.5, 60.0, 0.5, 1.0, 1.45
     name = "tangent"
 
     def _w(self, s):
