@@ -17,13 +17,18 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import tempfile
+from pathlib import Path
+
 import numpy as np
 
 from paths import get_fixture
 from paths.base import FunctionPath
+from paths.csv_path import SplinePath, read_path_csv, write_path_csv
 from paths.fixtures import PiecewisePath
 from paths.robust_paths import cusp_path, turning_point_path
-from paths.stress import line_limits, out_and_back, straight, trapezoid_time, turning_point
+from paths.stress import (ProfilePath, line_limits, out_and_back, straight, trapezoid_time,
+                          turning_point)
 from robots import Kinematic, get_robot
 from solvers.problem import Problem
 
@@ -152,6 +157,67 @@ CASES = {c.name: c for c in [
          source="Drake #20619", what="the arch on 20 000 segments"),
     Case("tiny-velocity-limit", lambda: _arch(vmax=1e-4), "reference", 0.05, source="toppra #104",
          what="velocity limits 2e5 times below the default (a motion of hours)"),
+]}
+
+
+# --- the planners robots run (TOTG, numerical integration, Drake's TOPPRA): their users' reports
+def _inflection() -> Problem:
+    """Joint 2 on q2 = 0.2 (2s - 1)^3 + 0.3 s: its q2'' changes sign at s = 1/2 (an inflection of
+    the joint-space path) while q2' > 0; acceleration limits 0.2 rad/s^2, as in the report."""
+    path = ProfilePath("inflection", np.zeros(2), [
+        (np.array([1.0, 0.0]), [1.0, 0.0]),
+        (np.array([0.0, 0.2]), [8.0, -12.0, 6.0, -1.0]), (np.array([0.0, 0.3]), [1.0, 0.0])])
+    return Problem.make(Kinematic(2), path, vmax=1.0, amax=0.2)
+
+
+def _near_repeat() -> Problem:
+    """A joint-space CSV of 12 rows, two of them 2.5e-3 of the median step apart (just above
+    read_path_csv's refusal at 1e-3): the spline through them turns sharply there."""
+    u = np.linspace(0.0, 1.0, 11)
+    pts = np.stack([0.8 * u, 0.5 * np.sin(np.pi * u), 0.3 * u**2], axis=1)
+    step = np.linalg.norm(pts[6] - pts[5])
+    extra = pts[5] + 2.5e-3 * step * np.array([0.6, 0.8, 0.0])
+    pts = np.insert(pts, 6, extra, axis=0)
+    with tempfile.TemporaryDirectory() as d:
+        f = Path(d) / "near-repeat.csv"
+        write_path_csv(f, pts, space="joint")
+        path = read_path_csv(f)
+    return Problem.make(Kinematic(3), path, vmax=1.0, amax=2.0)
+
+
+_DQ_SLOW = np.array([1.0, 0.5])
+
+
+def _slow_joint() -> Problem:
+    """The smallest acceleration limit a problem takes (1e-6 rad/s^2; zero is refused as bad
+    input): a motion of about 1400 s, 1.4 million steps of MoveIt's 1e-3 s."""
+    return Problem.make(Kinematic(2), straight("slow-joint", _DQ_SLOW), vmax=1.0, amax=[1.0, 1e-6])
+
+
+def _knots(n: int = 5000) -> Problem:
+    """A smooth three-joint path through n waypoints (a spline with n - 2 interior knots)."""
+    u = np.linspace(0.0, 1.0, n)
+    pts = np.stack([0.6 * np.sin(2 * np.pi * u), 0.4 * np.cos(3 * np.pi * u) - 0.4, 0.5 * u],
+                   axis=1)
+    return Problem.make(Kinematic(3), SplinePath(f"knots-{n}", pts, space="joint"), vmax=1.0,
+                        amax=2.0)
+
+
+CASES |= {c.name: c for c in [
+    Case("inflection-point", _inflection, "reference", 0.05, source="moveit2 #2600",
+         what="joint 2's q'' changes sign at s = 1/2 (an inflection), limits 0.2 rad/s^2"),
+    Case("near-repeated-waypoints", _near_repeat, "reference", 0.10, grid=400,
+         source="moveit2 #3565, moveit #1665",
+         what="a joint-space CSV with two rows 2.5e-3 of the median step apart"),
+    Case("slow-joint", _slow_joint, "time", 0.05, time=_line_time(_DQ_SLOW, 1.0, [1.0, 1e-6]),
+         source="moveit2 #2066, moveit #3450",
+         what="an acceleration limit of 1e-6 rad/s^2 (zero is refused): every solver answers "
+              "or says why, none hangs"),
+    Case("dynamic-singularity", lambda: _delta(get_fixture("spring")), "reference", 0.05,
+         source="Pham 2014 (dynamic singularities)",
+         what="DELTA spring: torque rows' s'' coefficient changes sign inside the path"),
+    Case("knots-5000", _knots, "reference", 0.05, grid=4999, skip=EXACT_DPS,
+         source="Drake #20619", what="a path through 5000 waypoints, on 5000 grid points"),
 ]}
 
 

@@ -40,6 +40,7 @@ from solvers.problem import Problem, Solution
 
 TOL = 1e-9  # relative slack of an interval or a touch of the MVC (rounding, not physics)
 CHECK = 1e-3  # the envelope's worst row ratio beyond 1 that is still rounding at a curve crossing
+REFINE = 40  # rounds of candidates added around a segment the envelope breaks
 MAX_WORK = 60  # curve steps per node before the switching-point search is declared runaway
 
 
@@ -193,29 +194,28 @@ def _singular(P: _Plane) -> list[tuple[int, float, float, float]]:
 
 
 def _envelope(P: _Plane, curves: list[dict[int, float]]) -> tuple[np.ndarray, np.ndarray]:
-    """The dense matrix of curve values (inf where a curve is not), the MVC as its last row."""
-    N = len(P.s) - 1
-    V = np.full((len(curves) + 1, N + 1), np.inf)
+    """The lower envelope at the nodes: which curve is lowest (len(curves): the MVC) and x."""
+    x = np.maximum(P.mvc, 0.0).astype(float)
+    arg = np.full(len(x), len(curves))
     for i, cv in enumerate(curves):
         idx = np.fromiter(cv.keys(), int)
-        V[i, idx] = np.fromiter(cv.values(), float)
-    V[-1] = np.maximum(P.mvc, 0.0)
-    return V, np.minimum(V.min(axis=0), P.mvc)
+        val = np.fromiter(cv.values(), float)
+        low = val < x[idx]
+        x[idx[low]], arg[idx[low]] = val[low], i
+    return arg, x
 
 
-def _time(P: _Plane, V: np.ndarray, x: np.ndarray) -> float:
+def _time(P: _Plane, curves: list[dict[int, float]], arg: np.ndarray, x: np.ndarray) -> float:
     """The envelope's exact time: one line where a single curve is lowest across a segment,
     the kinks found inside the segments where the lowest curve changes."""
-    arg = np.argmin(V, axis=0)
     same = arg[:-1] == arg[1:]
     den = np.sqrt(x[:-1]) + np.sqrt(x[1:])
     with np.errstate(divide="ignore"):
         t = np.where(same, 2 * P.ds / den, 0.0)
     total = float(t[same].sum())
     for k in np.flatnonzero(~same):
-        both = np.isfinite(V[:, k]) & np.isfinite(V[:, k + 1])
-        lines = [(V[i, k], V[i, k + 1]) for i in np.flatnonzero(both)]
-        lines = lines or [(x[k], x[k + 1])]
+        lines = [(cv[k], cv[k + 1]) for cv in curves if k in cv and k + 1 in cv]
+        lines.append((max(P.mvc[k], 0.0), max(P.mvc[k + 1], 0.0)))
         total += segment_time(P.ds[k], lines)
     return total
 
@@ -275,10 +275,25 @@ class Bobrow(Solver):
             curves += back + ahead
             kinds += [("singular", k)] * (len(back) + len(ahead))
             singular.append(s_star)
-        V, x = _envelope(P, curves)
-        x = np.maximum(x, 0.0)
-        x[0], x[-1] = min(x[0], x0), min(x[-1], x1)
-        used = sorted({(kinds[i][0], float(P.s[kinds[i][1]])) for i in set(np.argmin(V, axis=0))
+        tried = set()
+        for _ in range(REFINE + 1):
+            arg, x = _envelope(P, curves)
+            x = np.maximum(x, 0.0)
+            x[0], x[-1] = min(x[0], x0), min(x[-1], x1)
+            worst, k = _worst(P, x)
+            near = [j for j in range(max(k - 2, 1), min(k + 3, N)) if j not in tried]
+            if worst <= 1 + CHECK or not near:
+                break
+            # a tangent point between two nodes can pass neither node's one-step test: the
+            # nodes around the segment that breaks join as candidates (each curve from the MVC
+            # is an upper bound, so a needless one changes nothing; the check decides)
+            for j in near:
+                tried.add(j)
+                for fwd in (False, True):
+                    pieces = _curve(P, j, P.mvc[j] * (1 - TOL), fwd, budget)
+                    curves += pieces
+                    kinds += [("tangent", j)] * len(pieces)
+        used = sorted({(kinds[i][0], float(P.s[kinds[i][1]])) for i in set(arg.tolist())
                        if i < len(kinds) and kinds[i][0] not in ("start", "end")},
                       key=lambda t: t[1])
         info = {"switching_points": used, "candidates": len(kinds) - 2}
@@ -288,7 +303,6 @@ class Bobrow(Solver):
             return Solution(self.name, "infeasible", info=info, message=(
                 f"bobrow: every profile under the limits stops at s = {P.s[k]:.6g} (s' = 0 on a "
                 f"whole segment), so the path cannot be followed through it"))
-        worst, k = _worst(P, x)
         if worst > 1 + CHECK:
             near = [f"{kd} at s = {sv:.6g}" for kd, sv in used if abs(sv - P.s[k]) < 0.05]
             sing = [sv for sv in singular if abs(sv - P.s[k]) <= 2 * P.ds[min(k, N - 1)]]
@@ -300,7 +314,7 @@ class Bobrow(Solver):
             return Solution(self.name, "failed", info=info, message=(
                 f"bobrow: the envelope breaks a limit by {worst - 1:.3g} (ratio) on the segment at "
                 f"s = {P.s[k]:.6g} {why}" + (f"; near: {', '.join(near)}" if near else "")))
-        T = _time(P, V, x)
+        T = _time(P, curves, arg, x)
         if not np.isfinite(T):
             return Solution(self.name, "failed", info=info, message=f"bobrow: travel time {T}")
         return Solution(self.name, "optimal", s=dyn.s, sd=np.sqrt(x), claimed_cost=T, info=info)
