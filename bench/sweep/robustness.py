@@ -15,9 +15,8 @@ The public reports each case stands for are cited in docs/robustness.md.  `outco
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import tempfile
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -27,8 +26,7 @@ from paths.base import FunctionPath
 from paths.csv_path import SplinePath, read_path_csv, write_path_csv
 from paths.fixtures import PiecewisePath
 from paths.robust_paths import cusp_path, turning_point_path
-from paths.stress import (ProfilePath, line_limits, out_and_back, straight, trapezoid_time,
-                          turning_point)
+from paths.stress import ProfilePath, line_limits, out_and_back, straight, trapezoid_time, turning_point
 from robots import Kinematic, get_robot
 from solvers.problem import Problem
 

@@ -28,6 +28,7 @@ from __future__ import annotations
 import numpy as np
 
 from robots.base import PathDynamics
+from robots.kinematic import Kinematic
 from solvers.base import Solver, Supports
 from solvers.phase_plane.integration import max_x, point_rows, profile_time, u_bounds
 from solvers.problem import Problem, Solution, velocity_bound
@@ -45,6 +46,9 @@ class _Path:
         self.steps = 0
         self._last = (None, None, None)
         self.a_lo, self.a_hi = problem.a_lo, problem.a_hi
+        robot = problem.robot
+        self.joint_space = isinstance(robot, Kinematic)
+
 
     def at(self, s: float):
         """q', q'' at s and the VLC there (x = s'^2); the last point is kept (steps reuse it)."""
@@ -53,8 +57,12 @@ class _Path:
             self.steps += 1
             if self.steps > MAX_STEPS:
                 raise _Budget(s)
-            d = self.problem.dynamics(np.array([s]))
-            dq, ddq = d.dq[0], d.ddq[0]
+            if self.joint_space:  # q = p(s) itself: its p', p'' are q', q'' (the same numbers)
+                _, dp, ddp = self.problem.path.evaluate(np.array([s]))
+                dq, ddq = dp[0], ddp[0]
+            else:
+                d = self.problem.dynamics(np.array([s]))
+                dq, ddq = d.dq[0], d.ddq[0]
             xv = float(np.min(velocity_bound(dq, self.problem.v_lo, self.problem.v_hi)) ** 2)
             self._last = (s, (dq, ddq), xv)
         return self._last[1], self._last[2]
@@ -267,7 +275,8 @@ class Totg(Solver):
                 xa = x - 2 * lo * (s - a)
                 if xa >= np.interp(a, St, Xt):
                     lo_end = min(s, St[-1])
-                    m = _cross(lambda q: x + 2 * lo * (q - s) - np.interp(q, St, Xt), a, lo_end)
+                    m = _cross(lambda q, x=x, lo=lo, s=s: x + 2 * lo * (q - s) - np.interp(q, St, Xt),
+                               a, lo_end)
                     back_s.append(m), back_x.append(x - 2 * lo * (s - m))
                     break
                 if s0 <= 0:
