@@ -275,7 +275,7 @@ class Bobrow(Solver):
             curves += back + ahead
             kinds += [("singular", k)] * (len(back) + len(ahead))
             singular.append(s_star)
-        tried = set()
+        tried, dropped = set(), set()
         for _ in range(REFINE + 1):
             arg, x = _envelope(P, curves)
             x = np.maximum(x, 0.0)
@@ -284,6 +284,14 @@ class Bobrow(Solver):
             near = [j for j in range(max(k - 2, 1), min(k + 3, N)) if j not in tried]
             if worst <= 1 + CHECK or not near:
                 break
+            # a singular crossing whose s'' breaks a limit is no bound on the optimum: its
+            # curves leave, and the nodes around it are tried as ordinary switching points
+            bad = {kinds[i][1] for i in (arg[k], arg[k + 1]) if i < len(kinds)
+                   and kinds[i][0] == "singular"}
+            if bad:
+                keep = [i for i, kd in enumerate(kinds) if not (kd[0] == "singular" and kd[1] in bad)]
+                curves, kinds = [curves[i] for i in keep], [kinds[i] for i in keep]
+                dropped.update(float(P.s[b]) for b in bad)
             # a tangent point between two nodes can pass neither node's one-step test: the
             # nodes around the segment that breaks join as candidates (each curve from the MVC
             # is an upper bound, so a needless one changes nothing; the check decides)
@@ -296,7 +304,8 @@ class Bobrow(Solver):
         used = sorted({(kinds[i][0], float(P.s[kinds[i][1]])) for i in set(arg.tolist())
                        if i < len(kinds) and kinds[i][0] not in ("start", "end")},
                       key=lambda t: t[1])
-        info = {"switching_points": used, "candidates": len(kinds) - 2}
+        info = {"switching_points": used, "candidates": len(kinds) - 2,
+                "singular_dropped": sorted(dropped)}
         stopped = np.flatnonzero((x[:-1] <= 0) & (x[1:] <= 0))
         if stopped.size:
             k = int(stopped[0])
