@@ -70,7 +70,10 @@ class _TangentPath(GeometricPath):
     (-a2 - q2'' x) / q2' reaches joint 1's upper bound 1 exactly at x = x_acc(s):
     w(s) = K exp(-F(s)) - a2 with F = integral of 1 / x_acc.  On the ALC s'' = 1, so the forward
     curve is tangent to it where x_acc' = 2: s_t = s0 + 1 / beta -- a tangent switching point.
-    q2 itself (not needed by any limit) is integrated numerically."""
+    K keeps 0 < w <= a2 on [0, 1], so joint 2 never holds s'' below 1 under the ALC: the forward
+    curve from rest (x = 2 s) meets the ALC before s_t, and the braking curve from the end lies
+    above it at s_t, so the optimal profile passes through (s_t, x_acc(s_t)).  q2 itself (not
+    needed by any limit) is integrated numerically."""
 
     space = "joint"
     X0, BETA, S0, A2, K = 0.5, 60.0, 0.5, 1.0, 1.45
