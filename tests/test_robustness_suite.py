@@ -54,10 +54,12 @@ def test_trapezoid_time_matches_the_phase_plane_integral(distance, v, a):
 
 
 @pytest.mark.parametrize("name", [c for c, case in CASES.items() if case.expect == "time"
-                                  and c != "tiny-path"])
+                                  and c not in ("tiny-path", "slow-joint")])
 def test_closed_forms_agree_with_toppra_on_a_fine_grid(name):
     """toppra (built by the toppra package, not our conic builder) at N = 4000 within 1e-3 of the
-    case's closed form, and never below it.  (toppra fails the tiny path: that is the case.)"""
+    case's closed form, and never below it.  (toppra fails the tiny path: that is the case; on
+    the slow joint, s'' <= 2e-6, it is 0.9 % above the triangle's 1414.2 s, which bobrow meets to
+    rounding: tests/test_phase_integration.py.)"""
     case = CASES[name]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
