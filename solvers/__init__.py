@@ -12,10 +12,12 @@ from solvers.base import Solver, Supports
 from solvers.dp.idp import Idp
 from solvers.dp.shin import Shin
 from solvers.dp.singh import Singh, SinghAll, SinghModified
+from solvers.phase_plane.bobrow import Bobrow
 from solvers.phase_plane.copp_ra import CoppRa
 from solvers.phase_plane.drake_toppra import DrakeToppra
 from solvers.phase_plane.ra_certified import RaCertified
 from solvers.phase_plane.toppra import Toppra
+from solvers.phase_plane.totg import Totg
 from solvers.socp.casadi import SocpCasadi
 from solvers.socp.clarabel import SocpClarabel
 from solvers.socp.copp_socp import CoppSocp
@@ -28,7 +30,8 @@ REGISTRY: dict[str, type[Solver]] = {
     cls.name: cls
     for cls in (Singh, SinghAll, SinghModified, Shin, Idp, Toppra, SocpCvxpy,
                 SocpClarabel, SocpCasadi, CoppRa, CoppSocp, Socp3Clarabel,
-                CoppTopp3Socp, CoppTopp3Lp, CoppCopp3Socp, DrakeToppra, RaCertified, Ruckig)
+                CoppTopp3Socp, CoppTopp3Lp, CoppCopp3Socp, DrakeToppra, RaCertified, Ruckig,
+                Totg, Bobrow)
 }
 
 
