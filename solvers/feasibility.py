@@ -33,6 +33,20 @@ INTERIOR_SAMPLES = 512  # points inside the path where a state must exist (~20 m
 _CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # a Problem is immutable
 
 
+def clashing_rows(a: np.ndarray, lo: np.ndarray, hi: np.ndarray, free: np.ndarray):
+    """Rows lo <= a u <= hi on one unknown u (`free`: a = 0, the row does not involve u): None when
+    some u meets them all (within SLACK), else ((i, the largest lower bound on u, from row i),
+    (m, the smallest upper bound, from row m))."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u1, u2 = lo / a, hi / a
+    u_lo = np.where(free, -np.inf, np.minimum(u1, u2))
+    u_hi = np.where(free, np.inf, np.maximum(u1, u2))
+    i, m = int(np.argmax(u_lo)), int(np.argmin(u_hi))
+    if u_lo[i] <= u_hi[m] + SLACK * max(1.0, abs(u_hi[m])):
+        return None
+    return (i, float(u_lo[i])), (m, float(u_hi[m]))
+
+
 def _mid(problem: Problem) -> np.ndarray:
     """(lo + hi) / 2 of every limit row, in `Problem.limit_rows`' order: the centred rows' c is
     the raw constant (gravity for a torque) minus this."""
@@ -82,16 +96,13 @@ def _at_boundary(rows: LimitRows, mid, k: int, sd: float, label: str, at: str) -
         return (f"at s = {at} with sd_{label} = {sd:.6g}, joint {rows.joint[i] + 1}'s {kind} is "
                 f"{v:.4g} {UNITS[kind]} whatever the path acceleration, limits "
                 f"[{mid[i] - h[i]:.4g}, {mid[i] + h[i]:.4g}]")
-    with np.errstate(divide="ignore", invalid="ignore"):
-        u1, u2 = (-h - c) / a, (h - c) / a
-    u_lo = np.where(free, -np.inf, np.minimum(u1, u2))
-    u_hi = np.where(free, np.inf, np.maximum(u1, u2))
-    i, m = int(np.argmax(u_lo)), int(np.argmin(u_hi))
-    if u_lo[i] <= u_hi[m] + SLACK * max(1.0, abs(u_hi[m])):
+    clash = clashing_rows(a, -h - c, h - c, free)
+    if clash is None:
         return None
+    (i, lo_i), (m, hi_m) = clash
     return (f"at s = {at} with sd_{label} = {sd:.6g}, no path acceleration keeps joint "
-            f"{rows.joint[i] + 1}'s {rows.kind[i]} (needs s'' >= {u_lo[i]:.4g}) and joint "
-            f"{rows.joint[m] + 1}'s {rows.kind[m]} (needs s'' <= {u_hi[m]:.4g}) within limits")
+            f"{rows.joint[i] + 1}'s {rows.kind[i]} (needs s'' >= {lo_i:.4g}) and joint "
+            f"{rows.joint[m] + 1}'s {rows.kind[m]} (needs s'' <= {hi_m:.4g}) within limits")
 
 
 def _no_state(rows: LimitRows, X: np.ndarray) -> np.ndarray:

@@ -3,28 +3,16 @@ solver's median ratio B/A, the worst single row and its ratio, and pass or FAIL 
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 from bench.store.schema import read_results
-
-
-def _seconds(rows: list[dict]) -> dict[str, float]:
-    out = {}
-    for r in rows:
-        try:
-            t = float(r.get("compute_s") or "nan")
-        except ValueError:
-            continue
-        if math.isfinite(t) and t > 0:
-            out[r["key"]] = t
-    return out
+from bench.store.timing import row_times
 
 
 def time_verdict(a: str | Path, b: str | Path, factor: float, table: list[dict],
                  slower: list[str]) -> str:
     """One line; `table`, `slower`: bench.store.timing.time_regressions' answer for A, B, F."""
-    ta, tb = _seconds(read_results(Path(a))), _seconds(read_results(Path(b)))
+    ta, tb = row_times(read_results(Path(a))), row_times(read_results(Path(b)))
     both = sorted(ta.keys() & tb.keys())
     if not both or not table:
         return f"times: no row timed in both A and B; nothing to compare against {factor:g}x"

@@ -29,7 +29,8 @@ def _cpu(path: Path) -> str:
     return cpu
 
 
-def _times(rows: list[dict]) -> dict[str, float]:
+def row_times(rows: list[dict]) -> dict[str, float]:
+    """key -> compute_s of every row timed (finite and > 0)."""
     out = {}
     for r in rows:
         try:
@@ -51,7 +52,7 @@ def time_regressions(a: str | Path, b: str | Path, factor: float) -> tuple[list[
                          "different CPU models are not compared")
     rows_a, rows_b = read_results(Path(a)), read_results(Path(b))
     solver = {r["key"]: r["solver"] for r in rows_a}
-    ta, tb = _times(rows_a), _times(rows_b)
+    ta, tb = row_times(rows_a), row_times(rows_b)
     per: dict[str, tuple[list, list]] = {}
     for key in sorted(ta.keys() & tb.keys()):
         xa, xb = per.setdefault(solver[key], ([], []))

@@ -14,9 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from solvers.feasibility import SLACK, clashing_rows  # a state exactly on a limit is allowed
 from solvers.problem import Problem
-
-SLACK = 1e-9  # relative, as solvers.feasibility: a state exactly on a limit is allowed
 
 
 def boundary_reason(problem: Problem) -> str | None:
@@ -55,13 +54,10 @@ def _jerk(problem: Problem, dq, dddq, sd: float, s_end: float, label: str) -> st
         j = int(stuck[0])
         return (f"at s = {s_end:g} with sd_{label} = {sd:.6g}, joint {j + 1}'s jerk is "
                 f"{base[j]:.6g} rad/s^3 whatever the path jerk, limits [{lo[j]:.6g}, {hi[j]:.6g}]")
-    with np.errstate(divide="ignore", invalid="ignore"):
-        u1, u2 = (lo - base) / dq, (hi - base) / dq
-    u_lo = np.where(free, -np.inf, np.minimum(u1, u2))
-    u_hi = np.where(free, np.inf, np.maximum(u1, u2))
-    i, m = int(np.argmax(u_lo)), int(np.argmin(u_hi))
-    if u_lo[i] <= u_hi[m] + SLACK * max(1.0, abs(u_hi[m])):
+    clash = clashing_rows(dq, lo - base, hi - base, free)
+    if clash is None:
         return None
+    (i, lo_i), (m, hi_m) = clash
     return (f"at s = {s_end:g} with sd_{label} = {sd:.6g} and s'' = 0, no path jerk keeps joint "
-            f"{i + 1}'s jerk (needs s''' >= {u_lo[i]:.4g}) and joint {m + 1}'s (needs s''' <= "
-            f"{u_hi[m]:.4g}) within limits")
+            f"{i + 1}'s jerk (needs s''' >= {lo_i:.4g}) and joint {m + 1}'s (needs s''' <= "
+            f"{hi_m:.4g}) within limits")
