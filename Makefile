@@ -63,14 +63,14 @@ MUTATE_DIR ?= /tmp/trajbench-mutate
 mutate: $(STAMP)
 	MUTATE_DIR=$(MUTATE_DIR) $(PY) tests/mutate.py $(TARGETS)
 
-# Recompute the references shipped for the default sweep (bench/references) after a change to a
+# Recompute the references shipped for the default and the full sweep (bench/references) after a change to a
 # model, path, limit, the referee or a reference solver; tests/test_shipped_references.py fails
 # until they are current.  Minutes on two cores.
 references: $(STAMP)
 	rm -f bench/references/*.json
 	$(PY) -c "from bench.sweep.config import load_config; from bench.sweep.runner import \
 	    references; from bench.judge.optimum import SHIPPED; \
-	    references(load_config('bench/configs/default.toml', {}), SHIPPED)"
+	    [references(load_config(f'bench/configs/{c}.toml', {}), SHIPPED) for c in ('default', 'full')]"
 
 # Refresh the committed optimality-gap baseline deliberately.
 baseline: $(STAMP)
