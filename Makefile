@@ -7,7 +7,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 LOCK   := requirements.lock
 
-.PHONY: bench bench-full test test-all lint baseline bench-speed mutate lock clean references
+.PHONY: bench bench-full test test-all test-docs-long lint baseline bench-speed mutate lock clean references
 
 # uv installs the lock several times faster than pip (docs/benchmarks.md); uv itself comes from the
 # lock too, pinned and hashed, installed by pip.  Hashes are required either way; where uv cannot
@@ -45,6 +45,11 @@ test: $(STAMP)
 
 test-all: $(STAMP)
 	$(PYTEST)
+
+# the docs' long runs (`sh long` blocks: the full suites and studies whose times the docs state);
+# an hour and more, not part of test-all
+test-docs-long: $(STAMP)
+	TRAJBENCH_LONG_DOCS=1 $(PY) -m pytest tests/test_documented_commands.py -k long_commands
 
 lint: $(STAMP)
 	$(PY) -m ruff check .

@@ -4,6 +4,7 @@ every file, option and make target the docs name exists."""
 
 from __future__ import annotations
 
+import os
 import re
 import shlex
 from pathlib import Path
@@ -178,12 +179,18 @@ def _run_blocks(doc: Path, kind: str, tmp_path: Path, timeout: float) -> None:
                 assert len(lines) == 1, said
 
 
+@pytest.mark.slow  # minutes per doc: every command on a fresh checkout
 @pytest.mark.parametrize("doc", _docs_with("runnable"), ids=lambda d: d.name)
 def test_runnable_commands_run_as_documented(doc, tmp_path):
     _run_blocks(doc, "runnable", tmp_path, timeout=900)
 
 
+# The long blocks are the full runs whose times the docs state (the whole robustness suite, the
+# 200-path criterion study, ...): an hour and more together, past what CI gives a run.  Their options,
+# files and make targets are checked above like every block's; `make test-docs-long` runs them.
 @pytest.mark.slow
+@pytest.mark.skipif(os.environ.get("TRAJBENCH_LONG_DOCS") != "1",
+                    reason="the docs' long runs: `make test-docs-long` (TRAJBENCH_LONG_DOCS=1) runs them")
 @pytest.mark.parametrize("doc", _docs_with("long"), ids=lambda d: d.name)
 def test_long_commands_run_as_documented(doc, tmp_path):
     _run_blocks(doc, "long", tmp_path, timeout=3 * 3600)
