@@ -43,3 +43,40 @@ def reference():
         return cache[key]
 
     return get
+
+
+# The slow tier (`make test-all`, CI; `make test` leaves it out): the tests whose wall time, in
+# `pytest -n 2 --durations` of the whole suite on the 2-core machine (2026-12-23), put the quick tier
+# past its budget of minutes, and whose assertion a smaller problem would not make.  Each kind of
+# test keeps quick members: the deadline set at N = 200, the gate (test_runner.py's baseline and
+# the robustness baseline), the CLI's and the store's refusals, the report's content checks.
+# An entry is a node id or its prefix; a test may also carry @pytest.mark.slow itself.
+SLOW = {
+    "tests/test_deadlines.py::test_every_socp_meets_every_deadline[": "N800",  # the N = 800 half
+    "tests/test_dask_deploy.py::": "",  # real schedulers and workers: 20-56 s each
+    "tests/test_executor_faults.py::": "",  # workers killed on purpose: 10-40 s each
+    "tests/test_compare.py::test_baseline_": "",  # the baseline sweep again, 26-53 s each
+    "tests/test_hostile_cli.py::test_a_silent_listener_and_an_http_answer": "",  # 41 s of timeouts
+    "tests/test_bad_input.py::test_the_memory_estimate_bounds_the_measured_peak": "",  # 39 s
+    "tests/test_report_browser.py::": "",  # Chromium: 36 s
+    "tests/test_bounds_checked.py::": "",  # numba's bounds-checked rebuild: 35 s
+    "tests/test_runner.py::test_interrupted_sweep_resumes_without_losing_rows": "",  # 31 s
+    "tests/test_runner.py::test_dask_executor_gives_the_same_rows_as_the_local_one": "",  # 19 s
+    "tests/test_idp.py::test_idp_meets_the_fine_grid_optimum_without_repair": "",  # 25 s
+    "tests/test_layout.py::test_a_hidden_backend_disables_only_its_own_solver": "",  # 22 s
+    "tests/test_integrity.py::test_two_concurrent_runs_write_each_row_once": "",  # 19 s
+    "tests/test_integrity.py::test_kill_9_of_the_runner_takes_its_children_down": "",  # 12 s
+    "tests/test_integrity.py::test_ctrl_c_stops_with_one_line_exit_130_and_a_valid_table": "",
+    "tests/test_report_plots.py::test_no_legend_covers_a_point_or_a_label": "",  # 19 s
+    "tests/test_phase_integration.py::test_totg_and_bobrow_agree_on_the_tangent_path": "",  # 15 s
+    "tests/test_suite.py::test_copps_published_travel_time_is_reproduced": "",  # 11 s
+    "tests/test_criterion.py::test_local_and_dask_executors_give_the_same_rows": "",  # 9 s
+}
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        for prefix, within in SLOW.items():
+            if item.nodeid.startswith(prefix) and within in item.nodeid:
+                item.add_marker(pytest.mark.slow)
+                break

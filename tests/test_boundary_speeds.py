@@ -375,7 +375,7 @@ def test_no_state_inside_the_path_is_infeasible_with_the_reason(robot):
     assert m2[0] * m2[1] < 0  # s'' has no hold on joint 2 there
     for name in TAKERS:
         sol = get_solver(name).solve(pr, grid=40, warmup=False)
-        if name == "drake-toppra":  # the DELTA has no MultibodyPlant: its torque rows are not Drake's
+        if name == "drake-toppra" or not REGISTRY[name].supports.torque_limits:  # no plant; totg
             assert sol.status == "unsupported", sol.message
             continue
         assert sol.status == "infeasible" and sol.message == why, (name, sol.message)

@@ -195,8 +195,12 @@ def test_a_file_size_limit_mid_report_is_one_line_not_a_kill(tmp_path, one_row):
     def limit():  # 20 kB: the table fits, a plot does not
         resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, 20_000))
 
-    res = subprocess.run(PY + ["report", str(src), "--out", str(tmp_path / "rep")], cwd=ROOT,
-                         capture_output=True, text=True, timeout=120, preexec_fn=limit)
+    # the limit is for the report's own files: no bytecode written under it (-B), and matplotlib's
+    # font cache made beforehand -- either, written first under 20 kB, would be killed by the
+    # limit (SIGXFSZ) before trajbench could take the signal, whatever ran before this test
+    subprocess.run([sys.executable, "-c", "import matplotlib.pyplot"], check=True, timeout=120)
+    res = subprocess.run([sys.executable, "-B", *PY[1:], "report", str(src), "--out", str(tmp_path / "rep")],
+                         cwd=ROOT, capture_output=True, text=True, timeout=120, preexec_fn=limit)
     _one_line(res, "File too large", str(tmp_path / "rep"))
 
 

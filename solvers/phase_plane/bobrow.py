@@ -236,6 +236,33 @@ def _worst(P: _Plane, x: np.ndarray) -> tuple[float, int]:
     return float(worst[k]), k
 
 
+def _seed_curves(P: _Plane, problem: Problem, x0: float, x1: float, budget: list):
+    """The curves from the two ends, from every switching-point candidate and across every
+    dynamic singularity: (curves, their kinds, the singular s, the s where the candidates' work
+    ran past the budget or None)."""
+    N = len(P.s) - 1
+    curves, kinds, singular = [], [], []
+    for k, xk, fwd, kind in ((0, x0, True, "start"), (N, x1, False, "end")):
+        pieces = _curve(P, k, xk, fwd, budget)
+        curves += pieces
+        kinds += [(kind, k)] * len(pieces)
+    for j, kind in _candidates(P, problem):
+        xj = P.mvc[j] * (1 - TOL)
+        for fwd in (False, True):
+            pieces = _curve(P, j, xj, fwd, budget)
+            curves += pieces
+            kinds += [(kind, j)] * len(pieces)
+        if budget[0] < 0:
+            return curves, kinds, singular, float(P.s[j])
+    for k, s_star, xa, xb in _singular(P):
+        back, ahead = _curve(P, k, xa, False, budget), _curve(P, k + 1, xb, True, budget)
+        back[0][k + 1], ahead[0][k] = xb, xa  # the segment across s*, at s'' = u*
+        curves += back + ahead
+        kinds += [("singular", k)] * (len(back) + len(ahead))
+        singular.append(s_star)
+    return curves, kinds, singular, None
+
+
 class Bobrow(Solver):
     name = "bobrow"
     family = "phase-plane"
@@ -254,27 +281,11 @@ class Bobrow(Solver):
                             message=f"bobrow: no state keeps every limit at s = {P.s[k]:.6g}")
         x0, x1 = problem.sd_start ** 2, problem.sd_end ** 2
         budget = [MAX_WORK * (N + 1)]
-        curves, kinds, singular = [], [], []
-        for k, xk, fwd, kind in ((0, x0, True, "start"), (N, x1, False, "end")):
-            pieces = _curve(P, k, xk, fwd, budget)
-            curves += pieces
-            kinds += [(kind, k)] * len(pieces)
-        for j, kind in _candidates(P, problem):
-            xj = P.mvc[j] * (1 - TOL)
-            for fwd in (False, True):
-                pieces = _curve(P, j, xj, fwd, budget)
-                curves += pieces
-                kinds += [(kind, j)] * len(pieces)
-            if budget[0] < 0:
-                return Solution(self.name, "failed", message=(
-                    f"bobrow: the switching-point search ran away ({MAX_WORK} curve steps per "
-                    f"node) near s = {P.s[j]:.6g}"))
-        for k, s_star, xa, xb in _singular(P):
-            back, ahead = _curve(P, k, xa, False, budget), _curve(P, k + 1, xb, True, budget)
-            back[0][k + 1], ahead[0][k] = xb, xa  # the segment across s*, at s'' = u*
-            curves += back + ahead
-            kinds += [("singular", k)] * (len(back) + len(ahead))
-            singular.append(s_star)
+        curves, kinds, singular, ran_away = _seed_curves(P, problem, x0, x1, budget)
+        if ran_away is not None:
+            return Solution(self.name, "failed", message=(
+                f"bobrow: the switching-point search ran away ({MAX_WORK} curve steps per "
+                f"node) near s = {ran_away:.6g}"))
         tried, dropped = set(), set()
         for _ in range(REFINE + 1):
             arg, x = _envelope(P, curves)
@@ -306,6 +317,14 @@ class Bobrow(Solver):
                       key=lambda t: t[1])
         info = {"switching_points": used, "candidates": len(kinds) - 2,
                 "singular_dropped": sorted(dropped)}
+        # every curve bounds every feasible profile from above: one below a boundary speed there
+        # means no profile leaves (reaches) the end at that speed
+        for at, given, label in ((0, x0, "start"), (N, x1, "end")):
+            if given > 0 and x[at] < given * (1 - 1e-6):
+                return Solution(self.name, "infeasible", info=info, message=(
+                    f"bobrow: the path speed at the {label} ({np.sqrt(given):.6g}) is above what "
+                    f"the limits allow there ({np.sqrt(max(x[at], 0.0)):.6g}: a braking or "
+                    f"accelerating curve of the limits passes below it)"))
         stopped = np.flatnonzero((x[:-1] <= 0) & (x[1:] <= 0))
         if stopped.size:
             k = int(stopped[0])

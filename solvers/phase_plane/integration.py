@@ -130,13 +130,3 @@ def profile_time(s: np.ndarray, x: np.ndarray) -> float:
     den = np.sqrt(np.maximum(x[:-1], 0)) + np.sqrt(np.maximum(x[1:], 0))
     with np.errstate(divide="ignore"):
         return float(np.sum(np.where(ds > 0, 2 * ds / den, 0.0)))
-
-
-def row_excess(a, b, c, h, xv, x, u) -> np.ndarray:
-    """Per point, how far state (x, u) is beyond its worst limit, as a ratio (<= 1: within)."""
-    a, b, c = np.atleast_2d(a), np.atleast_2d(b), np.atleast_2d(c)
-    x, u = np.asarray(x, float), np.asarray(u, float)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        r = np.abs(a * u[:, None] + b * x[:, None] + c) / h
-        v = np.where(np.isfinite(xv), np.sqrt(np.maximum(x, 0) / xv), 0.0)
-    return np.maximum(r.max(axis=1, initial=0.0), v)
