@@ -69,15 +69,27 @@ def test_every_backend_status_is_in_its_table_and_no_inaccurate_one_is_optimal()
     assert map_status({"Solved": "optimal"}, "SolvedButDifferently") == "failed"
 
 
-def test_copp_socp_almost_solved_is_inaccurate_end_to_end(robot):
-    """copp-socp at kappa 0.5, N 400 on `line` ends AlmostSolved; it was reported optimal."""
+def test_copp_socp_almost_solved_is_inaccurate_end_to_end(robot, monkeypatch):
+    """An answer copp's Clarabel ends AlmostSolved is `inaccurate` through the adapter and the row,
+    never `optimal` (it once was).  Which problem ends AlmostSolved depends on the machine's
+    rounding (kappa 0.5, N 400 on `line` did on one CPU and not on another), so copp's real answer
+    is taken and only its status set to ALMOST_SOLVED, as copp-py 0.2.3 spells it."""
     from bench.judge.row import solve_and_judge
     from paths import get_fixture
+    from solvers.copp_backend import copp
     from solvers.problem import Problem
 
+    module = copp.solver.copp2_socp
+    real = module.solve_expert
+
+    class Almost:
+        def __init__(self, res):
+            self.a, self.solver_status = res.a, "ClarabelSolverStatus.ALMOST_SOLVED"
+
+    monkeypatch.setattr(module, "solve_expert", lambda *a, **k: Almost(real(*a, **k)))
     pr = Problem.make(robot, get_fixture("line"), kappa=0.5)
-    row, sol = solve_and_judge(pr, "copp-socp", "line", warmup=False, grid=400)
-    assert "ALMOST_SOLVED" in sol.message  # copp-py 0.2.3 (the lock) on this problem
+    row, sol = solve_and_judge(pr, "copp-socp", "line", warmup=False, grid=100)
+    assert "ALMOST_SOLVED" in sol.message and sol.has_profile
     assert sol.status == "inaccurate" and row["status"] == "inaccurate"
 
 

@@ -80,18 +80,16 @@ def test_a_changed_limit_misses_the_shipped_entry(shipped, tmp_path, capsys):
 def test_a_changed_path_or_model_file_misses_the_shipped_entry(shipped, tmp_path, monkeypatch,
                                                                source):
     """The key covers the code a reference comes from: in a copy of the checkout whose `source`
-    gained one line, the same problem's key differs and the shipped entry is not used."""
+    gained one statement, the same problem's key differs and the shipped entry is not used (a
+    comment alone does not move it: tests/test_source_key.py)."""
     problem, ship, made = shipped
     copy = tmp_path / "checkout"
-    for pattern in optimum._SOURCES:
-        for f in ROOT.glob(pattern):
-            dest = copy / f.relative_to(ROOT)
-            dest.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copyfile(f, dest)
+    for pkg in ("bench", "solvers", "robots", "paths"):
+        shutil.copytree(ROOT / pkg, copy / pkg, ignore=shutil.ignore_patterns("__pycache__", "*.json"))
     monkeypatch.setattr(optimum, "ROOT", copy)
     assert reference_key(problem, GRID, SECOND) == made["key"]  # the copy as such changes nothing
     with open(copy / source, "a") as f:
-        f.write("\n# changed\n")
+        f.write("\nCHANGED = 1\n")
     assert reference_key(problem, GRID, SECOND) != made["key"]
     ref = get_reference(problem, "arch", GRID, SECOND, cache_dir=tmp_path / "cache", shipped=ship)
     assert ref["source"] == "computed"
