@@ -30,15 +30,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from bench.sweep.cluster import address_of, alive, call, check_workers, lost
-from bench.sweep.executor_types import (
-    RERUNS_AFTER_A_DEATH,
-    Done,
-    ExecutorError,
-    Failed,
-    Started,
-    Task,
-    late,
-)
+from bench.sweep.executor_types import RERUNS_AFTER_A_DEATH, Done, ExecutorError, Failed, Started, Task, late
 
 # How long the driver waits for a worker that can take a task (none joined yet, all died, all
 # held by hung tasks that could not be stopped) before it gives up.  A nanny restarts a killed
