@@ -47,7 +47,8 @@ def reference():
 
 # The slow tier (`make test-all`, CI; `make test` leaves it out): the tests whose wall time, in
 # `pytest -n 2 --durations` of the whole suite on the 2-core machine (2026-12-23), put the quick tier
-# past its budget of minutes, and whose assertion a smaller problem would not make.  Each kind of
+# past its budget of minutes.  They were moved by their time alone: none has been made cheaper yet
+# (docs/testing.md's rule asks that first, and a smaller problem may serve several).  Each kind of
 # test keeps quick members: the deadline set at N = 200, the gate (test_runner.py's baseline and
 # the robustness baseline), the CLI's and the store's refusals, the report's content checks.
 # An entry is a node id or its prefix; a test may also carry @pytest.mark.slow itself.
