@@ -17,12 +17,22 @@ LOCK   := requirements.lock
 unexport PYTHONDONTWRITEBYTECODE
 UV     := $(VENV)/bin/uv
 UV_PIP := $(UV) pip install --quiet --python $(PY) --no-deps
+# Optional backends, each installed on its own: a machine the lock has no wheel for (drake 1.51.1
+# ships manylinux_2_34 and macOS wheels only) loses that backend's solvers, not the whole set-up.
+# drake pins mosek, so the two install together.
+OPTIONAL := drake|mosek ruckig
 $(STAMP): $(LOCK) pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	sed -n '/^uv==/,/^[^ ]/p' $(LOCK) | grep -E '^(uv==| +--hash=)' > $(VENV)/uv.lock.txt
 	$(PY) -m pip install --quiet --require-hashes --no-deps -r $(VENV)/uv.lock.txt
-	$(UV_PIP) --require-hashes -r $(LOCK) \
-	    || $(PY) -m pip install --quiet --require-hashes --no-deps -r $(LOCK)
+	awk '/^[^ #]/{s = ($$0 ~ /^($(subst $() ,|,$(OPTIONAL)))==/)} !s' $(LOCK) > $(VENV)/core.lock.txt
+	$(UV_PIP) --require-hashes -r $(VENV)/core.lock.txt \
+	    || $(PY) -m pip install --quiet --require-hashes --no-deps -r $(VENV)/core.lock.txt
+	for pkg in $(foreach g,$(OPTIONAL),'$(g)'); do \
+	    awk "/^[^ #]/{s = (\$$0 ~ /^($$pkg)==/)} s" $(LOCK) > $(VENV)/optional.lock.txt; \
+	    $(UV_PIP) --require-hashes -r $(VENV)/optional.lock.txt \
+	    || echo "note: $$pkg could not be installed from the lock here (above: why); the solvers that need it are UNAVAILABLE (trajbench list)"; \
+	done
 	$(UV_PIP) --no-build-isolation -e . || $(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
 	$(PY) -m pip check
 	touch $(STAMP)

@@ -2,6 +2,7 @@ import warnings
 
 import numpy as np
 import pytest
+from backends import MISSING
 
 from bench.judge.row import solve_and_judge
 from paths import get_fixture
@@ -75,8 +76,16 @@ SLOW = {
 }
 
 
+# a test parametrised by the name of a solver whose optional backend this machine lacks skips,
+# saying why, instead of failing on `unsupported`
+
+
 def pytest_collection_modifyitems(config, items):
     for item in items:
+        params = getattr(getattr(item, "callspec", None), "params", {})
+        missing = [v for v in params.values() if isinstance(v, str) and v in MISSING]
+        if missing:
+            item.add_marker(pytest.mark.skip(reason=f"{missing[0]}: {MISSING[missing[0]]}"))
         for prefix, within in SLOW.items():
             if item.nodeid.startswith(prefix) and within in item.nodeid:
                 item.add_marker(pytest.mark.slow)

@@ -10,6 +10,7 @@ import textwrap
 from pathlib import Path
 
 import pytest
+from backends import MISSING
 
 from bench.cli import main
 from bench.report.common import solver_styles
@@ -82,7 +83,9 @@ def _run_hidden(hidden: list[str], argv: list[str]):
 def test_a_hidden_backend_disables_only_its_own_solver(package, solver):
     listing = _run_hidden([package], ["list"])
     assert listing.returncode == 0, listing.stderr
-    flagged = [line for line in listing.stdout.splitlines() if "UNAVAILABLE" in line]
+    # what this machine lacks already (an optional backend not installed) is flagged anyway
+    flagged = [line for line in listing.stdout.splitlines()
+               if "UNAVAILABLE" in line and line.split("UNAVAILABLE: ")[1].split()[0] not in MISSING]
     assert flagged and all(package in line for line in flagged)
     assert len(flagged) == sum(package in c.backends for c in REGISTRY.values())
     res = _run_hidden([package], ["solve", "--fixture", "arch", "--solver", solver, "--grid", "40",
