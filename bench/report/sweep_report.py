@@ -76,10 +76,11 @@ def _profile(results_dir: Path, key: str):
         return None
 
 
-def best_profiles(df, results_dir, fixture, kappa, best=None):
+def best_profiles(df, results_dir, fixture, kappa, best=None, problems=None):
     """(problem, [(row, (s, s', s'' or None), dense samples)]) of the best optimal row per family,
     or None when there is none or the run kept no profiles; the PNG and the HTML plots both draw
-    these (write_report makes them once).  `best`: _best_rows(df), when already known."""
+    these (write_report makes them once).  `best`: _best_rows(df), when already known;
+    `problems`: meta.json's, each problem's limits and [[paths]] spec (the fixture alone without)."""
     best = _best_rows(df) if best is None else best
     best = best[(best.fixture == fixture) & (best.kappa == kappa)]
     if best.empty:
@@ -88,7 +89,13 @@ def best_profiles(df, results_dir, fixture, kappa, best=None):
     profiles = [(r, p) for r, p in profiles if p is not None]
     if not profiles:  # a sweep run without saving profiles
         return None
-    pr = make_problem(fixture, kappa)
+    spec = (problems or {}).get(fixture)
+    try:
+        pr = make_problem(fixture, kappa, **spec) if isinstance(spec, dict) else \
+            make_problem(fixture, kappa)
+    except (ValueError, TypeError) as e:  # a [[paths]] entry of a meta.json without its spec
+        warn(f"{results_dir / 'meta.json'}: no problem for {fixture} ({e}); its plots go without it")
+        return None
     return pr, [(r, p, dense_profile(pr, p[0], p[1], sdd=p[2])) for r, p in profiles]
 
 
@@ -248,7 +255,8 @@ def write_report(results_dir: str | Path, reports_dir: str | Path | None = None)
     robust = latest_robustness(results_dir.parent)
     best = _best_rows(df)  # the profiles of the best rows, once for the PNGs and the HTML
     pairs = list(dict.fromkeys(zip(best.fixture, best.kappa, strict=True)))
-    profs = {(fx, k): best_profiles(df, results_dir, fx, k, best) for fx, k in pairs}
+    problems = meta.get("problems") if isinstance(meta.get("problems"), dict) else None
+    profs = {(fx, k): best_profiles(df, results_dir, fx, k, best, problems) for fx, k in pairs}
     figs = figures(df, profs)  # each figure once: a PNG for report.md, a plot in report.html
     pngs = DeferredSaves()  # the PNGs are built and drawn beside the HTML report
     md = _md_head(df, results_dir, meta, refs, robust) + _md_heat(df)

@@ -16,17 +16,28 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from bench.judge.row import check_memory
-from bench.sweep import robustness
+from bench.sweep import config_paths, robustness
+from bench.sweep.config_base import (  # noqa: F401 (ConfigError, is_dp: this module's API too)
+    LIMIT_KEYS,
+    ConfigError,
+    _is_int,
+    _is_number,
+    _list_of,
+    _no_repeats,
+    _unknown,
+    check_limits,
+    is_dp,
+    limits_table,
+    memory,
+    narrow,
+    reference_table,
+    solver_tables,
+)
 from paths import ALL_FIXTURES, FIXTURES, copp_spline, fixture_robot, fixture_robots, get_fixture
 from paths.arm_fixtures import JERK
 from paths.textfile import InputFileError, read_text
 from robots import get_robot
 from solvers import REGISTRY
-from solvers.problem import Problem, lone_lower
-
-
-class ConfigError(ValueError):
-    pass
 
 
 @dataclass
@@ -47,6 +58,7 @@ class Config:
     tols: dict[str, list] = field(default_factory=dict)  # name -> stopping tolerances (a row each)
     limits: dict = field(default_factory=dict)  # Problem.make keywords: tau_max, vmax, ...
     cases: list[str] = field(default_factory=list)  # the robustness suite's cases to run
+    paths: list[dict] = field(default_factory=list)  # [[paths]] entries (bench.sweep.config_paths)
 
     def meaning(self) -> dict:
         """What the rows of a run depend on (not how it is run: repeat, jobs, timeout), as JSON
@@ -55,18 +67,33 @@ class Config:
             "fixtures": self.fixtures, "kappas": [float(k) for k in self.kappas],
             "solvers": self.solvers, "tols": self.tols, "reference_grid": self.reference_grid,
             "second_grid": self.second_grid, "limits": self.limits, "suite": self.suite,
-            "instances": self.instances, "seed": self.seed, "cases": self.cases}, sort_keys=True))
+            "instances": self.instances, "seed": self.seed, "cases": self.cases,
+            # only when there are any: a run from before [[paths]] keeps its meaning
+            **({"paths": [{**e, "path": config_paths.meaning(e["path"])} for e in self.paths]}
+               if self.paths else {})}, sort_keys=True))
 
     def meaning_hash(self) -> str:
         return hashlib.sha256(json.dumps(self.meaning(), sort_keys=True).encode()).hexdigest()
 
-    def _variants(self):
-        """(solver, grid, nv, tol) per row of one problem: every grid, and every tol if listed."""
-        for name, grids in self.solvers.items():
+    def _variants(self, entry: dict | None = None):
+        """(solver, grid, nv, tol) per row of one problem: every grid, and every tol if listed
+        (a [[paths]] entry's own solver tables in place of the sweep's when it has them)."""
+        own = entry is not None and entry["solvers"] is not None
+        solvers, tols = (entry["solvers"], entry["tols"]) if own else (self.solvers, self.tols)
+        for name, grids in solvers.items():
             for g in grids:
                 grid, nv = (g[0], g[1]) if isinstance(g, list) else (g, None)
-                for tol in self.tols.get(name, [None]):
+                for tol in tols.get(name, [None]):
                     yield name, grid, nv, tol
+
+    def problems(self) -> list[tuple[str, dict, dict | None, int, int]]:
+        """(fixture name, limits, [[paths]] spec or None, reference grid, second grid) per problem
+        of a fixture sweep, each solved at every kappa."""
+        out = [(fx, self.limits, None, self.reference_grid, self.second_grid) for fx in self.fixtures]
+        for e in self.paths:
+            ref, second = e["reference"] or (self.reference_grid, self.second_grid)
+            out.append((e["name"], e["limits"], e["path"], ref, second))
+        return out
 
     def tasks(self) -> list[dict]:
         out = []
@@ -86,6 +113,11 @@ class Config:
                 for name, grid, nv, tol in self._variants():
                     out.append({"solver": name, "fixture": fx, "kappa": kappa, "grid": grid,
                                 "nv": nv, "tol": tol, "limits": self.limits})
+        for e in self.paths:  # the path's spec travels with the row: a worker rebuilds it
+            for kappa in self.kappas:
+                for name, grid, nv, tol in self._variants(e):
+                    out.append({"solver": name, "fixture": e["name"], "kappa": kappa, "grid": grid,
+                                "nv": nv, "tol": tol, "limits": e["limits"], "path": e["path"]})
         return out
 
     def _case_tasks(self) -> list[dict]:
@@ -104,62 +136,11 @@ class Config:
 
 
 TOP_KEYS = {"fixtures", "kappas", "repeat", "timeout_s", "jobs", "reference", "solvers", "robot",
-            "limits"}
+            "limits", "paths"}
 SUITE_KEYS = {"suite", "instances", "seed", "repeat", "timeout_s", "jobs", "solvers"}
 CASE_KEYS = {"suite", "cases", "repeat", "timeout_s", "jobs", "solvers", "reference"}
 SUITES = {copp_spline.NAME: copp_spline.JOINTS, copp_spline.NAME3: copp_spline.JOINTS,  # -> joints
           robustness.NAME: robustness.JOINTS}
-REFERENCE_KEYS = {"grid", "second_grid"}
-SOLVER_KEYS = {"grids", "tols"}
-# Problem.make's keywords: the limits, and the boundary path speeds (s' at s = 0 and s = 1)
-LIMIT_KEYS = ("tau_max", "tau_min", "vmax", "vmin", "amax", "amin", "jmax", "jmin", "sd_start",
-              "sd_end")
-
-
-def _is_int(v) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool)
-
-
-def _is_number(v) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool)
-
-
-def _unknown(path, keys, allowed, where="") -> None:
-    extra = sorted(set(keys) - set(allowed))
-    if extra:
-        raise ConfigError(f"{path}: unknown key {where + extra[0]!r}; valid: {', '.join(sorted(allowed))}")
-
-
-def _no_repeats(label: str, values: list, norm=lambda v: v) -> None:
-    seen = set()
-    for v in values:
-        if norm(v) in seen:
-            raise ConfigError(f"{label}: {v!r} is listed twice")
-        seen.add(norm(v))
-
-
-def _list_of(label: str, value, ok, want: str) -> list:
-    if not isinstance(value, list) or not value:
-        raise ConfigError(f"{label} must be a non-empty list of {want}, got {value!r}")
-    for v in value:
-        if not ok(v):
-            raise ConfigError(f"{label}: {v!r} is not {want}")
-    return value
-
-
-def _grid(g) -> bool:
-    return _is_int(g) and g >= 2
-
-
-def _dp_grid(g) -> bool:
-    return isinstance(g, list) and len(g) == 2 and all(_grid(x) for x in g)
-
-
-def is_dp(name: str) -> bool:
-    """A DP's grid is [Np, Nv]: path segments x speed levels."""
-    return REGISTRY[name].family == "dp"
-
-
 MAX_TIMEOUT_S = 86400.0  # one day per row: beyond it a clock's arithmetic overflows, and no row needs it
 
 
@@ -199,7 +180,7 @@ def load_config(path: str | Path, overrides: dict | None = None) -> Config:
     suite = src.get("suite")
     _unknown(path, raw, TOP_KEYS if suite is None else CASE_KEYS if suite == robustness.NAME
              else SUITE_KEYS)
-    solvers, tols = _solvers(src)
+    solvers, tols = _solvers(src) if suite is not None else ({}, {})  # a fixture sweep's: below
     common = {"repeat": _count(src, "repeat", 1 if suite else 3, 1), "jobs": _count(src, "jobs", 1, 1),
               "timeout_s": timeout_value(src.get("timeout_s", 60), src.name("timeout_s", "--timeout")),
               "source": str(path), "raw": raw}
@@ -216,16 +197,44 @@ def load_config(path: str | Path, overrides: dict | None = None) -> Config:
     for key in ("instances", "seed"):
         if key in src.overrides:
             raise ConfigError(f"--{key} applies to a suite only (--suite)")
-    fixtures = _fixtures(src)
-    _memory(path, solvers, max(get_robot(fixture_robot(f)).n_joints for f in fixtures))
+    lim = limits_table(path, raw.get("limits", {}))
+    entries = _entries(src, config_paths.parse_paths(path, raw.get("paths"), lim))
+    solvers, tols = _solvers(src, entries)
+    fixtures = _fixtures(src, entries)
+    shared = [e["joints"] for e in entries if e["solvers"] is None]
+    _memory(path, solvers, max([get_robot(fixture_robot(f)).n_joints for f in fixtures] + shared,
+                               default=1))
+    for e in entries:
+        if e["solvers"] is not None:
+            memory(path, e["solvers"], e["joints"], where=f"paths.{e['name']}.solvers")
     where = src.name("kappas")
     kappas = _list_of(where, src.get("kappas", [1.0]), lambda k: _is_number(k) and 0 <= k <= 1,
                       "a number in [0, 1]")
     _no_repeats(where, kappas, float)
-    ref_grid, second = _reference(path, raw)
+    ref_grid, second = reference_table(path, raw.get("reference", {}))
+    for f in fixtures:  # every fixture's problem built with the limits: a wrong one names its key
+        robot = get_robot(fixture_robot(f))
+        check_limits(path, lim, f, robot, get_fixture(f))
     return Config(fixtures=fixtures, kappas=[float(k) for k in kappas], solvers=solvers,
-                  reference_grid=ref_grid, second_grid=second, tols=tols,
-                  limits=_limits(path, raw, fixtures), **common)
+                  reference_grid=ref_grid, second_grid=second, tols=tols, limits=lim,
+                  paths=entries, **common)
+
+
+def _entries(src: _Source, entries: list[dict]) -> list[dict]:
+    """The [[paths]] entries kept: those --fixtures names (all without it), of the `robot` the
+    file states (another is refused) or --robot names (another is left out)."""
+    if "fixtures" in src.overrides:
+        entries = [e for e in entries if e["name"] in src.overrides["fixtures"]]
+    robot = src.get("robot")
+    keep = []
+    for e in entries:
+        mine = e["path"].get("robot") or fixture_robot(e["path"]["fixture"])
+        if robot is not None and mine != robot:
+            if "robot" not in src.overrides:
+                raise ConfigError(f"{src.path}: paths.{e['name']} is for {mine}, not robot {robot}")
+            continue
+        keep.append(e)
+    return keep
 
 
 # the most of each count: beyond them a run would fork without end (jobs) or build its task list
@@ -242,55 +251,32 @@ def _count(src: _Source, key: str, default: int, low: int) -> int:
     return v
 
 
-def _solvers(src: _Source) -> tuple[dict, dict]:
+def _solvers(src: _Source, entries: list[dict] = ()) -> tuple[dict, dict]:
     """{name: grids} and {name: tols} of the [solvers.NAME] tables, narrowed by --solvers and
-    --grids."""
-    path, solvers, tols = src.path, {}, {}
-    solvers_raw = src.raw.get("solvers", {})
-    if not isinstance(solvers_raw, dict) or not solvers_raw:
-        raise ConfigError(f"{path}: no [solvers.NAME] tables")
-    for name, tbl in solvers_raw.items():
-        if name not in REGISTRY:
-            raise ConfigError(f"{path}: unknown solver {name!r}; valid: {', '.join(REGISTRY)}")
-        if not isinstance(tbl, dict):
-            raise ConfigError(f"{path}: solvers.{name} must be a table with 'grids'")
-        _unknown(path, tbl, SOLVER_KEYS, f"solvers.{name}.")
-        want = "[Np, Nv] with integers >= 2" if is_dp(name) else "an integer >= 2"
-        label = f"{path}: solvers.{name}.grids"
-        solvers[name] = _list_of(label, tbl.get("grids"), _dp_grid if is_dp(name) else _grid, want)
-        _no_repeats(label, solvers[name], str)
-        if "tols" in tbl:  # a row per stopping tolerance: the Pareto plot's line per tol
-            if "tol" not in REGISTRY[name].params:
-                raise ConfigError(f"{path}: solvers.{name}.tols: {name} has no stopping tolerance")
-            tols[name] = _list_of(f"{path}: solvers.{name}.tols", tbl["tols"],
-                                  lambda v: _is_number(v) and 0 <= v < 1, "a number in [0, 1)")
-            _no_repeats(f"{path}: solvers.{name}.tols", tols[name], float)
+    --grids; the [[paths]] entries' own tables (`entries`) are narrowed in place alike."""
+    path = src.path
+    solvers, tols = solver_tables(path, src.raw.get("solvers", {}))
+    own = [e for e in entries if e["solvers"] is not None]
+    known = set(solvers).union(*(e["solvers"] for e in own))
     if "solvers" in src.overrides:
         wanted = src.overrides["solvers"]
         unknown = [s for s in wanted if s not in REGISTRY]
         if unknown:
             raise ConfigError(f"--solvers: unknown solver(s) {unknown}; valid: {', '.join(REGISTRY)}")
-        missing = [s for s in wanted if s not in solvers]
+        missing = [s for s in wanted if s not in known]
         if missing:
             raise ConfigError(f"--solvers: {missing} have no grids in {path}")
         _no_repeats("--solvers", wanted)
-        solvers = {s: solvers[s] for s in wanted}
-    if "grids" in src.overrides:
-        keep = src.overrides["grids"]
-        solvers = {s: [g for g in gs if (g[0] if isinstance(g, list) else g) in keep]
-                   for s, gs in solvers.items()}
-        solvers = {s: gs for s, gs in solvers.items() if gs}
-        if not solvers:
-            raise ConfigError(f"--grids: no solver in {path} has grid(s) {keep}")
-    return solvers, {s: v for s, v in tols.items() if s in solvers}
+    solvers, tols = narrow(solvers, tols, src.overrides)
+    for e in own:
+        e["solvers"], e["tols"] = narrow(e["solvers"], e["tols"], src.overrides)
+    if "grids" in src.overrides and not solvers and not any(e["solvers"] for e in own):
+        raise ConfigError(f"--grids: no solver in {path} has grid(s) {src.overrides['grids']}")
+    return solvers, tols
 
 
 def _memory(path: Path, solvers: dict, joints: int) -> None:
-    """Every grid checked against this machine's memory, for the sweep's largest robot."""
-    for name, grids in solvers.items():
-        for g in grids:
-            grid, nv = (g[0], g[1]) if is_dp(name) else (g, None)
-            check_memory(name, grid, nv, joints, where=f"{path}: solvers.{name}.grids: ")
+    memory(path, solvers, joints)
 
 
 def _case_config(src: _Source, solvers: dict, tols: dict, common: dict) -> Config:
@@ -314,7 +300,7 @@ def _case_config(src: _Source, solvers: dict, tols: dict, common: dict) -> Confi
                 nv = g[1] if is_dp(name) else None
                 check_memory(name, case.grid or (g[0] if is_dp(name) else g), nv,
                              robustness.JOINTS, where=f"{src.path}: case {c}, solvers.{name}: ")
-    ref_grid, second = _reference(src.path, src.raw)
+    ref_grid, second = reference_table(src.path, src.raw.get("reference", {}))
     return Config(fixtures=[], kappas=[1.0], solvers=solvers, suite=robustness.NAME, cases=cases,
                   reference_grid=ref_grid, second_grid=second, tols=tols, **common)
 
@@ -329,9 +315,18 @@ def _suite_joints(src: _Source, suite) -> int:
     return SUITES[suite]
 
 
-def _fixtures(src: _Source) -> list[str]:
-    """The fixtures to run: the config's list (default: the DELTA's), or with `robot` that robot's
-    fixtures among them (all it has when the list names none of them)."""
+def _fixtures(src: _Source, entries: list[dict]) -> list[str]:
+    """The fixtures to run: the config's list (default: the DELTA's; none in a file with
+    [[paths]] entries), or with `robot` that robot's fixtures among them (all it has when the
+    list names none of them).  --fixtures may name the entries kept (`entries`) too."""
+    if "fixtures" in src.overrides and entries:
+        named = {e["name"] for e in entries}
+        src = _Source(src.path, src.raw, {**src.overrides, "fixtures": [
+            f for f in src.overrides["fixtures"] if f not in named]})
+        if not src.overrides["fixtures"]:
+            return []
+    elif "fixtures" not in src.raw and src.raw.get("paths") and "fixtures" not in src.overrides:
+        return []
     robot = src.get("robot")
     rsrc = src.name("robot")
     if robot is not None and robot not in fixture_robots():
@@ -355,45 +350,3 @@ def _fixtures(src: _Source) -> list[str]:
     return list(fixtures)
 
 
-def _reference(path: Path, raw: dict) -> tuple[int, int]:
-    ref = raw.get("reference", {})
-    if not isinstance(ref, dict):
-        raise ConfigError(f"{path}: reference must be a table")
-    _unknown(path, ref, REFERENCE_KEYS, "reference.")
-    ref_grid, second = ref.get("grid", 1600), ref.get("second_grid", 3200)
-    # the reference ladder solves grid/4, grid/2 and grid, and the second method second_grid
-    if not _is_int(ref_grid) or ref_grid < 8:
-        raise ConfigError(f"{path}: reference.grid must be a whole number >= 8, got {ref_grid!r}")
-    if not _is_int(second) or second < 2:
-        raise ConfigError(f"{path}: reference.second_grid must be a whole number >= 2, got {second!r}")
-    for name, g in (("socp-clarabel", ref_grid), ("socp-casadi", ref_grid), ("toppra", second)):
-        check_memory(name, g, where=f"{path}: reference: ")
-    return ref_grid, second
-
-
-def _limits(path: Path, raw: dict, fixtures: list[str]) -> dict:
-    """The [limits] table: one number (every joint) or a list (one per joint) per key, checked by
-    building every fixture's problem with them, so a wrong length or sign names the key."""
-    lim = raw.get("limits", {})
-    if not isinstance(lim, dict):
-        raise ConfigError(f"{path}: limits must be a table")
-    _unknown(path, lim, LIMIT_KEYS, "limits.")
-    for key, v in lim.items():
-        vals = v if isinstance(v, list) else [v]
-        if not vals or not all(_is_number(x) and math.isfinite(x) for x in vals):
-            raise ConfigError(f"{path}: limits.{key} must be a finite number or a list of them, "
-                              f"got {v!r}")
-    for f in fixtures:
-        robot = get_robot(fixture_robot(f))
-        lone = lone_lower(robot, lim, spell=lambda k: f"limits.{k}")  # taken, or refused here
-        if lone is not None:
-            raise ConfigError(f"{path}: {lone}")
-        for key, v in lim.items():
-            if isinstance(v, list) and len(v) != robot.n_joints:
-                raise ConfigError(f"{path}: limits.{key}: {len(v)} values for {f}'s "
-                                  f"{robot.n_joints} joints")
-        try:
-            Problem.make(robot, get_fixture(f), **lim)
-        except ValueError as e:
-            raise ConfigError(f"{path}: limits: {e} (fixture {f})") from None
-    return dict(lim)

@@ -42,7 +42,7 @@ from bench.store.table import (
     repair_table,
     writable_dir,
 )
-from bench.sweep import executors, robustness
+from bench.sweep import config_paths, executors, robustness
 from bench.sweep.config import Config
 from bench.sweep.executors import Done, Started
 from bench.sweep.progress import Progress
@@ -56,10 +56,14 @@ OUT_FILES = ("results.csv", "results.csv.tmp", "results.parquet", "meta.json", "
              ".lock")
 
 
-def make_problem(fixture: str, kappa: float, limits: dict | None = None) -> Problem:
+def make_problem(fixture: str, kappa: float, limits: dict | None = None,
+                 path: dict | None = None) -> Problem:
     """A named fixture on its robot (the DELTA's, a serial arm's) with the sweep's limits (the
-    robot's defaults where none are stated), an instance of a generated suite by its name, or a
-    robustness case (robust:<case>)."""
+    robot's defaults where none are stated), an instance of a generated suite by its name, a
+    robustness case (robust:<case>), or a [[paths]] entry from its spec (`path`)."""
+    if path is not None:
+        robot, geometry = config_paths.build_path(path, where=f"paths.{fixture}: ")
+        return Problem.make(robot, geometry, kappa=kappa, name=fixture, **(limits or {}))
     case = robustness.case_of(fixture)
     if case is not None:
         return case.problem()
@@ -75,22 +79,23 @@ def make_problem(fixture: str, kappa: float, limits: dict | None = None) -> Prob
 _PROBLEMS: dict = {}  # per worker process: (fixture, kappa, limits) -> Problem
 
 
-def _problem(fixture: str, kappa: float, limits: dict | None) -> Problem:
+def _problem(fixture: str, kappa: float, limits: dict | None, path: dict | None = None) -> Problem:
     """The worker's one Problem per (fixture, kappa, limits): a Problem is immutable, and its
     feasibility pre-check (not timed, tens of ms) is cached per instance, so every row of that
     problem after the first one a worker takes skips it."""
-    key = (fixture, kappa, json.dumps(limits, sort_keys=True, default=repr))
+    key = (fixture, kappa, json.dumps(limits, sort_keys=True, default=repr),
+           None if path is None else json.dumps(config_paths.meaning(path), sort_keys=True))
     if key not in _PROBLEMS:
         if len(_PROBLEMS) >= 64:  # a long suite: keep a worker's memory bounded
             _PROBLEMS.clear()
-        _PROBLEMS[key] = make_problem(fixture, kappa, limits)
+        _PROBLEMS[key] = make_problem(fixture, kappa, limits, path)
     return _PROBLEMS[key]
 
 
 def row_task(task: dict, repeat: int):
     """One row: (row dict, s, sd, sdd) -- the profile's arrays, None where there is none (sdd: a
     second-order profile).  Runs in a child process or on a dask worker."""
-    problem = _problem(task["fixture"], task["kappa"], task.get("limits"))
+    problem = _problem(task["fixture"], task["kappa"], task.get("limits"), task.get("path"))
     params = {"grid": task["grid"]}
     if task.get("nv"):
         params["nv"] = task["nv"]
@@ -113,11 +118,10 @@ def references(cfg: Config, cache_dir: Path, quiet: bool = False) -> dict:
     if cfg.suite == robustness.NAME:
         refs = _expected(cfg, cache_dir, quiet)
     elif not cfg.suite:
-        for fx in cfg.fixtures:
+        for fx, limits, path, grid, second in cfg.problems():
             for kappa in cfg.kappas:
                 refs[(fx, kappa)] = get_reference(
-                    make_problem(fx, kappa, cfg.limits), fx, cfg.reference_grid,
-                    cfg.second_grid, cache_dir=cache_dir,
+                    make_problem(fx, kappa, limits, path), fx, grid, second, cache_dir=cache_dir,
                     announce=_announce(f"{fx} kappa={kappa:g}", quiet))
     if refs and not quiet:  # one line when nothing happens; a computed one was announced
         print(f"trajbench: references: {_sources(refs.values())}", file=sys.stderr, flush=True)
@@ -235,6 +239,9 @@ def _start_meta(cfg: Config, out_dir: Path, resume: bool, executor: str, schedul
         "git_commit": provenance.git_commit(), "lock_sha256": provenance.lock_hash(),
         "versions": provenance.versions(), "machine": provenance.machine(),
         "config_file": cfg.source, "config": cfg.raw, "config_meaning": cfg.meaning(),
+        # each problem as the report rebuilds it (its limits; a [[paths]] entry's CSV text)
+        "problems": {fx: {"limits": lim, "path": path} for fx, lim, path, *_ in
+                     ([] if cfg.suite else cfg.problems())},
         "config_sha256": cfg.meaning_hash(), "jobs": cfg.jobs,
         "timings_parallel": cfg.jobs > 1 or executor == "dask", "executor": executor,
         "scheduler": scheduler, "start": dt.datetime.now().isoformat(timespec="seconds")}
@@ -287,7 +294,7 @@ def _label(t: dict) -> str:
 
 
 def _finish(row: dict, task: dict, refs: dict, parallel: bool) -> dict:
-    task = {k: v for k, v in task.items() if k != "limits"}
+    task = {k: v for k, v in task.items() if k not in ("limits", "path")}
     crashed = bool(row.pop("crashed", False))  # raised or died, not a solver's own "failed"
     row = {**task, **{k: v for k, v in row.items() if v is not None or k not in task}}
     row["key"] = task_key(task)
