@@ -68,9 +68,7 @@ class Config:
             "solvers": self.solvers, "tols": self.tols, "reference_grid": self.reference_grid,
             "second_grid": self.second_grid, "limits": self.limits, "suite": self.suite,
             "instances": self.instances, "seed": self.seed, "cases": self.cases,
-            # only when there are any: a run from before [[paths]] keeps its meaning
-            **({"paths": [{**e, "path": config_paths.meaning(e["path"])} for e in self.paths]}
-               if self.paths else {})}, sort_keys=True))
+            "paths": [config_paths.entry_meaning(e) for e in self.paths]}, sort_keys=True))
 
     def meaning_hash(self) -> str:
         return hashlib.sha256(json.dumps(self.meaning(), sort_keys=True).encode()).hexdigest()

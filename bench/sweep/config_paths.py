@@ -137,6 +137,13 @@ def _csv_spec(path: Path, e: dict, name: str, where: str) -> dict:
             "smooth": None if smooth is None else float(smooth), "allow_near_singular": near}
 
 
+def entry_meaning(entry) -> dict:
+    """An entry as Config.meaning holds it: its spec without the CSV's text and location."""
+    if isinstance(entry, dict) and isinstance(entry.get("path"), dict):
+        return {**entry, "path": meaning(entry["path"])}
+    return entry
+
+
 def meaning(spec: dict) -> dict:
     """What a path entry's rows depend on: its source and content hash, not where the file lies."""
     return {k: v for k, v in spec.items() if k not in ("text", "file")}

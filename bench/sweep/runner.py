@@ -202,6 +202,10 @@ def _holds_results(out_dir: Path) -> bool:
     return has_rows(out_dir / "results.csv") or (out_dir / "results.parquet").exists()
 
 
+# meaning keys added after runs were made with meta.json, with the value those runs had
+MEANING_ADDED = {"paths": []}
+
+
 def _same_config(cfg: Config, out_dir: Path, meta: dict | None) -> None:
     """A resume under another configuration would mix rows of two sweeps (gaps to two references,
     meta.json naming one of them): refused, naming the keys that differ.  A table with rows but
@@ -216,6 +220,7 @@ def _same_config(cfg: Config, out_dir: Path, meta: dict | None) -> None:
         raise ResultsError(f"{out_dir}: holds results but {why}, so its configuration cannot be "
                            "checked; resume it with the version that started it, or choose "
                            "another --out")
+    old = {**MEANING_ADDED, **old}  # a key added since that run was started: its empty value
     new = cfg.meaning()
     diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
     if diff:
