@@ -98,3 +98,26 @@ def test_a_lower_jerk_limit_alone_is_refused_not_solved_without_it(capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("trajbench: error: --jmin needs --jmax"), err
+
+
+@pytest.mark.parametrize("subset", SUBSETS, ids="+".join)
+def test_every_limits_key_of_a_path_entry_alone_and_in_pairs_takes_effect_or_is_refused(tmp_path,
+                                                                                       subset):
+    """A [[paths]] entry's own limits table, by the same rule: every row of the entry carries
+    them and its problem holds them, or the file is refused naming the entry's key."""
+    f = tmp_path / "c.toml"
+    f.write_text('kappas = [1.0]\n[solvers.toppra]\ngrids = [60]\n[[paths]]\nname = "a"\n'
+                 'fixture = "arch"\nsolvers.socp3-clarabel = {grids = [60]}\n[paths.limits]\n'
+                 + "".join(f"{o} = {GIVEN[o][0]!r}\n" for o in subset))
+    why = _refusal(subset)
+    if why is None:
+        cfg = load_config(f)
+        want = {o: GIVEN[o][0] for o in subset}
+        assert [t["limits"] for t in cfg.tasks()] == [want]
+        t = cfg.tasks()[0]
+        _check_problem(make_problem(t["fixture"], 1.0, t["limits"], t["path"]), subset)
+        return
+    lo, hi = why.split(" needs ")
+    with pytest.raises(ConfigError) as e:
+        load_config(f)
+    assert str(e.value).startswith(f"{f}: paths.a.limits.{lo} needs paths.a.limits.{hi}:"), str(e.value)
