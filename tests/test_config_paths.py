@@ -235,3 +235,17 @@ def test_full_toml_jerk_limit_binds():
     assert third["cost"] > 1.5 * second["cost"], (third["cost"], second["cost"])
     assert third["max_jerk_ratio"] == pytest.approx(1, abs=1e-3)
     assert second["max_jerk_ratio"] is None  # no jerk limit on the second-order problem
+
+
+def test_entries_with_solvers_of_their_own_need_no_sweep_solvers_and_only_problems_with_rows_count(
+        tmp_path):
+    f = tmp_path / "c.toml"
+    f.write_text('[[paths]]\nname = "a"\nfixture = "arch"\nsolvers.toppra = {grids = [40]}\n')
+    cfg = load_config(f)
+    assert [(t["fixture"], t["solver"]) for t in cfg.tasks()] == [("a", "toppra")]
+    with pytest.raises(ConfigError, match="no \\[solvers.NAME\\] tables for fixtures arch"):
+        load_config(f, {"fixtures": ["arch", "a"]})  # arch would have no rows
+    # narrowed to the jerk problem's solvers, full.toml's fixtures have no rows and no reference
+    full = load_config(ROOT / FULL, {"solvers": ["socp3-clarabel"]})
+    assert [p[0] for p in full.problems()] == ["arch-jerk"]
+    assert {t["fixture"] for t in full.tasks()} == {"arch-jerk"}

@@ -86,9 +86,13 @@ class Config:
 
     def problems(self) -> list[tuple[str, dict, dict | None, int, int]]:
         """(fixture name, limits, [[paths]] spec or None, reference grid, second grid) per problem
-        of a fixture sweep, each solved at every kappa."""
-        out = [(fx, self.limits, None, self.reference_grid, self.second_grid) for fx in self.fixtures]
+        of a fixture sweep, each solved at every kappa; one without rows (its solvers narrowed
+        away by --solvers or --grids) has no reference to compute either."""
+        out = [(fx, self.limits, None, self.reference_grid, self.second_grid)
+               for fx in self.fixtures if self.solvers]
         for e in self.paths:
+            if not any(self._variants(e)):
+                continue
             ref, second = e["reference"] or (self.reference_grid, self.second_grid)
             out.append((e["name"], e["limits"], e["path"], ref, second))
         return out
@@ -199,6 +203,8 @@ def load_config(path: str | Path, overrides: dict | None = None) -> Config:
     entries = _entries(src, config_paths.parse_paths(path, raw.get("paths"), lim))
     solvers, tols = _solvers(src, entries)
     fixtures = _fixtures(src, entries)
+    if fixtures and "solvers" not in src.raw:
+        raise ConfigError(f"{path}: no [solvers.NAME] tables for fixtures {', '.join(fixtures)}")
     shared = [e["joints"] for e in entries if e["solvers"] is None]
     _memory(path, solvers, max([get_robot(fixture_robot(f)).n_joints for f in fixtures] + shared,
                                default=1))
@@ -253,8 +259,12 @@ def _solvers(src: _Source, entries: list[dict] = ()) -> tuple[dict, dict]:
     """{name: grids} and {name: tols} of the [solvers.NAME] tables, narrowed by --solvers and
     --grids; the [[paths]] entries' own tables (`entries`) are narrowed in place alike."""
     path = src.path
-    solvers, tols = solver_tables(path, src.raw.get("solvers", {}))
     own = [e for e in entries if e["solvers"] is not None]
+    if "solvers" not in src.raw and entries and len(own) == len(entries) \
+            and "fixtures" not in src.raw:  # every problem has its own: none needed beside them
+        solvers, tols = {}, {}
+    else:
+        solvers, tols = solver_tables(path, src.raw.get("solvers", {}))
     known = set(solvers).union(*(e["solvers"] for e in own))
     if "solvers" in src.overrides:
         wanted = src.overrides["solvers"]
