@@ -1,7 +1,8 @@
 """Sweep configuration (TOML), validated before anything runs.
 
 A sweep names fixtures (or a generated suite), kappas, solvers with their grids, and optionally the
-limits of every problem (`[limits]`: the same keys as the command line's limit options).  Any
+limits of every problem (`[limits]`: the same keys as the command line's limit options), and
+problems of their own (`[[paths]]`: a user's CSV path or a fixture, bench.sweep.config_paths).  Any
 unknown key, wrong type, repeated entry, limit the robots refuse, or grid too large for this machine
 is refused with one line naming it.
 """
