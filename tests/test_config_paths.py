@@ -217,7 +217,7 @@ def test_full_toml_jerk_problem_has_rows_of_the_third_order_solvers_only_each_wi
     assert jerk and {t["fixture"] for t in jerk} == {"arch-jerk"}
     assert {t["solver"] for t in jerk} == THIRD
     assert all(REGISTRY[s].supports.jerk_limits for s in THIRD)
-    assert all(t["limits"] == {"jmax": 20000.0} for t in jerk)
+    assert all(t["limits"] == {"jmax": 5000.0} for t in jerk)
     assert not [t for t in cfg.tasks() if t["fixture"] == "arch-jerk" and t["solver"] not in THIRD]
     assert {t["kappa"] for t in jerk} == set(cfg.kappas)
     # no second-order solver's row anywhere has a jerk limit it would drop
