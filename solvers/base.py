@@ -117,6 +117,7 @@ PARAM_RULES = {
     "interior": _points_inside,  # limit rows at that many points inside every segment
     "lazy": _flag,  # the SOCPs' interior rows entering only where broken (solvers.socp.interior)
     "certify": _flag,  # ra-certified: rows tightened to hold on the whole segment, or at points
+    "guide": _choice("band", "ra"),  # idp's first guide: solvers.dp.idp_guide.GUIDES
     "grid_schedule": _numbers(_whole(1), "whole divisors of the grid, descending, ending in 1"),
 }
 

@@ -51,6 +51,7 @@ import numpy as np
 from robots.base import PathDynamics
 from solvers.base import Solver, Supports
 from solvers.dp.core import bellman
+from solvers.dp.idp_guide import ra_profile
 from solvers.dp.idp_refine import refine as refine_grid
 from solvers.dp.interior import interior_rows
 from solvers.problem import Problem, Solution
@@ -268,7 +269,7 @@ class Idp(Solver):
     # refine: the most rounds of splitting after the final grid (0: the final grid is the answer's);
     # refine_tol: no further round once a grid change moved the cost by less than this (relative)
     params = {"grid": 400, "nv": 12, "passes": 16, "shrink": 0.3, "grid_schedule": (8, 4, 2, 1),
-              "tol": 1e-4, "refine": 4, "refine_tol": 2e-4}
+              "tol": 1e-4, "refine": 4, "refine_tol": 2e-4, "guide": "band"}
     bytes_per_node = 1.2e4  # the interior check at 8 points per segment (measured 8 kB/node)
     bytes_per_cell = 120
 
@@ -299,10 +300,10 @@ class Idp(Solver):
 
     def _solve(self, problem: Problem, dyn: PathDynamics, *, grid: int, nv: int, passes: int,
                shrink: float, grid_schedule: tuple, tol: float, refine: int = 0,
-               refine_tol: float = 0.0) -> Solution:
+               refine_tol: float = 0.0, guide: str = "band") -> Solution:
         joints = np.arange(problem.robot.n_joints)
         N = len(dyn.s) - 1
-        clock = {"band": 0.0, "interior": 0.0, "sweep": 0.0}
+        clock = {"band": 0.0, "interior": 0.0, "sweep": 0.0, "guide": 0.0}
         grids, history = {}, []  # per grid size: (idx, dyn, top, inside, vlc bound)
         keep = np.flatnonzero(np.isin(dyn.s, problem.path.breakpoints))
 
@@ -311,6 +312,12 @@ class Idp(Solver):
                 grids[n] = grid_context(problem, dyn, n, keep, joints, clock)
             return grids[n]
 
+        # guide "ra" at kappa = 1: ra-certified's profile on this grid guides one pass on the
+        # schedule's last coarse grid (the refinement's coarse answer) and then the final grid's
+        t0 = time.perf_counter()
+        seed = ra_profile(problem, N) if guide == "ra" and problem.kappa == 1 else None
+        clock["guide"] = time.perf_counter() - t0
+        seed = seed[1] if seed is not None and np.allclose(seed[0], dyn.s, rtol=0, atol=1e-12) else None
         guide = width = s_prev = None
         widened = False
         best = (np.inf, None)
@@ -318,6 +325,10 @@ class Idp(Solver):
         level, on_level = 0, 0  # the grid of the schedule in use, and passes run on it
         coarse = None  # the last answer on a grid coarser than the final one (for the refinement)
         last = len(grid_schedule) - 1
+        if seed is not None:
+            level = max(last - 1, 0)
+            guide, s_prev = np.minimum(seed, on(N)[2]), dyn.s
+            width = REFINE_WIDTH / max(2, N // grid_schedule[level]) * on(N)[2]
         for p in range(passes):
             if p == passes - 1 and level < last:  # the last pass runs on the final grid, always
                 level = last
@@ -361,11 +372,14 @@ class Idp(Solver):
             guide, s_prev = sd, s
             if settled and final:
                 break
-            if not final and (settled or on_level >= PER_GRID):
+            if not final and (settled or on_level >= (PER_GRID if seed is None else 1)):
                 # a finer grid's levels must be closer together (a jump of one level costs an
                 # acceleration ~ level spacing / ds): the band there is REFINE_WIDTH top / n wide
                 level, on_level = level + 1, 0
                 width = np.full_like(width, REFINE_WIDTH / (N // grid_schedule[level])) * top
+                if seed is not None and level == last:  # the final grid from the exact guide
+                    guide, s_prev = np.minimum(seed, on(N)[2]), dyn.s
+                    width = REFINE_WIDTH / N * on(N)[2]
         if best[1] is not None and refine > 0 and coarse is not None:
             state = (dyn, on(N)[3], best[1], best[0], *coarse)
             cost, s_out, sd = refine_grid(problem, lambda d, ins: reachable_top(problem, d, ins),
