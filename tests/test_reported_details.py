@@ -186,7 +186,7 @@ def test_a_third_order_flag_shows_a_disagreement_of_minus_3_8e_6_with_its_sign(m
 @pytest.mark.parametrize("second, side", [(1.002, "below"), (0.997, "above")])
 def test_a_second_order_flag_says_which_side_the_reference_lies_on(monkeypatch, second, side):
     monkeypatch.setattr(optimum, "solve_and_judge",
-                        _fake({"ladder": [1.01, 1.002, 1.0], "toppra": second}))
+                        _fake({"ladder": [1.01, 1.002, 1.0], "toppra": second, "ra-certified": 1.0}))
     ref = optimum.compute_reference(SimpleNamespace(j_hi=None, kappa=1.0), "arch", 40, 80)
     flag = ref["flags"][0]
     d = (1.0 - second) / 1.0

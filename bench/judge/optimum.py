@@ -3,8 +3,10 @@
 For each (fixture, kappa, limits): the fine-grid SOCP (socp-clarabel: torque rows scaled by tau_max,
 each segment's s'' imposed at both ends, so the referee finds it feasible) is the reference; it is
 cross-checked by a second method (TOPP-RA on a finer grid for kappa = 1, the casadi/IPOPT model of
-the same problem otherwise) and by a Richardson estimate from grids N/4, N/2, N.  A reference whose
-two methods disagree beyond 0.1 % is flagged, not silently used.
+the same problem otherwise) and by a Richardson estimate from grids N/4, N/2, N; at kappa = 1 also
+by a third, ra-certified on the reference's own grid (an exact 2-D LP per stage instead of an
+interior-point SOCP, over the same constant-s'' discretisation).  A reference that either other
+method disagrees with beyond 0.1 % is flagged, not silently used.
 """
 
 from __future__ import annotations
@@ -68,10 +70,12 @@ def disagreement_flag(second: str, ours: str, d: float | None, allowed: str) -> 
 
 
 def _record(problem: Problem, fixture: str, *, fine: list[dict], method: str, second_name: str,
-            second_method: str, second_cost: float | None, check) -> dict:
+            second_method: str, second_cost: float | None, check,
+            third: tuple[str, float | None] | None = None) -> dict:
     """A reference entry from the fine ladder (grids N/4, N/2, N: the last is the reference) and a
     second method's cost.  check(cost, second) -> (the disagreement kept in the entry, the signed
-    one a flag shows, whether they agree, our name in the flag, the allowed range as text)."""
+    one a flag shows, whether they agree, our name in the flag, the allowed range as text).
+    `third`: (its method as "name N=grid", its cost), judged by the same check."""
     main = fine[-1]
     cost = main["cost"]
     ok = main["status"] == "optimal" and main["feasible"] and cost is not None
@@ -83,11 +87,19 @@ def _record(problem: Problem, fixture: str, *, fine: list[dict], method: str, se
         flags.append(f"fine {method.split()[0]} not usable: {main['status']} {main.get('message', '')}")
     if not agree:
         flags.append(disagreement_flag(second_name, ours or method.split()[0], shown, allowed))
-    values = [v for v in (cost, sc, rich) if v is not None]
+    tc = third[1] if third else None
+    kept3 = None
+    if third:
+        kept3, shown3, agree3, ours3, allowed3 = check(cost, tc) if ok and tc else (None,) * 5
+        if not agree3:
+            flags.append(disagreement_flag(third[0].split()[0], ours3 or method.split()[0], shown3,
+                                           allowed3 or "n/a"))
+    values = [v for v in (cost, sc, tc, rich) if v is not None]
     return {
         "fixture": fixture, "kappa": problem.kappa, "cost": cost if ok else None,
         "method": method, "status": main["status"], "feasible": main["feasible"],
         "second_method": second_method, "second_cost": sc, "disagreement": kept,
+        **({"third_method": third[0], "third_cost": tc, "third_disagreement": kept3} if third else {}),
         "richardson": rich, "richardson_order": order, "ladder": [r["cost"] for r in fine],
         "spread": (max(values) - min(values)) / min(values) if values else None,
         "flagged": bool(flags), "flags": flags,
@@ -106,6 +118,9 @@ def _third_order_check(cost: float, sc: float):
     return d, d, -1e-6 <= d <= AGREEMENT3, "socp3-clarabel", f"-1e-06 to {AGREEMENT3:+.0e}"
 
 
+THIRD = "ra-certified"  # kappa = 1's third method, on the reference's grid
+
+
 def compute_reference(problem: Problem, fixture: str, grid: int, second_grid: int) -> dict:
     if problem.j_hi is not None:
         return compute_jerk_reference(problem, fixture, grid)
@@ -118,9 +133,14 @@ def compute_reference(problem: Problem, fixture: str, grid: int, second_grid: in
         else:
             second_name, second_at = "socp-casadi", grid
         second = solve_and_judge(problem, second_name, fixture, grid=second_at, warmup=False)[0]
+        # the same discretisation as the SOCP's, solved by exact LPs: agreed to 3e-8 - 4e-7 on
+        # the six shipped kappa = 1 references, where toppra on the finer grid differs by 1e-5 - 4e-4
+        third = (solve_and_judge(problem, THIRD, fixture, grid=grid, warmup=False)[0]
+                 if problem.kappa == 1 else None)
     return _record(problem, fixture, fine=fine, method=f"socp-clarabel N={grid}",
                    second_name=second_name, second_method=f"{second_name} N={second_at}",
-                   second_cost=second["cost"], check=_second_order_check)
+                   second_cost=second["cost"], check=_second_order_check,
+                   third=None if third is None else (f"{THIRD} N={grid}", third["cost"]))
 
 
 # The jerk reference.  Our socp3-clarabel imposes every row at the referee's points, copp's

@@ -25,6 +25,7 @@ from pathlib import Path
 # certifies them, and the row they go through)
 ROOTS = ("bench.judge.optimum", "bench.judge.row", "bench.judge.referee", "bench.judge.third",
          "solvers.socp.clarabel", "solvers.socp.casadi", "solvers.phase_plane.toppra",
+         "solvers.phase_plane.ra_certified",
          "solvers.third_order.socp3_clarabel", "solvers.third_order.copp3")
 # only these packages' modules are followed: what the numbers are made of, not how they are stored
 FOLLOWED = ("solvers", "robots", "paths", "bench.judge")
