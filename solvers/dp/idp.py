@@ -325,8 +325,8 @@ class Idp(Solver):
         level, on_level = 0, 0  # the grid of the schedule in use, and passes run on it
         coarse = None  # the last answer on a grid coarser than the final one (for the refinement)
         last = len(grid_schedule) - 1
-        if seed is not None:
-            level = max(last - 1, 0)
+        if seed is not None:  # the coarse pass only feeds the refinement
+            level = max(last - 1, 0) if refine > 0 else last
             guide, s_prev = np.minimum(seed, on(N)[2]), dyn.s
             width = REFINE_WIDTH / max(2, N // grid_schedule[level]) * on(N)[2]
         for p in range(passes):
