@@ -8,7 +8,7 @@ import re
 import numpy as np
 import pytest
 
-import solvers.dp.idp as idp_module
+import solvers.dp.idp_guide as idp_guide
 from bench.judge.optimum import SHIPPED
 from bench.judge.row import solve_and_judge
 from bench.sweep.runner import make_problem
@@ -51,7 +51,7 @@ def test_the_first_guided_pass_never_loses_ra_certified_s_profile(problems, fixt
 def test_without_a_profile_from_ra_certified_the_guide_is_the_band(problems, monkeypatch):
     pr = problems["arch"]
     band = get_solver("idp").solve(pr, warmup=False, refine=0)
-    monkeypatch.setattr(idp_module, "ra_profile", lambda problem, grid: None)
+    monkeypatch.setattr(idp_guide, "ra_profile", lambda problem, grid: None)
     fell_back = get_solver("idp").solve(pr, warmup=False, refine=0, guide="ra")
     assert fell_back.claimed_cost == band.claimed_cost
     np.testing.assert_array_equal(fell_back.sd, band.sd)

@@ -51,7 +51,7 @@ import numpy as np
 from robots.base import PathDynamics
 from solvers.base import Solver, Supports
 from solvers.dp.core import bellman
-from solvers.dp.idp_guide import ra_profile
+from solvers.dp.idp_guide import seed as guide_seed
 from solvers.dp.idp_refine import refine as refine_grid
 from solvers.dp.interior import interior_rows
 from solvers.problem import Problem, Solution
@@ -250,6 +250,12 @@ def band_levels(top, s, guide, s_prev, width, nv):
     return np.sort(np.column_stack([levels, *extra]), axis=1), lo, hi, w
 
 
+def seeded(seed, top, s, n):
+    """The guide, its grid and the band's half-width for a pass on a grid of n segments seeded by
+    ra-certified's profile `seed` on the grid s: the width a grid change gives (REFINE_WIDTH)."""
+    return np.minimum(seed, top), s, REFINE_WIDTH / n * top
+
+
 # At most PER_GRID passes on each coarse grid of the schedule; on moving to a grid of n segments
 # the band's half-width becomes REFINE_WIDTH / n of the top (measured on the four DELTA fixtures:
 # with 1 and 2, kappa = 0.5 ends 0.2-0.3 % off on line at N = 800; with 4, under 0.1 %).
@@ -312,23 +318,15 @@ class Idp(Solver):
                 grids[n] = grid_context(problem, dyn, n, keep, joints, clock)
             return grids[n]
 
-        # guide "ra" at kappa = 1: ra-certified's profile on this grid guides one pass on the
-        # schedule's last coarse grid (the refinement's coarse answer) and then the final grid's
-        t0 = time.perf_counter()
-        seed = ra_profile(problem, N) if guide == "ra" and problem.kappa == 1 else None
-        clock["guide"] = time.perf_counter() - t0
-        seed = seed[1] if seed is not None and np.allclose(seed[0], dyn.s, rtol=0, atol=1e-12) else None
-        guide = width = s_prev = None
-        widened = False
-        best = (np.inf, None)
-        cost_prev = np.inf
+        seed = guide_seed(problem, dyn, guide, clock)  # guide "ra": ra-certified's profile, or None
+        # coarse: the last answer on a grid coarser than the final one (for the refinement)
+        guide = width = s_prev = coarse = None
+        widened, best, cost_prev = False, (np.inf, None), np.inf
         level, on_level = 0, 0  # the grid of the schedule in use, and passes run on it
-        coarse = None  # the last answer on a grid coarser than the final one (for the refinement)
         last = len(grid_schedule) - 1
-        if seed is not None:  # the coarse pass only feeds the refinement
+        if seed is not None:  # one pass on the last coarse grid (for the refinement), then the final
             level = max(last - 1, 0) if refine > 0 else last
-            guide, s_prev = np.minimum(seed, on(N)[2]), dyn.s
-            width = REFINE_WIDTH / max(2, N // grid_schedule[level]) * on(N)[2]
+            guide, s_prev, width = seeded(seed, on(N)[2], dyn.s, max(2, N // grid_schedule[level]))
         for p in range(passes):
             if p == passes - 1 and level < last:  # the last pass runs on the final grid, always
                 level = last
@@ -378,15 +376,13 @@ class Idp(Solver):
                 level, on_level = level + 1, 0
                 width = np.full_like(width, REFINE_WIDTH / (N // grid_schedule[level])) * top
                 if seed is not None and level == last:  # the final grid from the exact guide
-                    guide, s_prev = np.minimum(seed, on(N)[2]), dyn.s
-                    width = REFINE_WIDTH / N * on(N)[2]
+                    guide, s_prev, width = seeded(seed, on(N)[2], dyn.s, N)
         if best[1] is not None and refine > 0 and coarse is not None:
             state = (dyn, on(N)[3], best[1], best[0], *coarse)
-            cost, s_out, sd = refine_grid(problem, lambda d, ins: reachable_top(problem, d, ins),
-                                          state, nv=nv, shrink=shrink, tol=tol, rounds=refine,
-                                          refine_tol=refine_tol, width0=REFINE_WIDTH,
-                                          history=history, clock=clock)
-            return self._answer(cost, s_out, sd, history, clock)
+            return self._answer(*refine_grid(
+                problem, lambda d, ins: reachable_top(problem, d, ins), state, nv=nv, shrink=shrink,
+                tol=tol, rounds=refine, refine_tol=refine_tol, width0=REFINE_WIDTH,
+                history=history, clock=clock), history, clock)
         return self._answer(best[0], dyn.s, best[1], history, clock)
 
     def _answer(self, cost, s, sd, history, clock) -> Solution:

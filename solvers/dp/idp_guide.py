@@ -12,8 +12,11 @@ the whole band.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
+from robots.base import PathDynamics
 from solvers.phase_plane import RaCertified
 from solvers.problem import Problem
 
@@ -27,3 +30,14 @@ def ra_profile(problem: Problem, grid: int):
     if sol.status != "optimal" or sol.sd is None:
         return None
     return np.asarray(sol.s, dtype=float), np.asarray(sol.sd, dtype=float), float(sol.claimed_cost)
+
+
+def seed(problem: Problem, dyn: PathDynamics, guide: str, clock: dict) -> np.ndarray | None:
+    """With `guide` "ra" at kappa = 1, ra-certified's s' at the nodes of dyn (idp's final grid),
+    its time in clock["guide"]; else, or without a profile on the same nodes, None."""
+    t0 = time.perf_counter()
+    got = ra_profile(problem, len(dyn.s) - 1) if guide == "ra" and problem.kappa == 1 else None
+    clock["guide"] = time.perf_counter() - t0
+    if got is None or len(got[0]) != len(dyn.s) or not np.allclose(got[0], dyn.s, rtol=0, atol=1e-12):
+        return None
+    return got[1]
