@@ -38,7 +38,8 @@ core.py's.
 
 Parameters (defaults): grid 400 (the final grid's segments before refinement), nv 12 (levels per
 node besides the guide and the top), passes 16, shrink 0.3, grid_schedule (8, 4, 2, 1), tol 1e-4,
-refine 4 (rounds; new, the solver before it had none), refine_tol 2e-4 (relative).
+refine 4 (rounds; new, the solver before it had none), refine_tol 2e-4 (relative), guide "band"
+("ra": at kappa = 1 ra-certified's profile seeds the final grid, solvers.dp.idp_guide).
 """
 
 from __future__ import annotations

@@ -1,13 +1,16 @@
-"""idp's optional first guide (`guide = "ra"`): ra-certified's time-optimal profile on idp's final
-grid, in place of the coarse grids' passes.
+"""idp's optional guide (`guide = "ra"`): at kappa = 1, ra-certified's time-optimal profile on idp's
+final grid in place of the coarse grids' passes.
 
-At kappa = 1 ra-certified solves the time-optimal problem on the same grid with constant s'' per
-segment and every limit certified on the whole segment (margins included), a subset of what idp's
-sweep accepts (its rows at 8 points inside each segment and at the sharp peaks): its profile lies
-in idp's band, and the first pass on the final grid, which keeps the guide as a level at every
-node, can only improve on it.  For kappa < 1 the same profile (of the problem with kappa = 1,
-the fastest admissible motion) seeds the coarsest grid's first pass instead of levels spread over
-the whole band.
+ra-certified solves the time-optimal problem on the same grid with constant s'' per segment and
+every limit certified on the whole segment (margins included), more than idp's sweep asks (its
+rows at 8 points inside each segment and at the sharp peaks): its profile lies in idp's band, and
+a pass that keeps it among its levels can only improve on it.  idp then runs one pass on the
+schedule's last coarse grid around it (the coarse answer the refinement measures its loss
+against; ra-certified's own answer on that grid is no stand-in, its margins put 1 % of loss at one
+corner of adept), and the final grid's passes around it.  Measured (docs/solvers.md): smaller
+gaps at kappa = 1 than the band, at more time, ra-certified's solve being 0.2-0.8 of idp's whole
+solve; for kappa < 1 the same profile (the fastest motion) seeding the coarsest grid changed the
+cost by under 0.002 % at 1.3-2x the time, so below kappa = 1 the guide is not used.
 """
 
 from __future__ import annotations
