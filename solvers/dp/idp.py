@@ -38,7 +38,8 @@ core.py's.
 
 Parameters (defaults): grid 400 (the final grid's segments before refinement), nv 12 (levels per
 node besides the guide and the top), passes 16, shrink 0.3, grid_schedule (8, 4, 2, 1), tol 1e-4,
-refine 4 (rounds; new, the solver before it had none), refine_tol 2e-4 (relative).
+refine 4 (rounds; new, the solver before it had none), refine_tol 2e-4 (relative), guide "band"
+("ra": at kappa = 1 ra-certified's profile seeds the final grid, solvers.dp.idp_guide).
 """
 
 from __future__ import annotations
@@ -51,6 +52,7 @@ import numpy as np
 from robots.base import PathDynamics
 from solvers.base import Solver, Supports
 from solvers.dp.core import bellman
+from solvers.dp.idp_guide import seed as guide_seed
 from solvers.dp.idp_refine import refine as refine_grid
 from solvers.dp.interior import interior_rows
 from solvers.problem import Problem, Solution
@@ -249,6 +251,12 @@ def band_levels(top, s, guide, s_prev, width, nv):
     return np.sort(np.column_stack([levels, *extra]), axis=1), lo, hi, w
 
 
+def seeded(seed, top, s, n):
+    """The guide, its grid and the band's half-width for a pass on a grid of n segments seeded by
+    ra-certified's profile `seed` on the grid s: the width a grid change gives (REFINE_WIDTH)."""
+    return np.minimum(seed, top), s, REFINE_WIDTH / n * top
+
+
 # At most PER_GRID passes on each coarse grid of the schedule; on moving to a grid of n segments
 # the band's half-width becomes REFINE_WIDTH / n of the top (measured on the four DELTA fixtures:
 # with 1 and 2, kappa = 0.5 ends 0.2-0.3 % off on line at N = 800; with 4, under 0.1 %).
@@ -268,7 +276,7 @@ class Idp(Solver):
     # refine: the most rounds of splitting after the final grid (0: the final grid is the answer's);
     # refine_tol: no further round once a grid change moved the cost by less than this (relative)
     params = {"grid": 400, "nv": 12, "passes": 16, "shrink": 0.3, "grid_schedule": (8, 4, 2, 1),
-              "tol": 1e-4, "refine": 4, "refine_tol": 2e-4}
+              "tol": 1e-4, "refine": 4, "refine_tol": 2e-4, "guide": "band"}
     bytes_per_node = 1.2e4  # the interior check at 8 points per segment (measured 8 kB/node)
     bytes_per_cell = 120
 
@@ -299,10 +307,10 @@ class Idp(Solver):
 
     def _solve(self, problem: Problem, dyn: PathDynamics, *, grid: int, nv: int, passes: int,
                shrink: float, grid_schedule: tuple, tol: float, refine: int = 0,
-               refine_tol: float = 0.0) -> Solution:
+               refine_tol: float = 0.0, guide: str = "band") -> Solution:
         joints = np.arange(problem.robot.n_joints)
         N = len(dyn.s) - 1
-        clock = {"band": 0.0, "interior": 0.0, "sweep": 0.0}
+        clock = {"band": 0.0, "interior": 0.0, "sweep": 0.0, "guide": 0.0}
         grids, history = {}, []  # per grid size: (idx, dyn, top, inside, vlc bound)
         keep = np.flatnonzero(np.isin(dyn.s, problem.path.breakpoints))
 
@@ -311,13 +319,15 @@ class Idp(Solver):
                 grids[n] = grid_context(problem, dyn, n, keep, joints, clock)
             return grids[n]
 
-        guide = width = s_prev = None
-        widened = False
-        best = (np.inf, None)
-        cost_prev = np.inf
+        seed = guide_seed(problem, dyn, guide, clock)  # guide "ra": ra-certified's profile, or None
+        # coarse: the last answer on a grid coarser than the final one (for the refinement)
+        guide = width = s_prev = coarse = None
+        widened, best, cost_prev = False, (np.inf, None), np.inf
         level, on_level = 0, 0  # the grid of the schedule in use, and passes run on it
-        coarse = None  # the last answer on a grid coarser than the final one (for the refinement)
         last = len(grid_schedule) - 1
+        if seed is not None:  # one pass on the last coarse grid (for the refinement), then the final
+            level = max(last - 1, 0) if refine > 0 else last
+            guide, s_prev, width = seeded(seed, on(N)[2], dyn.s, max(2, N // grid_schedule[level]))
         for p in range(passes):
             if p == passes - 1 and level < last:  # the last pass runs on the final grid, always
                 level = last
@@ -361,18 +371,19 @@ class Idp(Solver):
             guide, s_prev = sd, s
             if settled and final:
                 break
-            if not final and (settled or on_level >= PER_GRID):
+            if not final and (settled or on_level >= (PER_GRID if seed is None else 1)):
                 # a finer grid's levels must be closer together (a jump of one level costs an
                 # acceleration ~ level spacing / ds): the band there is REFINE_WIDTH top / n wide
                 level, on_level = level + 1, 0
                 width = np.full_like(width, REFINE_WIDTH / (N // grid_schedule[level])) * top
+                if seed is not None and level == last:  # the final grid from the exact guide
+                    guide, s_prev, width = seeded(seed, on(N)[2], dyn.s, N)
         if best[1] is not None and refine > 0 and coarse is not None:
             state = (dyn, on(N)[3], best[1], best[0], *coarse)
-            cost, s_out, sd = refine_grid(problem, lambda d, ins: reachable_top(problem, d, ins),
-                                          state, nv=nv, shrink=shrink, tol=tol, rounds=refine,
-                                          refine_tol=refine_tol, width0=REFINE_WIDTH,
-                                          history=history, clock=clock)
-            return self._answer(cost, s_out, sd, history, clock)
+            return self._answer(*refine_grid(
+                problem, lambda d, ins: reachable_top(problem, d, ins), state, nv=nv, shrink=shrink,
+                tol=tol, rounds=refine, refine_tol=refine_tol, width0=REFINE_WIDTH,
+                history=history, clock=clock), history, clock)
         return self._answer(best[0], dyn.s, best[1], history, clock)
 
     def _answer(self, cost, s, sd, history, clock) -> Solution:
