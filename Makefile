@@ -64,11 +64,11 @@ test-docs-long: $(STAMP)
 lint: $(STAMP)
 	$(PY) -m ruff check .
 
-# Speed comparison side by side in one process (pytest-benchmark), reports/speed_idp.md (idp
-# against the convex solvers at matched accuracy) and reports/speed_third.md (socp3-clarabel
-# against copp-topp3-socp); not part of `make test`.
+# Speed comparison side by side in one process (pytest-benchmark): every file of tests/speed/, each
+# writing its reports/speed_*.md (idp against the convex solvers at matched accuracy, idp's guide,
+# ra-certified against its peers, socp3-clarabel against copp-topp3-socp); not part of `make test`.
 bench-speed: $(STAMP)
-	$(PY) -m pytest tests/speed/test_speed.py tests/speed/test_speed_third.py tests/speed/test_speed_ra.py --benchmark-enable -p no:cacheprovider
+	$(PY) -m pytest tests/speed --benchmark-enable -p no:cacheprovider
 
 # Mutation testing of the judge, compare, the DP core, idp, the conic builder and the DELTA's path
 # dynamics (mutmut), and of dp_core's and idp's numba kernels (tests/mutate_kernels.py: mutmut
