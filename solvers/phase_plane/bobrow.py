@@ -35,7 +35,8 @@ import numpy as np
 
 from robots.base import PathDynamics
 from solvers.base import Solver, Supports
-from solvers.phase_plane.integration import max_x, rows_of, segment_time, u_bounds
+from solvers.phase_plane.bobrow_plane import Plane
+from solvers.phase_plane.integration import segment_time
 from solvers.problem import Problem, Solution
 
 TOL = 1e-9  # relative slack of an interval or a touch of the MVC (rounding, not physics)
@@ -44,87 +45,11 @@ REFINE = 40  # rounds of candidates added around a segment the envelope breaks
 MAX_WORK = 60  # curve steps per node before the switching-point search is declared runaway
 
 
-class _Plane:
-    """The rows at the grid nodes, seen from a segment: the node it leaves (right-hand values)
-    and the node it reaches (left-hand values at a path breakpoint)."""
-
-    def __init__(self, problem: Problem, dyn: PathDynamics):
-        self.s = dyn.s
-        self.ds = np.diff(dyn.s)
-        self.R = rows_of(problem, dyn)  # a, b, c, h, xv as a segment's start sees them
-        self.L = rows_of(problem, dyn.end)  # ... and as its end sees them
-        a, b, c, h, xv = self.R
-        aL, bL, cL, _, xvL = self.L
-        self.mvc = np.minimum(max_x(a, b, c, h, xv), max_x(aL, bL, cL, h, xvL))
-        self.h = h
-        # the arrival rows of a step, u-coefficient a' +- 2 ds b' (x' = x +- 2 ds u)
-        self.fwd_a = aL[1:] + 2 * self.ds[:, None] * bL[1:]
-        self.bwd_a = a[:-1] - 2 * self.ds[:, None] * b[:-1]
-
-    def forward(self, k, x):
-        """u interval of the step k -> k + 1 from x (arrays), and the departure-only top."""
-        a, b, c, h, _ = self.R
-        aL, bL, cL, _, xvL = self.L
-        lo, hi = u_bounds(a[k], b[k], c[k], h, x)
-        top = hi
-        lo2, hi2 = u_bounds(self.fwd_a[k], bL[k + 1], cL[k + 1], h, x)
-        two = 2 * self.ds[k]
-        lo = np.maximum(np.maximum(lo, lo2), -x / two)
-        hi = np.minimum(np.minimum(hi, hi2), (xvL[k + 1] - x) / two)
-        return lo, hi, top
-
-    def backward(self, k, x):
-        """u interval of the step k + 1 -> k from x at node k + 1, and the departure-only bottom."""
-        a, b, c, h, xv = self.R
-        aL, bL, cL, _, _ = self.L
-        lo, hi = u_bounds(aL[k + 1], bL[k + 1], cL[k + 1], h, x)
-        bottom = lo
-        lo2, hi2 = u_bounds(self.bwd_a[k], b[k], c[k], h, x)
-        two = 2 * self.ds[k]
-        lo = np.maximum(np.maximum(lo, lo2), (x - xv[k]) / two)
-        hi = np.minimum(np.minimum(hi, hi2), x / two)
-        return lo, hi, bottom
-
-
 def _slack(lo, hi):
     return TOL * np.maximum(1.0, np.maximum(np.abs(lo), np.abs(hi)))
 
 
-def _curve(P: _Plane, k0: int, x0: float, forward: bool, budget: list) -> list[dict[int, float]]:
-    """Node values of one extreme-s'' curve from (k0, x0) until no s'' is left (or the path
-    ends).  Where it meets the MVC it rides it as long as the MVC can be followed; each meeting
-    ends one piece with the unclipped step (the envelope finds the crossing inside the segment)
-    and the ride starts a new piece on the MVC."""
-    N = len(P.s) - 1
-    pieces, out, k, x = [], {k0: x0}, k0, x0
-    while (k < N) if forward else (k > 0):
-        budget[0] -= 1
-        seg = k if forward else k - 1
-        lo, hi, free = (P.forward if forward else P.backward)(np.array([seg]), np.array([x]))
-        lo, hi, free = float(lo[0]), float(hi[0]), float(free[0])
-        nxt = seg + 1 if forward else seg
-        two = 2 * P.ds[seg]
-        empty = lo > hi + _slack(lo, hi)
-        u = free if empty else (hi if forward else lo)
-        if not np.isfinite(u):
-            break
-        xn = max(x + two * u if forward else x - two * u, 0.0)
-        unclipped = max(x + two * free if forward else x - two * free, 0.0)
-        if empty:  # out through the MVC: its crossing is inside the segment; else it just ends
-            if unclipped >= P.mvc[nxt] * (1 - TOL):
-                out[nxt] = unclipped
-            break
-        if xn >= P.mvc[nxt] * (1 - TOL) and np.isfinite(unclipped) and unclipped > xn and len(out) > 1:
-            out[nxt] = unclipped  # the piece that meets the MVC, unclipped
-            pieces.append(out)
-            out = {nxt: xn}
-        else:
-            out[nxt] = xn
-        k, x = nxt, xn
-    return [*pieces, out]
-
-
-def _candidates(P: _Plane, problem: Problem) -> list[tuple[int, str]]:
+def _candidates(P: Plane, problem: Problem) -> list[tuple[int, str]]:
     """Switching points on the MVC: (node, kind)."""
     N = len(P.s) - 1
     mvc = P.mvc
@@ -157,7 +82,7 @@ def _candidates(P: _Plane, problem: Problem) -> list[tuple[int, str]]:
     return out
 
 
-def _singular(P: _Plane) -> list[tuple[int, float, float, float]]:
+def _singular(P: Plane) -> list[tuple[int, float, float, float]]:
     """Dynamic singularities (Pham 2014): segments where a row's u-coefficient a changes sign,
     so at s* inside, a = 0 and the row bounds x alone, x* = (+-h - c) / b, pinching the MVC.
     Integrating into s* with the extreme s'' fails (it diverges as a -> 0); the optimal profile
@@ -193,19 +118,19 @@ def _singular(P: _Plane) -> list[tuple[int, float, float, float]]:
     return out
 
 
-def _envelope(P: _Plane, curves: list[dict[int, float]]) -> tuple[np.ndarray, np.ndarray]:
+def _envelope(P: Plane, curves: list[tuple[int, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
     """The lower envelope at the nodes: which curve is lowest (len(curves): the MVC) and x."""
     x = np.maximum(P.mvc, 0.0).astype(float)
     arg = np.full(len(x), len(curves))
-    for i, cv in enumerate(curves):
-        idx = np.fromiter(cv.keys(), int)
-        val = np.fromiter(cv.values(), float)
-        low = val < x[idx]
-        x[idx[low]], arg[idx[low]] = val[low], i
+    for i, (k0, val) in enumerate(curves):
+        part = x[k0:k0 + len(val)]
+        low = val < part
+        part[low] = val[low]
+        arg[k0:k0 + len(val)][low] = i
     return arg, x
 
 
-def _time(P: _Plane, curves: list[dict[int, float]], arg: np.ndarray, x: np.ndarray) -> float:
+def _time(P: Plane, curves: list[tuple[int, np.ndarray]], arg: np.ndarray, x: np.ndarray) -> float:
     """The envelope's exact time: one line where a single curve is lowest across a segment,
     the kinks found inside the segments where the lowest curve changes."""
     same = arg[:-1] == arg[1:]
@@ -213,14 +138,17 @@ def _time(P: _Plane, curves: list[dict[int, float]], arg: np.ndarray, x: np.ndar
     with np.errstate(divide="ignore"):
         t = np.where(same, 2 * P.ds / den, 0.0)
     total = float(t[same].sum())
+    first = np.array([k0 for k0, _ in curves], int)
+    last = first + np.array([len(v) for _, v in curves], int) - 1
     for k in np.flatnonzero(~same):
-        lines = [(cv[k], cv[k + 1]) for cv in curves if k in cv and k + 1 in cv]
+        lines = [(curves[i][1][k - first[i]], curves[i][1][k + 1 - first[i]])
+                 for i in np.flatnonzero((first <= k) & (last >= k + 1))]
         lines.append((max(P.mvc[k], 0.0), max(P.mvc[k + 1], 0.0)))
         total += segment_time(P.ds[k], lines)
     return total
 
 
-def _worst(P: _Plane, x: np.ndarray) -> tuple[float, int]:
+def _worst(P: Plane, x: np.ndarray) -> tuple[float, int]:
     """The envelope's worst row ratio (and its segment) at both ends of every segment."""
     a, b, c, h, xv = P.R
     aL, bL, cL, _, xvL = P.L
@@ -236,27 +164,30 @@ def _worst(P: _Plane, x: np.ndarray) -> tuple[float, int]:
     return float(worst[k]), k
 
 
-def _seed_curves(P: _Plane, problem: Problem, x0: float, x1: float, budget: list):
+def _seed_curves(P: Plane, problem: Problem, x0: float, x1: float, budget: list):
     """The curves from the two ends, from every switching-point candidate and across every
     dynamic singularity: (curves, their kinds, the singular s, the s where the candidates' work
     ran past the budget or None)."""
     N = len(P.s) - 1
     curves, kinds, singular = [], [], []
     for k, xk, fwd, kind in ((0, x0, True, "start"), (N, x1, False, "end")):
-        pieces = _curve(P, k, xk, fwd, budget)
+        pieces = P.curve(k, xk, fwd, budget, from_mvc=False)
         curves += pieces
         kinds += [(kind, k)] * len(pieces)
     for j, kind in _candidates(P, problem):
         xj = P.mvc[j] * (1 - TOL)
         for fwd in (False, True):
-            pieces = _curve(P, j, xj, fwd, budget)
+            pieces = P.curve(j, xj, fwd, budget)
             curves += pieces
             kinds += [(kind, j)] * len(pieces)
         if budget[0] < 0:
             return curves, kinds, singular, float(P.s[j])
     for k, s_star, xa, xb in _singular(P):
-        back, ahead = _curve(P, k, xa, False, budget), _curve(P, k + 1, xb, True, budget)
-        back[0][k + 1], ahead[0][k] = xb, xa  # the segment across s*, at s'' = u*
+        back = P.curve(k, xa, False, budget, from_mvc=False)
+        ahead = P.curve(k + 1, xb, True, budget, from_mvc=False)
+        # the segment across s*, at s'' = u*: each curve's first piece gains its far node
+        back[0] = (back[0][0], np.append(back[0][1], xb))
+        ahead[0] = (k, np.insert(ahead[0][1], 0, xa))
         curves += back + ahead
         kinds += [("singular", k)] * (len(back) + len(ahead))
         singular.append(s_star)
@@ -273,7 +204,7 @@ class Bobrow(Solver):
     bytes_per_node = 4e3
 
     def _solve(self, problem: Problem, dyn: PathDynamics, grid) -> Solution:
-        P = _Plane(problem, dyn)
+        P = Plane(problem, dyn)
         N = len(P.s) - 1
         if np.any(np.isnan(P.mvc) | (P.mvc < 0)):  # inf: nothing bounds s' there (q' = q'' = 0)
             k = int(np.flatnonzero(np.isnan(P.mvc) | (P.mvc < 0))[0])
@@ -309,7 +240,7 @@ class Bobrow(Solver):
             for j in near:
                 tried.add(j)
                 for fwd in (False, True):
-                    pieces = _curve(P, j, P.mvc[j] * (1 - TOL), fwd, budget)
+                    pieces = P.curve(j, P.mvc[j] * (1 - TOL), fwd, budget)
                     curves += pieces
                     kinds += [("tangent", j)] * len(pieces)
         used = sorted({(kinds[i][0], float(P.s[kinds[i][1]])) for i in set(arg.tolist())
