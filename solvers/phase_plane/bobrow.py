@@ -42,6 +42,7 @@ from solvers.problem import Problem, Solution
 TOL = 1e-9  # relative slack of an interval or a touch of the MVC (rounding, not physics)
 CHECK = 1e-3  # the envelope's worst row ratio beyond 1 that is still rounding at a curve crossing
 REFINE = 40  # rounds of candidates added around a segment the envelope breaks
+SKIP = 1e-6  # a candidate this far under the curves so far is passed by them
 MAX_WORK = 60  # curve steps per node before the switching-point search is declared runaway
 
 
@@ -104,7 +105,7 @@ def _singular(P: Plane) -> list[tuple[int, float, float, float]]:
         if not xs:
             continue
         xs = min(xs)
-        if not xs <= min(P.mvc[k], P.mvc[k + 1]) * (1 + 1e-6):
+        if not xs <= min(P.node_mvc[k], P.node_mvc[k + 1]) * (1 + 1e-6):
             continue  # the row does not pinch the MVC here: no singular switching point
         da, db, dc = ((aL[k + 1, i] - a[k, i]) / ds, (bL[k + 1, i] - b[k, i]) / ds,
                       (cL[k + 1, i] - c[k, i]) / ds)
@@ -118,11 +119,11 @@ def _singular(P: Plane) -> list[tuple[int, float, float, float]]:
     return out
 
 
-def _envelope(P: Plane, curves: list[tuple[int, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+def _envelope(P: Plane, curves: list[tuple[int, np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
     """The lower envelope at the nodes: which curve is lowest (len(curves): the MVC) and x."""
     x = np.maximum(P.mvc, 0.0).astype(float)
     arg = np.full(len(x), len(curves))
-    for i, (k0, val) in enumerate(curves):
+    for i, (k0, val, _) in enumerate(curves):
         part = x[k0:k0 + len(val)]
         low = val < part
         part[low] = val[low]
@@ -130,19 +131,28 @@ def _envelope(P: Plane, curves: list[tuple[int, np.ndarray]]) -> tuple[np.ndarra
     return arg, x
 
 
-def _time(P: Plane, curves: list[tuple[int, np.ndarray]], arg: np.ndarray, x: np.ndarray) -> float:
+def _time(P: Plane, curves: list, arg: np.ndarray, x: np.ndarray) -> float:
     """The envelope's exact time: one line where a single curve is lowest across a segment,
     the kinks found inside the segments where the lowest curve changes."""
     same = arg[:-1] == arg[1:]
     den = np.sqrt(x[:-1]) + np.sqrt(x[1:])
+    first = np.array([k0 for k0, _, _ in curves], int)
+    last = first + np.array([len(v) for _, v, _ in curves], int) - 1
+    # where one curve is lowest across a segment on which it met the MVC, the kink is inside
+    met = np.zeros(len(x) - 1, bool)
+    for k in np.flatnonzero(same & (arg[:-1] < len(curves))):
+        e = curves[arg[k]][2]
+        met[k] = np.isfinite(e[k - first[arg[k]]]) or np.isfinite(e[k + 1 - first[arg[k]]])
+    plain = same & ~met
     with np.errstate(divide="ignore"):
-        t = np.where(same, 2 * P.ds / den, 0.0)
-    total = float(t[same].sum())
-    first = np.array([k0 for k0, _ in curves], int)
-    last = first + np.array([len(v) for _, v in curves], int) - 1
-    for k in np.flatnonzero(~same):
-        lines = [(curves[i][1][k - first[i]], curves[i][1][k + 1 - first[i]])
-                 for i in np.flatnonzero((first <= k) & (last >= k + 1))]
+        t = np.where(plain, 2 * P.ds / den, 0.0)
+    total = float(t[plain].sum())
+    for k in np.flatnonzero(~plain):
+        lines = []
+        for i in np.flatnonzero((first <= k) & (last >= k + 1)):
+            v, e = curves[i][1], curves[i][2]
+            j = k - first[i]
+            lines.append((v[j] if np.isnan(e[j]) else e[j], v[j + 1] if np.isnan(e[j + 1]) else e[j + 1]))
         lines.append((max(P.mvc[k], 0.0), max(P.mvc[k + 1], 0.0)))
         total += segment_time(P.ds[k], lines)
     return total
@@ -174,23 +184,30 @@ def _seed_curves(P: Plane, problem: Problem, x0: float, x1: float, budget: list)
         pieces = P.curve(k, xk, fwd, budget, from_mvc=False)
         curves += pieces
         kinds += [(kind, k)] * len(pieces)
+    for k, s_star, xa, xb in _singular(P):
+        back = P.curve(k, xa, False, budget, from_mvc=False)
+        ahead = P.curve(k + 1, xb, True, budget, from_mvc=False)
+        # the segment across s*, at s'' = u*: each curve's first piece gains its far node
+        back[0] = (back[0][0], np.append(back[0][1], xb), np.append(back[0][2], np.nan))
+        ahead[0] = (k, np.insert(ahead[0][1], 0, xa), np.insert(ahead[0][2], 0, np.nan))
+        curves += back + ahead
+        kinds += [("singular", k)] * (len(back) + len(ahead))
+        singular.append(s_star)
+    # a candidate the curves so far pass under is no switching point of the optimum (which lies
+    # under them): the optimal profile touches the MVC only at its switching points
+    env = _envelope(P, curves)[1]
     for j, kind in _candidates(P, problem):
+        if env[j] < P.mvc[j] * (1 - SKIP):
+            continue
         xj = P.mvc[j] * (1 - TOL)
         for fwd in (False, True):
             pieces = P.curve(j, xj, fwd, budget)
             curves += pieces
             kinds += [(kind, j)] * len(pieces)
+            for k0, val, _ in pieces:
+                np.minimum(env[k0:k0 + len(val)], val, out=env[k0:k0 + len(val)])
         if budget[0] < 0:
             return curves, kinds, singular, float(P.s[j])
-    for k, s_star, xa, xb in _singular(P):
-        back = P.curve(k, xa, False, budget, from_mvc=False)
-        ahead = P.curve(k + 1, xb, True, budget, from_mvc=False)
-        # the segment across s*, at s'' = u*: each curve's first piece gains its far node
-        back[0] = (back[0][0], np.append(back[0][1], xb))
-        ahead[0] = (k, np.insert(ahead[0][1], 0, xa))
-        curves += back + ahead
-        kinds += [("singular", k)] * (len(back) + len(ahead))
-        singular.append(s_star)
     return curves, kinds, singular, None
 
 

@@ -44,49 +44,54 @@ def _rows(a, b, c, h, x, lo, hi, dlo, dhi):
 @numba.njit(cache=True)
 def step(k, x, forward, a, b, c, aL, bL, cL, h, xv, xvL, two, fwd_a, bwd_a):
     """The u interval of the step across segment k from x (at node k forward, k + 1 backward):
-    (lo, hi, the departure rows' own extreme u, d(x_next)/dx of the extreme step)."""
+    (lo, hi, the departure rows' own extreme u, d(x_next)/dx of the extreme step, the extreme u
+    of the rows alone, without the arrival node's velocity-limit curve)."""
     if forward:
         lo, hi, dlo, dhi = _rows(a[k], b[k], c[k], h, x, -np.inf, np.inf, 0.0, 0.0)
         free = hi
         lo, hi, dlo, dhi = _rows(fwd_a[k], bL[k + 1], cL[k + 1], h, x, lo, hi, dlo, dhi)
         if -x / two > lo:
             lo = -x / two
+        rows = hi
         if (xvL[k + 1] - x) / two < hi:
             hi, dhi = (xvL[k + 1] - x) / two, -1.0 / two
-        return lo, hi, free, 1.0 + two * dhi
+        return lo, hi, free, 1.0 + two * dhi, rows
     lo, hi, dlo, dhi = _rows(aL[k + 1], bL[k + 1], cL[k + 1], h, x, -np.inf, np.inf, 0.0, 0.0)
     free = lo
     lo, hi, dlo, dhi = _rows(bwd_a[k], b[k], c[k], h, x, lo, hi, dlo, dhi)
+    rows = lo
     if (x - xv[k]) / two > lo:
         lo, dlo = (x - xv[k]) / two, 1.0 / two
     if x / two < hi:
         hi = x / two
-    return lo, hi, free, 1.0 - two * dlo
+    return lo, hi, free, 1.0 - two * dlo, rows
 
 
 @numba.njit(cache=True)
 def curve(k0, x0, forward, a, b, c, aL, bL, cL, h, xv, xvL, ds, fwd_a, bwd_a, mvc, stiff_stop,
-          budget, node, val):
+          budget, node, val, ext):
     """One extreme-s'' curve from (k0, x0) into node, val, until no step is left or the path
     ends; returns (count, budget left).  A step whose extreme s'' would land above the MVC
     lands on it instead, with the s'' that does (the curve rides the MVC), where that s'' is
     admissible; where none is (the MVC cannot be followed), the curve ends with its extreme
     step, which crosses the MVC inside the segment.  stiff_stop: a curve from a switching point
-    on the MVC ends if its first step is not monotone (see the module's docstring)."""
+    on the MVC ends if its first step is not monotone (see the module's docstring).  ext: where a
+    step from under the MVC was cut onto it, where its extreme step would have landed (the kink
+    inside the segment, for the time), else nan."""
     N = mvc.shape[0] - 1
     n, k, x = 1, k0, x0
-    node[0], val[0] = k0, x0
+    node[0], val[0], ext[0] = k0, x0, np.nan
     while (k < N) if forward else (k > 0):
         budget -= 1
         seg = k if forward else k - 1
         nxt = seg + 1 if forward else seg
         two = 2.0 * ds[seg]
-        lo, hi, free, dx = step(seg, x, forward, a, b, c, aL, bL, cL, h, xv, xvL, two, fwd_a, bwd_a)
+        lo, hi, free, dx, rows = step(seg, x, forward, a, b, c, aL, bL, cL, h, xv, xvL, two, fwd_a, bwd_a)
         slack = TOL * max(1.0, max(abs(lo), abs(hi)))
         if lo > hi + slack:  # no step at all: out through the node MVC inside the segment
-            ext = max(x + two * free if forward else x - two * free, 0.0)
-            if np.isfinite(ext) and ext >= mvc[nxt] * (1 - TOL):
-                node[n], val[n] = nxt, ext
+            out = max(x + two * free if forward else x - two * free, 0.0)
+            if np.isfinite(out) and out >= mvc[nxt] * (1 - TOL):
+                node[n], val[n], ext[n] = nxt, out, np.nan
                 n += 1
             break
         if stiff_stop and dx < 0.0 and n == 1:
@@ -98,10 +103,16 @@ def curve(k0, x0, forward, a, b, c, aL, bL, cL, h, xv, xvL, ds, fwd_a, bwd_a, mv
             break
         if far > cap * (1 + TOL):
             if near > cap * (1 + TOL):  # the MVC cannot be followed: the curve leaves through it
-                node[n], val[n] = nxt, far
+                node[n], val[n], ext[n] = nxt, far, np.nan
                 n += 1
                 break
             far = cap  # rides the MVC
+        # a step from under the MVC onto it (cut, or on the velocity-limit curve): the kink
+        ext[n] = np.nan
+        if far >= cap * (1 - TOL) and x < mvc[k] * (1 - TOL):
+            kink = x + two * rows if forward else x - two * rows
+            if np.isfinite(kink) and kink > far:
+                ext[n] = kink
         node[n], val[n] = nxt, far
         n += 1
         k, x = nxt, far
@@ -117,4 +128,4 @@ def warm_up() -> None:
     out_i, out_x = np.zeros(8, np.int64), np.zeros(8)
     for fwd in (True, False):
         curve(0 if fwd else 2, 0.0, fwd, r, z, z, r, z, z, h, xv, xv, ds, r[:2], r[:2], xv, fwd,
-              100, out_i, out_x)
+              100, out_i, out_x, out_x.copy())

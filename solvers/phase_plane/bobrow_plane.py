@@ -19,7 +19,7 @@ from solvers.phase_plane import bobrow_kernels as K
 from solvers.phase_plane.integration import max_x, rows_of, u_bounds
 from solvers.problem import Problem
 
-ROUNDS = 50  # passes of the one-step cut; it settles in a few where the MVC is smooth
+ROUNDS = 1  # passes of the one-step cut
 
 
 class Plane:
@@ -65,20 +65,21 @@ class Plane:
         return lo, hi, bottom
 
     def curve(self, k0: int, x0: float, forward: bool, budget: list,
-              from_mvc: bool = True) -> list[tuple[int, np.ndarray]]:
+              from_mvc: bool = True) -> list[tuple[int, np.ndarray, np.ndarray]]:
         """The pieces of one extreme-s'' curve from (k0, x0): (first node, x at its nodes in
-        increasing node order).  from_mvc: a switching point's curve, which ends at its first
-        step that is not monotone (`bobrow_kernels`)."""
+        increasing node order, where a step onto the MVC would have landed or nan).  from_mvc:
+        a switching point's curve, which ends if its first step is not monotone
+        (`bobrow_kernels`)."""
         n_max = len(self.s) + 1
-        node, val = np.empty(n_max, np.int64), np.empty(n_max)
+        node, val, ext = np.empty(n_max, np.int64), np.empty(n_max), np.empty(n_max)
         a, b, c, h, xv = self.R
         aL, bL, cL, _, xvL = self.L
         n, budget[0] = K.curve(int(k0), float(x0), bool(forward), a, b, c, aL, bL, cL, h, xv, xvL,
                                self.ds, self.fwd_a, self.bwd_a, self.mvc, bool(from_mvc),
-                               int(budget[0]), node, val)
+                               int(budget[0]), node, val, ext)
         if forward:
-            return [(int(k0), val[:n].copy())]
-        return [(int(node[n - 1]), val[:n][::-1].copy())]
+            return [(int(k0), val[:n].copy(), ext[:n].copy())]
+        return [(int(node[n - 1]), val[:n][::-1].copy(), ext[:n][::-1].copy())]
 
 
 def _step_x(P: Plane, m: np.ndarray, forward: bool) -> np.ndarray:
