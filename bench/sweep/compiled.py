@@ -1,4 +1,4 @@
-"""The sweep's machine code: numba compiles the DP's, idp's and ra-certified's kernels on first
+"""The sweep's machine code: numba compiles the DP's, idp's, ra-certified's and bobrow's kernels on first
 use and keeps them in its on-disk cache.  `compile_all` makes every kernel a row calls ready, on
 toy problems with the argument types of the real calls; run as a script it is the forkserver's
 compile-ahead process.
@@ -20,9 +20,11 @@ def compile_all() -> None:
     from robots.kinematic import Kinematic
     from solvers import get_solver
     from solvers.dp import core as dp_core
+    from solvers.phase_plane import bobrow_kernels
     from solvers.problem import Problem
 
     dp_core.warm_up()
+    bobrow_kernels.warm_up()  # bobrow's curve and step
     # idp's own kernels (its reach and band) on a two-joint line with speed and acceleration rows
     toy = Problem.make(Kinematic(2), straight("compile", [1.0, 0.5]), vmax=1.0, amax=1.0)
     sol = get_solver("idp").solve(toy, grid=8, nv=3, warmup=False)
