@@ -41,6 +41,7 @@ from solvers.problem import Problem, Solution
 
 TOL = 1e-9  # relative slack of an interval or a touch of the MVC (rounding, not physics)
 CHECK = 1e-3  # the envelope's worst row ratio beyond 1 that is still rounding at a curve crossing
+DEPTH = 6  # times the curves from one node are started, each from a deeper cut of the MVC
 REFINE = 40  # rounds of candidates added around a segment the envelope breaks
 SKIP = 1e-6  # a candidate this far under the curves so far is passed by them
 MAX_WORK = 60  # curve steps per node before the switching-point search is declared runaway
@@ -92,10 +93,7 @@ def _singular(P: Plane) -> list[tuple[int, float, float, float]]:
     a, b, c, h, _ = P.R
     aL, bL, cL, _, _ = P.L
     out = []
-    scale = np.abs(a).max(axis=0, initial=0.0)
-    noise = 1e-9 * scale  # a sign change of rounding noise (q' = 0 over a stretch) is none
-    real = (a[:-1] * aL[1:] < 0) & (np.abs(a[:-1]) > noise) & (np.abs(aL[1:]) > noise)
-    for k, i in zip(*np.nonzero(real), strict=True):
+    for k, i in zip(*np.nonzero(P.sign_change), strict=True):
         ds = P.ds[k]
         f = a[k, i] / (a[k, i] - aL[k + 1, i])  # where a = 0, linear on the segment
         bs, cs = b[k, i] + f * (bL[k + 1, i] - b[k, i]), c[k, i] + f * (cL[k + 1, i] - c[k, i])
@@ -234,13 +232,13 @@ class Bobrow(Solver):
             return Solution(self.name, "failed", message=(
                 f"bobrow: the switching-point search ran away ({MAX_WORK} curve steps per "
                 f"node) near s = {ran_away:.6g}"))
-        tried, dropped = set(), set()
+        tried, dropped = {}, set()  # node: how many times its curves were started
         for _ in range(REFINE + 1):
             arg, x = _envelope(P, curves)
             x = np.maximum(x, 0.0)
             x[0], x[-1] = min(x[0], x0), min(x[-1], x1)
             worst, k = _worst(P, x)
-            near = [j for j in range(max(k - 2, 1), min(k + 3, N)) if j not in tried]
+            near = [j for j in range(max(k - 2, 1), min(k + 3, N)) if tried.get(j, 0) < DEPTH]
             if worst <= 1 + CHECK or not near:
                 break
             # a singular crossing whose s'' breaks a limit is no bound on the optimum: its
@@ -254,10 +252,13 @@ class Bobrow(Solver):
             # a tangent point between two nodes can pass neither node's one-step test: the
             # nodes around the segment that breaks join as candidates (each curve from the MVC
             # is an upper bound, so a needless one changes nothing; the check decides)
+            # nodes tried again start lower, from the MVC cut by one more round of steps (each
+            # round is exact: a profile's value has a step to each neighbour under its value):
+            # a tangent point between two nodes, from which neither node's curve can leave
             for j in near:
-                tried.add(j)
+                tried[j] = tried.get(j, 0) + 1
                 for fwd in (False, True):
-                    pieces = P.curve(j, P.mvc[j] * (1 - TOL), fwd, budget)
+                    pieces = P.curve(j, P.cut(tried[j] - 1)[j] * (1 - TOL), fwd, budget)
                     curves += pieces
                     kinds += [("tangent", j)] * len(pieces)
         used = sorted({(kinds[i][0], float(P.s[kinds[i][1]])) for i in set(arg.tolist())

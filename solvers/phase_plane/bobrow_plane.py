@@ -38,7 +38,22 @@ class Plane:
         # the arrival rows of a step, u-coefficient a' +- 2 ds b' (x' = x +- 2 ds u)
         self.fwd_a = np.ascontiguousarray(aL[1:] + 2 * self.ds[:, None] * bL[1:])
         self.bwd_a = np.ascontiguousarray(a[:-1] - 2 * self.ds[:, None] * b[:-1])
-        self.mvc = step_mvc(self)
+        self.mvc = step_mvc(self, self.node_mvc)
+        self._cuts = [self.mvc]
+        # (segment, row) where a row's s'' coefficient changes sign: a joint's turning point, a
+        # dynamic singularity (a sign change of rounding noise, q' = 0 over a stretch, is none)
+        noise = 1e-9 * np.abs(a).max(axis=0, initial=0.0)
+        self.sign_change = (a[:-1] * aL[1:] < 0) & (np.abs(a[:-1]) > noise) & (np.abs(aL[1:]) > noise)
+        seg = self.sign_change.any(axis=1)
+        self.turning = np.zeros(len(self.s), bool)  # nodes next to one
+        self.turning[:-1] |= seg
+        self.turning[1:] |= seg
+
+    def cut(self, depth: int) -> np.ndarray:
+        """The MVC cut by `depth` more rounds of `step_mvc` (0: `mvc` itself)."""
+        while len(self._cuts) <= depth:
+            self._cuts.append(step_mvc(self, self._cuts[-1]))
+        return self._cuts[depth]
 
     def forward(self, k, x):
         """u interval of the step k -> k + 1 from x (arrays), and the departure-only top."""
@@ -69,13 +84,15 @@ class Plane:
         """The pieces of one extreme-s'' curve from (k0, x0): (first node, x at its nodes in
         increasing node order, where a step onto the MVC would have landed or nan).  from_mvc:
         a switching point's curve, which ends if its first step is not monotone
-        (`bobrow_kernels`)."""
+        (`bobrow_kernels`), unless it starts next to a turning point, where a row's a changes
+        sign: there Pham's curves through the singularity go on the same way."""
         n_max = len(self.s) + 1
         node, val, ext = np.empty(n_max, np.int64), np.empty(n_max), np.empty(n_max)
         a, b, c, h, xv = self.R
         aL, bL, cL, _, xvL = self.L
         n, budget[0] = K.curve(int(k0), float(x0), bool(forward), a, b, c, aL, bL, cL, h, xv, xvL,
-                               self.ds, self.fwd_a, self.bwd_a, self.mvc, bool(from_mvc),
+                               self.ds, self.fwd_a, self.bwd_a, self.mvc,
+                               bool(from_mvc and not self.turning[k0]),
                                int(budget[0]), node, val, ext)
         if forward:
             return [(int(k0), val[:n].copy(), ext[:n].copy())]
@@ -103,10 +120,10 @@ def _step_x(P: Plane, m: np.ndarray, forward: bool) -> np.ndarray:
     return max_x(A, B, C, np.hstack([hh, hh, top / 2]), np.minimum(xvL[1:], m[1:]))
 
 
-def step_mvc(P: Plane) -> np.ndarray:
-    """The MVC as the steps see it: the largest x at a node from which a step to each neighbour
-    exists that lands under the neighbour's value, the cut repeated until nothing changes."""
-    m = P.node_mvc.copy()
+def step_mvc(P: Plane, m: np.ndarray) -> np.ndarray:
+    """m cut to what the steps allow: the largest x at a node from which a step to each
+    neighbour exists that lands under the neighbour's m, the cut repeated ROUNDS times."""
+    m = m.copy()
     for _ in range(ROUNDS):
         new = m.copy()
         new[:-1] = np.minimum(new[:-1], _step_x(P, m, True))

@@ -1,0 +1,89 @@
+"""bobrow where numerical integration is hard: a joint's turning point (a dynamic singularity of
+its acceleration row, q' = 0) with a closed form, the copp-spline instances whose switching
+points an earlier version missed against a second method, and the compiled step against the
+rows' own u interval (`integration.u_bounds`)."""
+
+import numpy as np
+import pytest
+
+from bench.judge.row import solve_and_judge
+from paths import copp_spline
+from paths.base import GeometricPath
+from robots import Kinematic
+from solvers import get_solver
+from solvers.phase_plane import bobrow_kernels
+from solvers.phase_plane.integration import u_bounds
+from solvers.problem import Problem
+
+
+class _Turn(GeometricPath):
+    """One joint, q(s) = L (s - 1/2)^2: it moves down to 0 and back up, reversing at s = 1/2
+    (q' = 0 there, so its acceleration row |q' s'' + q'' s'^2| <= A has no s'' and pins
+    s'^2 <= A / (2 L): the MVC pinches).  The joint itself does a rest-to-rest move of L / 4
+    down and another up, bang-bang at A (below the speed limit), and at the reversal its
+    q'' = 2 L s'^2 = A: T = 2 * 2 sqrt(L / (4 A)) = 2 sqrt(L / A), through the pinch exactly."""
+
+    space = "joint"
+    name = "turn"
+    L = 1.2
+
+    def evaluate(self, s):
+        s = np.asarray(s, float)
+        d = s - 0.5
+        return (self.L * d**2)[:, None], (2 * self.L * d)[:, None], np.full((len(s), 1), 2 * self.L)
+
+
+@pytest.mark.parametrize("grid", [400, 1001])  # 1001: s = 1/2 between two nodes
+def test_a_joints_turning_point_takes_the_closed_form_time(grid):
+    path, A = _Turn(), 2.0
+    pr = Problem.make(Kinematic(1), path, vmax=10.0, amax=A)
+    sol = get_solver("bobrow").solve(pr, grid=grid, warmup=False)
+    assert sol.status == "optimal", sol.message
+    T = 2 * np.sqrt(path.L / A)
+    assert sol.claimed_cost == pytest.approx(T, rel=2e-3)
+    # the profile passes the reversal at the pinch: s'^2 = A / (2 L) there, within a step's change
+    assert np.interp(0.5, sol.s, sol.sd**2) == pytest.approx(A / (2 * path.L), rel=2e-2)
+
+
+@pytest.mark.parametrize("index", [1, 2])
+def test_copp_spline_instances_agree_with_toppra_after_the_referee(index):
+    """Instance 1 has a kink of the MVC where its binding pair of rows changes between two nodes
+    (s = 0.104), instance 2 a joint's turning point (s = 0.2045); both failed before.  Judged by
+    the referee, bobrow's verified time lies within 0.01 % of toppra's (a second method, the
+    same grid)."""
+    path, limits = copp_spline.instance(0, index)
+    pr = Problem.make(Kinematic(7), path, **limits)
+    rows = {n: solve_and_judge(pr, n, path.name, grid=1000, warmup=False)[0] for n in ("bobrow", "toppra")}
+    assert rows["bobrow"]["status"] == "optimal", rows["bobrow"]["message"]
+    assert rows["bobrow"]["cost"] == pytest.approx(rows["toppra"]["cost"], rel=1e-4)
+
+
+def test_the_compiled_step_is_the_rows_own_interval():
+    """`bobrow_kernels.step` against `integration.u_bounds` on random rows: the departure rows'
+    interval, cut by the arrival rows and the arrival node's velocity limit, forward and back."""
+    rng = np.random.default_rng(7)
+    r, n = 5, 3
+    a, b, c = rng.normal(size=(n, r)), rng.normal(size=(n, r)), 0.1 * rng.normal(size=(n, r))
+    a[1, 2] = 0.0  # a row without s'' (a dynamic singularity) at a node
+    h = rng.uniform(1.0, 2.0, r)
+    xv = rng.uniform(0.5, 2.0, n)
+    ds = np.array([0.01, 0.02])
+    fwd_a = a[1:] + 2 * ds[:, None] * b[1:]
+    bwd_a = a[:-1] - 2 * ds[:, None] * b[:-1]
+    for k in range(2):
+        two = 2 * ds[k]
+        for x in (0.0, 0.1, 0.4):
+            lo, hi, free, _, _ = bobrow_kernels.step(k, x, True, a, b, c, a, b, c, h, xv, xv, two,
+                                                     fwd_a, bwd_a)
+            l1, h1 = u_bounds(a[k], b[k], c[k], h, [x])
+            l2, h2 = u_bounds(fwd_a[k], b[k + 1], c[k + 1], h, [x])
+            assert free == pytest.approx(h1[0], abs=1e-12)
+            assert lo == pytest.approx(max(l1[0], l2[0], -x / two), abs=1e-12)
+            assert hi == pytest.approx(min(h1[0], h2[0], (xv[k + 1] - x) / two), abs=1e-12)
+            lo, hi, free, _, _ = bobrow_kernels.step(k, x, False, a, b, c, a, b, c, h, xv, xv, two,
+                                                     fwd_a, bwd_a)
+            l1, h1 = u_bounds(a[k + 1], b[k + 1], c[k + 1], h, [x])
+            l2, h2 = u_bounds(bwd_a[k], b[k], c[k], h, [x])
+            assert free == pytest.approx(l1[0], abs=1e-12)
+            assert lo == pytest.approx(max(l1[0], l2[0], (x - xv[k]) / two), abs=1e-12)
+            assert hi == pytest.approx(min(h1[0], h2[0], x / two), abs=1e-12)
