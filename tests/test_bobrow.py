@@ -40,7 +40,12 @@ def test_a_joints_turning_point_takes_the_closed_form_time(grid):
     sol = get_solver("bobrow").solve(pr, grid=grid, warmup=False)
     assert sol.status == "optimal", sol.message
     T = 2 * np.sqrt(path.L / A)
-    assert sol.claimed_cost == pytest.approx(T, rel=2e-3)
+    # the grid's own error (the reversal sits inside a segment, rows bind at nodes) is O(ds)
+    assert sol.claimed_cost == pytest.approx(T, rel=1.0 / grid)
+    assert sol.claimed_cost > T * (1 - 1e-9)  # never faster than the closed form
+    # a second method on the same grid: toppra's reachability sets, to 1e-5
+    other = get_solver("toppra").solve(pr, grid=grid, warmup=False)
+    assert sol.claimed_cost == pytest.approx(other.claimed_cost, rel=1e-5)
     # the profile passes the reversal at the pinch: s'^2 = A / (2 L) there, within a step's change
     assert np.interp(0.5, sol.s, sol.sd**2) == pytest.approx(A / (2 * path.L), rel=2e-2)
 

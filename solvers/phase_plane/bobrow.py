@@ -6,24 +6,35 @@ It works on the rows every solver gets, |a s'' + b s'^2 + c| <= h at the grid no
 velocity-limit curve; x = s'^2 is linear in s on each segment (constant s'', the segment law the
 referee judges).  The method, in the phase plane (s, x):
 
-1. The maximum-velocity curve (MVC) at every node (`integration.max_x`).
-2. Integration: a forward curve takes on each segment the largest s'' that keeps every row at
-   both of its ends, a backward curve the smallest; a curve ends where it meets the MVC (its
-   last piece is the unclipped step, so its crossing with the MVC is found inside the segment)
-   or where no s'' is left.
+1. The maximum-velocity curve (MVC) at every node (`integration.max_x`), cut to what one step
+   of the segment law allows (`bobrow_plane.step_mvc`): the largest x at a node from which a
+   step to each neighbour lands under the neighbour's MVC.  A node MVC that changes faster
+   between two nodes than a step can follow (where the binding pair of rows changes) would
+   otherwise be a value no profile has.
+2. Integration (compiled, `bobrow_kernels.curve`): a forward curve takes on each segment the
+   largest s'' that keeps every row at both of its ends, a backward curve the smallest; where
+   that would land above the MVC the curve rides it with the s'' that lands on it, if that s''
+   is admissible, and ends where none is (its last step crosses the MVC inside the segment).
 3. Switching points on the MVC, from which the optimal profile leaves and rejoins it: the nodes
    where one backward and one forward step along the MVC stay under it (tangent points, the
    kinks of a non-differentiable MVC, its jumps at path breakpoints, the points where the
-   velocity-limit curve can be followed again), and the segments where a row's a changes sign
-   (a dynamic singularity: there s'' drops out of the row and the MVC pinches; after Pham 2014,
-   the profile crosses such a segment along the MVC's own slope and the curves start at its two
-   nodes instead of integrating into the point).
+   velocity-limit curve can be followed again), skipped where the curves so far already pass
+   under the MVC (the optimum touches it only at its switching points); and the segments where
+   a row's a changes sign (a dynamic singularity: there s'' drops out of the row and the MVC
+   pinches; after Pham 2014, the profile crosses such a segment with the row's own s'' and the
+   curves start at its two nodes instead of integrating into the point).  A switching point's
+   curve ends if its first step is not monotone (a higher start landing lower: a row with a
+   small beside 2 ds b, near q' = 0), since it would bound nothing, unless a turning point of a
+   row is next to it.
 4. The profile is the lower envelope of the MVC and every curve: the forward curve from the start,
    the backward curve from the end, a backward and a forward curve from each switching point.
    Each is an upper bound on every feasible profile (a curve of extreme s'' from a point on or
    below the MVC), so the envelope is the optimum once it is feasible itself; it is checked on
-   every segment, and where it is not (a switching point the search missed, a singularity the
-   MVC's slope cannot cross) the answer is `failed` with the s where it breaks -- never patched.
+   every segment, and where it breaks a row, the nodes around join as switching points, each
+   tried again from the MVC cut by one more round of steps (a tangent point between two nodes,
+   from which neither node's curves leave); where that does not help (a switching point the
+   search missed, a singularity the row's s'' cannot cross) the answer is `failed` with the s
+   where it breaks -- never patched.
 
 Its claimed cost is the integrated time of the envelope, kinks inside segments included
 (`integration.segment_time`).  Time-optimal only; boundary path speeds are the curves' ends.
