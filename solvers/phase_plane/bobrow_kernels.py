@@ -69,7 +69,7 @@ def step(k, x, forward, a, b, c, aL, bL, cL, h, xv, xvL, two, fwd_a, bwd_a):
 
 @numba.njit(cache=True)
 def curve(k0, x0, forward, a, b, c, aL, bL, cL, h, xv, xvL, ds, fwd_a, bwd_a, mvc, stiff_stop,
-          budget, node, val, ext):
+          budget, node, val, ext, seen):
     """One extreme-s'' curve from (k0, x0) into node, val, until no step is left or the path
     ends; returns (count, budget left).  A step whose extreme s'' would land above the MVC
     lands on it instead, with the s'' that does (the curve rides the MVC), where that s'' is
@@ -77,7 +77,9 @@ def curve(k0, x0, forward, a, b, c, aL, bL, cL, h, xv, xvL, ds, fwd_a, bwd_a, mv
     step, which crosses the MVC inside the segment.  stiff_stop: a curve from a switching point
     on the MVC ends if its first step is not monotone (see the module's docstring).  ext: where a
     step from under the MVC was cut onto it, where its extreme step would have landed (the kink
-    inside the segment, for the time), else nan."""
+    inside the segment, for the time), else nan.  seen: per node the lowest value of the curves
+    of this direction so far, updated here; a curve that reaches one of them stays above it from
+    there on (steps are monotone), so it ends there: each stretch is integrated once."""
     N = mvc.shape[0] - 1
     n, k, x = 1, k0, x0
     node[0], val[0], ext[0] = k0, x0, np.nan
@@ -115,6 +117,9 @@ def curve(k0, x0, forward, a, b, c, aL, bL, cL, h, xv, xvL, ds, fwd_a, bwd_a, mv
                 ext[n] = kink
         node[n], val[n] = nxt, far
         n += 1
+        if far >= seen[nxt] * (1 - 10 * TOL):
+            break  # on or above an earlier curve of this direction: nothing new from here
+        seen[nxt] = far
         k, x = nxt, far
     return n, budget
 
@@ -128,4 +133,4 @@ def warm_up() -> None:
     out_i, out_x = np.zeros(8, np.int64), np.zeros(8)
     for fwd in (True, False):
         curve(0 if fwd else 2, 0.0, fwd, r, z, z, r, z, z, h, xv, xv, ds, r[:2], r[:2], xv, fwd,
-              100, out_i, out_x, out_x.copy())
+              100, out_i, out_x, out_x.copy(), np.full(3, np.inf))

@@ -40,6 +40,7 @@ class Plane:
         self.bwd_a = np.ascontiguousarray(a[:-1] - 2 * self.ds[:, None] * b[:-1])
         self.mvc = step_mvc(self, self.node_mvc)
         self._cuts = [self.mvc]
+        self.seen = {True: np.full(len(self.s), np.inf), False: np.full(len(self.s), np.inf)}
         # (segment, row) where a row's s'' coefficient changes sign: a joint's turning point, a
         # dynamic singularity (a sign change of rounding noise, q' = 0 over a stretch, is none)
         noise = 1e-9 * np.abs(a).max(axis=0, initial=0.0)
@@ -93,7 +94,7 @@ class Plane:
         n, budget[0] = K.curve(int(k0), float(x0), bool(forward), a, b, c, aL, bL, cL, h, xv, xvL,
                                self.ds, self.fwd_a, self.bwd_a, self.mvc,
                                bool(from_mvc and not self.turning[k0]),
-                               int(budget[0]), node, val, ext)
+                               int(budget[0]), node, val, ext, self.seen[bool(forward)])
         if forward:
             return [(int(k0), val[:n].copy(), ext[:n].copy())]
         return [(int(node[n - 1]), val[:n][::-1].copy(), ext[:n][::-1].copy())]
