@@ -1,7 +1,12 @@
 """bobrow where numerical integration is hard: a joint's turning point (a dynamic singularity of
 its acceleration row, q' = 0) with a closed form, the copp-spline instances whose switching
 points an earlier version missed against a second method, and the compiled step against the
-rows' own u interval (`integration.u_bounds`)."""
+rows' own u interval (`integration.u_bounds`), and the compile-ahead run against bobrow's calls."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,6 +19,8 @@ from solvers import get_solver
 from solvers.phase_plane import bobrow_kernels
 from solvers.phase_plane.integration import u_bounds
 from solvers.problem import Problem
+
+ROOT = Path(__file__).resolve().parent.parent
 
 
 class _Turn(GeometricPath):
@@ -92,3 +99,34 @@ def test_the_compiled_step_is_the_rows_own_interval():
             assert free == pytest.approx(l1[0], abs=1e-12)
             assert lo == pytest.approx(max(l1[0], l2[0], (x - xv[k]) / two), abs=1e-12)
             assert hi == pytest.approx(min(h1[0], h2[0], x / two), abs=1e-12)
+
+
+CHILD = r"""
+from paths import copp_spline, get_fixture
+from robots import Delta, Kinematic
+from solvers import get_solver
+from solvers.phase_plane import bobrow_kernels
+from solvers.problem import Problem
+
+bobrow_kernels.warm_up()  # what the compile-ahead run (bench.sweep.compiled) calls for bobrow
+before = set(bobrow_kernels.curve.signatures)
+path, limits = copp_spline.instance(0, 1)
+problems = [Problem.make(Kinematic(7), path, **limits), Problem.make(Delta(), get_fixture("spring"))]
+status = [get_solver("bobrow").solve(pr, grid=200, warmup=False).status for pr in problems]
+new = sorted(map(str, set(bobrow_kernels.curve.signatures) - before))
+print(" ".join(status), len(before), len(new), *new)
+"""
+
+
+def test_the_compile_ahead_run_covers_bobrows_calls_with_bounds_checked(tmp_path):
+    """After bobrow_kernels.warm_up (the forkserver's compile-ahead runs it), bobrow's solves on
+    a kinematic and a DELTA problem compile no new kernel signature (a row would pay numba's
+    compile in its own timing); run with numba's bounds checks on, in a cache of its own, so an index past an
+    array's end raises here."""
+    run = subprocess.run([sys.executable, "-c", CHILD], cwd=ROOT, capture_output=True, text=True,
+                         env={**os.environ, "PYTHONPATH": str(ROOT), "NUMBA_BOUNDSCHECK": "1",
+                              "NUMBA_CACHE_DIR": str(tmp_path)}, timeout=900)  # a hang guard only
+    assert run.returncode == 0, run.stderr[-3000:]
+    out = run.stdout.split()
+    assert out[:2] == ["optimal", "optimal"], run.stdout
+    assert int(out[2]) >= 1 and int(out[3]) == 0, run.stdout
