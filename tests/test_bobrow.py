@@ -130,3 +130,43 @@ def test_the_compile_ahead_run_covers_bobrows_calls_with_bounds_checked(tmp_path
     out = run.stdout.split()
     assert out[:2] == ["optimal", "optimal"], run.stdout
     assert int(out[2]) >= 1 and int(out[3]) == 0, run.stdout
+
+
+class _Valley(GeometricPath):
+    """Two joints: q1 = s, and q2' = w(s) = 1 + BETA (1/2 - |s - 1/2|), a kink at s = 1/2 (a path
+    breakpoint: q2'' jumps from +BETA to -BETA).  With |q2'| <= 1 the velocity-limit curve is
+    x = 1 / w^2, a V with its non-differentiable bottom x_v = 1 / w(1/2)^2 at s = 1/2; with
+    |q1''| = |s''| <= A and 1 / w(1/2)^2 < A < BETA / w(1/2)^3 the V is steeper there than 2 A, so
+    the optimal profile brakes into its bottom and accelerates out of it at A, touching the MVC
+    only there: x = min(2 A s, x_v + 2 A |s - 1/2|, 2 A (1 - s)), which the V (convex on each
+    side) stays above.  The start line meets the braking one at x_1 = (A + x_v) / 2, and each
+    line of slope 2 A takes |sqrt(x') - sqrt(x)| / A: T = 2 (2 sqrt(x_1) - sqrt(x_v)) / A."""
+
+    space = "joint"
+    name = "valley"
+    BETA = 6.0
+    breakpoints = (0.5,)
+
+    def evaluate(self, s):
+        s = np.asarray(s, float)
+        d = 0.5 - np.abs(s - 0.5)
+        w = 1 + self.BETA * d
+        q2 = np.where(s <= 0.5, s + 0.5 * self.BETA * s**2,
+                      0.5 + 0.125 * self.BETA + (s - 0.5) * (1 + 0.5 * self.BETA)
+                      - 0.5 * self.BETA * (s - 0.5) ** 2)
+        dd = np.where(s < 0.5, self.BETA, -self.BETA)
+        return (np.stack([s, q2], 1), np.stack([np.ones_like(s), w], 1),
+                np.stack([np.zeros_like(s), dd], 1))
+
+
+def test_a_non_differentiable_switching_point_where_the_closed_form_puts_it():
+    path, A = _Valley(), 0.08
+    pr = Problem.make(Kinematic(2), path, vmax=[1e3, 1.0], amax=[A, 1e3])
+    sol = get_solver("bobrow").solve(pr, grid=97, warmup=False)  # 0.5 is moved onto a node
+    assert sol.status == "optimal", sol.message
+    x_v = 1 / (1 + 0.5 * path.BETA) ** 2
+    x_1 = 0.5 * (A + x_v)
+    assert sol.claimed_cost == pytest.approx(2 * (2 * np.sqrt(x_1) - np.sqrt(x_v)) / A, rel=1e-6)
+    assert any(abs(s - 0.5) < 1e-12 for _, s in sol.info["switching_points"]), sol.info
+    exact = np.minimum.reduce([2 * A * sol.s, x_v + 2 * A * np.abs(sol.s - 0.5), 2 * A * (1 - sol.s)])
+    assert np.allclose(sol.sd**2, exact, rtol=1e-6, atol=1e-12)
