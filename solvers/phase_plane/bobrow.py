@@ -6,24 +6,35 @@ It works on the rows every solver gets, |a s'' + b s'^2 + c| <= h at the grid no
 velocity-limit curve; x = s'^2 is linear in s on each segment (constant s'', the segment law the
 referee judges).  The method, in the phase plane (s, x):
 
-1. The maximum-velocity curve (MVC) at every node (`integration.max_x`).
-2. Integration: a forward curve takes on each segment the largest s'' that keeps every row at
-   both of its ends, a backward curve the smallest; a curve ends where it meets the MVC (its
-   last piece is the unclipped step, so its crossing with the MVC is found inside the segment)
-   or where no s'' is left.
+1. The maximum-velocity curve (MVC) at every node (`integration.max_x`), cut to what one step
+   of the segment law allows (`bobrow_plane.step_mvc`): the largest x at a node from which a
+   step to each neighbour lands under the neighbour's MVC.  A node MVC that changes faster
+   between two nodes than a step can follow (where the binding pair of rows changes) would
+   otherwise be a value no profile has.
+2. Integration (compiled, `bobrow_kernels.curve`): a forward curve takes on each segment the
+   largest s'' that keeps every row at both of its ends, a backward curve the smallest; where
+   that would land above the MVC the curve rides it with the s'' that lands on it, if that s''
+   is admissible, and ends where none is (its last step crosses the MVC inside the segment).
 3. Switching points on the MVC, from which the optimal profile leaves and rejoins it: the nodes
    where one backward and one forward step along the MVC stay under it (tangent points, the
    kinks of a non-differentiable MVC, its jumps at path breakpoints, the points where the
-   velocity-limit curve can be followed again), and the segments where a row's a changes sign
-   (a dynamic singularity: there s'' drops out of the row and the MVC pinches; after Pham 2014,
-   the profile crosses such a segment along the MVC's own slope and the curves start at its two
-   nodes instead of integrating into the point).
+   velocity-limit curve can be followed again), skipped where the curves so far already pass
+   under the MVC (the optimum touches it only at its switching points); and the segments where
+   a row's a changes sign (a dynamic singularity: there s'' drops out of the row and the MVC
+   pinches; after Pham 2014, the profile crosses such a segment with the row's own s'' and the
+   curves start at its two nodes instead of integrating into the point).  A switching point's
+   curve ends if its first step is not monotone (a higher start landing lower: a row with a
+   small beside 2 ds b, near q' = 0), since it would bound nothing, unless a turning point of a
+   row is next to it.
 4. The profile is the lower envelope of the MVC and every curve: the forward curve from the start,
    the backward curve from the end, a backward and a forward curve from each switching point.
    Each is an upper bound on every feasible profile (a curve of extreme s'' from a point on or
    below the MVC), so the envelope is the optimum once it is feasible itself; it is checked on
-   every segment, and where it is not (a switching point the search missed, a singularity the
-   MVC's slope cannot cross) the answer is `failed` with the s where it breaks -- never patched.
+   every segment, and where it breaks a row, the nodes around join as switching points, each
+   tried again from the MVC cut by one more round of steps (a tangent point between two nodes,
+   from which neither node's curves leave); where that does not help (a switching point the
+   search missed, a singularity the row's s'' cannot cross) the answer is `failed` with the s
+   where it breaks -- never patched.
 
 Its claimed cost is the integrated time of the envelope, kinks inside segments included
 (`integration.segment_time`).  Time-optimal only; boundary path speeds are the curves' ends.
@@ -35,96 +46,23 @@ import numpy as np
 
 from robots.base import PathDynamics
 from solvers.base import Solver, Supports
-from solvers.phase_plane.integration import max_x, rows_of, segment_time, u_bounds
+from solvers.phase_plane.bobrow_plane import Plane
+from solvers.phase_plane.integration import segment_time
 from solvers.problem import Problem, Solution
 
 TOL = 1e-9  # relative slack of an interval or a touch of the MVC (rounding, not physics)
 CHECK = 1e-3  # the envelope's worst row ratio beyond 1 that is still rounding at a curve crossing
+DEPTH = 6  # times the curves from one node are started, each from a deeper cut of the MVC
 REFINE = 40  # rounds of candidates added around a segment the envelope breaks
+SKIP = 1e-6  # a candidate this far under the curves so far is passed by them
 MAX_WORK = 60  # curve steps per node before the switching-point search is declared runaway
-
-
-class _Plane:
-    """The rows at the grid nodes, seen from a segment: the node it leaves (right-hand values)
-    and the node it reaches (left-hand values at a path breakpoint)."""
-
-    def __init__(self, problem: Problem, dyn: PathDynamics):
-        self.s = dyn.s
-        self.ds = np.diff(dyn.s)
-        self.R = rows_of(problem, dyn)  # a, b, c, h, xv as a segment's start sees them
-        self.L = rows_of(problem, dyn.end)  # ... and as its end sees them
-        a, b, c, h, xv = self.R
-        aL, bL, cL, _, xvL = self.L
-        self.mvc = np.minimum(max_x(a, b, c, h, xv), max_x(aL, bL, cL, h, xvL))
-        self.h = h
-        # the arrival rows of a step, u-coefficient a' +- 2 ds b' (x' = x +- 2 ds u)
-        self.fwd_a = aL[1:] + 2 * self.ds[:, None] * bL[1:]
-        self.bwd_a = a[:-1] - 2 * self.ds[:, None] * b[:-1]
-
-    def forward(self, k, x):
-        """u interval of the step k -> k + 1 from x (arrays), and the departure-only top."""
-        a, b, c, h, _ = self.R
-        aL, bL, cL, _, xvL = self.L
-        lo, hi = u_bounds(a[k], b[k], c[k], h, x)
-        top = hi
-        lo2, hi2 = u_bounds(self.fwd_a[k], bL[k + 1], cL[k + 1], h, x)
-        two = 2 * self.ds[k]
-        lo = np.maximum(np.maximum(lo, lo2), -x / two)
-        hi = np.minimum(np.minimum(hi, hi2), (xvL[k + 1] - x) / two)
-        return lo, hi, top
-
-    def backward(self, k, x):
-        """u interval of the step k + 1 -> k from x at node k + 1, and the departure-only bottom."""
-        a, b, c, h, xv = self.R
-        aL, bL, cL, _, _ = self.L
-        lo, hi = u_bounds(aL[k + 1], bL[k + 1], cL[k + 1], h, x)
-        bottom = lo
-        lo2, hi2 = u_bounds(self.bwd_a[k], b[k], c[k], h, x)
-        two = 2 * self.ds[k]
-        lo = np.maximum(np.maximum(lo, lo2), (x - xv[k]) / two)
-        hi = np.minimum(np.minimum(hi, hi2), x / two)
-        return lo, hi, bottom
 
 
 def _slack(lo, hi):
     return TOL * np.maximum(1.0, np.maximum(np.abs(lo), np.abs(hi)))
 
 
-def _curve(P: _Plane, k0: int, x0: float, forward: bool, budget: list) -> list[dict[int, float]]:
-    """Node values of one extreme-s'' curve from (k0, x0) until no s'' is left (or the path
-    ends).  Where it meets the MVC it rides it as long as the MVC can be followed; each meeting
-    ends one piece with the unclipped step (the envelope finds the crossing inside the segment)
-    and the ride starts a new piece on the MVC."""
-    N = len(P.s) - 1
-    pieces, out, k, x = [], {k0: x0}, k0, x0
-    while (k < N) if forward else (k > 0):
-        budget[0] -= 1
-        seg = k if forward else k - 1
-        lo, hi, free = (P.forward if forward else P.backward)(np.array([seg]), np.array([x]))
-        lo, hi, free = float(lo[0]), float(hi[0]), float(free[0])
-        nxt = seg + 1 if forward else seg
-        two = 2 * P.ds[seg]
-        empty = lo > hi + _slack(lo, hi)
-        u = free if empty else (hi if forward else lo)
-        if not np.isfinite(u):
-            break
-        xn = max(x + two * u if forward else x - two * u, 0.0)
-        unclipped = max(x + two * free if forward else x - two * free, 0.0)
-        if empty:  # out through the MVC: its crossing is inside the segment; else it just ends
-            if unclipped >= P.mvc[nxt] * (1 - TOL):
-                out[nxt] = unclipped
-            break
-        if xn >= P.mvc[nxt] * (1 - TOL) and np.isfinite(unclipped) and unclipped > xn and len(out) > 1:
-            out[nxt] = unclipped  # the piece that meets the MVC, unclipped
-            pieces.append(out)
-            out = {nxt: xn}
-        else:
-            out[nxt] = xn
-        k, x = nxt, xn
-    return [*pieces, out]
-
-
-def _candidates(P: _Plane, problem: Problem) -> list[tuple[int, str]]:
+def _candidates(P: Plane, problem: Problem) -> list[tuple[int, str]]:
     """Switching points on the MVC: (node, kind)."""
     N = len(P.s) - 1
     mvc = P.mvc
@@ -157,7 +95,7 @@ def _candidates(P: _Plane, problem: Problem) -> list[tuple[int, str]]:
     return out
 
 
-def _singular(P: _Plane) -> list[tuple[int, float, float, float]]:
+def _singular(P: Plane) -> list[tuple[int, float, float, float]]:
     """Dynamic singularities (Pham 2014): segments where a row's u-coefficient a changes sign,
     so at s* inside, a = 0 and the row bounds x alone, x* = (+-h - c) / b, pinching the MVC.
     Integrating into s* with the extreme s'' fails (it diverges as a -> 0); the optimal profile
@@ -166,10 +104,7 @@ def _singular(P: _Plane) -> list[tuple[int, float, float, float]]:
     a, b, c, h, _ = P.R
     aL, bL, cL, _, _ = P.L
     out = []
-    scale = np.abs(a).max(axis=0, initial=0.0)
-    noise = 1e-9 * scale  # a sign change of rounding noise (q' = 0 over a stretch) is none
-    real = (a[:-1] * aL[1:] < 0) & (np.abs(a[:-1]) > noise) & (np.abs(aL[1:]) > noise)
-    for k, i in zip(*np.nonzero(real), strict=True):
+    for k, i in zip(*np.nonzero(P.sign_change), strict=True):
         ds = P.ds[k]
         f = a[k, i] / (a[k, i] - aL[k + 1, i])  # where a = 0, linear on the segment
         bs, cs = b[k, i] + f * (bL[k + 1, i] - b[k, i]), c[k, i] + f * (cL[k + 1, i] - c[k, i])
@@ -179,7 +114,7 @@ def _singular(P: _Plane) -> list[tuple[int, float, float, float]]:
         if not xs:
             continue
         xs = min(xs)
-        if not xs <= min(P.mvc[k], P.mvc[k + 1]) * (1 + 1e-6):
+        if not xs <= min(P.node_mvc[k], P.node_mvc[k + 1]) * (1 + 1e-6):
             continue  # the row does not pinch the MVC here: no singular switching point
         da, db, dc = ((aL[k + 1, i] - a[k, i]) / ds, (bL[k + 1, i] - b[k, i]) / ds,
                       (cL[k + 1, i] - c[k, i]) / ds)
@@ -193,34 +128,46 @@ def _singular(P: _Plane) -> list[tuple[int, float, float, float]]:
     return out
 
 
-def _envelope(P: _Plane, curves: list[dict[int, float]]) -> tuple[np.ndarray, np.ndarray]:
+def _envelope(P: Plane, curves: list[tuple[int, np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
     """The lower envelope at the nodes: which curve is lowest (len(curves): the MVC) and x."""
     x = np.maximum(P.mvc, 0.0).astype(float)
     arg = np.full(len(x), len(curves))
-    for i, cv in enumerate(curves):
-        idx = np.fromiter(cv.keys(), int)
-        val = np.fromiter(cv.values(), float)
-        low = val < x[idx]
-        x[idx[low]], arg[idx[low]] = val[low], i
+    for i, (k0, val, _) in enumerate(curves):
+        part = x[k0:k0 + len(val)]
+        low = val < part
+        part[low] = val[low]
+        arg[k0:k0 + len(val)][low] = i
     return arg, x
 
 
-def _time(P: _Plane, curves: list[dict[int, float]], arg: np.ndarray, x: np.ndarray) -> float:
+def _time(P: Plane, curves: list, arg: np.ndarray, x: np.ndarray) -> float:
     """The envelope's exact time: one line where a single curve is lowest across a segment,
     the kinks found inside the segments where the lowest curve changes."""
     same = arg[:-1] == arg[1:]
     den = np.sqrt(x[:-1]) + np.sqrt(x[1:])
+    first = np.array([k0 for k0, _, _ in curves], int)
+    last = first + np.array([len(v) for _, v, _ in curves], int) - 1
+    # where one curve is lowest across a segment on which it met the MVC, the kink is inside
+    met = np.zeros(len(x) - 1, bool)
+    for k in np.flatnonzero(same & (arg[:-1] < len(curves))):
+        e = curves[arg[k]][2]
+        met[k] = np.isfinite(e[k - first[arg[k]]]) or np.isfinite(e[k + 1 - first[arg[k]]])
+    plain = same & ~met
     with np.errstate(divide="ignore"):
-        t = np.where(same, 2 * P.ds / den, 0.0)
-    total = float(t[same].sum())
-    for k in np.flatnonzero(~same):
-        lines = [(cv[k], cv[k + 1]) for cv in curves if k in cv and k + 1 in cv]
+        t = np.where(plain, 2 * P.ds / den, 0.0)
+    total = float(t[plain].sum())
+    for k in np.flatnonzero(~plain):
+        lines = []
+        for i in np.flatnonzero((first <= k) & (last >= k + 1)):
+            v, e = curves[i][1], curves[i][2]
+            j = k - first[i]
+            lines.append((v[j] if np.isnan(e[j]) else e[j], v[j + 1] if np.isnan(e[j + 1]) else e[j + 1]))
         lines.append((max(P.mvc[k], 0.0), max(P.mvc[k + 1], 0.0)))
         total += segment_time(P.ds[k], lines)
     return total
 
 
-def _worst(P: _Plane, x: np.ndarray) -> tuple[float, int]:
+def _worst(P: Plane, x: np.ndarray) -> tuple[float, int]:
     """The envelope's worst row ratio (and its segment) at both ends of every segment."""
     a, b, c, h, xv = P.R
     aL, bL, cL, _, xvL = P.L
@@ -236,30 +183,40 @@ def _worst(P: _Plane, x: np.ndarray) -> tuple[float, int]:
     return float(worst[k]), k
 
 
-def _seed_curves(P: _Plane, problem: Problem, x0: float, x1: float, budget: list):
+def _seed_curves(P: Plane, problem: Problem, x0: float, x1: float, budget: list):
     """The curves from the two ends, from every switching-point candidate and across every
     dynamic singularity: (curves, their kinds, the singular s, the s where the candidates' work
     ran past the budget or None)."""
     N = len(P.s) - 1
     curves, kinds, singular = [], [], []
     for k, xk, fwd, kind in ((0, x0, True, "start"), (N, x1, False, "end")):
-        pieces = _curve(P, k, xk, fwd, budget)
+        pieces = P.curve(k, xk, fwd, budget, from_mvc=False)
         curves += pieces
         kinds += [(kind, k)] * len(pieces)
-    for j, kind in _candidates(P, problem):
-        xj = P.mvc[j] * (1 - TOL)
-        for fwd in (False, True):
-            pieces = _curve(P, j, xj, fwd, budget)
-            curves += pieces
-            kinds += [(kind, j)] * len(pieces)
-        if budget[0] < 0:
-            return curves, kinds, singular, float(P.s[j])
     for k, s_star, xa, xb in _singular(P):
-        back, ahead = _curve(P, k, xa, False, budget), _curve(P, k + 1, xb, True, budget)
-        back[0][k + 1], ahead[0][k] = xb, xa  # the segment across s*, at s'' = u*
+        back = P.curve(k, xa, False, budget, from_mvc=False)
+        ahead = P.curve(k + 1, xb, True, budget, from_mvc=False)
+        # the segment across s*, at s'' = u*: each curve's first piece gains its far node
+        back[0] = (back[0][0], np.append(back[0][1], xb), np.append(back[0][2], np.nan))
+        ahead[0] = (k, np.insert(ahead[0][1], 0, xa), np.insert(ahead[0][2], 0, np.nan))
         curves += back + ahead
         kinds += [("singular", k)] * (len(back) + len(ahead))
         singular.append(s_star)
+    # a candidate the curves so far pass under is no switching point of the optimum (which lies
+    # under them): the optimal profile touches the MVC only at its switching points
+    env = _envelope(P, curves)[1]
+    for j, kind in _candidates(P, problem):
+        if env[j] < P.mvc[j] * (1 - SKIP):
+            continue
+        xj = P.mvc[j] * (1 - TOL)
+        for fwd in (False, True):
+            pieces = P.curve(j, xj, fwd, budget)
+            curves += pieces
+            kinds += [(kind, j)] * len(pieces)
+            for k0, val, _ in pieces:
+                np.minimum(env[k0:k0 + len(val)], val, out=env[k0:k0 + len(val)])
+        if budget[0] < 0:
+            return curves, kinds, singular, float(P.s[j])
     return curves, kinds, singular, None
 
 
@@ -273,7 +230,7 @@ class Bobrow(Solver):
     bytes_per_node = 4e3
 
     def _solve(self, problem: Problem, dyn: PathDynamics, grid) -> Solution:
-        P = _Plane(problem, dyn)
+        P = Plane(problem, dyn)
         N = len(P.s) - 1
         if np.any(np.isnan(P.mvc) | (P.mvc < 0)):  # inf: nothing bounds s' there (q' = q'' = 0)
             k = int(np.flatnonzero(np.isnan(P.mvc) | (P.mvc < 0))[0])
@@ -286,13 +243,13 @@ class Bobrow(Solver):
             return Solution(self.name, "failed", message=(
                 f"bobrow: the switching-point search ran away ({MAX_WORK} curve steps per "
                 f"node) near s = {ran_away:.6g}"))
-        tried, dropped = set(), set()
+        tried, dropped = {}, set()  # node: how many times its curves were started
         for _ in range(REFINE + 1):
             arg, x = _envelope(P, curves)
             x = np.maximum(x, 0.0)
             x[0], x[-1] = min(x[0], x0), min(x[-1], x1)
             worst, k = _worst(P, x)
-            near = [j for j in range(max(k - 2, 1), min(k + 3, N)) if j not in tried]
+            near = [j for j in range(max(k - 2, 1), min(k + 3, N)) if tried.get(j, 0) < DEPTH]
             if worst <= 1 + CHECK or not near:
                 break
             # a singular crossing whose s'' breaks a limit is no bound on the optimum: its
@@ -306,10 +263,13 @@ class Bobrow(Solver):
             # a tangent point between two nodes can pass neither node's one-step test: the
             # nodes around the segment that breaks join as candidates (each curve from the MVC
             # is an upper bound, so a needless one changes nothing; the check decides)
+            # nodes tried again start lower, from the MVC cut by one more round of steps (each
+            # round is exact: a profile's value has a step to each neighbour under its value):
+            # a tangent point between two nodes, from which neither node's curve can leave
             for j in near:
-                tried.add(j)
+                tried[j] = tried.get(j, 0) + 1
                 for fwd in (False, True):
-                    pieces = _curve(P, j, P.mvc[j] * (1 - TOL), fwd, budget)
+                    pieces = P.curve(j, P.cut(tried[j] - 1)[j] * (1 - TOL), fwd, budget)
                     curves += pieces
                     kinds += [("tangent", j)] * len(pieces)
         used = sorted({(kinds[i][0], float(P.s[kinds[i][1]])) for i in set(arg.tolist())
