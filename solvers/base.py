@@ -116,7 +116,7 @@ PARAM_RULES = {
     "tol": _number(0, 1, high_open=True),
     "interior": _points_inside,  # limit rows at that many points inside every segment
     "lazy": _flag,  # the SOCPs' interior rows entering only where broken (solvers.socp.interior)
-    "certify": _flag,  # ra-certified: rows tightened to hold on the whole segment, or at points
+    "certify": _flag,  # ra-certified, socp-*: rows tightened to hold on the whole segment, or at points
     "grid_schedule": _numbers(_whole(1), "whole divisors of the grid, descending, ending in 1"),
 }
 

@@ -17,9 +17,10 @@ from robots.base import PathDynamics
 from solvers.base import Backend, Solver, Supports
 from solvers.deadline import below_minimum, time_optimal
 from solvers.problem import Problem, Solution
+from solvers.socp.certify import CERTIFY_DEFAULT, imposed_rows
 from solvers.socp.common import cost_from_b
 from solvers.socp.conic import b_upper, boundary_b, limit_rows, speed_guess, torque_rows
-from solvers.socp.interior import INTERIOR_DEFAULT, LazyRows, interior_points, solve_lazy
+from solvers.socp.interior import INTERIOR_DEFAULT
 from solvers.status_map import map_status
 
 ca = Backend("casadi")
@@ -47,17 +48,18 @@ class SocpCasadi(Solver):
     family = "socp"
     description = "Verscheure 2009 problem modelled in casadi, solved by IPOPT"
     supports = Supports(mixed_cost=True, final_time=True, boundary_speeds=True)
-    params = {"grid": 400, "interior": INTERIOR_DEFAULT, "lazy": True}
+    params = {"grid": 400, "interior": INTERIOR_DEFAULT, "lazy": True, "certify": CERTIFY_DEFAULT}
     bytes_per_node = 7.3e4  # measured 58 kB a node with interior=8 (17 kB with 0), +25 %
 
-    def _solve(self, problem: Problem, dyn: PathDynamics, grid, interior, lazy) -> Solution:
-        rows = LazyRows(interior_points(problem, dyn, interior), lazy)  # socp_interior.solve_lazy
+    def _solve(self, problem: Problem, dyn: PathDynamics, grid, interior, lazy, certify) -> Solution:
+        # the interior rows, lazily (socp.interior.solve_lazy), certified or not (socp.certify)
+        impose = imposed_rows(problem, dyn, interior, certify=certify, lazy=lazy)
         if problem.tf is not None:  # the time optimum first (solvers/deadline.py)
-            fastest = solve_lazy(rows, dyn.s, lambda it: self._ipopt(time_optimal(problem), dyn, it))
+            fastest = impose(lambda it: self._ipopt(time_optimal(problem), dyn, it))
             verdict = below_minimum(self.name, problem.tf, fastest)
             if verdict is not None or problem.kappa == 1:
                 return verdict or fastest
-        return solve_lazy(rows, dyn.s, lambda it: self._ipopt(problem, dyn, it))
+        return impose(lambda it: self._ipopt(problem, dyn, it))
 
     def _ipopt(self, problem: Problem, dyn: PathDynamics, it=None) -> Solution:
         N = len(dyn.s) - 1

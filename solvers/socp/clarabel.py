@@ -11,6 +11,7 @@ import scipy.sparse as sp
 from robots.base import PathDynamics
 from solvers.base import Backend, Solver, Supports
 from solvers.problem import Problem, Solution
+from solvers.socp.certify import CERTIFY_DEFAULT
 from solvers.socp.common import CLARABEL_SETTINGS, solve_socp
 from solvers.socp.interior import INTERIOR_DEFAULT
 
@@ -39,8 +40,9 @@ class SocpClarabel(Solver):
     family = "socp"
     description = "Verscheure 2009 SOCP in (a, b), written directly to Clarabel's API"
     supports = Supports(mixed_cost=True, final_time=True, boundary_speeds=True)
-    params = {"grid": 400, "interior": INTERIOR_DEFAULT, "lazy": True}
+    params = {"grid": 400, "interior": INTERIOR_DEFAULT, "lazy": True, "certify": CERTIFY_DEFAULT}
     bytes_per_node = 6.4e4  # measured 51 kB a node with interior=8 (18 kB with 0), +25 %
 
-    def _solve(self, problem: Problem, dyn: PathDynamics, grid, interior, lazy) -> Solution:
-        return solve_socp(self.name, problem, dyn, solve_conic, interior=interior, lazy=lazy)
+    def _solve(self, problem: Problem, dyn: PathDynamics, grid, interior, lazy, certify) -> Solution:
+        return solve_socp(self.name, problem, dyn, solve_conic, interior=interior, lazy=lazy,
+                          certify=certify)

@@ -8,8 +8,9 @@ import numpy as np
 from robots.base import PathDynamics
 from solvers.deadline import below_minimum, time_optimal
 from solvers.problem import Problem, Solution
+from solvers.socp.certify import imposed_rows
 from solvers.socp.conic import Conic, boundary_b, build_conic, torque_rows
-from solvers.socp.interior import Interior, LazyRows, interior_points, solve_lazy
+from solvers.socp.interior import Interior
 from solvers.status_map import map_status
 
 # Clarabel's settings that matter, in one place (both the direct and the cvxpy adapter use them).
@@ -72,12 +73,14 @@ def clarabel_status(raw) -> str:
 
 
 def solve_socp(name: str, problem: Problem, dyn: PathDynamics, run, *,
-               status_of=clarabel_status, interior: int = 0, lazy: bool = True) -> Solution:
+               status_of=clarabel_status, interior: int = 0, lazy: bool = True,
+               certify: bool = False) -> Solution:
     """Build, solve with `run(conic) -> (raw status, x, objective)`, and read the answer
     (`status_of` maps the raw status through the backend's table); `interior` > 0 imposes every
     limit at that many points inside each segment too (conic.Interior), evaluated once here;
     with `lazy` they enter only where an answer breaks them (socp_interior.solve_lazy: the same
-    optimum, usually one solve).
+    optimum, usually one solve); with `certify` they hold on the whole segment instead
+    (solvers.socp.certify: uniform points, tightened by the chord bound).
 
     Two things the a-priori scales cannot know, each settled by one more solve:
     - the speed of a kappa < 1 optimum: an energy-optimal motion is 3-6x slower than the
@@ -92,10 +95,10 @@ def solve_socp(name: str, problem: Problem, dyn: PathDynamics, run, *,
       as an equality T = tf (it binds): the two forms stall on different problems (measured on
       the kappa = 0, N = 800 deadline set under 8 perturbations: 2 and 5 of 96, never both).
     """
-    rows = LazyRows(interior_points(problem, dyn, interior), lazy)
+    impose = imposed_rows(problem, dyn, interior, certify=certify, lazy=lazy)
 
     def phase(pr, deadline, scale=None):  # one solve, the interior rows entering lazily
-        return solve_lazy(rows, dyn.s, lambda it: _solve_rescaled(
+        return impose(lambda it: _solve_rescaled(
             name, pr, dyn, run=run, deadline=deadline, scale=scale, status_of=status_of, it=it))
 
     if problem.tf is not None and problem.kappa == 1:  # solvers/deadline.py

@@ -10,6 +10,7 @@ from __future__ import annotations
 from robots.base import PathDynamics
 from solvers.base import Backend, Solver, Supports
 from solvers.problem import Problem, Solution
+from solvers.socp.certify import CERTIFY_DEFAULT
 from solvers.socp.common import CLARABEL_SETTINGS, solve_socp
 from solvers.socp.interior import INTERIOR_DEFAULT
 from solvers.status_map import map_status
@@ -55,12 +56,12 @@ class SocpCvxpy(Solver):
     family = "socp"
     description = "Verscheure 2009 SOCP in (a, b), modelled in cvxpy, solved by Clarabel"
     supports = Supports(mixed_cost=True, final_time=True, boundary_speeds=True)
-    params = {"grid": 400, "interior": INTERIOR_DEFAULT, "lazy": True}
+    params = {"grid": 400, "interior": INTERIOR_DEFAULT, "lazy": True, "certify": CERTIFY_DEFAULT}
     bytes_per_node = 9e4  # measured 72 kB a node with interior=8 (25 kB with 0), +25 %
 
-    def _solve(self, problem: Problem, dyn: PathDynamics, grid, interior, lazy) -> Solution:
+    def _solve(self, problem: Problem, dyn: PathDynamics, grid, interior, lazy, certify) -> Solution:
         return solve_socp(self.name, problem, dyn, run, status_of=cvxpy_status, interior=interior,
-                          lazy=lazy)
+                          lazy=lazy, certify=certify)
 
 
 def run(conic):

@@ -180,6 +180,18 @@ class LazyRows:
         self.added += int(bad_r.sum() + (bad_v & np.isfinite(self.it.ub)).sum())
         return bool(bad_r.any() or bad_v.any())
 
+    def extend(self, it: Interior) -> None:
+        """`it` in place of the rows so far: the same points first, more after them (certify's
+        refinement); what was imposed stays imposed."""
+        P = self.it.phi.shape[1]
+        self.it = it
+        if self.on is not None:
+            for name in ("on", "sides", "vel"):
+                old = getattr(self, name)
+                new = np.zeros(it.A.shape + (2,) if name == "sides" else it.use.shape, bool)
+                new[:, :P] = old
+                setattr(self, name, new)
+
     def info(self) -> dict:
         return {"interior_rounds": self.rounds, "interior_rows_added": self.added,
                 "interior_segments": int(self.on.any(axis=1).sum()) if self.on is not None else 0,

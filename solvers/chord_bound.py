@@ -1,0 +1,51 @@
+"""The chord bound: how far a row sampled at k + 1 uniform points of a segment can bow between two.
+
+Shared by the two families that certify their rows on the whole segment (ra-certified in the
+phase plane, the SOCPs with `certify=True`), so both tighten a row by the same margin.
+
+With constant s'' = u on a segment, s'^2 = x + 2 sigma ds u at fraction sigma, and every limit row
+is r(sigma) = alpha(sigma) u + beta(sigma) x + gamma(sigma).  On a sub-interval of width 1 / k
+the row departs from its chord by at most max|r''| / (8 k^2), and |r''| <= |u| |alpha''| +
+x |beta''| + |gamma''| (x >= 0).  Each second derivative is taken as MARGIN times the largest
+second difference of the samples within two points either side (`chord_margins`), so the margin
+is linear in (x, |u|): each side of a row stays two half-planes (u >= 0, u <= 0).  Not a proof
+where a row's curvature changes over far less than 1 / k of a segment (solvers.interior_peaks
+finds those segments; the callers refine there).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+MARGIN = 2.0  # the bound on |f''| over a sub-interval: this times the nearby second differences
+
+
+def uniform_fractions(k: int) -> np.ndarray:
+    """The k + 1 points sigma_j = j / k of a segment the margins are computed at, its nodes included."""
+    return np.arange(k + 1) / k
+
+
+def chord_margins(f: np.ndarray, k: int) -> np.ndarray:
+    """Per uniform point (axis 1, k + 1 of them; any trailing axes) the bound on how far f bows
+    between it and its neighbours: MARGIN / 8 times the largest |second difference| within two
+    points either side.  (The second difference over a step 1 / k is f'' / k^2, so this is
+    MARGIN max|f''| / (8 k^2), the chord bound on a sub-interval of width 1 / k.)"""
+    if k < 2:
+        raise ValueError("certify needs interior >= 2 (three points a segment)")
+    if f.shape[1] != k + 1:
+        raise ValueError(f"chord_margins: {f.shape[1]} points on axis 1, expected k + 1 = {k + 1}")
+    d2 = np.abs(f[:, :-2] - 2 * f[:, 1:-1] + f[:, 2:])  # at points 1 .. k - 1
+    d2 = np.concatenate([d2[:, :1], d2, d2[:, -1:]], axis=1)  # the ends take their neighbour's
+    pad = np.concatenate([d2[:, :1], d2[:, :1], d2, d2[:, -1:], d2[:, -1:]], axis=1)
+    near = np.max(np.stack([pad[:, j:j + k + 1] for j in range(5)]), axis=0)
+    return MARGIN / 8.0 * near
+
+
+def exact_path_ends(m: np.ndarray, k: int) -> np.ndarray:
+    """Margins m (N, k + 1, ...) with the path's two ends imposed exactly, in place: a boundary
+    speed may sit right on a limit there.  On [0, 1/k] the bow tau (1 - tau) r'' / (2 k^2) is also
+    below (1 - tau) r_0 + tau (r_1 + r'' / (2 k^2)), so point 0 needs no margin if point 1 takes
+    four times its own (and the same at the far end)."""
+    m[0, 1], m[-1, k - 1] = 4 * m[0, 1], 4 * m[-1, k - 1]
+    m[0, 0], m[-1, k] = 0.0, 0.0
+    return m
