@@ -2,6 +2,6 @@
 What another family may use of it is exported here: ra-certified's search for a profile's worst
 point on a segment (the SOCPs' `certify` refines where it does)."""
 
-from solvers.phase_plane.ra_refine import REFINE_ROUNDS, worst_points
+from solvers.phase_plane.ra_refine import worst_points
 
-__all__ = ["REFINE_ROUNDS", "worst_points"]
+__all__ = ["worst_points"]

@@ -13,9 +13,13 @@ margin m = m_alpha |u| + m_beta x + m_gamma; |r| + m <= 1 is four linear rows,
 and each is stated as one more `Interior` row |w'| <= 1 (the other side of each is implied by the
 four: r + m_sg >= r - m >= -1, r - m_sg <= r + m <= 1), so the conic, the lazy rows and casadi
 take them unchanged.  A joint velocity is one row per joint, (q'_j / v_j)^2 s'^2 + m_sg <= 1.
-Where a row peaks too sharply for the margins (solvers.interior_peaks) the peak is one more exact
-point and, as in ra-certified, the profile's own worst point on such a segment is imposed too and
-the problem solved again while any breaks a limit (`refine`).
+Where a row's samples are bumpy (solvers.interior_peaks.bumpy, the nodes' samples included) the
+second differences say nothing of the row between them: there the rows are imposed exactly, the
+sharp peak is one more point, and, as in ra-certified, the profile's own worst point on such a
+segment (ra-certified's search) is imposed too and the problem solved again while any breaks a
+limit (`refine`).  Unlike ra-certified, no margin is kept on those segments: across a cusp the
+second differences are huge, and the margins made the out-and-back CSV path 8-30 % slower than
+the worst-point refinement alone (which the audit passes as well).
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ import numpy as np
 from robots.base import PathDynamics
 from solvers.chord_bound import chord_margins, exact_path_ends, uniform_fractions
 from solvers.interior_peaks import bumpy, peak_fractions, sample_rows
-from solvers.phase_plane import REFINE_ROUNDS, worst_points
+from solvers.phase_plane import worst_points
 from solvers.problem import Problem
 from solvers.socp.interior import Interior, LazyRows, interior_points, solve_lazy
 
@@ -33,6 +37,8 @@ CERTIFY_DEFAULT = False  # `certify`: the socp-* default (docs/solvers.md, "One 
 # a peaked segment's worst point is imposed while it breaks a limit by more than this: above the
 # solver's own feasibility tolerance (1e-8), so a point already imposed is not added again
 REFINE_TOL = 1e-7
+# refinement solves at most: a cusp beside a node took up to 7 (out-and-back CSV, N = 400)
+REFINE_ROUNDS = 12
 
 
 def _columns(problem: Problem, dyn: PathDynamics, k: int):
@@ -98,6 +104,7 @@ def certified_points(problem: Problem, dyn: PathDynamics, k: int):
     margins = [np.zeros_like(x) for x in (a, b, c, w, w)]
     for m, f in zip(margins, (al, b, c, vl, w), strict=True):
         m[:, U] = exact_path_ends(chord_margins(f[:, U], k), k)
+        m[rough] = 0.0  # not trusted there (and huge across a cusp): worst points instead
     A, Bc, C = _tightened(problem, g, a, b, c, dq, margins)
     use = np.ones((N, J), bool)
     if peak is not None:  # the peak's column: exact, where there is one
