@@ -73,10 +73,11 @@ def _columns(problem: Problem, dyn: PathDynamics, k: int):
     return sig, a, b, c, dq, peak, rough
 
 
-def _tightened(problem: Problem, g, a, b, c, dq, margins=None):
+def _tightened(problem: Problem, g, abc, dq, margins=None):
     """The Interior rows (A, Bc, C) (N, J, 4 r + 2 n) of rows a s'' + b s'^2 + c and joint
     velocity weights w = (q' / v)^2 with chord margins (ma, mb, mc, mvl, mvb) in (u, x) form
     (g = 2 sigma ds: s'^2 = x + g u); None: exact points, the copies zero rows."""
+    a, b, c = abc
     w = problem.velocity_ratio(dq) ** 2
     if margins is None:
         z, zv = np.zeros_like(a), np.zeros_like(w)
@@ -105,11 +106,11 @@ def certified_points(problem: Problem, dyn: PathDynamics, k: int):
     for m, f in zip(margins, (al, b, c, vl, w), strict=True):
         m[:, U] = exact_path_ends(chord_margins(f[:, U], k), k)
         m[rough] = 0.0  # not trusted there (and huge across a cusp): worst points instead
-    A, Bc, C = _tightened(problem, g, a, b, c, dq, margins)
+    A, Bc, C = _tightened(problem, g, (a, b, c), dq, margins)
     use = np.ones((N, J), bool)
     if peak is not None:  # the peak's column: exact, where there is one
         A[:, k + 1:], Bc[:, k + 1:], C[:, k + 1:] = _tightened(
-            problem, g[:, k + 1:], a[:, k + 1:], b[:, k + 1:], c[:, k + 1:], dq[:, k + 1:])
+            problem, g[:, k + 1:], (a[:, k + 1:], b[:, k + 1:], c[:, k + 1:]), dq[:, k + 1:])
         use[:, k + 1] = peak
     return Interior(sig, A, Bc, C, np.full((N, J), np.inf), use), rough
 
@@ -122,7 +123,7 @@ def with_exact_points(problem: Problem, dyn: PathDynamics, it: Interior, segs, f
     sig = np.zeros((N, 1))
     sig[segs, 0] = frac
     g = 2 * sig[segs] * np.diff(dyn.s)[segs, None]
-    new = _tightened(problem, g, a / h, b / h, c / h, dq)
+    new = _tightened(problem, g, (a / h, b / h, c / h), dq)
     cols = [np.zeros((N, 1, it.A.shape[2])) for _ in range(3)]
     for x, y in zip(cols, new, strict=True):
         x[segs] = y
