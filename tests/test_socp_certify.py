@@ -142,3 +142,19 @@ def test_certify_costs_a_little_more_never_less(robot, fixture, kappa):
     # solver's 1e-6 gap), tightened by margins of ~(ds)^2 r''/256: measured +7e-6 to +7e-5 at N = 100
     assert sure.claimed_cost >= plain.claimed_cost * (1 - 1e-6)
     assert sure.claimed_cost <= plain.claimed_cost * (1 + 5e-4)
+
+
+def test_the_three_socps_certify_alike():
+    # the same certified rows through Clarabel direct, cvxpy and casadi/IPOPT: one optimum, each
+    # passing the audit where the referee's points alone are repaired (scale 0.909 here)
+    problem = _out_and_back_csv(41)
+    costs = []
+    for name in ("socp-clarabel", "socp-cvxpy", "socp-casadi"):
+        sol = get_solver(name).solve(problem, warmup=False, grid=100, certify=True)
+        assert sol.status == "optimal", (name, sol.message)
+        v = judge(problem, sol.s, sol.sd)
+        assert v.feasible and v.repair_scale == 1.0, name
+        assert audit(problem, sol.s, sol.sd).within, name
+        costs.append(v.verified_cost)
+    assert costs[1] == pytest.approx(costs[0], rel=1e-6)
+    assert costs[2] == pytest.approx(costs[0], rel=1e-6)
