@@ -74,7 +74,8 @@ def test_with_interior_rows_it_meets_socp_clarabel_on_the_same_rows():
     joint velocity) breaks: it may stay above by a little, never below."""
     problem = Problem.make(Delta(), get_fixture("arch"))
     ours = _solve(problem, grid=400, certify=False)
-    socp = get_solver("socp-clarabel").solve(problem, warmup=False, grid=400, lazy=False)
+    socp = get_solver("socp-clarabel").solve(problem, warmup=False, grid=400, lazy=False,
+                                             certify=False)
     assert socp.status == "optimal"
     dyn = problem.node_dynamics(ours.s)
     P, Q, R, _, ds, *_ = stage_rows(problem, dyn, sample_points(problem, dyn, 8, False))

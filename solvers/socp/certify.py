@@ -33,7 +33,7 @@ from solvers.phase_plane import worst_points
 from solvers.problem import Problem
 from solvers.socp.interior import Interior, LazyRows, interior_points, solve_lazy
 
-CERTIFY_DEFAULT = False  # `certify`: the socp-* default (docs/solvers.md, "One well-conditioned SOCP")
+CERTIFY_DEFAULT = True  # `certify`: the socp-* default (docs/solvers.md, "One well-conditioned SOCP")
 # a peaked segment's worst point is imposed while it breaks a limit by more than this: above the
 # solver's own feasibility tolerance (1e-8), so a point already imposed is not added again
 REFINE_TOL = 1e-7
