@@ -15,7 +15,7 @@ from paths import get_fixture
 from paths.csv_path import read_path_csv, write_path_csv
 from paths.stress import out_and_back
 from robots import Kinematic, get_robot
-from solvers import get_solver
+from solvers import chord_bound, get_solver
 from solvers.chord_bound import chord_margins, uniform_fractions
 from solvers.phase_plane import ra_certified
 from solvers.problem import Problem
@@ -71,10 +71,13 @@ def test_a_quadratic_gets_twice_its_bow():
 
 
 def test_both_families_take_the_same_margin_function():
+    # ra-certified imports solvers.chord_bound's function (or, until it does, its own copy must
+    # give the same margins bit for bit)
     rng = np.random.default_rng(1)
     f = rng.normal(size=(50, K + 1, 3))
-    assert ra_certified.MARGIN == 2.0
-    np.testing.assert_array_equal(ra_certified._margins(f, K), chord_margins(f, K))
+    theirs = getattr(ra_certified, "chord_margins", None) or ra_certified._margins
+    assert ra_certified.MARGIN == chord_bound.MARGIN
+    np.testing.assert_array_equal(theirs(f, K), chord_margins(f, K))
 
 
 @pytest.mark.parametrize("fixture", ["arch", "spring"])
