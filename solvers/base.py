@@ -202,7 +202,11 @@ class Solver(ABC):
         for k in ("grid", "nv"):
             if k in full and (not isinstance(full[k], int | np.integer) or full[k] < 2):
                 raise ValueError(f"{self.name}: {k} must be an integer >= 2, got {full[k]!r}")
-        return {k: self.check_param(k, v) for k, v in full.items()}
+        out = {k: self.check_param(k, v) for k, v in full.items()}
+        if out.get("certify") and out.get("interior") == 1:  # the chord bound needs three points
+            raise ValueError(f"{self.name}: certify needs interior >= 2 (or 0: the nodes only), "
+                             f"got interior=1; or certify=false")
+        return out
 
     def check_problem_params(self, problem: Problem, params: dict) -> None:
         """What a parameter must be for this problem: a reference joint of its robot, a level

@@ -161,3 +161,11 @@ def test_the_three_socps_certify_alike():
         costs.append(v.verified_cost)
     assert costs[1] == pytest.approx(costs[0], rel=1e-6)
     assert costs[2] == pytest.approx(costs[0], rel=1e-6)
+
+
+@pytest.mark.parametrize("name", ["socp-clarabel", "socp-cvxpy", "socp-casadi", "ra-certified"])
+def test_certify_with_one_point_is_refused_as_bad_input(name):
+    solver = get_solver(name)
+    with pytest.raises(ValueError, match="certify needs interior >= 2"):
+        solver.check_params({"interior": 1, "certify": True})
+    assert solver.check_params({"interior": 1, "certify": False})["interior"] == 1
