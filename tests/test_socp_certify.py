@@ -10,17 +10,18 @@ import pytest
 
 from bench.judge.audit import audit
 from bench.judge.referee import judge
-from bench.sweep.robustness import _A3, _DQ3, _V3
+from bench.sweep.robustness import _A3, _DQ3, _V3, CASES
 from paths import get_fixture
 from paths.csv_path import read_path_csv, write_path_csv
 from paths.stress import out_and_back
 from robots import Kinematic, get_robot
 from solvers import chord_bound, get_solver
 from solvers.chord_bound import chord_margins, uniform_fractions
-from solvers.phase_plane import ra_certified
+from solvers.phase_plane import ra_certified, ra_refine
 from solvers.problem import Problem
 from solvers.socp.certify import certified_points
 from solvers.socp.interior import interior_excess
+from solvers.worst_point import worst_points
 
 K = 8
 TAU = np.linspace(0.0, 1.0, 513)
@@ -78,6 +79,29 @@ def test_both_families_take_the_same_margin_function():
     theirs = getattr(ra_certified, "chord_margins", None) or ra_certified._margins
     assert ra_certified.MARGIN == chord_bound.MARGIN
     np.testing.assert_array_equal(theirs(f, K), chord_margins(f, K))
+
+
+def test_both_families_search_the_same_worst_point():
+    # ra-certified's refinement (solvers.phase_plane.ra_refine until it imports
+    # solvers.worst_point) and the SOCPs' find the same point and ratio on a turning point
+    problem = CASES["delta-turning-point"].problem()
+    dyn = problem.dynamics(np.linspace(0.0, 1.0, 401))
+    x = np.random.default_rng(0).uniform(1.5, 15.0, 401)  # ratios 0.3-1: near the limits
+    segs = np.arange(190, 210)
+    theirs, ours = ra_refine.worst_points(problem, dyn, x, segs), worst_points(problem, dyn, x, segs)
+    np.testing.assert_array_equal(theirs[0], ours[0])
+    np.testing.assert_array_equal(theirs[1], ours[1])
+    # and it is the worst point: no point of a dense scan is worse
+    sig = np.linspace(1 / 257, 256 / 257, 4000)  # where the search looks (the nodes are imposed)
+    d = problem.dynamics((dyn.s[segs, None] + sig * np.diff(dyn.s)[segs, None]).ravel())
+    u = (x[segs + 1] - x[segs]) / (2 * np.diff(dyn.s)[segs])
+    y = (x[segs, None] + 2 * sig * (np.diff(dyn.s)[segs] * u)[:, None]).ravel()
+    rows = problem.limit_rows(d)
+    dense = np.maximum(
+        (np.abs(rows.a * np.repeat(u, len(sig))[:, None] + rows.b * y[:, None] + rows.c)
+         / rows.h).max(axis=1),
+        problem.velocity_ratio(d.dq * np.sqrt(y)[:, None]).max(axis=1)).reshape(len(segs), -1)
+    assert np.all(ours[1] >= dense.max(axis=1) * (1 - 1e-9))
 
 
 @pytest.mark.parametrize("fixture", ["arch", "spring"])

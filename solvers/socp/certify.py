@@ -16,10 +16,10 @@ take them unchanged.  A joint velocity is one row per joint, (q'_j / v_j)^2 s'^2
 Where a row's samples are bumpy (solvers.interior_peaks.bumpy, the nodes' samples included) the
 second differences say nothing of the row between them: there the rows are imposed exactly, the
 sharp peak is one more point, and, as in ra-certified, the profile's own worst point on such a
-segment (ra-certified's search) is imposed too and the problem solved again while any breaks a
-limit (`refine`).  Unlike ra-certified, no margin is kept on those segments: across a cusp the
-second differences are huge, and the margins made the out-and-back CSV path 8-30 % slower than
-the worst-point refinement alone (which the audit passes as well).
+segment (solvers.worst_point: ra-certified's search) is imposed too and the problem solved again
+while any breaks a limit (`refine`).  Unlike ra-certified, no margin is kept on those segments:
+across a cusp the second differences are huge, and the margins made the out-and-back CSV path
+8-30 % slower than the worst-point refinement alone (which the audit passes as well).
 """
 
 from __future__ import annotations
@@ -29,9 +29,9 @@ import numpy as np
 from robots.base import PathDynamics
 from solvers.chord_bound import chord_margins, exact_path_ends, uniform_fractions
 from solvers.interior_peaks import bumpy, peak_fractions, sample_rows
-from solvers.phase_plane import worst_points
 from solvers.problem import Problem
 from solvers.socp.interior import Interior, LazyRows, interior_points, solve_lazy
+from solvers.worst_point import worst_points
 
 CERTIFY_DEFAULT = True  # `certify`: the socp-* default (docs/solvers.md, "One well-conditioned SOCP")
 # a peaked segment's worst point is imposed while it breaks a limit by more than this: above the
