@@ -204,7 +204,10 @@ def test_lazy_rows_fall_back_to_the_full_problem_after_the_cap(monkeypatch):
     monkeypatch.setattr(socp_interior, "MAX_ROUNDS", 1)
     pr = Problem.make(get_robot("delta"), turning_point_path())
     lazy, full = _lazy_and_full("socp-clarabel", pr)
-    assert lazy.info["interior_full"] and lazy.info["interior_rounds"] == 2
+    # one lazy solve, then the full problem; certify's refinement (a worst point imposed on a
+    # bumpy segment) solves the full problem once more per round
+    assert lazy.info["interior_full"]
+    assert lazy.info["interior_rounds"] == 2 + lazy.info.get("refine_rounds", 0)
 
 
 def test_a_bad_lazy_value_exits_2_with_one_line(capsys):
