@@ -13,7 +13,7 @@ from bench.judge.referee import judge
 from bench.sweep.robustness import _A3, _DQ3, _V3, CASES
 from paths import get_fixture
 from paths.csv_path import read_path_csv, write_path_csv
-from paths.stress import out_and_back
+from paths.stress import out_and_back, straight
 from robots import Kinematic, get_robot
 from solvers import chord_bound, get_solver
 from solvers.chord_bound import chord_margins, uniform_fractions
@@ -193,3 +193,19 @@ def test_certify_with_one_point_is_refused_as_bad_input(name):
     with pytest.raises(ValueError, match="certify needs interior >= 2"):
         solver.check_params({"interior": 1, "certify": True})
     assert solver.check_params({"interior": 1, "certify": False})["interior"] == 1
+
+
+@pytest.mark.parametrize("v0, v1", [(0.0, 0.0), (0.5, 0.0), (1.0, 0.5)])
+def test_certified_rows_keep_the_trapezoid_closed_form(v0, v1):
+    # q = 2 s, |q'| <= 2, |q''| <= 4: V = 1, A = 2, switches on nodes of 400 segments; v0 = 1 starts
+    # right on the velocity limit (the path's ends are imposed without margin)
+    problem = Problem.make(Kinematic(1), straight("line", [2.0]), vmax=2.0, amax=4.0,
+                           sd_start=v0, sd_end=v1)
+    sol = get_solver("socp-clarabel").solve(problem, warmup=False, grid=400, certify=True)
+    assert sol.status == "optimal", sol.message
+    d0, d1 = (1 - v0 * v0) / 4, (1 - v1 * v1) / 4  # the distances to reach V = 1 at A = 2
+    closed = (1 - v0) / 2 + (1 - v1) / 2 + (1 - d0 - d1)
+    assert sol.claimed_cost == pytest.approx(closed, rel=1e-6)
+    v = judge(problem, sol.s, sol.sd)
+    assert v.feasible and v.repair_scale == 1.0
+    assert audit(problem, sol.s, sol.sd).within
