@@ -116,7 +116,7 @@ PARAM_RULES = {
     "tol": _number(0, 1, high_open=True),
     "interior": _points_inside,  # limit rows at that many points inside every segment
     "lazy": _flag,  # the SOCPs' interior rows entering only where broken (solvers.socp.interior)
-    "certify": _flag,  # ra-certified: rows tightened to hold on the whole segment, or at points
+    "certify": _flag,  # ra-certified, socp-*: rows tightened to hold on the whole segment, or at points
     "guide": _choice("band", "ra"),  # idp's first guide: solvers.dp.idp_guide.GUIDES
     "grid_schedule": _numbers(_whole(1), "whole divisors of the grid, descending, ending in 1"),
 }
@@ -203,7 +203,11 @@ class Solver(ABC):
         for k in ("grid", "nv"):
             if k in full and (not isinstance(full[k], int | np.integer) or full[k] < 2):
                 raise ValueError(f"{self.name}: {k} must be an integer >= 2, got {full[k]!r}")
-        return {k: self.check_param(k, v) for k, v in full.items()}
+        out = {k: self.check_param(k, v) for k, v in full.items()}
+        if out.get("certify") and out.get("interior") == 1:  # the chord bound needs three points
+            raise ValueError(f"{self.name}: certify needs interior >= 2 (or 0: the nodes only), "
+                             f"got interior=1; or certify=false")
+        return out
 
     def check_problem_params(self, problem: Problem, params: dict) -> None:
         """What a parameter must be for this problem: a reference joint of its robot, a level
