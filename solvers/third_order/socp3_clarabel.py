@@ -31,7 +31,8 @@ Row screening (speed: Clarabel's time grows with the rows, ~30 per point).  Each
 solves with only the rows whose slack at the reference profile is below SCREEN of their size;
 the answer is then checked against *every* row, and rows it breaks are added and the pass is
 solved again.  A relaxation's optimum that keeps every row is the full problem's optimum, so the
-answer is the same; `screen=False` solves with every row.
+answer is the same; `screen=False` solves with every row.  A pass starts from the rows the
+previous one ended with, plus those with little slack at its reference.
 """
 
 from __future__ import annotations
@@ -57,7 +58,11 @@ from solvers.third_order.boundary import boundary_reason
 from solvers.third_order.rows import JerkRows, end_torques, equalities, fractions, limit_block, point_maps
 
 REL_STOP = 1e-7
-SCREEN = 0.1  # rows with slack below this fraction of their terms' size enter a pass
+# rows with slack below this fraction of their terms' size enter a pass.  0.1 imposed 16-19 k of
+# 300 k rows at 1000 segments on copp-spline3, of which ~1.3 k bind; 0.03 imposes 13-14 k for the
+# same number of solves (measured on instances 0 and 1); 0.01 and below needed more rounds, each a
+# whole solve, and were slower
+SCREEN = 0.03
 VIOLATION = 1e-9  # relative: a screened-out row broken by more than this enters, and it re-solves
 MAX_ROUNDS = 6  # screening rounds per pass before every row is imposed
 
@@ -158,11 +163,21 @@ class _Fixed:
         # solve): kept within rounding, it cannot make the problem infeasible
         empty = blk.empty(self.nx)
         self.h[empty] = np.maximum(self.h[empty], 0.0)
-        # the velocity rows (the second last block) stay in every screened solve: they bound b, so
-        # a relaxation is never unbounded however far its answer moves from the reference
+        # the velocity rows at the nodes (the second last block, points 0 and F - 1 of each
+        # segment) stay in every screened solve: they bound every b, and the equalities with
+        # s'' = 0 at both ends then fix every a from the b, so a relaxation is never unbounded
+        # however far its answer moves from the reference.  The velocity rows between nodes are
+        # screened like the others: most have room, and they were half of the imposed rows.  A
+        # segment with a node that has no velocity row (no finite limit, or an end's constant)
+        # keeps all its velocity rows, as every segment did before.
         cuts = np.cumsum([0] + [len(r) for r in blk.rhs])
         self.always = np.zeros(len(self.h), bool)
-        self.always[cuts[-3]: cuts[-2]] = True
+        vel = slice(cuts[-3], cuts[-2])
+        node = np.zeros((K, F), bool)
+        node[:, [0, F - 1]] = True
+        missing = (empty[vel].reshape(K, F) & node).any(1)
+        node[missing] = True
+        self.always[vel] = node.ravel()
         self.kappa = float(problem.kappa)
         self.J0 = cost_scale(problem, dyn, B)
         self.torq = None
@@ -171,9 +186,10 @@ class _Fixed:
             self.torq = (tq.matrix(self.nx), np.concatenate(tq.rhs) + tq.const)
 
 
-def _solve_pass(fx: _Fixed, s, b_guess, *, G, h, x_ref, screen: bool):
+def _solve_pass(fx: _Fixed, s, b_guess, *, G, h, x_ref, screen: bool, imposed=None):
     """One linearised problem, min J s.t. G x <= h and the rest, with row screening around x_ref
-    (G's first rows are fx.G's): (raw status, x or None, {"rows": imposed rows, "rounds": solves}).
+    and the rows `imposed` at the end of the previous pass (G's first rows are fx.G's): (raw
+    status, x or None, {"rows": imposed rows, "rounds": solves}, the imposed rows' mask).
     A screened solve that does not end `optimal` or `inaccurate` is solved again with every row,
     so screening never changes a status."""
     A_c, b_c, socs = _cones(s, b_guess, fx)
@@ -186,6 +202,10 @@ def _solve_pass(fx: _Fixed, s, b_guess, *, G, h, x_ref, screen: bool):
 
     keep = ~loose(x_ref) if screen else np.ones(len(h), bool)
     keep[: len(fx.always)] |= fx.always
+    if imposed is not None:
+        # the rows the previous pass ended with (the same rows, the jerk ones re-linearised): the
+        # rows its first solve broke are broken again by the next pass's, and a round is a solve
+        keep |= imposed
     raw, x, obj, rounds = "", None, np.nan, 0
     for rounds in range(1, MAX_ROUNDS + 2):
         if rounds == MAX_ROUNDS + 1:
@@ -206,7 +226,7 @@ def _solve_pass(fx: _Fixed, s, b_guess, *, G, h, x_ref, screen: bool):
         if not broken.any():
             break
         keep |= broken | ~loose(x)
-    return raw, x, {"rows": int(keep.sum()), "rounds": rounds, "objective": obj}
+    return raw, x, {"rows": int(keep.sum()), "rounds": rounds, "objective": obj}, keep
 
 
 def profile_time(s: np.ndarray, b: np.ndarray, a: np.ndarray) -> float:
@@ -310,7 +330,7 @@ class Socp3Clarabel(Solver):
             Bj_ref[0] = b_ref[1]
         if rest[1]:
             Bj_ref[-1] = b_ref[-2]
-        history, times, screening, best, raw = [], [], [], None, ""
+        history, times, screening, best, raw, imposed = [], [], [], None, "", None
         jerk = problem.j_hi is not None
         rows3 = JerkRows(problem, pdyn, maps, K=fx.K, F=fx.F, nx=fx.nx, ends=fx.ends) if jerk else None
         for _ in range(passes if jerk else 1):
@@ -318,7 +338,9 @@ class Socp3Clarabel(Solver):
             if jerk:
                 Mj, hj = rows3.at(np.maximum(Bj_ref, 1e-9 * float(Bj_ref.max())))
                 G, h = sp.vstack([G, Mj * B]).tocsr(), np.r_[h, hj]
-            raw, x, st = _solve_pass(fx, s, b_ref, G=G, h=h, x_ref=x_ref, screen=bool(screen))
+            raw, x, st, imposed = _solve_pass(fx, s, b_ref, G=G, h=h, x_ref=x_ref,
+                                              screen=bool(screen), imposed=imposed)
+            imposed = None if x is None or imposed.all() else imposed  # all: screening gave up
             screening.append(st)
             if x is None:
                 break
