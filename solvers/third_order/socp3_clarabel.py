@@ -58,11 +58,11 @@ from solvers.third_order.boundary import boundary_reason
 from solvers.third_order.rows import JerkRows, end_torques, equalities, fractions, limit_block, point_maps
 
 REL_STOP = 1e-7
-# rows with slack below this fraction of their terms' size enter a pass.  0.1 imposed 16-19 k of
-# 300 k rows at 1000 segments on copp-spline3, of which ~1.3 k bind; 0.03 imposes 13-14 k for the
-# same number of solves (measured on instances 0 and 1); 0.01 and below needed more rounds, each a
-# whole solve, and were slower
-SCREEN = 0.03
+# rows with slack below this fraction of their terms' size enter a pass: 16-20 k of 300 k rows at
+# 1000 segments on copp-spline3, of which ~1.3 k bind.  Most of them are velocity rows the answer
+# rides within 0.1 % of.  0.03 imposed 13-14 k but needed 7 rounds on the DELTA line at kappa = 0.5
+# (100 segments) where 0.1 needs one; 0.01 and below needed more rounds, each a whole solve.
+SCREEN = 0.1
 VIOLATION = 1e-9  # relative: a screened-out row broken by more than this enters, and it re-solves
 MAX_ROUNDS = 6  # screening rounds per pass before every row is imposed
 
