@@ -32,9 +32,7 @@ solves with only the rows whose slack at the reference profile is below SCREEN o
 the answer is then checked against *every* row, and rows it breaks are added and the pass is
 solved again.  A relaxation's optimum that keeps every row is the full problem's optimum, so the
 answer is the same; `screen=False` solves with every row.  A pass starts from the rows the
-previous one ended with, plus those with little slack at its reference.  The first pass is not
-solved again when its answer breaks rows: a point to linearise at need not be feasible (the seed
-is not), so its cost is no pass cost, and the costs and the stopping rule start after it.
+previous one ended with, plus those with little slack at its reference.
 """
 
 from __future__ import annotations
@@ -188,13 +186,10 @@ class _Fixed:
             self.torq = (tq.matrix(self.nx), np.concatenate(tq.rhs) + tq.const)
 
 
-def _solve_pass(fx: _Fixed, s, b_guess, *, G, h, x_ref, screen: bool, imposed=None,
-                relaxed=False):
+def _solve_pass(fx: _Fixed, s, b_guess, *, G, h, x_ref, screen: bool, imposed=None):
     """One linearised problem, min J s.t. G x <= h and the rest, with row screening around x_ref
     and the rows `imposed` at the end of the previous pass (G's first rows are fx.G's): (raw
     status, x or None, {"rows": imposed rows, "rounds": solves}, the imposed rows' mask).
-    relaxed: an answer that breaks rows is returned as it is, marked "relaxed" (the rows it
-    broke join the mask), instead of being solved again: it is only a point to linearise at.
     A screened solve that does not end `optimal` or `inaccurate` is solved again with every row,
     so screening never changes a status."""
     A_c, b_c, socs = _cones(s, b_guess, fx)
@@ -231,9 +226,6 @@ def _solve_pass(fx: _Fixed, s, b_guess, *, G, h, x_ref, screen: bool, imposed=No
         if not broken.any():
             break
         keep |= broken | ~loose(x)
-        if relaxed:
-            return raw, x, {"rows": int(keep.sum()), "rounds": rounds, "objective": obj,
-                            "relaxed": True}, keep
     return raw, x, {"rows": int(keep.sum()), "rounds": rounds, "objective": obj}, keep
 
 
@@ -347,8 +339,7 @@ class Socp3Clarabel(Solver):
                 Mj, hj = rows3.at(np.maximum(Bj_ref, 1e-9 * float(Bj_ref.max())))
                 G, h = sp.vstack([G, Mj * B]).tocsr(), np.r_[h, hj]
             raw, x, st, imposed = _solve_pass(fx, s, b_ref, G=G, h=h, x_ref=x_ref,
-                                              screen=bool(screen), imposed=imposed,
-                                              relaxed=jerk and not screening and passes > 1)
+                                              screen=bool(screen), imposed=imposed)
             imposed = None if x is None or imposed.all() else imposed  # all: screening gave up
             screening.append(st)
             if x is None:
@@ -359,23 +350,22 @@ class Socp3Clarabel(Solver):
             T = profile_time(s, b, a)
             J = T if fx.kappa == 1 else fx.kappa * T + (1 - fx.kappa) * profile_energy(
                 problem, s, b, a, *energy)
-            if not st.get("relaxed"):  # a relaxed first pass is only a linearisation point
-                history.append(J)
-                times.append(T)
-                best = (b, a, clarabel_status(raw))
+            history.append(J)
+            times.append(T)
+            best = (b, a, clarabel_status(raw))
             if len(history) > 1 and _settled(history, screening, fx.kappa):
                 break
             b_ref, Bj_ref, x_ref = b, _at_points(maps, b, a), _pack(fx, b, a)
         if best is None:
             return Solution(self.name, clarabel_status(raw), message=f"clarabel: {raw}",
-                            info={"passes": len(screening), "screening": screening})
+                            info={"passes": len(history), "screening": screening})
         b, a, status = best
         converged = not jerk or (len(history) > 1 and _settled(history, screening, fx.kappa))
         if status == "optimal" and not converged:
             status = "inaccurate"
-        msg = "" if converged else f"no fixed point after {len(screening)} pass(es)"
+        msg = "" if converged else f"no fixed point after {len(history)} pass(es)"
         return Solution(self.name, status, s=s, sd=np.sqrt(b), sdd=a, claimed_cost=history[-1],
-                        message=msg, info={"passes": len(screening), "pass_costs": history,
+                        message=msg, info={"passes": len(history), "pass_costs": history,
                                            "pass_times": times, "claimed_time": times[-1],
                                            "converged": converged, "interior": bool(interior),
                                            "screening": screening})
