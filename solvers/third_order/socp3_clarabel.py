@@ -167,9 +167,9 @@ class _Fixed:
         # segment) stay in every screened solve: they bound every b, and the equalities with
         # s'' = 0 at both ends then fix every a from the b, so a relaxation is never unbounded
         # however far its answer moves from the reference.  The velocity rows between nodes are
-        # screened like the others: most have room, and they were half of the imposed rows.  A
-        # segment with a node that has no velocity row (no finite limit, or an end's constant)
-        # keeps all its velocity rows, as every segment did before.
+        # screened like the others (on copp-spline3 at 1000 segments 1.6 k of their 8 k have
+        # room and are left out).  A segment with a node that has no velocity row (no finite
+        # limit, or an end's constant) keeps all its velocity rows, as every segment did before.
         cuts = np.cumsum([0] + [len(r) for r in blk.rhs])
         self.always = np.zeros(len(self.h), bool)
         vel = slice(cuts[-3], cuts[-2])
@@ -203,8 +203,9 @@ def _solve_pass(fx: _Fixed, s, b_guess, *, G, h, x_ref, screen: bool, imposed=No
     keep = ~loose(x_ref) if screen else np.ones(len(h), bool)
     keep[: len(fx.always)] |= fx.always
     if imposed is not None:
-        # the rows the previous pass ended with (the same rows, the jerk ones re-linearised): the
-        # rows its first solve broke are broken again by the next pass's, and a round is a solve
+        # the rows the previous pass ended with (the same rows, the jerk ones re-linearised):
+        # without them the second pass's first solve broke ~1.6 k rows and solved again (copp-
+        # spline3, 1000 segments), and a round is a whole solve
         keep |= imposed
     raw, x, obj, rounds = "", None, np.nan, 0
     for rounds in range(1, MAX_ROUNDS + 2):
