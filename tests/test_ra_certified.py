@@ -56,22 +56,23 @@ def test_the_cusp_is_never_faster_than_its_closed_form_and_close_to_it():
 
 @pytest.mark.parametrize("fixture", ["arch", "spring"])
 def test_without_interior_rows_it_is_copp_ra_node_for_node(fixture):
-    """interior=0: the node rows with each segment's s'' at both of its ends (TOPP-RA's
-    interpolation discretisation), which is what copp's TOPP2-RA solves."""
+    """interior=0, exact=false: the node rows with each segment's s'' at both of its ends
+    (TOPP-RA's interpolation discretisation) and the greedy pass, which is what copp's TOPP2-RA
+    solves.  With the exact optimum over the same rows it can only be faster."""
     problem = Problem.make(Delta(), get_fixture(fixture))
-    ours = _solve(problem, grid=400, interior=0)
+    ours = _solve(problem, grid=400, interior=0, exact=False)
     copp = get_solver("copp-ra").solve(problem, warmup=False, grid=400)
     if copp.status != "optimal":
         pytest.skip(f"copp-ra: {copp.status} {copp.message}")
     b0, b1 = ours.sd**2, copp.sd**2
     np.testing.assert_allclose(b0, b1, rtol=1e-8, atol=1e-8 * b1.max())
+    best = _solve(problem, grid=400, interior=0)
+    assert best.claimed_cost <= copp.claimed_cost * (1 + 1e-9)
 
 
 def test_with_interior_rows_it_meets_socp_clarabel_on_the_same_rows():
     """certify=False imposes socp-clarabel's interior=8 rows.  The SOCP's optimum keeps every one
-    of them (the same feasible set), so it is a lower bound; the greedy pass is exact only while
-    the reachable speed grows with the speed before it, which an interior row without s'' (a
-    joint velocity) breaks: it may stay above by a little, never below."""
+    of them (the same feasible set): the two optima agree to the SOCP's tolerance."""
     problem = Problem.make(Delta(), get_fixture("arch"))
     ours = _solve(problem, grid=400, certify=False)
     socp = get_solver("socp-clarabel").solve(problem, warmup=False, grid=400, lazy=False)
@@ -81,7 +82,7 @@ def test_with_interior_rows_it_meets_socp_clarabel_on_the_same_rows():
     x = socp.sd**2
     excess = P * x[:-1, None] + Q * (np.diff(x) / (2 * ds))[:, None] - R
     assert excess.max() <= 1e-7
-    assert socp.claimed_cost * (1 - 1e-7) <= ours.claimed_cost <= socp.claimed_cost * (1 + 1e-4)
+    assert ours.claimed_cost == pytest.approx(socp.claimed_cost, rel=1e-6)
 
 
 def test_removing_the_interior_rows_shows_on_sparse_10():

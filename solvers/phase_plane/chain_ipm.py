@@ -18,15 +18,15 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-SHRINK = (1e-3, 1e-2, 1e-1)  # the greedy profile times 1 - this: a strictly feasible start
-MU_DROP = 8.0  # the barrier weight's fall per outer step
-MU0 = 1e-3  # the first barrier weight: this share of T over the rows
-GAP = 1e-9  # stop when the barrier's duality gap m mu is below this share of T
-NEWTON = 60  # Newton steps per barrier weight, at most
+START = 1e-3  # the first slacks: at least this share of the row's terms
+ZSTART = 10.0  # the first complementarity s z: this times T over the rows
+GAP = 1e-10  # stop when the duality gap s . z is below this share of T
+ITERATIONS = 200  # predictor-corrector steps, at most
+CUTS = 6  # rounds of rows added where the answer breaks one left out, at most
 NEAR = 0.1  # rows with more slack than this share of their terms at the greedy profile: left out
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def travel_time(x, ds):
     T = 0.0
     for i in range(len(ds)):
@@ -34,39 +34,13 @@ def travel_time(x, ds):
     return T
 
 
-@numba.njit(cache=True)
-def _merit_change(x, step, ds, A, B, R, mu):
-    """(T + mu barrier)(x + step) - (T + mu barrier)(x), over mu, term by term (a difference
-    of the sums would drown in their rounding at small mu); inf outside the rows."""
-    S, m = A.shape
-    F = 0.0
-    for i in range(S):
-        a0, b0 = max(x[i], 0.0), max(x[i + 1], 0.0)
-        a1, b1 = max(x[i] + step[i], 0.0), max(x[i + 1] + step[i + 1], 0.0)
-        F += 2.0 * ds[i] * (1.0 / (np.sqrt(a1) + np.sqrt(b1)) - 1.0 / (np.sqrt(a0) + np.sqrt(b0)))
-    F /= mu
-    for i in range(S):
-        for k in range(m):
-            a, b = A[i, k], B[i, k]
-            if a == 0.0 and b == 0.0:
-                continue
-            s0 = R[i, k] - a * x[i] - b * x[i + 1]
-            s1 = s0 - a * step[i] - b * step[i + 1]
-            if s1 <= 0.0:
-                return np.inf
-            F -= np.log1p((s1 - s0) / s0)
-    return F
-
-
-@numba.njit(cache=True)
-def _newton_system(x, ds, A, B, R, mu, g, d, e):
-    """Gradient g, Hessian diagonal d and off-diagonal e (e[i]: nodes i, i + 1) over all nodes."""
-    S, m = A.shape
+@numba.njit(cache=True, error_model="numpy")
+def _objective(x, ds, g, d, e):
+    """T's gradient g, Hessian diagonal d and off-diagonal e (e[i]: nodes i, i + 1)."""
     g[:], d[:], e[:] = 0.0, 0.0, 0.0
-    for i in range(S):
+    for i in range(len(ds)):
         p, q = np.sqrt(x[i]), np.sqrt(x[i + 1])
-        w = p + q
-        h = ds[i]
+        w, h = p + q, ds[i]
         if p > 0.0:
             g[i] -= h / (w * w * p)
             d[i] += h * (1.0 / (w**3 * p * p) + 0.5 / (w * w * p**3))
@@ -75,91 +49,129 @@ def _newton_system(x, ds, A, B, R, mu, g, d, e):
             d[i + 1] += h * (1.0 / (w**3 * q * q) + 0.5 / (w * w * q**3))
         if p > 0.0 and q > 0.0:
             e[i] += h / (w**3 * p * q)
-        for k in range(m):
-            a, b = A[i, k], B[i, k]
-            if a == 0.0 and b == 0.0:
-                continue
-            s = R[i, k] - a * x[i] - b * x[i + 1]
-            r = mu / s
-            g[i] += r * a
-            g[i + 1] += r * b
-            r /= s
-            d[i] += r * a * a
-            d[i + 1] += r * b * b
-            e[i] += r * a * b
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _tridiagonal(d, e, g, lo, hi, dx):
-    """dx[lo:hi] = -H^{-1} g on nodes lo .. hi - 1 (the free ones), Thomas' algorithm."""
+    """dx[lo:hi] = H^{-1} g on nodes lo .. hi - 1 (the free ones), Thomas' algorithm."""
     n = hi - lo
     c, y = np.empty(n), np.empty(n)
     piv = d[lo]
-    c[0], y[0] = e[lo] / piv, -g[lo] / piv
+    c[0], y[0] = e[lo] / piv, g[lo] / piv
     for j in range(1, n):
         piv = d[lo + j] - e[lo + j - 1] * c[j - 1]
         c[j] = e[lo + j] / piv
-        y[j] = (-g[lo + j] - e[lo + j - 1] * y[j - 1]) / piv
+        y[j] = (g[lo + j] - e[lo + j - 1] * y[j - 1]) / piv
     dx[hi - 1] = y[n - 1]
     for j in range(n - 2, -1, -1):
         dx[lo + j] = y[j] - c[j] * dx[lo + j + 1]
 
 
-@numba.njit(cache=True)
-def _max_step(x, dx, A, B, R):
-    """The largest step in (0, 1] along dx that keeps 1 % of every row's slack."""
-    S, m = A.shape
+@numba.njit(cache=True, error_model="numpy")
+def _direction(x, s, z, rc, stg, al, be, rho, ds, d, e, g, dx, dz, dsl):
+    """The primal-dual Newton step for the complementarity residual rc (s z - sigma mu):
+    (H + A' Z/S A) dx = -(grad T + A' z) + A' S^-1 (rc - Z rp), then ds = -rp - A dx and
+    dz = S^-1 (-rc - Z ds)."""
+    S = len(ds)
+    _objective(x, ds, g, d, e)
+    for k in range(len(stg)):
+        i = stg[k]
+        a, b = al[k], be[k]
+        rp = a * x[i] + b * x[i + 1] + s[k] - rho[k]
+        w = z[k] / s[k]
+        f = (rc[k] - z[k] * rp) / s[k] - z[k]
+        g[i] += -f * a  # g holds -(right-hand side) until negated below
+        g[i + 1] += -f * b
+        d[i] += w * a * a
+        d[i + 1] += w * b * b
+        e[i] += w * a * b
+    for j in range(S + 1):
+        g[j] = -g[j]
+    dx[:] = 0.0
+    _tridiagonal(d, e, g, 1, S, dx)
+    for k in range(len(stg)):
+        i = stg[k]
+        rp = al[k] * x[i] + be[k] * x[i + 1] + s[k] - rho[k]
+        dsl[k] = -rp - al[k] * dx[i] - be[k] * dx[i + 1]
+        dz[k] = (-rc[k] - z[k] * dsl[k]) / s[k]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _stationarity(x, z, stg, al, be, ds, g, d, e):
+    """|grad T + A' z| over |grad T| at the free nodes."""
+    _objective(x, ds, g, d, e)
+    top = 0.0
+    for j in range(1, len(ds)):
+        top = max(top, abs(g[j]))
+    for k in range(len(stg)):
+        g[stg[k]] += z[k] * al[k]
+        g[stg[k] + 1] += z[k] * be[k]
+    worst = 0.0
+    for j in range(1, len(ds)):
+        worst = max(worst, abs(g[j]))
+    return worst / top
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _to_boundary(v, dv, frac):
+    """The largest step in (0, 1] keeping v + t dv above (1 - frac) of v (v > 0)."""
     t = 1.0
-    for i in range(S):
-        for k in range(m):
-            a, b = A[i, k], B[i, k]
-            if a == 0.0 and b == 0.0:
-                continue
-            v = a * dx[i] + b * dx[i + 1]
-            if v > 0.0:
-                t = min(t, 0.99 * (R[i, k] - a * x[i] - b * x[i + 1]) / v)
+    for k in range(len(v)):
+        if dv[k] < 0.0:
+            t = min(t, -frac * v[k] / dv[k])
     return t
 
 
-@numba.njit(cache=True)
-def barrier_optimum(x0, ds, A, B, R):
-    """The barrier path from the strictly feasible x0 (its two ends fixed) to the optimum of
-    min T(x) subject to A x_i + B x_{i+1} <= R: (x, ok).  ok is False if a Newton system broke
-    down (the caller keeps its own answer)."""
-    S, m = A.shape
-    nrows = 0
-    for i in range(S):
-        for k in range(m):
-            if A[i, k] != 0.0 or B[i, k] != 0.0:
-                nrows += 1
+@numba.njit(cache=True, error_model="numpy")
+def barrier_optimum(x0, ds, stg, al, be, rho):
+    """Mehrotra's predictor-corrector primal-dual method for min T(x) subject to
+    al_k x_i + be_k x_{i+1} <= rho_k (i = stg_k), from x0 (feasible, its ends fixed): (x, ok,
+    iterations).  ok: the duality gap fell below GAP of T with every row held."""
+    S, m = len(ds), len(stg)
     x = x0.copy()
+    s, z = np.empty(m), np.empty(m)
+    for k in range(m):
+        i = stg[k]
+        size = abs(rho[k]) + abs(al[k] * x[i]) + abs(be[k] * x[i + 1])
+        s[k] = max(rho[k] - al[k] * x[i] - be[k] * x[i + 1], START * size + 1e-300)
+        z[k] = ZSTART * travel_time(x0, ds) / (max(m, 1) * s[k])
     g, d, e, dx = np.zeros(S + 1), np.zeros(S + 1), np.zeros(S + 1), np.zeros(S + 1)
-    T = travel_time(x, ds)
-    mu = MU0 * T / max(nrows, 1)
-    steps = 0
-    while True:
-        for _ in range(NEWTON):
-            steps += 1
-            _newton_system(x, ds, A, B, R, mu, g, d, e)
-            _tridiagonal(d, e, g, 1, S, dx)
-            dec = 0.0
-            for j in range(1, S):
-                dec -= g[j] * dx[j]
-            if not np.isfinite(dec) or dec < 0.0:
-                return x, False, steps
-            lam = np.sqrt(dec / mu)  # the Newton decrement of T / mu + barrier
-            if lam <= 1e-4:
-                break
-            t = _max_step(x, dx, A, B, R)
-            if lam > 0.25:  # outside Newton's quadratic region: backtrack (Armijo)
-                while t > 1e-10 and _merit_change(x, t * dx, ds, A, B, R, mu) > -0.25 * t * lam**2:
-                    t *= 0.5
-                if t <= 1e-10:
-                    break
-            x += t * dx
-        if nrows * mu <= GAP * T:
-            return x, True, steps
-        mu /= MU_DROP
+    dz, dsl, dz2, ds2, rc = np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m)
+    for it in range(ITERATIONS):
+        gap = 0.0
+        for k in range(m):
+            gap += s[k] * z[k]
+        worst = 0.0
+        for k in range(m):
+            i = stg[k]
+            worst = max(worst, al[k] * x[i] + be[k] * x[i + 1] - rho[k])
+        if gap <= GAP * travel_time(x, ds) and worst <= 0.0 \
+                and _stationarity(x, z, stg, al, be, ds, g, d, e) <= 1e-8:
+            return x, True, it
+        mu = gap / m
+        for k in range(m):  # predictor: the affine step
+            rc[k] = s[k] * z[k]
+        _direction(x, s, z, rc, stg, al, be, rho, ds, d, e, g, dx, dz, dsl)
+        tp, td = _to_boundary(s, dsl, 1.0), _to_boundary(z, dz, 1.0)
+        tp = min(tp, _to_boundary(x[1:S], dx[1:S], 1.0))
+        after = 0.0
+        for k in range(m):
+            after += (s[k] + tp * dsl[k]) * (z[k] + td * dz[k])
+        sigma = (after / gap) ** 3
+        for k in range(m):  # corrector
+            rc[k] = s[k] * z[k] + dsl[k] * dz[k] - sigma * mu
+            ds2[k], dz2[k] = dsl[k], dz[k]
+        _direction(x, s, z, rc, stg, al, be, rho, ds, d, e, g, dx, dz, dsl)
+        tp = min(_to_boundary(s, dsl, 0.99), _to_boundary(x[1:S], dx[1:S], 0.99))
+        td = _to_boundary(z, dz, 0.99)
+        if not (np.isfinite(tp) and np.isfinite(td)):
+            return x, False, it
+        for j in range(1, S):
+            x[j] += tp * dx[j]
+        for k in range(m):
+            s[k] += tp * dsl[k]
+            z[k] += td * dz[k]
+    return x, False, ITERATIONS
 
 
 def node_rows(P: np.ndarray, Q: np.ndarray, R: np.ndarray, ds: np.ndarray, X: np.ndarray):
@@ -179,6 +191,12 @@ def not_a_lattice(al: np.ndarray, be: np.ndarray) -> np.ndarray:
     return (al > tol) & (be > tol)
 
 
+def greedy_is_exact(x: np.ndarray, al, be, rho) -> bool:
+    """No row outside the lattice binds at the greedy profile x (then x is the optimum)."""
+    tight = _slack(x, al, be, rho) <= 1e-9 * _size(x, al, be, rho)
+    return not np.any(not_a_lattice(al, be) & tight)
+
+
 def polish(x: np.ndarray, ds: np.ndarray, al, be, rho) -> tuple[np.ndarray | None, int]:
     """The convex optimum over the rows, from the greedy profile x, and the Newton steps it took;
     None where no start strictly inside the rows is found or the result is no better.  The rows
@@ -187,27 +205,32 @@ def polish(x: np.ndarray, ds: np.ndarray, al, be, rho) -> tuple[np.ndarray | Non
     al, be = al.copy(), be.copy()
     al[0, be[0] == 0], be[-1, al[-1] == 0] = 0.0, 0.0  # rows on a fixed end node alone: constants
     on = (al != 0) | (be != 0)
-    for shrink in SHRINK:
-        x0 = x * (1.0 - shrink)
-        x0[0], x0[-1] = x[0], x[-1]
-        if np.all(x0[1:-1] > 0) and np.all(_slack(x0, al, be, rho)[on] > 0):
-            break
-    else:
+    if not np.all(x[1:-1] > 0):  # a stop inside the path: T's derivatives are not finite there
         return None, 0
-    size = np.abs(rho) + np.abs(al * x[:-1, None]) + np.abs(be * x[1:, None])
-    near = on & (_slack(x, al, be, rho) < NEAR * size)
-    total = 0
-    for keep in (near, on):
-        y, ok, steps = barrier_optimum(x0, ds, np.where(keep, al, 0.0), np.where(keep, be, 0.0),
-                                       rho)
+    near = on & (_slack(x, al, be, rho) < NEAR * _size(x, al, be, rho))
+    total, keep = 0, near
+    for _ in range(CUTS):
+        stg = np.nonzero(keep)[0]
+        y, ok, steps = barrier_optimum(x, ds, stg, al[keep], be[keep], rho[keep])
         total += steps
-        if ok and np.all(_slack(y, al, be, rho)[on] >= 0.0):
+        if not ok:
+            return None, total
+        slack = _slack(y, al, be, rho)
+        if np.all(slack[on] >= 0.0):
             break
+        # cutting planes: the rows left out that the answer breaks, and those near it, join
+        keep = keep | (on & (slack < NEAR * _size(y, al, be, rho)))
     else:
         return None, total
     if not travel_time(y, ds) < travel_time(x, ds):
         return None, total
     return y, total
+
+
+def _size(x, al, be, rho):
+    """A row's scale in the stage's own terms, |rho| + |p x_i| + |q u_i| (p = alpha + beta,
+    q u_i = beta (x_{i+1} - x_i)): alpha x_i and beta x_{i+1} alone are ~1 / ds larger and cancel."""
+    return np.abs(rho) + np.abs((al + be) * x[:-1, None]) + np.abs(be * np.diff(x)[:, None])
 
 
 def _slack(x, al, be, rho):

@@ -31,6 +31,7 @@ from robots.base import PathDynamics
 from solvers.base import Solver, Supports
 from solvers.feasibility import SLACK
 from solvers.interior_peaks import rows_with_peaks, sample_rows
+from solvers.phase_plane.chain_ipm import greedy_is_exact, node_rows, polish, travel_time
 from solvers.phase_plane.ra_refine import REFINE_ROUNDS, worst_points
 from solvers.phase_plane.reach import STRIP_HI, STRIP_LO, controllable, forward
 from solvers.problem import Problem, Solution, gauss_fractions
@@ -207,16 +208,17 @@ class RaCertified(Solver):
     family = "phase-plane"
     description = "TOPP-RA over an exact compiled 2-D LP, every limit certified on the whole segment"
     supports = Supports(mixed_cost=False, final_time=False, boundary_speeds=True)
-    params = {"grid": 400, "interior": 8, "certify": True}
+    params = {"grid": 400, "interior": 8, "certify": True, "exact": True}
     bytes_per_node = 2e4
 
-    def _solve(self, problem: Problem, dyn: PathDynamics, grid, interior, certify) -> Solution:
+    def _solve(self, problem: Problem, dyn: PathDynamics, grid, interior, certify,
+               exact) -> Solution:
         t0 = time.perf_counter()
         pts = sample_points(problem, dyn, interior, certify)
         t_rows = time.perf_counter() - t0
         info = {"interior_dynamics_s": pts.t_dyn, "refine_rounds": 0}
         for _ in range(REFINE_ROUNDS + 1):
-            sol, x = self._pass(problem, dyn, pts, info)
+            sol, x = self._pass(problem, dyn, pts, info, exact)
             if x is None or not (certify and pts.peaks.size):
                 break
             # where a row peaks too sharply for the margins: the profile's own worst point of
@@ -232,7 +234,7 @@ class RaCertified(Solver):
         info["rows_s"] = t_rows
         return sol
 
-    def _pass(self, problem: Problem, dyn: PathDynamics, pts: Points, info: dict):
+    def _pass(self, problem: Problem, dyn: PathDynamics, pts: Points, info: dict, exact: bool):
         """Both passes over the rows at `pts`: (Solution, s'^2 at the nodes or None)."""
         P, Q, R, box, ds, sig, what, cap = stage_rows(problem, dyn, pts)
         S, m = P.shape
@@ -257,8 +259,23 @@ class RaCertified(Solver):
         if np.any(x >= cap * (1 - 1e-9)):
             return Solution(self.name, "failed", info=info,
                             message="no limit bounds the path speed somewhere (s'^2 at its cap)"), None
+        if exact:
+            x = _exact(x, P, Q, R, box, ds, info)
         sd = np.sqrt(np.maximum(x, 0.0))
         T = float(np.sum(2 * ds / np.maximum(sd[:-1] + sd[1:], 1e-300)))
         if not np.isfinite(T):
             return Solution(self.name, "failed", info=info, message=f"travel time {T}"), None
         return Solution(self.name, "optimal", s=dyn.s, sd=sd, claimed_cost=T, info=info), x
+
+
+def _exact(x: np.ndarray, P, Q, R, box, ds, info: dict) -> np.ndarray:
+    """The convex optimum over the same rows where a row the greedy pass is not exact for (not
+    closed under the componentwise max: solvers.phase_plane.chain_ipm) binds at its profile x;
+    x itself elsewhere, or where the barrier method finds nothing better."""
+    X = np.concatenate([box[:, 1], box[-1:, 3] * 2 * ds[-1:]])  # the nodes' speed caps
+    al, be, rho = node_rows(P, Q, R, ds, X)
+    info["greedy_cost"], info["exact_iterations"] = travel_time(x, ds), 0
+    if greedy_is_exact(x, al, be, rho):
+        return x
+    y, info["exact_iterations"] = polish(x, ds, al, be, rho)
+    return x if y is None else y
