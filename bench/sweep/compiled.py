@@ -20,6 +20,7 @@ def compile_all() -> None:
     from robots.kinematic import Kinematic
     from solvers import get_solver
     from solvers.dp import core as dp_core
+    from solvers.phase_plane import chain_ipm
     from solvers.problem import Problem
 
     dp_core.warm_up()
@@ -32,6 +33,7 @@ def compile_all() -> None:
     sol = get_solver("ra-certified").solve(toy, grid=8, warmup=False)
     if sol.status != "optimal":
         raise RuntimeError(f"ra-certified's compile run ended {sol.status}: {sol.message}")
+    chain_ipm.warm_up()  # its exact optimum's kernels, which the toy's greedy answer does not need
 
 
 if __name__ == "__main__":  # the forkserver's compile-ahead child: `compiled.py <its pid>`

@@ -208,18 +208,19 @@ def polish(x: np.ndarray, ds: np.ndarray, al, be, rho) -> tuple[np.ndarray | Non
     if not np.all(x[1:-1] > 0):  # a stop inside the path: T's derivatives are not finite there
         return None, 0
     near = on & (_slack(x, al, be, rho) < NEAR * _size(x, al, be, rho))
-    total, keep = 0, near
+    total, keep, start = 0, near, x
     for _ in range(CUTS):
         stg = np.nonzero(keep)[0]
-        y, ok, steps = barrier_optimum(x, ds, stg, al[keep], be[keep], rho[keep])
+        y, ok, steps = barrier_optimum(start, ds, stg, al[keep], be[keep], rho[keep])
         total += steps
         if not ok:
             return None, total
         slack = _slack(y, al, be, rho)
         if np.all(slack[on] >= 0.0):
             break
-        # cutting planes: the rows left out that the answer breaks, and those near it, join
-        keep = keep | (on & (slack < NEAR * _size(y, al, be, rho)))
+        # cutting planes: the rows left out that the answer breaks, and those near it, join;
+        # the next run starts from this answer (the method needs no feasible start)
+        keep, start = keep | (on & (slack < NEAR * _size(y, al, be, rho))), y
     else:
         return None, total
     if not travel_time(y, ds) < travel_time(x, ds):
@@ -235,3 +236,11 @@ def _size(x, al, be, rho):
 
 def _slack(x, al, be, rho):
     return rho - al * x[:-1, None] - be * x[1:, None]
+
+
+def warm_up() -> None:
+    """Compile the kernels on a three-segment chain (the forkserver's compile-ahead run): the
+    sweep's rows call them only where the greedy pass is not exact, too late for its warm-up."""
+    x, ds = np.array([0.0, 1.0, 1.0, 0.0]), np.full(3, 1.0 / 3.0)
+    barrier_optimum(x, ds, np.array([1], np.int64), np.array([0.5]), np.array([0.5]),
+                    np.array([0.9]))

@@ -274,8 +274,10 @@ def _exact(x: np.ndarray, P, Q, R, box, ds, info: dict) -> np.ndarray:
     x itself elsewhere, or where the barrier method finds nothing better."""
     X = np.concatenate([box[:, 1], box[-1:, 3] * 2 * ds[-1:]])  # the nodes' speed caps
     al, be, rho = node_rows(P, Q, R, ds, X)
-    info["greedy_cost"], info["exact_iterations"] = travel_time(x, ds), 0
+    info["greedy_cost"], info["exact_iterations"], info["exact_s"] = travel_time(x, ds), 0, 0.0
     if greedy_is_exact(x, al, be, rho):
         return x
+    t0 = time.perf_counter()
     y, info["exact_iterations"] = polish(x, ds, al, be, rho)
+    info["exact_s"] = time.perf_counter() - t0
     return x if y is None else y

@@ -5,7 +5,9 @@ Writes reports/speed_ra.md: per problem (the DELTA's four fixtures, ur5-reach, p
 copp-spline instances) each solver's median solve time (Solver.solve: the path dynamics on the
 grid are set-up, counted out for every solver alike) and ra-certified's as a ratio to each; its
 time with and without the path dynamics at its points inside the segments, which copp-ra does not
-need (`interior_dynamics_s`), and its verified cost against socp-clarabel's (interior = 8).
+need (`interior_dynamics_s`), and without its exact optimum's chain method too (`exact_s`: the
+greedy pass alone, `exact=false`'s time), and its verified cost against socp-clarabel's
+(interior = 8), with the greedy pass's cost beside it.
 """
 
 import numpy as np
@@ -53,8 +55,9 @@ def test_ra_certified_against_its_peers():
 
     head = " | ".join(f"{p} (ms)" for p in PEERS)
     lines = [f"| problem | ra-certified (ms) | without interior dynamics (ms) | {head} | "
-             + " | ".join(f"/ {p}" for p in PEERS) + " | / copp-ra without | cost vs socp-clarabel "
-             "| ra repair | copp-ra repair |", "|" + "---|" * (2 * len(PEERS) + 7)]
+             + " | ".join(f"/ {p}" for p in PEERS) + " | / copp-ra without | greedy alone / copp-ra "
+             "| cost vs socp-clarabel | greedy's | ra repair | copp-ra repair |",
+             "|" + "---|" * (2 * len(PEERS) + 9)]
     ratios = []
     for name, pr in _problems():
         row, sol = solve_and_judge(pr, "ra-certified", name, repeat=REPEAT, grid=GRID)
@@ -66,10 +69,13 @@ def test_ra_certified_against_its_peers():
         ratios.append(bare / pt["copp-ra"])
         socp = peers["socp-clarabel"]["cost"]
         cost = f"{(row['cost'] / socp - 1) * 100:+.4f} %" if socp else "n/a"
+        greedy = f"{(sol.info['greedy_cost'] / socp - 1) * 100:+.4f} %" if socp else "n/a"
+        alone = bare - sol.info["exact_s"]
         lines.append(f"| {name} | {t * 1e3:.2f} | {bare * 1e3:.2f} | "
                      + " | ".join(f"{pt[p] * 1e3:.2f}" for p in PEERS) + " | "
                      + " | ".join(f"{t / pt[p]:.2f}" for p in PEERS)
-                     + f" | {bare / pt['copp-ra']:.2f} | {cost} | {row['repair_scale']:.4g} | "
+                     + f" | {bare / pt['copp-ra']:.2f} | {alone / pt['copp-ra']:.2f} | {cost} | {greedy} | "
+                     f"{row['repair_scale']:.4g} | "
                      f"{peers['copp-ra']['repair_scale']} |")
     out = ROOT / "reports" / "speed_ra.md"
     out.parent.mkdir(exist_ok=True)
