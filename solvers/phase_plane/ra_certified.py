@@ -260,7 +260,7 @@ class RaCertified(Solver):
             return Solution(self.name, "failed", info=info,
                             message="no limit bounds the path speed somewhere (s'^2 at its cap)"), None
         if exact:
-            x = _exact(x, P, Q, R, box, ds, info)
+            x = _exact(x, (P, Q, R, box, ds), info)
         sd = np.sqrt(np.maximum(x, 0.0))
         T = float(np.sum(2 * ds / np.maximum(sd[:-1] + sd[1:], 1e-300)))
         if not np.isfinite(T):
@@ -268,10 +268,12 @@ class RaCertified(Solver):
         return Solution(self.name, "optimal", s=dyn.s, sd=sd, claimed_cost=T, info=info), x
 
 
-def _exact(x: np.ndarray, P, Q, R, box, ds, info: dict) -> np.ndarray:
+def _exact(x: np.ndarray, rows: tuple, info: dict) -> np.ndarray:
     """The convex optimum over the same rows where a row the greedy pass is not exact for (not
     closed under the componentwise max: solvers.phase_plane.chain_ipm) binds at its profile x;
-    x itself elsewhere, or where the barrier method finds nothing better."""
+    x itself elsewhere, or where the barrier method finds nothing better.  rows: the stages'
+    P, Q, R, box and ds (stage_rows)."""
+    P, Q, R, box, ds = rows
     X = np.concatenate([box[:, 1], box[-1:, 3] * 2 * ds[-1:]])  # the nodes' speed caps
     al, be, rho = node_rows(P, Q, R, ds, X)
     info["greedy_cost"], info["exact_iterations"], info["exact_s"] = travel_time(x, ds), 0, 0.0
