@@ -210,7 +210,7 @@ def polish(x: np.ndarray, ds: np.ndarray, al, be, rho) -> tuple[np.ndarray | Non
     near = on & (_slack(x, al, be, rho) < NEAR * _size(x, al, be, rho))
     total, keep, start = 0, near, x
     for _ in range(CUTS):
-        stg = np.nonzero(keep)[0]
+        stg = np.ascontiguousarray(np.nonzero(keep)[0])  # a view of nonzero's rows: strided
         y, ok, steps = barrier_optimum(start, ds, stg, al[keep], be[keep], rho[keep])
         total += steps
         if not ok:
