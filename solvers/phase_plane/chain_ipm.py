@@ -21,7 +21,7 @@ import numpy as np
 START = 1e-3  # the first slacks: at least this share of the row's terms
 ZSTART = 10.0  # the first complementarity s z: this times T over the rows
 GAP = 1e-10  # stop when the duality gap s . z is below this share of T
-ITERATIONS = 200  # predictor-corrector steps, at most
+ITERATIONS = 100  # predictor-corrector steps, at most (60 the most measured where it converged)
 CUTS = 6  # rounds of rows added where the answer breaks one left out, at most
 NEAR = 0.1  # rows with more slack than this share of their terms at the greedy profile: left out
 
@@ -205,8 +205,8 @@ def polish(x: np.ndarray, ds: np.ndarray, al, be, rho) -> tuple[np.ndarray | Non
     al, be = al.copy(), be.copy()
     al[0, be[0] == 0], be[-1, al[-1] == 0] = 0.0, 0.0  # rows on a fixed end node alone: constants
     on = (al != 0) | (be != 0)
-    if not np.all(x[1:-1] > 0):  # a stop inside the path: T's derivatives are not finite there
-        return None, 0
+    if not np.all(x[1:-1] > 1e-9 * x.max()):  # a stop inside the path (a cusp): T's
+        return None, 0  # derivatives are not finite there, and the greedy profile stands
     near = on & (_slack(x, al, be, rho) < NEAR * _size(x, al, be, rho))
     total, keep, start = 0, near, x
     for _ in range(CUTS):
