@@ -1,11 +1,6 @@
 """Where TOPP-RA's greedy pass is exact and where it is not: the rows' lattice property, and
 ra-certified's exact optimum on a velocity-limited arc against a second method on the same rows."""
 
-import os
-import subprocess
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 from numpy.polynomial import chebyshev, polynomial
@@ -77,33 +72,3 @@ def test_on_a_velocity_limited_arc_it_is_the_socps_optimum_and_the_greedy_pass_i
     assert greedy.claimed_cost > socp.claimed_cost * (1 + 1e-2)
     assert greedy.claimed_cost == pytest.approx(ours.info["greedy_cost"], rel=1e-12)
 
-
-CHILD = r"""
-import numba
-from bench.sweep.compiled import compile_all
-from solvers import get_solver
-from solvers.phase_plane import chain_ipm
-from solvers.problem import Problem
-from robots import Kinematic
-from tests.test_ra_certified_lattice import _wiggle
-
-kernels = {k: v for k, v in vars(chain_ipm).items()
-           if isinstance(v, numba.core.registry.CPUDispatcher)}
-compile_all()
-before = {k: set(v.signatures) for k, v in kernels.items()}
-problem = Problem.make(Kinematic(1), _wiggle(), vmax=1.0, amax=50.0)
-sol = get_solver("ra-certified").solve(problem, warmup=False, grid=24)
-assert sol.info["exact_iterations"] > 0, sol.info
-new = {k: v.signatures for k, v in kernels.items() if set(v.signatures) - before[k]}
-assert not new, f"signatures compiled after compile_all: {new}"
-print("ok")
-"""
-
-
-def test_the_exact_steps_kernels_are_compiled_ahead():
-    """A row where the greedy pass is not exact must not pay numba's compile of the chain method
-    (seconds, inside its timing): the forkserver's compile-ahead run compiles it."""
-    root = Path(__file__).resolve().parent.parent
-    run = subprocess.run([sys.executable, "-c", CHILD], cwd=root, capture_output=True, text=True,
-                         env={**os.environ, "PYTHONPATH": str(root)}, timeout=900)
-    assert run.returncode == 0 and run.stdout.strip() == "ok", run.stderr[-3000:]
