@@ -52,64 +52,75 @@ def _objective(x, ds, g, d, e):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _tridiagonal(d, e, g, lo, hi, dx):
-    """dx[lo:hi] = H^{-1} g on nodes lo .. hi - 1 (the free ones), Thomas' algorithm."""
+def _factor(d, e, lo, hi, c, piv):
+    """Thomas' elimination of the tridiagonal matrix (d, e) on nodes lo .. hi - 1 (the free ones):
+    its pivots and multipliers, once for both of an iteration's right-hand sides."""
+    piv[0] = d[lo]
+    c[0] = e[lo] / piv[0]
+    for j in range(1, hi - lo):
+        piv[j] = d[lo + j] - e[lo + j - 1] * c[j - 1]
+        c[j] = e[lo + j] / piv[j]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _back(c, piv, e, rhs, lo, hi, dx, y):
+    """dx[lo:hi] = H^{-1} rhs from _factor's pivots."""
     n = hi - lo
-    c, y = np.empty(n), np.empty(n)
-    piv = d[lo]
-    c[0], y[0] = e[lo] / piv, g[lo] / piv
+    y[0] = rhs[lo] / piv[0]
     for j in range(1, n):
-        piv = d[lo + j] - e[lo + j - 1] * c[j - 1]
-        c[j] = e[lo + j] / piv
-        y[j] = (g[lo + j] - e[lo + j - 1] * y[j - 1]) / piv
+        y[j] = (rhs[lo + j] - e[lo + j - 1] * y[j - 1]) / piv[j]
     dx[hi - 1] = y[n - 1]
     for j in range(n - 2, -1, -1):
         dx[lo + j] = y[j] - c[j] * dx[lo + j + 1]
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _direction(x, s, z, rc, stg, al, be, rho, ds, d, e, g, dx, dz, dsl):
-    """The primal-dual Newton step for the complementarity residual rc (s z - sigma mu):
-    (H + A' Z/S A) dx = -(grad T + A' z) + A' S^-1 (rc - Z rp), then ds = -rp - A dx and
-    dz = S^-1 (-rc - Z ds)."""
+def _assemble(x, s, z, stg, al, be, rho, ds, rd, d, e, rp):
+    """One pass over the rows: the dual residual rd = grad T + A' z, the Newton matrix
+    H + A' Z/S A (d, e), the primal residuals rp = A x + s - rho; returns (the largest row
+    excess A x - rho, |rd| over |grad T| at the free nodes)."""
     S = len(ds)
-    _objective(x, ds, g, d, e)
+    _objective(x, ds, rd, d, e)
+    top = 0.0
+    for j in range(1, S):
+        top = max(top, abs(rd[j]))
+    worst = -np.inf
     for k in range(len(stg)):
         i = stg[k]
         a, b = al[k], be[k]
-        rp = a * x[i] + b * x[i + 1] + s[k] - rho[k]
+        v = a * x[i] + b * x[i + 1] - rho[k]
+        worst = max(worst, v)
+        rp[k] = v + s[k]
         w = z[k] / s[k]
-        f = (rc[k] - z[k] * rp) / s[k] - z[k]
-        g[i] += -f * a  # g holds -(right-hand side) until negated below
-        g[i + 1] += -f * b
+        rd[i] += z[k] * a
+        rd[i + 1] += z[k] * b
         d[i] += w * a * a
         d[i + 1] += w * b * b
         e[i] += w * a * b
-    for j in range(S + 1):
-        g[j] = -g[j]
-    dx[:] = 0.0
-    _tridiagonal(d, e, g, 1, S, dx)
-    for k in range(len(stg)):
-        i = stg[k]
-        rp = al[k] * x[i] + be[k] * x[i + 1] + s[k] - rho[k]
-        dsl[k] = -rp - al[k] * dx[i] - be[k] * dx[i + 1]
-        dz[k] = (-rc[k] - z[k] * dsl[k]) / s[k]
+    stat = 0.0
+    for j in range(1, S):
+        stat = max(stat, abs(rd[j]))
+    return worst, stat / top
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _stationarity(x, z, stg, al, be, ds, g, d, e):
-    """|grad T + A' z| over |grad T| at the free nodes."""
-    _objective(x, ds, g, d, e)
-    top = 0.0
-    for j in range(1, len(ds)):
-        top = max(top, abs(g[j]))
+def _direction(s, z, rc, rp, stg, al, be, rd, fac, dx, dz, dsl, rhs):
+    """The Newton step for the complementarity residual rc (s z - sigma mu):
+    (H + A' Z/S A) dx = -rd + A' S^-1 (rc - Z rp), ds = -rp - A dx, dz = S^-1 (-rc - Z ds)."""
+    c, piv, e, y = fac
+    S = len(rd) - 1
+    for j in range(S + 1):
+        rhs[j] = -rd[j]
     for k in range(len(stg)):
-        g[stg[k]] += z[k] * al[k]
-        g[stg[k] + 1] += z[k] * be[k]
-    worst = 0.0
-    for j in range(1, len(ds)):
-        worst = max(worst, abs(g[j]))
-    return worst / top
+        f = (rc[k] - z[k] * rp[k]) / s[k]
+        rhs[stg[k]] += f * al[k]
+        rhs[stg[k] + 1] += f * be[k]
+    dx[:] = 0.0
+    _back(c, piv, e, rhs, 1, S, dx, y)
+    for k in range(len(stg)):
+        i = stg[k]
+        dsl[k] = -rp[k] - al[k] * dx[i] - be[k] * dx[i + 1]
+        dz[k] = (-rc[k] - z[k] * dsl[k]) / s[k]
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -125,43 +136,43 @@ def _to_boundary(v, dv, frac):
 @numba.njit(cache=True, error_model="numpy")
 def barrier_optimum(x0, ds, stg, al, be, rho):
     """Mehrotra's predictor-corrector primal-dual method for min T(x) subject to
-    al_k x_i + be_k x_{i+1} <= rho_k (i = stg_k), from x0 (feasible, its ends fixed): (x, ok,
-    iterations).  ok: the duality gap fell below GAP of T with every row held."""
+    al_k x_i + be_k x_{i+1} <= rho_k (i = stg_k), from x0 (its ends fixed; the rows need not
+    hold there): (x, ok, iterations).  ok: the duality gap fell below GAP of T, every row held
+    and T's gradient balanced by the rows' to 1e-8."""
     S, m = len(ds), len(stg)
     x = x0.copy()
     s, z = np.empty(m), np.empty(m)
+    T0 = travel_time(x0, ds)
     for k in range(m):
         i = stg[k]
         size = abs(rho[k]) + abs(al[k] * x[i]) + abs(be[k] * x[i + 1])
         s[k] = max(rho[k] - al[k] * x[i] - be[k] * x[i + 1], START * size + 1e-300)
-        z[k] = ZSTART * travel_time(x0, ds) / (max(m, 1) * s[k])
-    g, d, e, dx = np.zeros(S + 1), np.zeros(S + 1), np.zeros(S + 1), np.zeros(S + 1)
-    dz, dsl, dz2, ds2, rc = np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m)
+        z[k] = ZSTART * T0 / (max(m, 1) * s[k])
+    rd, d, e, dx, rhs = np.zeros(S + 1), np.zeros(S + 1), np.zeros(S + 1), np.zeros(S + 1), np.zeros(S + 1)
+    c, piv, y = np.empty(S - 1), np.empty(S - 1), np.empty(S - 1)
+    fac = (c, piv, e, y)
+    rp, dz, dsl, rc = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
     for it in range(ITERATIONS):
+        worst, stat = _assemble(x, s, z, stg, al, be, rho, ds, rd, d, e, rp)
         gap = 0.0
         for k in range(m):
             gap += s[k] * z[k]
-        worst = 0.0
-        for k in range(m):
-            i = stg[k]
-            worst = max(worst, al[k] * x[i] + be[k] * x[i + 1] - rho[k])
-        if gap <= GAP * travel_time(x, ds) and worst <= 0.0 \
-                and _stationarity(x, z, stg, al, be, ds, g, d, e) <= 1e-8:
+        if gap <= GAP * travel_time(x, ds) and worst <= 0.0 and stat <= 1e-8:
             return x, True, it
         mu = gap / m
+        _factor(d, e, 1, S, c, piv)
         for k in range(m):  # predictor: the affine step
             rc[k] = s[k] * z[k]
-        _direction(x, s, z, rc, stg, al, be, rho, ds, d, e, g, dx, dz, dsl)
-        tp, td = _to_boundary(s, dsl, 1.0), _to_boundary(z, dz, 1.0)
-        tp = min(tp, _to_boundary(x[1:S], dx[1:S], 1.0))
+        _direction(s, z, rc, rp, stg, al, be, rd, fac, dx, dz, dsl, rhs)
+        tp = min(_to_boundary(s, dsl, 1.0), _to_boundary(x[1:S], dx[1:S], 1.0))
+        td = _to_boundary(z, dz, 1.0)
         after = 0.0
         for k in range(m):
             after += (s[k] + tp * dsl[k]) * (z[k] + td * dz[k])
         sigma = (after / gap) ** 3
         for k in range(m):  # corrector
             rc[k] = s[k] * z[k] + dsl[k] * dz[k] - sigma * mu
-            ds2[k], dz2[k] = dsl[k], dz[k]
-        _direction(x, s, z, rc, stg, al, be, rho, ds, d, e, g, dx, dz, dsl)
+        _direction(s, z, rc, rp, stg, al, be, rd, fac, dx, dz, dsl, rhs)
         tp = min(_to_boundary(s, dsl, 0.99), _to_boundary(x[1:S], dx[1:S], 0.99))
         td = _to_boundary(z, dz, 0.99)
         if not (np.isfinite(tp) and np.isfinite(td)):
@@ -205,7 +216,7 @@ def polish(x: np.ndarray, ds: np.ndarray, al, be, rho) -> tuple[np.ndarray | Non
     al, be = al.copy(), be.copy()
     al[0, be[0] == 0], be[-1, al[-1] == 0] = 0.0, 0.0  # rows on a fixed end node alone: constants
     on = (al != 0) | (be != 0)
-    if not np.all(x[1:-1] > 1e-9 * x.max()):  # a stop inside the path (a cusp): T's
+    if len(ds) < 2 or not np.all(x[1:-1] > 1e-9 * x.max()):  # a stop inside the path (a cusp): T's
         return None, 0  # derivatives are not finite there, and the greedy profile stands
     near = on & (_slack(x, al, be, rho) < NEAR * _size(x, al, be, rho))
     total, keep, start = 0, near, x
