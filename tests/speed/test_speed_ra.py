@@ -5,9 +5,9 @@ Writes reports/speed_ra.md: per problem (the DELTA's four fixtures, ur5-reach, p
 copp-spline instances) each solver's median solve time (Solver.solve: the path dynamics on the
 grid are set-up, counted out for every solver alike) and ra-certified's as a ratio to each; its
 time with and without the path dynamics at its points inside the segments, which copp-ra does not
-need (`interior_dynamics_s`), and without its exact optimum's chain method too (`exact_s`: the
-greedy pass alone, `exact=false`'s time), and its verified cost against socp-clarabel's
-(interior = 8), with the greedy pass's cost beside it.
+need (`interior_dynamics_s`); the greedy pass alone (`exact=false`, timed the same way, the
+interior dynamics left out too); and its verified cost against socp-clarabel's (interior = 8), with
+the greedy pass's cost beside it.
 """
 
 import numpy as np
@@ -70,7 +70,9 @@ def test_ra_certified_against_its_peers():
         socp = peers["socp-clarabel"]["cost"]
         cost = f"{(row['cost'] / socp - 1) * 100:+.4f} %" if socp else "n/a"
         greedy = f"{(sol.info['greedy_cost'] / socp - 1) * 100:+.4f} %" if socp else "n/a"
-        alone = bare - sol.info["exact_s"]
+        g_row, g_sol = solve_and_judge(pr, "ra-certified", name, repeat=REPEAT, grid=GRID,
+                                       exact=False)
+        alone = g_row["compute_s"] - g_sol.info["interior_dynamics_s"]
         lines.append(f"| {name} | {t * 1e3:.2f} | {bare * 1e3:.2f} | "
                      + " | ".join(f"{pt[p] * 1e3:.2f}" for p in PEERS) + " | "
                      + " | ".join(f"{t / pt[p]:.2f}" for p in PEERS)
