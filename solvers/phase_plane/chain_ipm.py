@@ -1,5 +1,5 @@
-"""The exact optimum over ra-certified's rows where the greedy pass is not: a compiled barrier
-method on the chain of node speeds (numba).
+"""The exact optimum over ra-certified's rows where the greedy pass is not: a compiled primal-dual
+interior-point method on the chain of node speeds (numba).
 
 Written in the node variables x_i = s'^2 (u_i = (x_{i+1} - x_i) / (2 ds_i)), every stage row is
 alpha x_i + beta x_{i+1} <= rho.  TOPP-RA's greedy forward pass returns the componentwise largest
@@ -7,10 +7,11 @@ feasible profile, which is the time-optimal one, when the feasible set is closed
 componentwise max; a row is closed under it unless alpha > 0 and beta > 0 (a joint velocity inside
 a segment, or a limit row whose s'' term is small against its s'^2 term), and there the optimum
 can lie below the greedy profile.  The travel time T(x) = sum 2 ds_i / (sqrt x_i + sqrt x_{i+1})
-is convex and every row ties two neighbouring nodes, so Newton's method on T + mu * (-sum log
-slack) has a tridiagonal system: a few dozen O(N m) steps reach the optimum of the convex problem
-over the same rows, started from the greedy profile pulled strictly inside.  Its answer keeps every
-row strictly (a barrier point), so the certificate is the rows' own.
+is convex and every row ties two neighbouring nodes, so each Newton system of Mehrotra's
+predictor-corrector method (slacks s, multipliers z, s z -> 0) is tridiagonal in x: a few dozen
+O(N + rows) steps reach the optimum of the convex problem over the same rows, started from the
+greedy profile.  The answer is taken only where every row holds at it, so the certificate is the
+rows' own.
 """
 
 from __future__ import annotations
@@ -209,10 +210,10 @@ def greedy_is_exact(x: np.ndarray, al, be, rho) -> bool:
 
 
 def polish(x: np.ndarray, ds: np.ndarray, al, be, rho) -> tuple[np.ndarray | None, int]:
-    """The convex optimum over the rows, from the greedy profile x, and the Newton steps it took;
-    None where no start strictly inside the rows is found or the result is no better.  The rows
-    far from binding at x (slack above NEAR of their size) are left out of the barrier, then
-    checked at its answer: if one broke, the barrier runs again with every row."""
+    """The convex optimum over the rows, from the greedy profile x, and the steps it took; None
+    where the greedy profile stops inside the path, the method does not converge, or its answer is
+    no better.  The rows far from binding at x (slack above NEAR of their size) are left out, then
+    checked at its answer: those it breaks, and those near it, join and it runs again (CUTS)."""
     al, be = al.copy(), be.copy()
     al[0, be[0] == 0], be[-1, al[-1] == 0] = 0.0, 0.0  # rows on a fixed end node alone: constants
     on = (al != 0) | (be != 0)
