@@ -18,6 +18,8 @@ stays two half-planes (u >= 0, u <= 0).  Where a row peaks too sharply for the p
 (solvers.interior_peaks) its peak is one more point.  `certify=False`: the rows at the referee's
 k Gauss-Legendre fractions (and the peaks) without margin, the rows socp-clarabel imposes with
 `interior=k`; `interior=0`: the nodes only (TOPP-RA with the interpolation discretisation).
+`exact=True`: where a row the greedy pass is not exact for binds at its profile (a joint velocity
+inside a segment: solvers.phase_plane.chain_ipm), the convex optimum over the same rows instead.
 """
 
 from __future__ import annotations
@@ -271,7 +273,7 @@ class RaCertified(Solver):
 def _exact(x: np.ndarray, rows: tuple, info: dict) -> np.ndarray:
     """The convex optimum over the same rows where a row the greedy pass is not exact for (not
     closed under the componentwise max: solvers.phase_plane.chain_ipm) binds at its profile x;
-    x itself elsewhere, or where the barrier method finds nothing better.  rows: the stages'
+    x itself elsewhere, or where the chain method finds nothing better.  rows: the stages'
     P, Q, R, box and ds (stage_rows)."""
     P, Q, R, box, ds = rows
     X = np.concatenate([box[:, 1], box[-1:, 3] * 2 * ds[-1:]])  # the nodes' speed caps
