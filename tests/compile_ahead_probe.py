@@ -21,19 +21,19 @@ kernels = {{f"{{m.__name__}}.{{k}}": v for m in modules for k, v in vars(m).item
            if isinstance(v, numba.core.registry.CPUDispatcher)}}
 compile_all()
 before = {{k: set(v.signatures) for k, v in kernels.items()}}
-solved = 0
+solved, counts = 0, {{}}
 {body}
 new = {{k: sorted(map(str, set(v.signatures) - before[k])) for k, v in kernels.items()}}
 print(json.dumps({{"kernels": len(kernels), "entries": sum(map(bool, before.values())),
-                  "solved": solved, "new": {{k: v for k, v in new.items() if v}}}}))
+                  "solved": solved, "counts": counts, "new": {{k: v for k, v in new.items() if v}}}}))
 """
 
 
 def signatures_after_compile_all(modules, body):
     """`body` (Python source, top level) solves problems and counts its optimal answers in
-    `solved`.  Returns kernels (in `modules`), entries (kernels compile_all gave a signature: a
-    kernel called only by kernels is linked into its callers), solved, and new: the signatures
-    that `body` compiled, by kernel."""
+    `solved` (and anything else it counts in the dict `counts`).  Returns kernels (in `modules`),
+    entries (kernels compile_all gave a signature: a kernel called only by kernels is linked into
+    its callers), solved, counts, and new: the signatures that `body` compiled, by kernel."""
     run = subprocess.run([sys.executable, "-c", CHILD.format(modules=list(modules), body=body)],
                          cwd=ROOT, capture_output=True, text=True,
                          env={**os.environ, "PYTHONPATH": str(ROOT)},
