@@ -3,9 +3,11 @@ and the third where the path has one (`third`, for jerk limits)."""
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 
 import numpy as np
+from scipy.interpolate import PPoly
 
 
 class GeometricPath(ABC):
@@ -26,6 +28,11 @@ class GeometricPath(ABC):
 
     def third(self, s: np.ndarray) -> np.ndarray | None:
         """p'''(s), shaped like `evaluate`'s arrays; None where the path does not provide it."""
+        return None
+
+    def pieces(self):
+        """p(s) as a scipy PPoly (breaks, coefficients per piece) when the path is piecewise
+        polynomial -- the same polynomials, so evaluating it is exact up to rounding -- else None."""
         return None
 
     def __call__(self, s) -> np.ndarray:
@@ -57,3 +64,16 @@ class FunctionPath(GeometricPath):
             return None
         s = np.asarray(s, float)
         return np.broadcast_to(self._f3(s), (len(s), 3)).astype(float)
+
+
+def spline_pieces(spline):
+    """A scipy spline (a BSpline, or a PPoly such as CubicSpline) as a PPoly: on each knot interval
+    the Taylor coefficients of the spline at its left knot (derivatives of the piece itself, the
+    spline being right-continuous there), so it is the same piecewise polynomial.  scipy's own
+    PPoly.from_spline takes only scalar-valued splines."""
+    if isinstance(spline, PPoly):
+        return spline
+    k, t = spline.k, spline.t
+    x = np.unique(t[k:len(t) - k])
+    c = np.stack([spline(x[:-1], k - m) / math.factorial(k - m) for m in range(k + 1)])
+    return PPoly(c, x, extrapolate=True)

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.interpolate import make_interp_spline
 
-from paths.base import GeometricPath
+from paths.base import GeometricPath, spline_pieces
 
 NAME = "copp-spline"
 NAME3 = "copp-spline3"  # with jerk limits
@@ -56,6 +56,9 @@ class QuinticPath(GeometricPath):
     def evaluate(self, s):
         s = np.clip(np.asarray(s, float), 0, 1)
         return self._sp(s), self._sp(s, 1), self._sp(s, 2)
+
+    def pieces(self):
+        return spline_pieces(self._sp)
 
     def third(self, s):
         return self._sp(np.clip(np.asarray(s, float), 0, 1), 3)

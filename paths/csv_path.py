@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from scipy.interpolate import CubicSpline, make_interp_spline
 
-from paths.base import GeometricPath
+from paths.base import GeometricPath, spline_pieces
 from paths.resolution import NOISE_SHARE, check_near_repeats, file_quanta, noise_ratio, quantum, smooth_points
 from paths.textfile import InputFileError, read_text
 
@@ -59,6 +59,9 @@ class SplinePath(GeometricPath):
     def evaluate(self, s):
         s = np.clip(np.asarray(s, float), 0, 1)
         return self._sp(s), self._sp(s, 1), self._sp(s, 2)
+
+    def pieces(self):
+        return spline_pieces(self._sp)
 
     def third(self, s):
         """The cubic's: piecewise constant, jumping at every knot (only C2, `c3` False), so a

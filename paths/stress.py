@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from scipy.interpolate import PPoly
+
 from paths.base import GeometricPath
 
 
@@ -38,6 +40,15 @@ class ProfilePath(GeometricPath):
 
     def third(self, s):
         return self._derivative(np.clip(np.asarray(s, float), 0, 1), 3)
+
+    def pieces(self):
+        """One polynomial piece on [0, 1]: q0 + sum_k dq_k r_k(s), coefficients highest first."""
+        deg = max([r.order for _, r in self.terms], default=0)
+        c = np.zeros((deg + 1, 1, len(self.q0)))
+        c[-1, 0] = self.q0
+        for dq, r in self.terms:
+            c[deg - r.order:, 0] += np.outer(r.coeffs, dq)
+        return PPoly(c, [0.0, 1.0])
 
 
 def straight(name: str, dq) -> ProfilePath:

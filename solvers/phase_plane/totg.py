@@ -7,20 +7,29 @@ velocity-limit curve (VLC).  The algorithm, as the paper states it:
 
 1. From (0, s'_0) integrate forward in time with the largest s'' (time step `dt`, MoveIt's 1e-3 s).
 2. Meeting the VLC, follow it while its slope is admissible; leave it below when the largest s''
-   is less than following needs... or, when following needs less than the smallest s'', stop.
-3. On meeting the ALC (or a VLC that cannot be followed), search the path ahead for the next
-   switching point: on the ALC where it is tangent to the trajectory through it or not
-   differentiable (slope of the ALC crossing 2 s''), its jumps at the path's breakpoints, and on
-   the VLC where it can be followed again.  From it integrate backward with the smallest s'' until
-   the backward curve meets the forward one, cut there, and go on forward from the switching point.
+   is less than following needs, or, when following needs less than the smallest s'', stop.
+3. On meeting the ALC where the trajectory's slope 2 s'' exceeds the ALC's (or a VLC that cannot
+   be followed), take the next switching point ahead (`totg_switch`: located by root-finding on
+   the exact curves), integrate backward from it with the smallest s'' until the backward curve
+   meets the forward one, cut there, and go on forward from the switching point.  Where the ALC
+   is steeper than the trajectory the trajectory simply goes on under it.
 4. At the end, integrate backward from (1, s'_1) until it meets the forward trajectory.
 
 Each time step holds s'' constant, so x is linear in s across it and the trajectory's time is
 exact for its own steps (`integration.profile_time`); the crossings of two curves, and of a curve
-with a limit curve, are found inside the step.  The path, its q' and q'' are the problem's own,
-evaluated exactly at every step (no resampling).  The output is that trajectory sampled on the
-solver's grid (the referee judges the samples).  MoveIt's waypoint-blending front end is not part
-of it: it changes the path.  A problem with torque limits is `unsupported`.
+with a limit curve, are found inside the step.  The loop is compiled (`totg_loop`) and reads the
+path's q', q'' from its own piecewise polynomial at every step (no resampling); a path without
+one runs the same loop in Python on the path's own evaluation.
+
+Paths not parametrised by arc length (MoveIt's always are) can have q' = 0 at an end: a quintic
+spline from rest.  There no row involves s'' and s'' is unbounded; the curves change on the
+scale of the distance to the end.  The first step out of such an end is implicit (to s = EPS,
+with the s'' allowed there), the steps near it are at most 5 % of the distance to it, and the
+switching-point scan is refined geometrically toward it.
+
+The output is that trajectory sampled on the solver's grid (the referee judges the samples).
+MoveIt's waypoint-blending front end is not part of it: it changes the path.  A problem with
+torque limits is `unsupported`.
 """
 
 from __future__ import annotations
@@ -28,128 +37,83 @@ from __future__ import annotations
 import numpy as np
 
 from robots.base import PathDynamics
-from robots.kinematic import Kinematic
 from solvers.base import Solver, Supports
-from solvers.phase_plane.integration import max_x, point_rows, profile_time, u_bounds
-from solvers.problem import Problem, Solution, velocity_bound
+from solvers.phase_plane import totg_kernels as K
+from solvers.phase_plane.integration import profile_time
+from solvers.phase_plane.totg_loop import integrate
+from solvers.phase_plane.totg_switch import switching_points
+from solvers.problem import Problem, Solution
 
-MAX_STEPS = 300_000  # time steps per solve: a motion that needs more is reported, not waited for
-SEARCH = 20  # switching-point search points per grid segment
-TOL = 1e-7
+MAX_STEPS = 20_000_000  # path evaluations per solve: a motion that needs more is reported
+SEARCH = 20  # switching-point scan points per grid segment
+EPS = 1e-9  # the first step out of an end where every q' vanishes
+REST = 1e-12  # |q'| at an end below this fraction of the path's largest: every joint at rest
 
 
-class _Path:
-    """The phase plane at single points of the path, each evaluated exactly."""
+class PathEvaluator:
+    """The path's exact q', q'' at one s, for the loop run in Python (a path with no pieces)."""
 
     def __init__(self, problem: Problem):
         self.problem = problem
-        self.steps = 0
-        self._last = (None, None, None)
-        self.a_lo, self.a_hi = problem.a_lo, problem.a_hi
-        robot = problem.robot
-        self.joint_space = isinstance(robot, Kinematic)
+
+    def at(self, s, dq, ddq):
+        d = self.problem.dynamics(np.array([min(max(s, 0.0), 1.0)]))
+        dq[:], ddq[:] = d.dq[0], d.ddq[0]
 
 
-    def at(self, s: float):
-        """q', q'' at s and the VLC there (x = s'^2); the last point is kept (steps reuse it)."""
-        s = min(max(s, 0.0), 1.0)
-        if s != self._last[0]:
-            self.steps += 1
-            if self.steps > MAX_STEPS:
-                raise _Budget(s)
-            if self.joint_space:  # q = p(s) itself: its p', p'' are q', q'' (the same numbers)
-                _, dp, ddp = self.problem.path.evaluate(np.array([s]))
-                dq, ddq = dp[0], ddp[0]
-            else:
-                d = self.problem.dynamics(np.array([s]))
-                dq, ddq = d.dq[0], d.ddq[0]
-            xv = float(np.min(velocity_bound(dq, self.problem.v_lo, self.problem.v_hi)) ** 2)
-            self._last = (s, (dq, ddq), xv)
-        return self._last[1], self._last[2]
-
-    def bounds(self, rows, x: float) -> tuple[float, float]:
-        """The s'' interval of the acceleration rows a_lo <= q' s'' + q'' x <= a_hi at x."""
-        if self.a_lo is None:
-            return -np.inf, np.inf
-        dq, ddq = rows
-        live = dq != 0
-        if not live.all() and np.any((ddq * x < self.a_lo) | (ddq * x > self.a_hi)):
-            return np.inf, -np.inf  # a joint at rest in q' whose q'' x alone breaks its limit
-        with np.errstate(divide="ignore", invalid="ignore"):
-            e1, e2 = (self.a_lo - ddq * x) / dq, (self.a_hi - ddq * x) / dq
-        lo = np.where(live, np.minimum(e1, e2), -np.inf).max()
-        hi = np.where(live, np.maximum(e1, e2), np.inf).min()
-        return float(lo), float(hi)
-
-    def excess(self, s: float, x: float) -> float:
-        """> 0 where (s, x) is above the MVC: how far past the VLC, or 1 where no s'' keeps
-        the acceleration rows (x above the ALC: the feasible x at a point are an interval)."""
-        rows, xv = self.at(s)
-        lo, hi = self.bounds(rows, x)
-        if lo > hi + TOL * (1 + abs(hi)):  # above the ALC: by how much (relative)
-            dq, ddq = rows
-            mid = 0.5 * (self.a_lo + self.a_hi)
-            alc = max_x(dq, ddq, -mid, 0.5 * (self.a_hi - self.a_lo), np.inf)[0]
-            return x / alc - 1 if alc > 0 else 1.0
-        return x / xv - 1 - TOL if np.isfinite(xv) else -1.0
+def compiled_path(problem: Problem):
+    """(breaks, q' coefficients, q'' coefficients) of the path's own pieces, or None."""
+    pieces = problem.path.pieces() if problem.path.space == "joint" else None
+    if pieces is None:
+        return None
+    c1, c2 = pieces.derivative(1), pieces.derivative(2)
+    return (np.ascontiguousarray(pieces.x, float), np.ascontiguousarray(c1.c, float),
+            np.ascontiguousarray(c2.c, float))
 
 
-class _Budget(Exception):
-    def __init__(self, s):
-        super().__init__(s)
-        self.s = s
+def at_rest_ends(problem: Problem) -> tuple[bool, bool]:
+    """Whether every joint's q' vanishes at s = 0, at s = 1."""
+    dq = np.abs(problem.dynamics(np.linspace(0.0, 1.0, 257)).dq)
+    scale = dq.max()
+    return bool(dq[0].max() <= REST * scale), bool(dq[-1].max() <= REST * scale)
 
 
-def _switching_points(problem: Problem, n: int) -> list[tuple[float, float, str]]:
-    """(s, x, kind) of every switching point, in order of s, from the limit curves sampled on a
-    fine uniform grid (sign changes located by linear interpolation between its points)."""
-    s = np.linspace(0.0, 1.0, n + 1)
-    a, b, c, h, xv = point_rows(problem, s)
-    alc = max_x(a, b, c, h, np.inf)
-    out = []
-    with np.errstate(all="ignore"):
-        for curve, kind, bind in ((alc, "acceleration", alc < xv), (xv, "velocity", xv <= alc)):
-            ok = np.isfinite(curve) & (curve > 0) & bind
-            ok[1:-1] &= ok[:-2] & ok[2:]  # a slope from both neighbours on the same curve
-            ok[[0, -1]] = False
-            if not ok.any():
-                continue
-            lo, hi = u_bounds(a, b, c, h, np.where(ok, curve, 0.0))
-            slope = np.zeros_like(curve)
-            slope[1:-1] = (curve[2:] - curve[:-2]) / (s[2:] - s[:-2])
-            # the ALC: its slope against 2 s'' there (one value); the VLC: against 2 s''_min
-            g = slope - ((lo + hi) if kind == "acceleration" else 2 * lo)
-            out += _sign_changes(s, np.where(ok, g, np.nan), curve, kind)
-    for sb in problem.path.breakpoints:  # the ALC jumps where q'' does: take its lower side
-        left, right = point_rows(problem, [sb - 1e-9]), point_rows(problem, [sb + 1e-9])
-        x = min(max_x(*left[:4], np.inf)[0], max_x(*right[:4], np.inf)[0])
-        if x < min(left[4][0], right[4][0]):
-            out.append((float(sb), float(x), "discontinuity"))
-    return sorted(out)
+def node_profile(problem: Problem, dyn: PathDynamics, x: np.ndarray) -> tuple[np.ndarray, int]:
+    """The trajectory's samples at the nodes, read as the referee reads a profile: constant s''
+    on each segment.  Where a segment holds a junction of two curves (a switching point, the
+    meeting of a backward curve, s'' jumping inside the segment) or an end where every q'
+    vanishes (s'' unbounded, x falling like 1 / s), that chord breaks a row at a node; there the
+    samples are lowered, never raised, to the largest that keep the rows at both nodes of each
+    segment (passes in both directions until none changes).  Returns them and how many were
+    lowered."""
+    x = np.array(x, float)
+    if problem.a_hi is None:
+        return x, 0
+    s, dq, ddq = dyn.s, np.ascontiguousarray(dyn.dq), np.ascontiguousarray(dyn.ddq)
+    lo, hi = np.asarray(problem.a_lo, float), np.asarray(problem.a_hi, float)
+    low = np.zeros(len(x), bool)
+    for _ in range(20):
+        before = x.copy()
+        K.lower_to_segment_law(s, dq, ddq, lo, hi, x, 2)
+        r = x[::-1].copy()
+        K.lower_to_segment_law(s[::-1].copy(), dq[::-1].copy(), ddq[::-1].copy(), lo, hi, r, 2)
+        x = r[::-1].copy()
+        low |= x < before
+        if np.array_equal(x, before):
+            break
+    return x, int(low.sum())
 
 
-def _sign_changes(s, g, curve, kind):
-    """Where g goes from below zero to zero or above: the trajectory can touch the curve there."""
-    out = []
-    idx = np.flatnonzero((g[:-1] < 0) & (g[1:] >= 0))
-    for i in idx:
-        f = g[i] / (g[i] - g[i + 1])
-        out.append((float(s[i] + f * (s[i + 1] - s[i])),
-                    float(curve[i] + f * (curve[i + 1] - curve[i])), kind))
-    return out
-
-
-def _cross(f, s0, s1, iters=60):
-    """The s in [s0, s1] where f changes sign (f(s0) <= 0 < f(s1) or the reverse), by bisection
-    (f may be a predicate's sign: only its sign is read)."""
-    neg0 = f(s0) <= 0
-    for _ in range(iters):
-        m = 0.5 * (s0 + s1)
-        if (f(m) <= 0) == neg0:
-            s0 = m
-        else:
-            s1 = m
-    return s0
+_WHY = {
+    K.AT_REST: ("infeasible", "no positive s'' at rest at s = {s:.6g}"),
+    K.STALL_FWD: ("failed", "the forward integration stalls at s = {s:.6g}"),
+    K.STALL_BACK: ("failed", "the backward integration stalls at s = {s:.6g}"),
+    K.BRAKE_START: ("infeasible", "the braking curve to s = {s:.6g} reaches s = 0 below the "
+                    "start speed: s'(0) = {sd0:.6g} cannot be braked in time"),
+    K.CROSSES: ("failed", "the backward curve from a switching point crosses the limit curve "
+                "at s = {s:.6g} (a switching point the search missed)"),
+    K.NO_BOUND: ("failed", "no limit bounds the path speed at s = {s:.6g}"),
+}
 
 
 class Totg(Solver):
@@ -180,120 +144,37 @@ class Totg(Solver):
         return super().check_param(key, value)
 
     def _solve(self, problem: Problem, dyn: PathDynamics, grid, dt) -> Solution:
-        P = _Path(problem)
-        switches = _switching_points(problem, SEARCH * (len(dyn.s) - 1))
-        self.cap = 1.0 / (SEARCH * (len(dyn.s) - 1))
-        try:
-            S, X, used = self._integrate(P, problem, switches, dt)
-        except _Budget as e:
+        sing0, sing1 = at_rest_ends(problem)
+        n = SEARCH * (len(dyn.s) - 1)
+        sw_s, sw_x, sw_vel, kinds = switching_points(problem, n, sing0, sing1, EPS)
+        P = compiled_path(problem)
+        run = integrate if P is not None else integrate.py_func
+        acc = problem.a_hi is not None
+        nj = problem.robot.n_joints
+        alo = problem.a_lo if acc else np.full(nj, -np.inf)
+        ahi = problem.a_hi if acc else np.full(nj, np.inf)
+        S, X, used, code, where, steps = run(
+            P if P is not None else PathEvaluator(problem), np.asarray(alo, float),
+            np.asarray(ahi, float), np.asarray(problem.v_lo, float),
+            np.asarray(problem.v_hi, float), acc, sw_s, sw_x, sw_vel, float(dt), 1.0 / n,
+            problem.sd_start ** 2, problem.sd_end ** 2, sing0, sing1, EPS, MAX_STEPS)
+        if code == K.BUDGET:
             return Solution(self.name, "failed", message=(
-                f"totg: {MAX_STEPS} integration steps of {dt:g} s used up at s = {e.s:.6g} (a "
-                f"motion of more than {MAX_STEPS * dt:g} s at this time step); stopped, not hung"))
-        except _Stuck as e:
-            return Solution(self.name, e.status, message=f"totg: {e}")
-        x = np.interp(dyn.s, S, X)
+                f"totg: {MAX_STEPS} integration steps (path evaluations) used up at s = {where:.6g} (a "
+                f"motion of more than ~{MAX_STEPS * dt:g} s at the time step {dt:g} s); stopped, not "
+                f"hung"))
+        if code != K.OK:
+            status, text = _WHY[code]
+            return Solution(self.name, status, message="totg: " + text.format(
+                s=where, sd0=problem.sd_start))
+        x_traj = np.interp(dyn.s, S, X)
+        x, lowered = node_profile(problem, dyn, x_traj)
         T = profile_time(S, X)
         if not np.isfinite(T):
             return Solution(self.name, "failed", message=f"totg: travel time {T}")
         return Solution(self.name, "optimal", s=dyn.s, sd=np.sqrt(np.maximum(x, 0)),
-                        claimed_cost=T, info={"switching_points": used, "steps": P.steps,
-                                              "trajectory_points": len(S)})
-
-    def _integrate(self, P: _Path, problem: Problem, switches, dt):
-        S, X, used = [0.0], [problem.sd_start ** 2], []
-        cap = self.cap
-        s, x, follow = 0.0, X[0], False
-        while s < 1.0:
-            rows, _ = P.at(s)
-            lo, hi = P.bounds(rows, x)
-            if follow:  # on the VLC: one time step along it, if its slope is admissible
-                s1 = min(1.0, s + min(dt * np.sqrt(max(x, 0.0)), cap))
-                x1 = P.at(s1)[1]
-                need = (x1 - x) / (2 * (s1 - s))
-                if need <= hi + TOL * (1 + abs(hi)) and need >= lo - TOL * (1 + abs(lo)):
-                    s, x = s1, x1
-                    S.append(s), X.append(x)
-                    continue
-                follow = False
-                if need > hi:  # the VLC climbs faster than s'' may: leave it below
-                    continue
-            else:
-                if hi < 0 and x <= 0:
-                    raise _Stuck("infeasible", f"no positive s'' at rest at s = {s:.6g}")
-                sd = np.sqrt(max(x, 0.0))
-                sd1 = max(sd + dt * hi, 0.0)
-                s1 = s + dt * (sd + sd1) / 2
-                if s1 <= s:
-                    raise _Stuck("failed", f"the forward integration stalls at s = {s:.6g}")
-                s1 = min(s1, s + cap, 1.0)  # a step also stays within one search spacing
-                x1 = x + 2 * hi * (s1 - s)
-                if P.excess(s1, x1) <= 0:
-                    s, x = s1, x1
-                    S.append(s), X.append(x)
-                    continue
-                m = _cross(lambda q, x=x, s=s, hi=hi: P.excess(q, x + 2 * hi * (q - s)), s, s1)
-                s, x = m, x + 2 * hi * (m - s)
-                S.append(s), X.append(x)
-                if x >= P.at(s)[1] * (1 - 1e-6):  # on the VLC: follow it
-                    follow = True
-                    continue
-            # on the ALC, or on a VLC that cannot be followed: the next switching point ahead
-            nxt = next((w for w in switches if w[0] > s + 1e-12), None)
-            if nxt is None:
-                break
-            ss, xs, kind = nxt
-            xs *= 1 - 1e-6  # just under the curve it touches: rounding must not put it above
-            S, X = self._back(P, S, X, ss, xs, dt)
-            used.append((kind, ss))
-            s, x, follow = ss, xs, kind == "velocity"
-        S, X = self._back(P, S, X, 1.0, problem.sd_end ** 2, dt)
-        return np.array(S), np.array(X), used
-
-    def _back(self, P: _Path, S, X, s, x, dt):
-        """Integrate backward from (s, x) with the smallest s'' until the curve meets the
-        trajectory (S, X); return the trajectory cut there with the backward curve appended."""
-        St, Xt = np.array(S), np.array(X)
-        back_s, back_x = [s], [x]
-        while True:
-            rows, _ = P.at(s)
-            lo, _ = P.bounds(rows, x)
-            sd = np.sqrt(max(x, 0.0))
-            sd0 = sd - dt * lo
-            d = min(dt * (sd + sd0) / 2, self.cap)
-            if not d > 0:
-                raise _Stuck("failed", f"the backward integration stalls at s = {s:.6g}")
-            # where the rows change fast (a step of constant s'' would end above the limit
-            # curve) the step is halved, down to 2^-20 of its length, before a failure is said
-            for _ in range(20):
-                if s - d <= 0 or P.excess(s - d, x - 2 * lo * d) <= 0:
-                    break
-                d *= 0.5
-            s0 = s - d
-            x0 = x - 2 * lo * (s - s0)
-            if s0 <= St[-1]:  # below the forward trajectory until it rises through it
-                a = max(s0, 0.0)
-                xa = x - 2 * lo * (s - a)
-                if xa >= np.interp(a, St, Xt):
-                    lo_end = min(s, St[-1])
-                    m = _cross(lambda q, x=x, lo=lo, s=s: x + 2 * lo * (q - s) - np.interp(q, St, Xt),
-                               a, lo_end)
-                    back_s.append(m), back_x.append(x - 2 * lo * (s - m))
-                    break
-                if s0 <= 0:
-                    raise _Stuck("infeasible", f"the braking curve to s = {s:.6g} reaches s = 0 "
-                                 f"below the start speed: s'(0) = {np.sqrt(Xt[0]):.6g} cannot "
-                                 f"be braked in time")
-            if P.excess(s0, x0) > 1e-3:
-                raise _Stuck("failed", f"the backward curve from a switching point crosses the "
-                             f"limit curve at s = {s0:.6g} (a switching point the search missed)")
-            s, x = s0, x0
-            back_s.append(s), back_x.append(x)
-        m = back_s[-1]
-        keep = St < m
-        return ([*St[keep].tolist(), *back_s[::-1]], [*Xt[keep].tolist(), *back_x[::-1]])
-
-
-class _Stuck(Exception):
-    def __init__(self, status, message):
-        super().__init__(message)
-        self.status = status
+                        claimed_cost=T, info={
+                            "switching_points": [(kinds[i], float(sw_s[i])) for i in used],
+                            "steps": int(steps), "trajectory_points": len(S),
+                            "samples_lowered": lowered, "trajectory_sd": np.sqrt(x_traj),
+                            "compiled": P is not None})
