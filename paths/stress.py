@@ -10,7 +10,6 @@ A = min_j a_j / |dq_j| (`trapezoid_time`).
 from __future__ import annotations
 
 import numpy as np
-
 from scipy.interpolate import PPoly
 
 from paths.base import GeometricPath

@@ -24,7 +24,7 @@ one runs the same loop in Python on the path's own evaluation.
 Paths not parametrised by arc length (MoveIt's always are) can have q' = 0 at an end: a quintic
 spline from rest.  There no row involves s'' and s'' is unbounded; the curves change on the
 scale of the distance to the end.  The first step out of such an end is implicit (to s = EPS,
-with the s'' allowed there), the steps near it are at most 5 % of the distance to it, and the
+with the s'' allowed there), the steps near it are at most 0.5 % of the distance to it, and the
 switching-point scan is refined geometrically toward it.
 
 The output is that trajectory sampled on the solver's grid (the referee judges the samples).
@@ -40,12 +40,13 @@ from robots.base import PathDynamics
 from solvers.base import Solver, Supports
 from solvers.phase_plane import totg_kernels as K
 from solvers.phase_plane.integration import profile_time
-from solvers.phase_plane.totg_loop import integrate
+from solvers.phase_plane.totg_sampling import node_profile
 from solvers.phase_plane.totg_switch import switching_points
 from solvers.problem import Problem, Solution
 
 MAX_STEPS = 20_000_000  # path evaluations per solve: a motion that needs more is reported
 SEARCH = 20  # switching-point scan points per grid segment
+SAMPLES = ("steps", "grid")  # the output: the trajectory's own time steps, or its grid samples
 EPS = 1e-9  # the first step out of an end where every q' vanishes
 REST = 1e-12  # |q'| at an end below this fraction of the path's largest: every joint at rest
 
@@ -78,32 +79,6 @@ def at_rest_ends(problem: Problem) -> tuple[bool, bool]:
     return bool(dq[0].max() <= REST * scale), bool(dq[-1].max() <= REST * scale)
 
 
-def node_profile(problem: Problem, dyn: PathDynamics, x: np.ndarray) -> tuple[np.ndarray, int]:
-    """The trajectory's samples at the nodes, read as the referee reads a profile: constant s''
-    on each segment.  Where a segment holds a junction of two curves (a switching point, the
-    meeting of a backward curve, s'' jumping inside the segment) or an end where every q'
-    vanishes (s'' unbounded, x falling like 1 / s), that chord breaks a row at a node; there the
-    samples are lowered, never raised, to the largest that keep the rows at both nodes of each
-    segment (passes in both directions until none changes).  Returns them and how many were
-    lowered."""
-    x = np.array(x, float)
-    if problem.a_hi is None:
-        return x, 0
-    s, dq, ddq = dyn.s, np.ascontiguousarray(dyn.dq), np.ascontiguousarray(dyn.ddq)
-    lo, hi = np.asarray(problem.a_lo, float), np.asarray(problem.a_hi, float)
-    low = np.zeros(len(x), bool)
-    for _ in range(20):
-        before = x.copy()
-        K.lower_to_segment_law(s, dq, ddq, lo, hi, x, 2)
-        r = x[::-1].copy()
-        K.lower_to_segment_law(s[::-1].copy(), dq[::-1].copy(), ddq[::-1].copy(), lo, hi, r, 2)
-        x = r[::-1].copy()
-        low |= x < before
-        if np.array_equal(x, before):
-            break
-    return x, int(low.sum())
-
-
 _WHY = {
     K.AT_REST: ("infeasible", "no positive s'' at rest at s = {s:.6g}"),
     K.STALL_FWD: ("failed", "the forward integration stalls at s = {s:.6g}"),
@@ -123,7 +98,7 @@ class Totg(Solver):
                    "integration in time, switching points on the acceleration and velocity curves")
     supports = Supports(mixed_cost=False, final_time=False, torque_limits=False,
                         boundary_speeds=True)
-    params = {"grid": 1000, "dt": 1e-3}
+    params = {"grid": 1000, "dt": 1e-3, "samples": "steps"}
     bytes_per_node = 2e3
 
     def unsupported_reason(self, problem: Problem) -> str | None:
@@ -141,19 +116,24 @@ class Totg(Solver):
             if not (np.isfinite(v) and 0 < v <= 1):
                 raise ValueError(f"{self.name}: dt must be a time step in (0, 1] s, got {value!r}")
             return v
+        if key == "samples":
+            if value not in SAMPLES:
+                raise ValueError(f"{self.name}: samples must be one of {', '.join(SAMPLES)}, "
+                                 f"got {value!r}")
+            return value
         return super().check_param(key, value)
 
-    def _solve(self, problem: Problem, dyn: PathDynamics, grid, dt) -> Solution:
+    def _solve(self, problem: Problem, dyn: PathDynamics, grid, dt, samples) -> Solution:
         sing0, sing1 = at_rest_ends(problem)
         n = SEARCH * (len(dyn.s) - 1)
         sw_s, sw_x, sw_vel, kinds = switching_points(problem, n, sing0, sing1, EPS)
         P = compiled_path(problem)
-        run = integrate if P is not None else integrate.py_func
+        run = K.integrate if P is not None else K.integrate.py_func
         acc = problem.a_hi is not None
         nj = problem.robot.n_joints
         alo = problem.a_lo if acc else np.full(nj, -np.inf)
         ahi = problem.a_hi if acc else np.full(nj, np.inf)
-        S, X, used, code, where, steps = run(
+        S, X, used, code, where, steps, junctions = run(
             P if P is not None else PathEvaluator(problem), np.asarray(alo, float),
             np.asarray(ahi, float), np.asarray(problem.v_lo, float),
             np.asarray(problem.v_hi, float), acc, sw_s, sw_x, sw_vel, float(dt), 1.0 / n,
@@ -167,14 +147,20 @@ class Totg(Solver):
             status, text = _WHY[code]
             return Solution(self.name, status, message="totg: " + text.format(
                 s=where, sd0=problem.sd_start))
-        x_traj = np.interp(dyn.s, S, X)
-        x, lowered = node_profile(problem, dyn, x_traj)
+        if samples == "steps":  # the trajectory itself: every time step a sample
+            s_out, first = np.unique(S, return_index=True)
+            x, d = X[first], problem.dynamics(s_out)
+        else:
+            s_out, d = dyn.s, dyn
+            x = np.interp(s_out, S, X)
+        x, lowered = node_profile(problem, s_out, d.dq, d.ddq, x)
         T = profile_time(S, X)
         if not np.isfinite(T):
             return Solution(self.name, "failed", message=f"totg: travel time {T}")
-        return Solution(self.name, "optimal", s=dyn.s, sd=np.sqrt(np.maximum(x, 0)),
+        return Solution(self.name, "optimal", s=s_out, sd=np.sqrt(np.maximum(x, 0)),
                         claimed_cost=T, info={
                             "switching_points": [(kinds[i], float(sw_s[i])) for i in used],
                             "steps": int(steps), "trajectory_points": len(S),
-                            "samples_lowered": lowered, "trajectory_sd": np.sqrt(x_traj),
+                            "samples": len(s_out), "junctions": len(junctions),
+                            "samples_lowered": lowered,
                             "compiled": P is not None})

@@ -6,12 +6,13 @@ coefficients of q' and q'' on each knot interval, the same polynomials as the sp
 rule gives the spline's values up to rounding).  `path_at` is the one place the loop reads the
 path: compiled, it evaluates those coefficients; called from Python (`integrate.py_func`, for a
 path with no polynomial form) it asks the evaluator object passed instead.  One loop, two ways to
-run it, the same arithmetic.
+run it, the same arithmetic.  Everything compiled sits in this one module: numba's cache is
+keyed on the file of the function it compiled, not on the files of the functions it calls.
 
 The loop is the algorithm of `solvers.phase_plane.totg` (its docstring): forward in time with
 the largest s'' (step dt), following the velocity-limit curve (VLC) where it can, backward with
 the smallest s'' from each switching point until the backward curve meets the trajectory.  Every
-helper below takes arrays only, so that the Python run of the loop can call their compiled form.
+helper takes arrays only, so that the Python run of the loop can call their compiled form.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from numba.extending import overload
 OK, BUDGET, AT_REST, STALL_FWD, STALL_BACK, BRAKE_START, CROSSES, NO_BOUND = range(8)
 TOL = 1e-7
 MARGIN = 1e-6  # a switching point's x is taken this much (relative) under the curve it touches
-GEO = 0.05  # near an end where every q' vanishes a step moves s by at most 5 % of its distance
+GEO = 0.005  # near an end where every q' vanishes a step moves s by at most 0.5 % of its distance
 TINY = 1e-300  # |q'| below this: the joint's rows do not involve s''
 ITERS = 60  # bisection halvings: far below rounding of s in [0, 1]
 
@@ -142,31 +143,240 @@ def traj_x(S, X, k, q):
 
 
 @numba.njit(cache=True)
-def lower_to_segment_law(s, dq, ddq, alo, ahi, x, which):
-    """One pass along the samples x at nodes s (either direction): each x_i is lowered to the
-    largest value that keeps the acceleration rows at both nodes of the segment from the previous
-    sample with the segment's constant s'' u = (x_i - x_{i-1}) / (2 (s_i - s_{i-1})) (every row
-    is linear in x_i): the rows at node i (which = 0), at node i - 1 (1) or both (2).  Returns
-    how many samples were lowered."""
-    changed = 0
-    n = dq.shape[1]
-    for i in range(1, x.shape[0]):
-        w = 1.0 / (2 * (s[i] - s[i - 1]))
-        top = x[i]
-        for j in range(n):
-            for node in range(2):
-                if which != 2 and node != which:
+def leave_end(dq, ddq, alo, ahi, vlo, vhi, acc, x0, eps, sign):
+    """The first step out of an end where every q' vanishes (s'' is unbounded at the end itself):
+    the x at distance eps reached with the s'' allowed there, y = x0 + 2 eps u(y) with u the
+    largest s'' (sign = 1, leaving s = 0) or minus the smallest (sign = -1, arriving at s = 1) --
+    an implicit step, solved by bisection.  Capped by the limit curves; -1 where none bounds x."""
+    top = min(alc(dq, ddq, alo, ahi, acc), vlc(dq, vlo, vhi)) * (1 - MARGIN)
+    if not np.isfinite(top):
+        return -1.0
+    lo, hi = bounds(dq, ddq, alo, ahi, acc, top)
+    if top - x0 - 2 * eps * (hi if sign > 0 else -lo) <= 0:
+        return top
+    a, b = x0, top
+    for _ in range(ITERS):
+        m = 0.5 * (a + b)
+        lo, hi = bounds(dq, ddq, alo, ahi, acc, m)
+        if m - x0 - 2 * eps * (hi if sign > 0 else -lo) <= 0:
+            a = m
+        else:
+            b = m
+    return a
+
+
+@numba.njit(cache=True)
+def _cap(s, cap, sing0, sing1):
+    """The longest step at s: one search spacing, and near an end where every q' vanishes a
+    fraction GEO of the distance to it (the rows change on the scale of that distance)."""
+    c = cap
+    if sing0:
+        c = min(c, GEO * s)
+    if sing1:
+        c = min(c, GEO * (1.0 - s))
+    return c
+
+
+@numba.njit(cache=True)
+def integrate(P, alo, ahi, vlo, vhi, acc, sw_s, sw_x, sw_vel, dt, cap, x_start, x_end,  # noqa: C901
+              sing0, sing1, eps, max_steps):
+    """The trajectory (S, X) of totg, the switching points used (their indices), the outcome
+    code, the s where it was decided, the number of path evaluations and the junctions."""
+    n = alo.shape[0]
+    dq, ddq, dq1, ddq1 = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    S, X, BS, BX = np.empty(4096), np.empty(4096), np.empty(4096), np.empty(4096)
+    used = np.empty(len(sw_s) + 1, np.int64)
+    E, ke = np.empty(256), 0  # junctions: where s'' jumps (curves meet, a limit curve is hit)
+    nu = 0
+    s_hi = 1.0 - eps if sing1 else 1.0
+    S[0], X[0], k = 0.0, x_start, 1
+    s, x, steps = 0.0, x_start, 1
+    if sing0:
+        path_at(P, eps, dq, ddq)
+        x = leave_end(dq, ddq, alo, ahi, vlo, vhi, acc, x_start, eps, 1)
+        if x < 0:
+            return S[:k], X[:k], used[:nu], NO_BOUND, 0.0, steps, E[:ke]
+        s, S[1], X[1], k = eps, eps, x, 2
+    else:
+        path_at(P, 0.0, dq, ddq)
+    follow, nxt, final = False, 0, False
+    while True:
+        back = False  # ---- forward, until a switching point is needed or the end is reached
+        while s < s_hi:
+            if steps > max_steps:
+                return S[:k], X[:k], used[:nu], BUDGET, s, steps, E[:ke]
+            lo, hi = bounds(dq, ddq, alo, ahi, acc, x)
+            c = _cap(s, cap, sing0, sing1)
+            if follow:  # one time step along the VLC, if its slope is admissible
+                s1 = min(s_hi, s + min(dt * np.sqrt(max(x, 0.0)), c))
+                path_at(P, s1, dq1, ddq1)
+                steps += 1
+                x1 = vlc(dq1, vlo, vhi)
+                if x1 > alc(dq1, ddq1, alo, ahi, acc):  # the ALC passes under the VLC first
+                    a, b = s, s1
+                    for _ in range(ITERS):
+                        m = 0.5 * (a + b)
+                        path_at(P, m, dq1, ddq1)
+                        if vlc(dq1, vlo, vhi) <= alc(dq1, ddq1, alo, ahi, acc):
+                            a = m
+                        else:
+                            b = m
+                    steps += ITERS
+                    s1 = a
+                    path_at(P, s1, dq1, ddq1)
+                    x1 = vlc(dq1, vlo, vhi) * (1 - MARGIN)
+                need = (x1 - x) / (2 * (s1 - s)) if s1 > s else 0.0
+                if lo - TOL * (1 + abs(lo)) <= need <= hi + TOL * (1 + abs(hi)) and s1 > s:
+                    s, x = s1, x1
+                    dq[:], ddq[:] = dq1, ddq1
+                    S, X = _grow(S, k), _grow(X, k)
+                    S[k], X[k], k = s, x, k + 1
                     continue
-                if node == 0:  # the row at node i: (q'_i w + q''_i) x_i - q'_i w x_{i-1}
-                    c, r = dq[i, j] * w + ddq[i, j], -dq[i, j] * w * x[i - 1]
-                else:  # at node i - 1: q'_{i-1} w x_i + (q''_{i-1} - q'_{i-1} w) x_{i-1}
-                    c = dq[i - 1, j] * w
-                    r = (ddq[i - 1, j] - dq[i - 1, j] * w) * x[i - 1]
-                if c > 0:
-                    top = min(top, (ahi[j] - r) / c)
-                elif c < 0:
-                    top = min(top, (alo[j] - r) / c)
-        if top < x[i]:
-            x[i] = max(top, 0.0)
-            changed += 1
-    return changed
+                follow = False
+                E = _grow(E, ke)
+                E[ke], ke = s, ke + 1
+                if need > hi:  # the VLC climbs faster than s'' may: leave it below
+                    continue
+                back = True  # it falls faster than s'' may: a switching point ahead
+                break
+            if hi == np.inf:  # no row bounds s'' here (every q' is zero): x may jump to the MVC
+                top = min(alc(dq, ddq, alo, ahi, acc), vlc(dq, vlo, vhi))
+                if not np.isfinite(top):
+                    return S[:k], X[:k], used[:nu], NO_BOUND, s, steps, E[:ke]
+                if x < top * (1 - 2 * MARGIN):
+                    x = top * (1 - MARGIN)
+                    S, X = _grow(S, k), _grow(X, k)
+                    S[k], X[k], k = s, x, k + 1
+                    E = _grow(E, ke)
+                    E[ke], ke = s, ke + 1
+                    follow = x >= vlc(dq, vlo, vhi) * (1 - 1e-6)
+                    continue
+                path_at(P, min(s + c, s_hi), dq1, ddq1)  # on it: the s'' allowed just ahead
+                steps += 1
+                hi = bounds(dq1, ddq1, alo, ahi, acc, x)[1]
+            if hi < 0 and x <= 0:
+                return S[:k], X[:k], used[:nu], AT_REST, s, steps, E[:ke]
+            sd = np.sqrt(max(x, 0.0))
+            sd1 = max(sd + dt * hi, 0.0)
+            s1 = s + dt * (sd + sd1) / 2
+            if not s1 > s:
+                return S[:k], X[:k], used[:nu], STALL_FWD, s, steps, E[:ke]
+            s1 = min(s1, s + c, s_hi)
+            if hi < 0:  # braking: x stays >= 0 within the step
+                s1 = min(s1, s + x / (-2 * hi))
+            x1 = max(x + 2 * hi * (s1 - s), 0.0)
+            path_at(P, s1, dq1, ddq1)
+            steps += 1
+            if excess(dq1, ddq1, alo, ahi, vlo, vhi, acc, x1) <= 0:
+                s, x = s1, x1
+                dq[:], ddq[:] = dq1, ddq1
+                S, X = _grow(S, k), _grow(X, k)
+                S[k], X[k], k = s, x, k + 1
+                continue
+            a, b = s, s1  # the step leaves the MVC: where, by bisection
+            for _ in range(ITERS):
+                m = 0.5 * (a + b)
+                path_at(P, m, dq1, ddq1)
+                if excess(dq1, ddq1, alo, ahi, vlo, vhi, acc, x + 2 * hi * (m - s)) <= 0:
+                    a = m
+                else:
+                    b = m
+            steps += ITERS
+            moved = a - s
+            x, s = x + 2 * hi * (a - s), a
+            path_at(P, s, dq, ddq)
+            S, X = _grow(S, k), _grow(X, k)
+            S[k], X[k], k = s, x, k + 1
+            E = _grow(E, ke)
+            E[ke], ke = s, ke + 1
+            if x >= vlc(dq, vlo, vhi) * (1 - 1e-6):  # on the VLC: follow it
+                follow = True
+                continue
+            # on the ALC: the trajectory goes on under it where its slope 2 s'' is below the
+            # ALC's (a trial step stays under), else it needs the next switching point
+            lo, hi = bounds(dq, ddq, alo, ahi, acc, x)
+            h = 1e-4 * c
+            path_at(P, s + h, dq1, ddq1)
+            steps += 1
+            if moved > 1e-13 and excess(dq1, ddq1, alo, ahi, vlo, vhi, acc, x + 2 * hi * h) <= 0:
+                continue
+            back = True
+            break
+        # ---- backward from the next switching point ahead, or from the end
+        while nxt < len(sw_s) and sw_s[nxt] <= s + 1e-12:
+            nxt += 1
+        if not back or nxt == len(sw_s):
+            final, sb, xb = True, 1.0, x_end
+            BS[0], BX[0], kb = 1.0, x_end, 1
+            if sing1:
+                path_at(P, 1.0 - eps, dq, ddq)
+                xb = leave_end(dq, ddq, alo, ahi, vlo, vhi, acc, x_end, eps, -1)
+                if xb < 0:
+                    return S[:k], X[:k], used[:nu], NO_BOUND, 1.0, steps, E[:ke]
+                sb = 1.0 - eps
+                BS[1], BX[1], kb = sb, xb, 2
+        else:
+            sb, xb = sw_s[nxt], sw_x[nxt] * (1 - MARGIN)
+            BS[0], BX[0], kb = sb, xb, 1
+            E = _grow(E, ke)
+            E[ke], ke = sb, ke + 1
+            used[nu], nu = nxt, nu + 1
+        while True:
+            if steps > max_steps:
+                return S[:k], X[:k], used[:nu], BUDGET, sb, steps, E[:ke]
+            path_at(P, sb, dq, ddq)
+            steps += 1
+            lo = bounds(dq, ddq, alo, ahi, acc, xb)[0]
+            sd = np.sqrt(max(xb, 0.0))
+            d = min(dt * (sd + max(sd - dt * lo, 0.0)) / 2, _cap(sb, 2.0, sing0, sing1), cap)
+            if lo > 0:  # x falls going back: it stays >= 0
+                d = min(d, xb / (2 * lo))
+            if not d > 0:
+                return S[:k], X[:k], used[:nu], STALL_BACK, sb, steps, E[:ke]
+            # where the rows change fast (a step of constant s'' would end above the limit
+            # curve) the step is halved, down to 2^-20 of its length, before a failure is said
+            for _ in range(20):
+                if sb - d <= 0:
+                    break
+                path_at(P, sb - d, dq1, ddq1)
+                steps += 1
+                if excess(dq1, ddq1, alo, ahi, vlo, vhi, acc, xb - 2 * lo * d) <= 0:
+                    break
+                d *= 0.5
+            s0, x0 = sb - d, xb - 2 * lo * d
+            if s0 <= S[k - 1]:  # under the trajectory until it rises through it
+                a = max(s0, 0.0)
+                if xb - 2 * lo * (sb - a) >= traj_x(S, X, k, a):
+                    b = min(sb, S[k - 1])
+                    for _ in range(ITERS):
+                        m = 0.5 * (a + b)
+                        if xb + 2 * lo * (m - sb) - traj_x(S, X, k, m) >= 0:
+                            a = m
+                        else:
+                            b = m
+                    BS, BX = _grow(BS, kb), _grow(BX, kb)
+                    BS[kb], BX[kb], kb = b, xb + 2 * lo * (b - sb), kb + 1
+                    E = _grow(E, ke)
+                    E[ke], ke = b, ke + 1
+                    break
+                if s0 <= 0:
+                    return S[:k], X[:k], used[:nu], BRAKE_START, sb, steps, E[:ke]
+            path_at(P, s0, dq1, ddq1)
+            if excess(dq1, ddq1, alo, ahi, vlo, vhi, acc, x0) > 1e-3:
+                return S[:k], X[:k], used[:nu], CROSSES, s0, steps, E[:ke]
+            sb, xb = s0, x0
+            BS, BX = _grow(BS, kb), _grow(BX, kb)
+            BS[kb], BX[kb], kb = sb, xb, kb + 1
+        m = BS[kb - 1]  # the trajectory cut where the curves meet, the backward curve appended
+        k = np.searchsorted(S[:k], m, side="left")
+        while S.shape[0] < k + kb:
+            S, X = _grow(S, S.shape[0]), _grow(X, X.shape[0])
+        for i in range(kb):
+            S[k + i], X[k + i] = BS[kb - 1 - i], BX[kb - 1 - i]
+        k += kb
+        if final:
+            return S[:k], X[:k], used[:nu], OK, 1.0, steps, E[:ke]
+        s, x = sw_s[nxt], sw_x[nxt] * (1 - MARGIN)
+        follow = sw_vel[nxt]
+        path_at(P, s, dq, ddq)
+        nxt += 1

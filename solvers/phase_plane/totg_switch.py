@@ -34,7 +34,8 @@ def _derivatives(problem: Problem, s: np.ndarray):
 
 
 def mvc_slope_condition(problem: Problem, s):
-    """x_mvc, g = x_mvc' - 2 s''_min and whether the VLC is the binding curve, at points s."""
+    """x_mvc, g = x_mvc' - 2 s''_min, whether the VLC is the binding curve, and which curve
+    binds (an index: a joint's VLC, a pair's ALC or a joint's q'' bound), at points s."""
     s = np.atleast_1d(np.asarray(s, float))
     dq, ddq, d3 = _derivatives(problem, s)
     N_, n = dq.shape
@@ -78,7 +79,7 @@ def mvc_slope_condition(problem: Problem, s):
     with np.errstate(invalid="ignore"):
         g = xs - 2 * lo
     g = np.where(np.isfinite(x) & (x > 0) & np.isfinite(g), g, np.nan)
-    return x, g, vel
+    return x, g, vel, j
 
 
 def scan_points(n: int, sing0: bool, sing1: bool, eps: float) -> np.ndarray:
@@ -91,11 +92,37 @@ def scan_points(n: int, sing0: bool, sing1: bool, eps: float) -> np.ndarray:
     return np.unique(s)
 
 
+def with_kinks(problem: Problem, s: np.ndarray, rounds: int = 3) -> np.ndarray:
+    """The scan with the MVC's kinks added: where the binding curve changes between two scan
+    points, g can change sign and back within the interval (a short stretch of the ALC between
+    the VLC and a kink of the ALC), so each change is bisected to its point and scan points are
+    put just either side of it."""
+    for _ in range(rounds):
+        which = mvc_slope_condition(problem, s)[3]
+        i = np.flatnonzero(which[:-1] != which[1:])
+        if not len(i):
+            break
+        a, b, wa = s[i], s[i + 1], which[i]
+        for _ in range(BISECT):
+            m = 0.5 * (a + b)
+            same = mvc_slope_condition(problem, m)[3] == wa
+            a, b = np.where(same, m, a), np.where(same, b, m)
+        gap = 1e-12 * np.maximum(1.0, b - a)
+        new = np.concatenate([a - gap, b + gap, a, b])
+        new = new[(new > s[0]) & (new < s[-1])]
+        before = len(s)
+        s = np.unique(np.concatenate([s, new]))
+        if len(s) == before:
+            break
+    return s
+
+
 def switching_points(problem: Problem, n: int, sing0: bool, sing1: bool, eps: float):
     """(s, x, is_velocity, kind) arrays of every switching point in order of s."""
     s = scan_points(n, sing0, sing1, eps)
     s = s[(s >= (eps if sing0 else 0.0)) & (s <= (1 - eps if sing1 else 1.0))]
-    _, g, _ = mvc_slope_condition(problem, s)
+    s = with_kinks(problem, s)
+    g = mvc_slope_condition(problem, s)[1]
     i = np.flatnonzero((g[:-1] < 0) & (g[1:] >= 0))  # nan compares False: no bracket there
     a, b = s[i], s[i + 1]
     for _ in range(BISECT):
@@ -105,7 +132,7 @@ def switching_points(problem: Problem, n: int, sing0: bool, sing1: bool, eps: fl
         gm = mvc_slope_condition(problem, m)[1]
         left = gm < 0  # nan (a point off both curves) counts as the + side
         a, b = np.where(left, m, a), np.where(left, b, m)
-    x, _, vel = mvc_slope_condition(problem, b) if len(b) else (b, b, b.astype(bool))
+    x, _, vel, _ = mvc_slope_condition(problem, b) if len(b) else (b, b, b.astype(bool), b)
     out = [(float(p), float(q), bool(v), "velocity" if v else "acceleration")
            for p, q, v in zip(b, x, vel, strict=True) if np.isfinite(q) and q > 0]
     for sb in problem.path.breakpoints:  # the ALC jumps where q'' does: take its lower side
