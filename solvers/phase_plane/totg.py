@@ -47,7 +47,8 @@ from solvers.problem import Problem, Solution
 MAX_STEPS = 20_000_000  # path evaluations per solve: a motion that needs more is reported
 SEARCH = 20  # switching-point scan points per grid segment
 SAMPLES = ("steps", "grid")  # the output: the trajectory's own time steps, or its grid samples
-EPS = 1e-9  # the first step out of an end where every q' vanishes
+EPS = 1e-5  # the first step out of an end where every q' vanishes (q' there ~ EPS^2 of its scale,
+# well above the rounding of a polynomial evaluated next to its root)
 REST = 1e-12  # |q'| at an end below this fraction of the path's largest: every joint at rest
 
 

@@ -27,7 +27,8 @@ TOL = 1e-7
 MARGIN = 1e-6  # a switching point's x is taken this much (relative) under the curve it touches
 GEO = 0.005  # near an end where every q' vanishes a step moves s by at most 0.5 % of its distance
 TINY = 1e-300  # |q'| below this: the joint's rows do not involve s''
-ITERS = 60  # bisection halvings: far below rounding of s in [0, 1]
+ITERS = 60
+CANCEL = 1e-12  # a pair's D below this share of its terms is rounding: the two bounds are parallel  # bisection halvings: far below rounding of s in [0, 1]
 
 
 def path_at(P, s, dq, ddq):
@@ -96,7 +97,7 @@ def alc(dq, ddq, alo, ahi, acc):
             A_j = ahi[j] if dq[j] > 0 else alo[j]  # the limit that bounds s'' from above
             sg = 1.0 if dq[i] * dq[j] > 0 else -1.0
             D = sg * (ddq[j] * dq[i] - ddq[i] * dq[j])
-            if D > 0:
+            if D > CANCEL * (abs(ddq[j] * dq[i]) + abs(ddq[i] * dq[j])):  # else parallel lines
                 x = min(x, sg * (A_j * dq[i] - a_i * dq[j]) / D)
     return max(x, 0.0)
 
@@ -199,12 +200,57 @@ def integrate(P, alo, ahi, vlo, vhi, acc, sw_s, sw_x, sw_vel, dt, cap, x_start, 
         s, S[1], X[1], k = eps, eps, x, 2
     else:
         path_at(P, 0.0, dq, ddq)
+    # the braking curve into the end first, back until it meets the MVC: the forward curve
+    # stops where it meets it (and does not run on towards the end: near an end where every
+    # q' vanishes it would reach speeds no trajectory keeps)
+    FS, FX, kf, sb, xb = np.empty(4096), np.empty(4096), 1, 1.0, x_end
+    FS[0], FX[0] = 1.0, x_end
+    if sing1:
+        path_at(P, 1.0 - eps, dq1, ddq1)
+        xb = leave_end(dq1, ddq1, alo, ahi, vlo, vhi, acc, x_end, eps, -1)
+        if xb < 0:
+            return S[:k], X[:k], used[:nu], NO_BOUND, 1.0, steps, E[:ke]
+        sb, FS[1], FX[1], kf = 1.0 - eps, 1.0 - eps, xb, 2
+    while sb > (eps if sing0 else 0.0) and steps <= max_steps:
+        path_at(P, sb, dq1, ddq1)
+        lo = bounds(dq1, ddq1, alo, ahi, acc, xb)[0]
+        sd = np.sqrt(max(xb, 0.0))
+        d = min(dt * (sd + max(sd - dt * lo, 0.0)) / 2, _cap(sb, 2.0, sing0, sing1), cap)
+        if lo > 0:
+            d = min(d, xb / (2 * lo))
+        s0 = max(sb - d, 0.0)
+        path_at(P, s0, dq1, ddq1)
+        steps += 2
+        x0 = xb - 2 * lo * (sb - s0)
+        if not d > 0 or excess(dq1, ddq1, alo, ahi, vlo, vhi, acc, x0) > 0:
+            break
+        sb, xb = s0, x0
+        FS, FX = _grow(FS, kf), _grow(FX, kf)
+        FS[kf], FX[kf], kf = sb, xb, kf + 1
+    BS_, BX_ = FS[:kf][::-1].copy(), FX[:kf][::-1].copy()
     follow, nxt, final = False, 0, False
     while True:
         back = False  # ---- forward, until a switching point is needed or the end is reached
         while s < s_hi:
             if steps > max_steps:
                 return S[:k], X[:k], used[:nu], BUDGET, s, steps, E[:ke]
+            if k >= 2 and s >= BS_[0] and x >= traj_x(BS_, BX_, kf, s):  # met the braking curve
+                a, b = max(S[k - 2], BS_[0]), s
+                for _ in range(ITERS):
+                    m = 0.5 * (a + b)
+                    if traj_x(S, X, k, m) < traj_x(BS_, BX_, kf, m):
+                        a = m
+                    else:
+                        b = m
+                k = np.searchsorted(S[:k], b, side="left")
+                j = np.searchsorted(BS_, b, side="right")
+                while S.shape[0] < k + 1 + kf - j:
+                    S, X = _grow(S, S.shape[0]), _grow(X, X.shape[0])
+                S[k], X[k] = b, traj_x(BS_, BX_, kf, b)
+                S[k + 1:k + 1 + kf - j], X[k + 1:k + 1 + kf - j] = BS_[j:], BX_[j:]
+                E = _grow(E, ke)
+                E[ke], ke = b, ke + 1
+                return S[:k + 1 + kf - j], X[:k + 1 + kf - j], used[:nu], OK, 1.0, steps, E[:ke]
             lo, hi = bounds(dq, ddq, alo, ahi, acc, x)
             c = _cap(s, cap, sing0, sing1)
             if follow:  # one time step along the VLC, if its slope is admissible

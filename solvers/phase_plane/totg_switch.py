@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from solvers.phase_plane.integration import max_x, point_rows
+from solvers.phase_plane.totg_kernels import CANCEL
 from solvers.problem import Problem
 
 FD_STEP = 1e-6  # q''' by a central difference of q'' where the path gives no third derivative
@@ -56,7 +57,8 @@ def mvc_slope_condition(problem: Problem, s):
         N = sg * (A_j * qi - a_i * qj)
         Dp = sg * (d3[:, None, :] * qi - d3[:, :, None] * qj)
         Np = sg * (A_j * ddq[:, :, None] - a_i * ddq[:, None, :])
-        pair = live[:, :, None] & live[:, None, :] & (D > 0)
+        scale = np.abs(ddq[:, None, :] * qi) + np.abs(ddq[:, :, None] * qj)
+        pair = live[:, :, None] & live[:, None, :] & (D > CANCEL * scale)  # else parallel
         with np.errstate(divide="ignore", invalid="ignore"):
             xa = np.where(pair, N / D, np.inf).reshape(N_, n * n)
             sa = np.where(pair, (Np * D - N * Dp) / D**2, 0.0).reshape(N_, n * n)
