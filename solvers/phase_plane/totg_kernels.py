@@ -1,18 +1,12 @@
-"""totg's integration loop, compiled (numba), with the path's q' and q'' evaluated exactly at
-every step.
+"""totg's integration loop, compiled (numba), reading the path's exact q' and q'' at every step.
 
-The path reaches the loop as its own piecewise polynomial (`GeometricPath.pieces`: the
-coefficients of q' and q'' on each knot interval, the same polynomials as the spline, so Horner's
-rule gives the spline's values up to rounding).  `path_at` is the one place the loop reads the
-path: compiled, it evaluates those coefficients; called from Python (`integrate.py_func`, for a
-path with no polynomial form) it asks the evaluator object passed instead.  One loop, two ways to
-run it, the same arithmetic.  Everything compiled sits in this one module: numba's cache is
-keyed on the file of the function it compiled, not on the files of the functions it calls.
-
-The loop is the algorithm of `solvers.phase_plane.totg` (its docstring): forward in time with
-the largest s'' (step dt), following the velocity-limit curve (VLC) where it can, backward with
-the smallest s'' from each switching point until the backward curve meets the trajectory.  Every
-helper takes arrays only, so that the Python run of the loop can call their compiled form.
+The path comes as its own piecewise polynomial (`GeometricPath.pieces`: the spline's polynomials
+on each knot interval, evaluated by Horner's rule: the spline's values up to rounding).  `path_at`
+is the only place the loop reads it: compiled, from those coefficients; from Python
+(`integrate.py_func`, a path with no pieces), from the evaluator passed instead -- one loop, the
+same arithmetic.  All compiled code sits in this one module: numba's cache is keyed on the file of
+the function it compiled, not on those of the functions it calls.  Helpers take arrays only, so
+that the Python run calls their compiled form.  The algorithm: `solvers.phase_plane.totg`.
 """
 
 from __future__ import annotations
@@ -27,8 +21,8 @@ TOL = 1e-7
 MARGIN = 1e-6  # a switching point's x is taken this much (relative) under the curve it touches
 GEO = 0.005  # near an end where every q' vanishes a step moves s by at most 0.5 % of its distance
 TINY = 1e-300  # |q'| below this: the joint's rows do not involve s''
-ITERS = 60
-CANCEL = 1e-12  # a pair's D below this share of its terms is rounding: the two bounds are parallel  # bisection halvings: far below rounding of s in [0, 1]
+ITERS = 60  # bisection halvings: far below rounding of s in [0, 1]
+CANCEL = 1e-12  # a pair's D below this share of its terms is rounding: parallel bounds
 
 
 def path_at(P, s, dq, ddq):
@@ -76,9 +70,9 @@ def bounds(dq, ddq, alo, ahi, acc, x):
 
 @numba.njit(cache=True)
 def alc(dq, ddq, alo, ahi, acc):
-    """The acceleration-limit curve: the largest x with a non-empty s'' interval.  Each pair of
-    a lower bound (joint i) and an upper bound (joint j) of s'' meets at x = N / D; the bound
-    lines are multiplied out by q'_i q'_j so that no ratio of small numbers is formed."""
+    """The acceleration-limit curve: the largest x with a non-empty s'' interval, where a lower
+    bound (joint i) meets an upper one (joint j): x = N / D, both multiplied out by q'_i q'_j
+    (no ratio of small numbers); joints moving in proportion give D = 0 up to rounding."""
     x = np.inf
     if not acc:
         return x
@@ -116,8 +110,7 @@ def vlc(dq, vlo, vhi):
 
 @numba.njit(cache=True)
 def excess(dq, ddq, alo, ahi, vlo, vhi, acc, x):
-    """> 0 where (s, x) is above the maximum-velocity curve: relatively how far above the ALC
-    (where no s'' keeps the rows), else past the VLC."""
+    """> 0 where (s, x) is above the MVC: relatively how far above the ALC, else the VLC."""
     lo, hi = bounds(dq, ddq, alo, ahi, acc, x)
     if lo > hi + TOL * (1 + abs(hi)):
         xa = alc(dq, ddq, alo, ahi, acc)
@@ -133,6 +126,13 @@ def _grow(a, k):
     b = np.empty(2 * a.shape[0])
     b[:a.shape[0]] = a
     return b
+
+
+@numba.njit(cache=True)
+def _push(S, X, k, s, x):
+    S, X = _grow(S, k), _grow(X, k)
+    S[k], X[k] = s, x
+    return S, X, k + 1
 
 
 @numba.njit(cache=True)
@@ -159,17 +159,14 @@ def leave_end(dq, ddq, alo, ahi, vlo, vhi, acc, x0, eps, sign):
     for _ in range(ITERS):
         m = 0.5 * (a + b)
         lo, hi = bounds(dq, ddq, alo, ahi, acc, m)
-        if m - x0 - 2 * eps * (hi if sign > 0 else -lo) <= 0:
-            a = m
-        else:
-            b = m
+        a, b = (m, b) if m - x0 - 2 * eps * (hi if sign > 0 else -lo) <= 0 else (a, m)
     return a
 
 
 @numba.njit(cache=True)
 def _cap(s, cap, sing0, sing1):
-    """The longest step at s: one search spacing, and near an end where every q' vanishes a
-    fraction GEO of the distance to it (the rows change on the scale of that distance)."""
+    """The longest step: a search spacing; near an end where every q' vanishes, GEO of the
+    distance to it (the rows change on that scale)."""
     c = cap
     if sing0:
         c = min(c, GEO * s)
@@ -200,9 +197,8 @@ def integrate(P, alo, ahi, vlo, vhi, acc, sw_s, sw_x, sw_vel, dt, cap, x_start, 
         s, S[1], X[1], k = eps, eps, x, 2
     else:
         path_at(P, 0.0, dq, ddq)
-    # the braking curve into the end first, back until it meets the MVC: the forward curve
-    # stops where it meets it (and does not run on towards the end: near an end where every
-    # q' vanishes it would reach speeds no trajectory keeps)
+    # the braking curve into the end first, back until it meets the MVC: the forward curve stops
+    # where it meets it (near an end where every q' vanishes it would run on to any speed)
     FS, FX, kf, sb, xb = np.empty(4096), np.empty(4096), 1, 1.0, x_end
     FS[0], FX[0] = 1.0, x_end
     if sing1:
@@ -225,8 +221,7 @@ def integrate(P, alo, ahi, vlo, vhi, acc, sw_s, sw_x, sw_vel, dt, cap, x_start, 
         if not d > 0 or excess(dq1, ddq1, alo, ahi, vlo, vhi, acc, x0) > 0:
             break
         sb, xb = s0, x0
-        FS, FX = _grow(FS, kf), _grow(FX, kf)
-        FS[kf], FX[kf], kf = sb, xb, kf + 1
+        FS, FX, kf = _push(FS, FX, kf, sb, xb)
     BS_, BX_ = FS[:kf][::-1].copy(), FX[:kf][::-1].copy()
     follow, nxt, final = False, 0, False
     while True:
@@ -238,18 +233,14 @@ def integrate(P, alo, ahi, vlo, vhi, acc, sw_s, sw_x, sw_vel, dt, cap, x_start, 
                 a, b = max(S[k - 2], BS_[0]), s
                 for _ in range(ITERS):
                     m = 0.5 * (a + b)
-                    if traj_x(S, X, k, m) < traj_x(BS_, BX_, kf, m):
-                        a = m
-                    else:
-                        b = m
+                    a, b = (m, b) if traj_x(S, X, k, m) < traj_x(BS_, BX_, kf, m) else (a, m)
                 k = np.searchsorted(S[:k], b, side="left")
                 j = np.searchsorted(BS_, b, side="right")
                 while S.shape[0] < k + 1 + kf - j:
                     S, X = _grow(S, S.shape[0]), _grow(X, X.shape[0])
                 S[k], X[k] = b, traj_x(BS_, BX_, kf, b)
                 S[k + 1:k + 1 + kf - j], X[k + 1:k + 1 + kf - j] = BS_[j:], BX_[j:]
-                E = _grow(E, ke)
-                E[ke], ke = b, ke + 1
+                E, E, ke = _push(E, E, ke, b, b)
                 return S[:k + 1 + kf - j], X[:k + 1 + kf - j], used[:nu], OK, 1.0, steps, E[:ke]
             lo, hi = bounds(dq, ddq, alo, ahi, acc, x)
             c = _cap(s, cap, sing0, sing1)
@@ -263,10 +254,7 @@ def integrate(P, alo, ahi, vlo, vhi, acc, sw_s, sw_x, sw_vel, dt, cap, x_start, 
                     for _ in range(ITERS):
                         m = 0.5 * (a + b)
                         path_at(P, m, dq1, ddq1)
-                        if vlc(dq1, vlo, vhi) <= alc(dq1, ddq1, alo, ahi, acc):
-                            a = m
-                        else:
-                            b = m
+                        a, b = (m, b) if vlc(dq1, vlo, vhi) <= alc(dq1, ddq1, alo, ahi, acc) else (a, m)
                     steps += ITERS
                     s1 = a
                     path_at(P, s1, dq1, ddq1)
@@ -275,12 +263,10 @@ def integrate(P, alo, ahi, vlo, vhi, acc, sw_s, sw_x, sw_vel, dt, cap, x_start, 
                 if lo - TOL * (1 + abs(lo)) <= need <= hi + TOL * (1 + abs(hi)) and s1 > s:
                     s, x = s1, x1
                     dq[:], ddq[:] = dq1, ddq1
-                    S, X = _grow(S, k), _grow(X, k)
-                    S[k], X[k], k = s, x, k + 1
+                    S, X, k = _push(S, X, k, s, x)
                     continue
                 follow = False
-                E = _grow(E, ke)
-                E[ke], ke = s, ke + 1
+                E, E, ke = _push(E, E, ke, s, s)
                 if need > hi:  # the VLC climbs faster than s'' may: leave it below
                     continue
                 back = True  # it falls faster than s'' may: a switching point ahead
@@ -291,10 +277,8 @@ def integrate(P, alo, ahi, vlo, vhi, acc, sw_s, sw_x, sw_vel, dt, cap, x_start, 
                     return S[:k], X[:k], used[:nu], NO_BOUND, s, steps, E[:ke]
                 if x < top * (1 - 2 * MARGIN):
                     x = top * (1 - MARGIN)
-                    S, X = _grow(S, k), _grow(X, k)
-                    S[k], X[k], k = s, x, k + 1
-                    E = _grow(E, ke)
-                    E[ke], ke = s, ke + 1
+                    S, X, k = _push(S, X, k, s, x)
+                    E, E, ke = _push(E, E, ke, s, s)
                     follow = x >= vlc(dq, vlo, vhi) * (1 - 1e-6)
                     continue
                 path_at(P, min(s + c, s_hi), dq1, ddq1)  # on it: the s'' allowed just ahead
@@ -316,25 +300,20 @@ def integrate(P, alo, ahi, vlo, vhi, acc, sw_s, sw_x, sw_vel, dt, cap, x_start, 
             if excess(dq1, ddq1, alo, ahi, vlo, vhi, acc, x1) <= 0:
                 s, x = s1, x1
                 dq[:], ddq[:] = dq1, ddq1
-                S, X = _grow(S, k), _grow(X, k)
-                S[k], X[k], k = s, x, k + 1
+                S, X, k = _push(S, X, k, s, x)
                 continue
             a, b = s, s1  # the step leaves the MVC: where, by bisection
             for _ in range(ITERS):
                 m = 0.5 * (a + b)
                 path_at(P, m, dq1, ddq1)
-                if excess(dq1, ddq1, alo, ahi, vlo, vhi, acc, x + 2 * hi * (m - s)) <= 0:
-                    a = m
-                else:
-                    b = m
+                under = excess(dq1, ddq1, alo, ahi, vlo, vhi, acc, x + 2 * hi * (m - s)) <= 0
+                a, b = (m, b) if under else (a, m)
             steps += ITERS
             moved = a - s
             x, s = x + 2 * hi * (a - s), a
             path_at(P, s, dq, ddq)
-            S, X = _grow(S, k), _grow(X, k)
-            S[k], X[k], k = s, x, k + 1
-            E = _grow(E, ke)
-            E[ke], ke = s, ke + 1
+            S, X, k = _push(S, X, k, s, x)
+            E, E, ke = _push(E, E, ke, s, s)
             if x >= vlc(dq, vlo, vhi) * (1 - 1e-6):  # on the VLC: follow it
                 follow = True
                 continue
@@ -351,21 +330,13 @@ def integrate(P, alo, ahi, vlo, vhi, acc, sw_s, sw_x, sw_vel, dt, cap, x_start, 
         # ---- backward from the next switching point ahead, or from the end
         while nxt < len(sw_s) and sw_s[nxt] <= s + 1e-12:
             nxt += 1
-        if not back or nxt == len(sw_s):
-            final, sb, xb = True, 1.0, x_end
-            BS[0], BX[0], kb = 1.0, x_end, 1
-            if sing1:
-                path_at(P, 1.0 - eps, dq, ddq)
-                xb = leave_end(dq, ddq, alo, ahi, vlo, vhi, acc, x_end, eps, -1)
-                if xb < 0:
-                    return S[:k], X[:k], used[:nu], NO_BOUND, 1.0, steps, E[:ke]
-                sb = 1.0 - eps
-                BS[1], BX[1], kb = sb, xb, 2
+        if not back or nxt == len(sw_s):  # the braking curve into the end, continued back
+            final, BS, BX, kb = True, FS.copy(), FX.copy(), kf
+            sb, xb = FS[kf - 1], FX[kf - 1]
         else:
             sb, xb = sw_s[nxt], sw_x[nxt] * (1 - MARGIN)
             BS[0], BX[0], kb = sb, xb, 1
-            E = _grow(E, ke)
-            E[ke], ke = sb, ke + 1
+            E, E, ke = _push(E, E, ke, sb, sb)
             used[nu], nu = nxt, nu + 1
         while True:
             if steps > max_steps:
@@ -396,14 +367,9 @@ def integrate(P, alo, ahi, vlo, vhi, acc, sw_s, sw_x, sw_vel, dt, cap, x_start, 
                     b = min(sb, S[k - 1])
                     for _ in range(ITERS):
                         m = 0.5 * (a + b)
-                        if xb + 2 * lo * (m - sb) - traj_x(S, X, k, m) >= 0:
-                            a = m
-                        else:
-                            b = m
-                    BS, BX = _grow(BS, kb), _grow(BX, kb)
-                    BS[kb], BX[kb], kb = b, xb + 2 * lo * (b - sb), kb + 1
-                    E = _grow(E, ke)
-                    E[ke], ke = b, ke + 1
+                        a, b = (m, b) if xb + 2 * lo * (m - sb) - traj_x(S, X, k, m) >= 0 else (a, m)
+                    BS, BX, kb = _push(BS, BX, kb, b, xb + 2 * lo * (b - sb))
+                    E, E, ke = _push(E, E, ke, b, b)
                     break
                 if s0 <= 0:
                     return S[:k], X[:k], used[:nu], BRAKE_START, sb, steps, E[:ke]
@@ -411,8 +377,7 @@ def integrate(P, alo, ahi, vlo, vhi, acc, sw_s, sw_x, sw_vel, dt, cap, x_start, 
             if excess(dq1, ddq1, alo, ahi, vlo, vhi, acc, x0) > 1e-3:
                 return S[:k], X[:k], used[:nu], CROSSES, s0, steps, E[:ke]
             sb, xb = s0, x0
-            BS, BX = _grow(BS, kb), _grow(BX, kb)
-            BS[kb], BX[kb], kb = sb, xb, kb + 1
+            BS, BX, kb = _push(BS, BX, kb, sb, xb)
         m = BS[kb - 1]  # the trajectory cut where the curves meet, the backward curve appended
         k = np.searchsorted(S[:k], m, side="left")
         while S.shape[0] < k + kb:
