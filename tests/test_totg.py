@@ -19,6 +19,7 @@ from robots import Kinematic
 from solvers import get_solver
 from solvers.phase_plane import totg
 from solvers.phase_plane import totg_kernels as K
+from solvers.phase_plane import totg_rows as R
 from solvers.phase_plane.integration import profile_time
 from solvers.phase_plane.totg_switch import switching_points
 from solvers.problem import Problem
@@ -73,11 +74,11 @@ def test_compiled_loop_equals_the_same_loop_run_in_python():
     sing0, sing1 = totg.at_rest_ends(pr)
     n = totg.SEARCH * 50
     sw = switching_points(pr, n, sing0, sing1, totg.EPS)[:3]
-    args = (pr.a_lo, pr.a_hi, pr.v_lo, pr.v_hi, True, *sw, 1e-3, 1.0 / n, 0.0, 0.0, sing0, sing1,
-            totg.EPS, totg.MAX_STEPS)
+    args = ((pr.a_lo, pr.a_hi, pr.v_lo, pr.v_hi), (True, sing0, sing1),
+            (1e-3, 1.0 / n, totg.EPS, float(totg.MAX_STEPS)), sw, (0.0, 0.0))
     fast = K.integrate(totg.compiled_path(pr), *args)
     slow = K.integrate.py_func(totg.PathEvaluator(pr), *args)
-    assert fast[3] == slow[3] == K.OK
+    assert fast[3] == slow[3] == R.OK
     assert fast[5] == slow[5] and len(fast[0]) == len(slow[0])
     assert np.allclose(fast[0], slow[0], rtol=1e-9, atol=1e-15)
     assert np.allclose(fast[1], slow[1], rtol=1e-5, atol=1e-12)

@@ -1,4 +1,4 @@
-"""The sweep's machine code: numba compiles the DP's, idp's and ra-certified's kernels on first
+"""The sweep's machine code: numba compiles the DP's, idp's, ra-certified's and totg's kernels on first
 use and keeps them in its on-disk cache.  `compile_all` makes every kernel a row calls ready, on
 toy problems with the argument types of the real calls; run as a script it is the forkserver's
 compile-ahead process.
@@ -32,6 +32,10 @@ def compile_all() -> None:
     sol = get_solver("ra-certified").solve(toy, grid=8, warmup=False)
     if sol.status != "optimal":
         raise RuntimeError(f"ra-certified's compile run ended {sol.status}: {sol.message}")
+    # totg's loop on a path's pieces and its sampling (argument types fixed for every path)
+    sol = get_solver("totg").solve(toy, grid=8, warmup=False)
+    if sol.status != "optimal":
+        raise RuntimeError(f"totg's compile run ended {sol.status}: {sol.message}")
 
 
 if __name__ == "__main__":  # the forkserver's compile-ahead child: `compiled.py <its pid>`

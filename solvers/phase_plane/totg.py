@@ -39,6 +39,7 @@ import numpy as np
 from robots.base import PathDynamics
 from solvers.base import Solver, Supports
 from solvers.phase_plane import totg_kernels as K
+from solvers.phase_plane import totg_rows as R
 from solvers.phase_plane.integration import profile_time
 from solvers.phase_plane.totg_sampling import node_profile
 from solvers.phase_plane.totg_switch import switching_points
@@ -81,14 +82,14 @@ def at_rest_ends(problem: Problem) -> tuple[bool, bool]:
 
 
 _WHY = {
-    K.AT_REST: ("infeasible", "no positive s'' at rest at s = {s:.6g}"),
-    K.STALL_FWD: ("failed", "the forward integration stalls at s = {s:.6g}"),
-    K.STALL_BACK: ("failed", "the backward integration stalls at s = {s:.6g}"),
-    K.BRAKE_START: ("infeasible", "the braking curve to s = {s:.6g} reaches s = 0 below the "
+    R.AT_REST: ("infeasible", "no positive s'' at rest at s = {s:.6g}"),
+    R.STALL_FWD: ("failed", "the forward integration stalls at s = {s:.6g}"),
+    R.STALL_BACK: ("failed", "the backward integration stalls at s = {s:.6g}"),
+    R.BRAKE_START: ("infeasible", "the braking curve to s = {s:.6g} reaches s = 0 below the "
                     "start speed: s'(0) = {sd0:.6g} cannot be braked in time"),
-    K.CROSSES: ("failed", "the backward curve from a switching point crosses the limit curve "
+    R.CROSSES: ("failed", "the backward curve from a switching point crosses the limit curve "
                 "at s = {s:.6g} (a switching point the search missed)"),
-    K.NO_BOUND: ("failed", "no limit bounds the path speed at s = {s:.6g}"),
+    R.NO_BOUND: ("failed", "no limit bounds the path speed at s = {s:.6g}"),
 }
 
 
@@ -134,17 +135,17 @@ class Totg(Solver):
         nj = problem.robot.n_joints
         alo = problem.a_lo if acc else np.full(nj, -np.inf)
         ahi = problem.a_hi if acc else np.full(nj, np.inf)
+        L = tuple(np.asarray(v, float) for v in (alo, ahi, problem.v_lo, problem.v_hi))
         S, X, used, code, where, steps, junctions = run(
-            P if P is not None else PathEvaluator(problem), np.asarray(alo, float),
-            np.asarray(ahi, float), np.asarray(problem.v_lo, float),
-            np.asarray(problem.v_hi, float), acc, sw_s, sw_x, sw_vel, float(dt), 1.0 / n,
-            problem.sd_start ** 2, problem.sd_end ** 2, sing0, sing1, EPS, MAX_STEPS)
-        if code == K.BUDGET:
+            P if P is not None else PathEvaluator(problem), L, (acc, sing0, sing1),
+            (float(dt), 1.0 / n, EPS, float(MAX_STEPS)), (sw_s, sw_x, sw_vel),
+            (problem.sd_start ** 2, problem.sd_end ** 2))
+        if code == R.BUDGET:
             return Solution(self.name, "failed", message=(
                 f"totg: {MAX_STEPS} integration steps (path evaluations) used up at s = {where:.6g} (a "
                 f"motion of more than ~{MAX_STEPS * dt:g} s at the time step {dt:g} s); stopped, not "
                 f"hung"))
-        if code != K.OK:
+        if code != R.OK:
             status, text = _WHY[code]
             return Solution(self.name, status, message="totg: " + text.format(
                 s=where, sd0=problem.sd_start))

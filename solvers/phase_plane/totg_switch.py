@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from solvers.phase_plane.integration import max_x, point_rows
-from solvers.phase_plane.totg_kernels import CANCEL
+from solvers.phase_plane.totg_rows import CANCEL
 from solvers.problem import Problem
 
 FD_STEP = 1e-6  # q''' by a central difference of q'' where the path gives no third derivative
