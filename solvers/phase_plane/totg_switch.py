@@ -23,6 +23,7 @@ from solvers.problem import Problem
 
 FD_STEP = 1e-6  # q''' by a central difference of q'' where the path gives no third derivative
 BISECT = 60
+KINK_BISECT = 40  # a kink to 1e-12 of its scan interval: scan points go 1e-12 either side
 
 
 def _derivatives(problem: Problem, s: np.ndarray):
@@ -105,7 +106,7 @@ def with_kinks(problem: Problem, s: np.ndarray, rounds: int = 3) -> np.ndarray:
         if not len(i):
             break
         a, b, wa = s[i], s[i + 1], which[i]
-        for _ in range(BISECT):
+        for _ in range(KINK_BISECT):
             m = 0.5 * (a + b)
             same = mvc_slope_condition(problem, m)[3] == wa
             a, b = np.where(same, m, a), np.where(same, b, m)
