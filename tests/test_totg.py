@@ -98,11 +98,13 @@ def test_tangent_switching_point_found_to_rounding_not_to_the_scan():
     assert np.min(np.abs(acc - s_t)) < 1e-6
 
 
-def test_copp_spline_instance_every_switching_point_is_on_the_curve_and_solves():
-    """A copp-spline instance (q' = 0 at both ends): totg answers, and its integrated time lies
-    below toppra's grid profile (the grid costs time; totg's trajectory is continuous) but not
-    by more than the grid's 1 % (2 / N of start and stop on each of a few dozen arcs)."""
-    path, lim = instance(0, 0)
+@pytest.mark.parametrize("index", [0, 1])
+def test_copp_spline_instance_solves_below_the_grid_profile(index):
+    """copp-spline instances (q' = 0 at both ends; instance 1 has a switching point 3e-5 past
+    the VLC giving way to the ALC, inside one scan interval, found only by the kink refinement):
+    totg answers, and its integrated time lies below toppra's grid profile (the grid costs time;
+    totg's trajectory is continuous) but by less than 1 %."""
+    path, lim = instance(0, index)
     pr = Problem.make(Kinematic(7), path, **lim)
     sol = get_solver("totg").solve(pr, grid=1000, warmup=False)
     assert sol.status == "optimal", sol.message
