@@ -17,7 +17,7 @@ velocity-limit curve (VLC).  The algorithm, as the paper states it:
 
 Each time step holds s'' constant, so x is linear in s across it and the trajectory's time is
 exact for its own steps (`integration.profile_time`); the crossings of two curves, and of a curve
-with a limit curve, are found inside the step.  The loop is compiled (`totg_loop`) and reads the
+with a limit curve, are found inside the step.  The loop is compiled (`totg_kernels`) and reads the
 path's q', q'' from its own piecewise polynomial at every step (no resampling); a path without
 one runs the same loop in Python on the path's own evaluation.
 
@@ -27,7 +27,8 @@ scale of the distance to the end.  The first step out of such an end is implicit
 with the s'' allowed there), the steps near it are at most 0.5 % of the distance to it, and the
 switching-point scan is refined geometrically toward it.
 
-The output is that trajectory sampled on the solver's grid (the referee judges the samples).
+The output is the trajectory itself, one sample per time step (`samples=grid`: its samples on
+the solver's grid), lowered where a chord breaks a row (`totg_sampling`).
 MoveIt's waypoint-blending front end is not part of it: it changes the path.  A problem with
 torque limits is `unsupported`.
 """
