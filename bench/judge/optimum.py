@@ -1,12 +1,12 @@
 """The reference optimum a gap is measured against, cached on disk.
 
-For each (fixture, kappa, limits): the fine-grid SOCP (socp-clarabel: torque rows scaled by tau_max,
-each segment's s'' imposed at both ends, so the referee finds it feasible) is the reference; it is
-cross-checked by a second method (TOPP-RA on a finer grid for kappa = 1, the casadi/IPOPT model of
-the same problem otherwise) and by a Richardson estimate from grids N/4, N/2, N; at kappa = 1 also
-by a third, ra-certified on the reference's own grid (an exact 2-D LP per stage instead of an
-interior-point SOCP, over the same constant-s'' discretisation).  A reference that either other
-method disagrees with beyond 0.1 % is flagged, not silently used.
+For each (fixture, kappa, limits): the fine-grid SOCP (socp-clarabel with certified rows: every limit
+holds at every s of each segment, so the referee and its audit find it feasible) is the reference;
+it is cross-checked by a second method (TOPP-RA on a finer grid for kappa = 1, the casadi/IPOPT
+model of the same problem otherwise) and by a Richardson estimate from grids N/4, N/2, N; at
+kappa = 1 also by a third, ra-certified on the reference's own grid (an exact 2-D LP per stage,
+certified too).  A reference that the second method disagrees with beyond 0.1 %, or that lies
+more than 0.1 % above ra-certified's certified answer, is flagged, not silently used.
 """
 
 from __future__ import annotations
@@ -75,7 +75,8 @@ def _record(problem: Problem, fixture: str, *, fine: list[dict], method: str, se
     """A reference entry from the fine ladder (grids N/4, N/2, N: the last is the reference) and a
     second method's cost.  check(cost, second) -> (the disagreement kept in the entry, the signed
     one a flag shows, whether they agree, our name in the flag, the allowed range as text).
-    `third`: (its method as "name N=grid", its cost), judged by the same check."""
+    `third`: (its method as "name N=grid", its cost) of a certified answer, which the reference
+    may not lie above (_certified_check)."""
     main = fine[-1]
     cost = main["cost"]
     ok = main["status"] == "optimal" and main["feasible"] and cost is not None
@@ -90,7 +91,8 @@ def _record(problem: Problem, fixture: str, *, fine: list[dict], method: str, se
     tc = third[1] if third else None
     kept3 = None
     if third:
-        kept3, shown3, agree3, ours3, allowed3 = check(cost, tc) if ok and tc else (None,) * 5
+        kept3, shown3, agree3, ours3, allowed3 = (_certified_check(cost, tc) if ok and tc
+                                                   else (None,) * 5)
         if not agree3:
             flags.append(disagreement_flag(third[0].split()[0], ours3 or method.split()[0], shown3,
                                            allowed3 or "n/a"))
@@ -112,6 +114,14 @@ def _second_order_check(cost: float, sc: float):
     return abs(d), d, abs(d) <= AGREEMENT, "the SOCP", f"+-{AGREEMENT:.0e}"
 
 
+def _certified_check(cost: float, tc: float):
+    """ra-certified's answer holds every limit at every s, so the reference may not lie above it by
+    more than AGREEMENT; below it is no fault of the reference (the greedy pass is not optimal
+    where a row outside the lattice binds and its exact step does not apply: docs/solvers.md)."""
+    d = (cost - tc) / cost
+    return d, d, d <= AGREEMENT, "the SOCP", f"at most {AGREEMENT:+.0e}"
+
+
 def _third_order_check(cost: float, sc: float):
     """copp's claim is a relaxation's: ours may lie up to AGREEMENT3 above it, 1e-6 below."""
     d = (cost - sc) / sc
@@ -126,8 +136,10 @@ def compute_reference(problem: Problem, fixture: str, grid: int, second_grid: in
         return compute_jerk_reference(problem, fixture, grid)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # cvxpy's "may be inaccurate": the status is recorded
-        fine = [solve_and_judge(problem, "socp-clarabel", fixture, grid=g, warmup=False)[0]
-                for g in (grid // 4, grid // 2, grid)]
+        # certified rows (every limit at every s): without them the fine SOCP broke a torque
+        # limit between the referee's points by 0.4-10 % on the DELTA's turning point and cusp
+        fine = [solve_and_judge(problem, "socp-clarabel", fixture, grid=g, warmup=False,
+                                certify=True)[0] for g in (grid // 4, grid // 2, grid)]
         if problem.kappa == 1:
             second_name, second_at = "toppra", second_grid
         else:

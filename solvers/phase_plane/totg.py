@@ -27,8 +27,9 @@ scale of the distance to the end.  The first step out of such an end is implicit
 with the s'' allowed there), the steps near it are at most 0.5 % of the distance to it, and the
 switching-point scan is refined geometrically toward it.
 
-The output is the trajectory itself, one sample per time step (`samples=grid`: its samples on
-the solver's grid), lowered where a chord breaks a row (`totg_sampling`).
+The output is the integrated trajectory sampled on the solver's grid, as every solver's answer is
+judged (`samples=steps`: one sample per time step, the trajectory itself), lowered where a chord
+breaks a row (`totg_sampling`).
 MoveIt's waypoint-blending front end is not part of it: it changes the path.  A problem with
 torque limits is `unsupported`.
 """
@@ -101,7 +102,7 @@ class Totg(Solver):
                    "integration in time, switching points on the acceleration and velocity curves")
     supports = Supports(mixed_cost=False, final_time=False, torque_limits=False,
                         boundary_speeds=True)
-    params = {"grid": 1000, "dt": 1e-3, "samples": "steps"}
+    params = {"grid": 1000, "dt": 1e-3, "samples": "grid"}
     bytes_per_node = 2e3
 
     def unsupported_reason(self, problem: Problem) -> str | None:
