@@ -38,23 +38,33 @@ def test_agreeing_methods_leave_the_reference_unflagged_and_the_third_runs_on_it
     ref, calls = _reference(monkeypatch, toppra=1.0, **{THIRD: 1.0 + 1e-7})
     assert not ref["flagged"] and ref["flags"] == []
     assert ref["third_method"] == f"{THIRD} N=40" and ref["third_cost"] == 1.0 + 1e-7
-    assert ref["third_disagreement"] == pytest.approx(1e-7, rel=1e-6)
+    assert ref["third_disagreement"] == pytest.approx(-1e-7, rel=1e-6)  # the SOCP below it
     assert (THIRD, 40) in calls and ("toppra", 80) in calls
 
 
-@pytest.mark.parametrize("third, side", [(1.0 + 2 * AGREEMENT, "below"),
-                                         (1.0 - 2 * AGREEMENT, "above")])
-def test_a_third_method_beyond_the_tolerance_flags_the_reference(monkeypatch, third, side):
+def test_a_reference_above_the_certified_answer_is_flagged(monkeypatch):
+    """ra-certified's answer holds every limit: a reference more than the tolerance above it is
+    not the optimum."""
+    third = 1.0 - 2 * AGREEMENT
     ref, _ = _reference(monkeypatch, toppra=1.0, **{THIRD: third})
     assert ref["flagged"] and len(ref["flags"]) == 1, ref["flags"]
     d = (1.0 - third) / 1.0
     flag = ref["flags"][0]
     assert flag.startswith(f"{THIRD} disagrees with the SOCP by {d:+.2e}"), flag
-    assert f"the SOCP {side} {THIRD}" in flag and "+-1e-03" in flag, flag
+    assert f"the SOCP above {THIRD}" in flag and "at most +1e-03" in flag, flag
 
 
-def test_a_third_method_just_inside_the_tolerance_does_not(monkeypatch):
-    ref, _ = _reference(monkeypatch, toppra=1.0, **{THIRD: 1.0 + 0.9 * AGREEMENT})
+def test_a_reference_below_the_certified_answer_is_not(monkeypatch):
+    """Below it by any amount: ra-certified's greedy pass is not optimal where a row outside the
+    lattice binds (2.4 % above the certified SOCP on the DELTA turning point), which is no fault
+    of the reference; the disagreement is kept in the entry."""
+    ref, _ = _reference(monkeypatch, toppra=1.0, **{THIRD: 1.0 + 30 * AGREEMENT})
+    assert not ref["flagged"], ref["flags"]
+    assert ref["third_disagreement"] == pytest.approx(-30 * AGREEMENT)
+
+
+def test_a_reference_above_it_just_inside_the_tolerance_is_not_flagged(monkeypatch):
+    ref, _ = _reference(monkeypatch, toppra=1.0, **{THIRD: 1.0 - 0.9 * AGREEMENT})
     assert not ref["flagged"], ref["flags"]
 
 

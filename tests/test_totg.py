@@ -42,15 +42,20 @@ def test_rest_to_rest_quintic_matches_the_lines_closed_form(limits):
     unbounded.  Speed limit reached (first) and not (second).  The explicit time steps are
     first order in their length in s (5e-5 here, the cap at the suite's grid of 1000): the
     integrated time lies within 1e-4 of the closed form, and so does the referee's verified
-    one, never below it."""
+    one of the trajectory itself (`samples=steps`), never below it.  Sampled on the grid (the
+    default), constant s'' per segment cannot follow s'' ~ 1/s out of a rest end: the referee
+    repairs it, within 1 % of the closed form (measured 0.5 %), never below."""
     pr, T = _rest_to_rest(*limits)
     assert totg.at_rest_ends(pr) == (True, True)
-    sol = get_solver("totg").solve(pr, grid=1000, warmup=False)
+    sol = get_solver("totg").solve(pr, grid=1000, samples="steps", warmup=False)
     assert sol.status == "optimal", sol.message
     assert sol.claimed_cost == pytest.approx(T, rel=1e-4)
-    row, _ = solve_and_judge(pr, "totg", "smoothstep", grid=1000, warmup=False)
+    row, _ = solve_and_judge(pr, "totg", "smoothstep", grid=1000, samples="steps", warmup=False)
     assert row["status"] == "optimal", row["message"]
     assert T * (1 - 1e-6) <= row["cost"] <= T * (1 + 1e-4), (row["cost"], T, row["message"])
+    on_grid, _ = solve_and_judge(pr, "totg", "smoothstep", grid=1000, warmup=False)
+    assert on_grid["status"] == "optimal", on_grid["message"]
+    assert T * (1 - 1e-6) <= on_grid["cost"] <= T * 1.01, (on_grid["cost"], T)
 
 
 def test_the_first_step_out_of_a_rest_end_does_not_set_the_answer(monkeypatch):
