@@ -17,7 +17,7 @@ from paths.stress import out_and_back, straight
 from robots import Kinematic, get_robot
 from solvers import chord_bound, get_solver
 from solvers.chord_bound import chord_margins, uniform_fractions
-from solvers.phase_plane import ra_certified, ra_refine
+from solvers.phase_plane import ra_certified
 from solvers.problem import Problem
 from solvers.socp.certify import certified_points
 from solvers.socp.interior import interior_excess
@@ -72,23 +72,24 @@ def test_a_quadratic_gets_twice_its_bow():
 
 
 def test_both_families_take_the_same_margin_function():
-    # ra-certified imports solvers.chord_bound's function (or, until it does, its own copy must
-    # give the same margins bit for bit)
+    # ra-certified imports solvers.chord_bound's function and keeps no copy of its own
     rng = np.random.default_rng(1)
     f = rng.normal(size=(50, K + 1, 3))
-    theirs = getattr(ra_certified, "chord_margins", None) or ra_certified._margins
+    theirs = ra_certified.chord_margins
+    assert theirs is chord_margins and not hasattr(ra_certified, "_margins")
     assert ra_certified.MARGIN == chord_bound.MARGIN
     np.testing.assert_array_equal(theirs(f, K), chord_margins(f, K))
 
 
 def test_both_families_search_the_same_worst_point():
-    # ra-certified's refinement (solvers.phase_plane.ra_refine until it imports
-    # solvers.worst_point) and the SOCPs' find the same point and ratio on a turning point
+    # ra-certified's refinement and the SOCPs' are one function (solvers.worst_point), and it
+    # finds the worst point of a profile on a turning point
     problem = CASES["delta-turning-point"].problem()
     dyn = problem.dynamics(np.linspace(0.0, 1.0, 401))
     x = np.random.default_rng(0).uniform(1.5, 15.0, 401)  # ratios 0.3-1: near the limits
     segs = np.arange(190, 210)
-    theirs, ours = ra_refine.worst_points(problem, dyn, x, segs), worst_points(problem, dyn, x, segs)
+    assert ra_certified.worst_points is worst_points
+    theirs, ours = ra_certified.worst_points(problem, dyn, x, segs), worst_points(problem, dyn, x, segs)
     np.testing.assert_array_equal(theirs[0], ours[0])
     np.testing.assert_array_equal(theirs[1], ours[1])
     # and it is the worst point: no point of a dense scan is worse

@@ -31,14 +31,18 @@ import numpy as np
 
 from robots.base import PathDynamics
 from solvers.base import Solver, Supports
+from solvers.chord_bound import MARGIN, chord_margins, exact_path_ends  # noqa: F401 (MARGIN: read here too)
 from solvers.feasibility import SLACK
-from solvers.interior_peaks import rows_with_peaks, sample_rows
+from solvers.interior_peaks import bumpy, peak_fractions, sample_rows
 from solvers.phase_plane.chain_ipm import greedy_is_exact, node_rows, polish, travel_time
-from solvers.phase_plane.ra_refine import REFINE_ROUNDS, worst_points
 from solvers.phase_plane.reach import STRIP_HI, STRIP_LO, controllable, forward
 from solvers.problem import Problem, Solution, gauss_fractions
+from solvers.worst_point import worst_points
 
-MARGIN = 2.0  # the bound on |f''| over a sub-interval: this times the nearby second differences
+REFINE_ROUNDS = 12  # worst-point rounds at most (each one more solve): the out-and-back CSV took 8
+# a worst point is imposed while it breaks a limit by more than this: ten times the rows' SLACK, so
+# a point on its limit (an imposed one among them) is not added again
+REFINE_TOL = 10 * SLACK
 X_CAP = 1e6  # s'^2 where no joint bounds it: this times the median finite velocity-curve value
 
 
@@ -50,36 +54,48 @@ def _vel_weights(problem: Problem, dq: np.ndarray) -> np.ndarray:
 def sample_points(problem: Problem, dyn: PathDynamics, k: int, certify: bool):
     """Per segment the fractions sigma (N, J), the limit rows a, b, c over h (N, J, r), the
     velocity weights w (N, J, n), `use` (N, J) and how many leading columns are the uniform
-    points (the ones with margins; 0 without certify), and the seconds the path dynamics at the
-    points inside the segments took."""
+    points (the ones with margins; 0 without certify), the seconds the path dynamics at the
+    points inside the segments took, and the segments refined at the profile's worst point."""
     rows, end = problem.limit_rows(dyn), problem.limit_rows(dyn.end)
     N = len(dyn.s) - 1
+    s0, s1 = dyn.s[:-1], dyn.s[1:]
     h = rows.h if len(rows.h) else np.ones(0)
-    node = [(rows.a[:-1], rows.b[:-1], rows.c[:-1], dyn.dq[:-1]),
-            (end.a[1:], end.b[1:], end.c[1:], dyn.end.dq[1:])]
-    if k <= 0:
-        inner, theta, t_dyn = None, np.zeros((N, 0)), 0.0
-    else:
-        frac = np.arange(1, k) / k if certify else gauss_fractions(k)[0]
-        theta = np.tile(frac, (N, 1))
-        t0 = time.perf_counter()
-        theta, a, b, c, _, dq, _, peak = rows_with_peaks(problem, dyn.s[:-1], dyn.s[1:], theta)
-        t_dyn = time.perf_counter() - t0
-        inner = (a, b, c, dq, peak)
-    cols = [(np.zeros(N), *node[0])]
-    if inner is not None:
-        a, b, c, dq, peak = inner
-        cols += [(theta[:, j], a[:, j], b[:, j], c[:, j], dq[:, j]) for j in range(theta.shape[1])]
-    nfrac = 0 if k <= 0 else (k - 1 if certify else k)
-    cols.insert(1 + nfrac, (np.ones(N), *node[1]))  # [node, fractions, node, peak]
-    sig = np.stack([x[0] for x in cols], axis=1)
-    A, B, C, DQ = (np.stack([x[i] for x in cols], axis=1) for i in range(1, 5))
+    t0 = time.perf_counter()
+    frac = (np.arange(1, k) / k if certify else gauss_fractions(k)[0]) if k > 0 else np.zeros(0)
+    if k > 0:
+        a, b, c, _, dq, _ = sample_rows(problem, s0, s1, np.tile(frac, (N, 1)))
+    else:  # the nodes only
+        a = b = c = np.zeros((N, 0, len(rows.h)))
+        dq = np.zeros((N, 0, dyn.dq.shape[1]))
+    cat = lambda x0, x, x1: np.concatenate([x0[:, None], x, x1[:, None]], axis=1)  # noqa: E731
+    sig = cat(np.zeros(N), np.tile(frac, (N, 1)), np.ones(N))  # [node, fractions, node]
+    A, B, C = (cat(x0[:-1] / h, x / h, x1[1:] / h) for x0, x, x1 in
+               ((rows.a, a, end.a), (rows.b, b, end.b), (rows.c, c, end.c)))
+    DQ = cat(dyn.dq[:-1], dq, dyn.end.dq[1:])
     use = np.ones(sig.shape, bool)
-    if inner is not None and inner[4] is not None:
-        use[:, nfrac + 2] = inner[4]  # the peak column (padding where no row peaks)
+    refine = np.zeros(0, int)
+    if k > 0 and len(rows.h):
+        # bumps are looked for among the nodes' samples too (a cusp right beside a node stands
+        # out of no line through the points inside alone), and such a segment is refined even
+        # where its sharpest point is the node: the row s'^2 mixes in can still peak inside it.
+        # Without certify the Gauss points have no uniform spacing: the points inside only.
+        inner = slice(None) if certify else slice(1, -1)
+        got = peak_fractions(problem, s0, s1, sig[:, inner], B[:, inner])
+        peak = np.isfinite(got)
+        if certify:
+            refine = np.flatnonzero(bumpy(B))
+        if peak.any():  # one more column: the sharp peak (padding where no row peaks)
+            na, nb, nc, _, ndq, _ = sample_rows(problem, s0[peak], s1[peak], got[peak][:, None])
+            extra = [np.zeros((N, 1) + x.shape[2:]) for x in (sig, A, B, C, DQ)]
+            extra[0][peak, 0] = got[peak]
+            for x, y in zip(extra[1:], (na / h, nb / h, nc / h, ndq), strict=True):
+                x[peak] = y
+            sig, A, B, C, DQ = (np.concatenate([x, y], axis=1) for x, y in
+                                zip((sig, A, B, C, DQ), extra, strict=True))
+            use = np.concatenate([use, peak[:, None]], axis=1)
+    t_dyn = time.perf_counter() - t0 if k > 0 else 0.0
     uniform = k + 1 if certify and k > 0 else 0
-    peaks = np.zeros(0, int) if inner is None or inner[4] is None else np.flatnonzero(inner[4])
-    return Points(sig, A / h, B / h, C / h, _vel_weights(problem, DQ), use, uniform, t_dyn, peaks)
+    return Points(sig, A, B, C, _vel_weights(problem, DQ), use, uniform, t_dyn, refine)
 
 
 @dataclass
@@ -87,7 +103,7 @@ class Points:
     """Where a stage's rows are imposed: fractions sig (N, J) of each segment, the rows there
     (a, b, c over h: A, B, C (N, J, r)), the velocity weights w (N, J, n), use (N, J) (False:
     padding), the leading `uniform` columns carry margins; t_dyn: the seconds the path dynamics
-    inside the segments took; peaks: the segments where a row peaks sharply."""
+    inside the segments took; peaks: the segments whose samples are bumpy (refined)."""
 
     sig: np.ndarray
     A: np.ndarray
@@ -115,18 +131,6 @@ def with_column(problem: Problem, dyn: PathDynamics, pts: Points, segs, frac) ->
                    C=cat(pts.C, col[2]), w=cat(pts.w, col[3]), use=cat(pts.use, use))
 
 
-def _margins(f: np.ndarray, k: int) -> np.ndarray:
-    """Per uniform point (axis 1, k + 1 of them) the bound on how far f bows between it and its
-    neighbours: MARGIN / 8 times the largest |second difference| within two points either side."""
-    if k < 2:
-        raise ValueError("certify needs interior >= 2 (three points a segment)")
-    d2 = np.abs(f[:, :-2] - 2 * f[:, 1:-1] + f[:, 2:])  # at points 1 .. k - 1
-    d2 = np.concatenate([d2[:, :1], d2, d2[:, -1:]], axis=1)  # the ends take their neighbour's
-    pad = np.concatenate([d2[:, :1], d2[:, :1], d2, d2[:, -1:], d2[:, -1:]], axis=1)
-    near = np.max(np.stack([pad[:, j:j + k + 1] for j in range(5)]), axis=0)
-    return MARGIN / 8.0 * near
-
-
 def stage_rows(problem: Problem, dyn: PathDynamics, pts: Points):
     """Every stage's half-planes P x + Q u <= R (S, m) and its box, and a label table
     (what each row is, its point) for the reasons."""
@@ -143,15 +147,10 @@ def stage_rows(problem: Problem, dyn: PathDynamics, pts: Points):
     mal, mbe, mga, mvl, mvb = zero(al), zero(be), zero(ga), zero(vl), zero(vb)
     if uniform:
         U = slice(0, uniform)
-        mal[:, U], mbe[:, U], mga[:, U] = (_margins(f[:, U], k) for f in (al, be, ga))
-        mvl[:, U], mvb[:, U] = (_margins(f[:, U], k) for f in (vl, vb))
-        # the path's two ends, where a boundary speed may sit right on a limit, are imposed
-        # exactly: on an interval [0, 1/k] the bow tau (1 - tau) r''/(2 k^2) is also below
-        # (1 - tau) r_0 + tau (r_1 + r''/(2 k^2)), so point 0 needs no margin if point 1 takes
-        # four times its own
-        for m in (mal, mbe, mga, mvl, mvb):
-            m[0, 1], m[-1, k - 1] = 4 * m[0, 1], 4 * m[-1, k - 1]
-            m[0, 0], m[-1, k] = 0.0, 0.0
+        mal[:, U], mbe[:, U], mga[:, U] = (chord_margins(f[:, U], k) for f in (al, be, ga))
+        mvl[:, U], mvb[:, U] = (chord_margins(f[:, U], k) for f in (vl, vb))
+        for m in (mal, mbe, mga, mvl, mvb):  # the path's two ends exactly (boundary speeds)
+            exact_path_ends(m, k)
     signs = (1.0, -1.0) if uniform else (1.0,)
     P, Q, R, what = [], [], [], []
     for side in (1.0, -1.0):  # upper and lower side of every limit row
@@ -219,20 +218,20 @@ class RaCertified(Solver):
         pts = sample_points(problem, dyn, interior, certify)
         t_rows = time.perf_counter() - t0
         info = {"interior_dynamics_s": pts.t_dyn, "refine_rounds": 0}
-        for _ in range(REFINE_ROUNDS + 1):
+        while True:
             sol, x = self._pass(problem, dyn, pts, info, exact)
-            if x is None or not (certify and pts.peaks.size):
+            if x is None or not (certify and pts.peaks.size) or info["refine_rounds"] == REFINE_ROUNDS:
                 break
-            # where a row peaks too sharply for the margins: the profile's own worst point of
-            # each such segment, added while any breaks a limit (cutting planes)
+            # where a row's samples are too bumpy for the margins: the profile's own worst point
+            # of each such segment, added while any breaks a limit (cutting planes)
             t1 = time.perf_counter()
             frac, worst = worst_points(problem, dyn, x, pts.peaks)
-            bad = worst > 1 + 1e-9
+            bad = worst > 1 + REFINE_TOL
+            info["interior_dynamics_s"] += time.perf_counter() - t1
             if not bad.any():
                 break
             pts = with_column(problem, dyn, pts, pts.peaks[bad], frac[bad])
             info["refine_rounds"] += 1
-            info["interior_dynamics_s"] += time.perf_counter() - t1
         info["rows_s"] = t_rows
         return sol
 
