@@ -250,9 +250,25 @@ def _slack(x, al, be, rho):
     return rho - al * x[:-1, None] - be * x[1:, None]
 
 
+@numba.njit(cache=True, error_model="numpy")
+def worst_excess(x, P, Q, R, ds):
+    """The largest (P x_i + Q u_i - R) / (|P x_i| + |Q u_i| + |R|) over every stage row at the
+    profile x (u_i = (x_{i+1} - x_i) / (2 ds_i)): <= 0 where every row holds."""
+    worst = -np.inf
+    for i in range(P.shape[0]):
+        u = (x[i + 1] - x[i]) / (2.0 * ds[i])
+        for j in range(P.shape[1]):
+            a, b = P[i, j] * x[i], Q[i, j] * u
+            size = abs(a) + abs(b) + abs(R[i, j])
+            if size > 0.0:
+                worst = max(worst, (a + b - R[i, j]) / size)
+    return worst
+
+
 def warm_up() -> None:
     """Compile the kernels on a three-segment chain (the forkserver's compile-ahead run): the
     sweep's rows call them only where the greedy pass is not exact, too late for its warm-up."""
     x, ds = np.array([0.0, 1.0, 1.0, 0.0]), np.full(3, 1.0 / 3.0)
     barrier_optimum(x, ds, np.array([1], np.int64), np.array([0.5]), np.array([0.5]),
                     np.array([0.9]))
+    worst_excess(x, np.ones((3, 2)), np.ones((3, 2)), np.ones((3, 2)), ds)

@@ -34,12 +34,12 @@ from solvers.base import Solver, Supports
 from solvers.chord_bound import MARGIN, chord_margins, exact_path_ends  # noqa: F401 (MARGIN: read here too)
 from solvers.feasibility import SLACK
 from solvers.interior_peaks import bumpy, peak_fractions, sample_rows
-from solvers.phase_plane.chain_ipm import greedy_is_exact, node_rows, polish, travel_time
-from solvers.phase_plane.reach import STRIP_HI, STRIP_LO, controllable, forward
+from solvers.phase_plane.chain_ipm import greedy_is_exact, node_rows, polish, travel_time, worst_excess
+from solvers.phase_plane.reach import STRIP_HI, STRIP_LO, controllable, forward, polygon_rows
 from solvers.problem import Problem, Solution, gauss_fractions
 from solvers.worst_point import worst_points
 
-REFINE_ROUNDS = 12  # worst-point rounds at most (each one more solve): the out-and-back CSV took 8
+REFINE_ROUNDS = 12  # worst-point rounds at most (each one more solve): the out-and-back CSV takes 5
 # a worst point is imposed while it breaks a limit by more than this: ten times the rows' SLACK, so
 # a point on its limit (an imposed one among them) is not added again
 REFINE_TOL = 10 * SLACK
@@ -261,7 +261,7 @@ class RaCertified(Solver):
             return Solution(self.name, "failed", info=info,
                             message="no limit bounds the path speed somewhere (s'^2 at its cap)"), None
         if exact:
-            x = _exact(x, (P, Q, R, box, ds), info)
+            x = _exact(x, (P, Q, R, box, ds), (L, nv), info)
         sd = np.sqrt(np.maximum(x, 0.0))
         T = float(np.sum(2 * ds / np.maximum(sd[:-1] + sd[1:], 1e-300)))
         if not np.isfinite(T):
@@ -269,18 +269,22 @@ class RaCertified(Solver):
         return Solution(self.name, "optimal", s=dyn.s, sd=sd, claimed_cost=T, info=info), x
 
 
-def _exact(x: np.ndarray, rows: tuple, info: dict) -> np.ndarray:
+def _exact(x: np.ndarray, rows: tuple, edges: tuple, info: dict) -> np.ndarray:
     """The convex optimum over the same rows where a row the greedy pass is not exact for (not
     closed under the componentwise max: solvers.phase_plane.chain_ipm) binds at its profile x;
     x itself elsewhere, or where the chain method finds nothing better.  rows: the stages'
-    P, Q, R, box and ds (stage_rows)."""
+    P, Q, R, box and ds (stage_rows); edges: the stage polygons' edge labels and counts.  Only
+    the rows on a polygon edge enter (the same set: the rest are implied), and the answer is
+    taken only where every row holds at it, to rounding."""
     P, Q, R, box, ds = rows
     X = np.concatenate([box[:, 1], box[-1:, 3] * 2 * ds[-1:]])  # the nodes' speed caps
-    al, be, rho = node_rows(P, Q, R, ds, X)
+    al, be, rho = node_rows(*polygon_rows(P, Q, R, *edges), ds, X)
     info["greedy_cost"], info["exact_iterations"], info["exact_s"] = travel_time(x, ds), 0, 0.0
     if greedy_is_exact(x, al, be, rho):
         return x
     t0 = time.perf_counter()
     y, info["exact_iterations"] = polish(x, ds, al, be, rho)
     info["exact_s"] = time.perf_counter() - t0
-    return x if y is None else y
+    if y is None or worst_excess(y, P, Q, R, ds) > 1e-12:
+        return x
+    return y

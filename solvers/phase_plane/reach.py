@@ -93,3 +93,31 @@ def forward(V, nv, K, ds, x_start):
         u = min(_slice_top(V[i], nv[i], xi), (K[i + 1, 1] - xi) / g)
         x[i + 1] = min(max(xi + g * u, K[i + 1, 0]), K[i + 1, 1])
     return x
+
+
+@numba.njit(cache=True)
+def polygon_rows(P, Q, R, L, nv):
+    """The rows each stage's polygon (from `controllable`: L, nv) has an edge on, packed to the
+    left of (S, most edges) arrays, padding P = Q = 0, R = 1.  The polygon is the box cut by every
+    row, so these rows and the box describe the same set as all of them (the others are implied):
+    the exact step solves over these few instead of every row."""
+    S = P.shape[0]
+    width = 1
+    for i in range(S):
+        width = max(width, nv[i])
+    Pc, Qc, Rc = np.zeros((S, width)), np.zeros((S, width)), np.ones((S, width))
+    for i in range(S):
+        n = 0
+        for k in range(nv[i]):
+            j = L[i, k]
+            if j < 0:
+                continue
+            seen = False
+            for t in range(n):  # a row with two edges (a rounding-split one) once
+                if Pc[i, t] == P[i, j] and Qc[i, t] == Q[i, j] and Rc[i, t] == R[i, j]:
+                    seen = True
+            if not seen:
+                Pc[i, n], Qc[i, n], Rc[i, n] = P[i, j], Q[i, j], R[i, j]
+                n += 1
+    return Pc, Qc, Rc
+
