@@ -15,6 +15,7 @@ finds those segments; the callers refine there).
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 MARGIN = 2.0  # the bound on |f''| over a sub-interval: this times the nearby second differences
@@ -34,11 +35,26 @@ def chord_margins(f: np.ndarray, k: int) -> np.ndarray:
         raise ValueError("certify needs interior >= 2 (three points a segment)")
     if f.shape[1] != k + 1:
         raise ValueError(f"chord_margins: {f.shape[1]} points on axis 1, expected k + 1 = {k + 1}")
-    d2 = np.abs(f[:, :-2] - 2 * f[:, 1:-1] + f[:, 2:])  # at points 1 .. k - 1
-    d2 = np.concatenate([d2[:, :1], d2, d2[:, -1:]], axis=1)  # the ends take their neighbour's
-    pad = np.concatenate([d2[:, :1], d2[:, :1], d2, d2[:, -1:], d2[:, -1:]], axis=1)
-    near = np.max(np.stack([pad[:, j:j + k + 1] for j in range(5)]), axis=0)
-    return MARGIN / 8.0 * near
+    flat = np.ascontiguousarray(f, dtype=float).reshape(f.shape[0], k + 1, -1)
+    return _margins(flat, k).reshape(f.shape)
+
+
+@numba.njit(cache=True)
+def _margins(f, k):
+    """chord_margins on f (N, k + 1, T), compiled: at point p the largest |second difference|
+    at the points p - 2 .. p + 2 clamped to 1 .. k - 1 (the ends take their neighbour's)."""
+    N, _, T = f.shape
+    out = np.empty_like(f)
+    scale = MARGIN / 8.0
+    for i in range(N):
+        for c in range(T):
+            for p in range(k + 1):
+                near = 0.0
+                for t in range(p - 2, p + 3):
+                    j = min(max(t, 1), k - 1)
+                    near = max(near, abs(f[i, j - 1, c] - 2 * f[i, j, c] + f[i, j + 1, c]))
+                out[i, p, c] = scale * near
+    return out
 
 
 def exact_path_ends(m: np.ndarray, k: int) -> np.ndarray:

@@ -24,8 +24,9 @@ for pr in problems:
 
 
 def test_ra_certified_compiles_nothing_after_the_compile_ahead_run():
-    got = signatures_after_compile_all(["solvers.phase_plane." + m for m in ("lp2d", "reach", "chain_ipm")],
-                                       BODY)
+    modules = ["solvers.phase_plane." + m for m in ("lp2d", "reach", "chain_ipm", "ra_rows")]
+    got = signatures_after_compile_all(modules + ["solvers.chord_bound"], BODY)
     assert not got["new"], f"signatures compiled after compile_all: {got['new']}"
-    # controllable, forward and the exact step's method, every solve, and the exact step ran
-    assert got["entries"] >= 3 and got["solved"] == 18 and got["counts"]["exact"] > 0, got
+    # controllable, forward, the exact step's method and its check, the rows' pack and assembly,
+    # the chord margins, every solve, and the exact step ran
+    assert got["entries"] >= 7 and got["solved"] == 18 and got["counts"]["exact"] > 0, got

@@ -35,6 +35,7 @@ from solvers.chord_bound import MARGIN, chord_margins, exact_path_ends  # noqa: 
 from solvers.feasibility import SLACK
 from solvers.interior_peaks import bumpy, peak_fractions, sample_rows
 from solvers.phase_plane.chain_ipm import greedy_is_exact, node_rows, polish, travel_time, worst_excess
+from solvers.phase_plane.ra_rows import Labels, assemble
 from solvers.phase_plane.reach import STRIP_HI, STRIP_LO, controllable, forward, polygon_rows
 from solvers.problem import Problem, Solution, gauss_fractions
 from solvers.worst_point import worst_points
@@ -151,31 +152,11 @@ def stage_rows(problem: Problem, dyn: PathDynamics, pts: Points):
         mvl[:, U], mvb[:, U] = (chord_margins(f[:, U], k) for f in (vl, vb))
         for m in (mal, mbe, mga, mvl, mvb):  # the path's two ends exactly (boundary speeds)
             exact_path_ends(m, k)
-    signs = (1.0, -1.0) if uniform else (1.0,)
-    P, Q, R, what = [], [], [], []
-    for side in (1.0, -1.0):  # upper and lower side of every limit row
-        for sg in signs:
-            P.append(side * be + mbe)
-            Q.append(side * al + sg * mal)
-            R.append(1.0 - side * ga - mga)
-            what += [("row", side, j, i) for j in range(J) for i in range(r)]
-    for sg in signs:
-        P.append(vb + mvb)
-        Q.append(vl + sg * mvl)
-        R.append(np.ones_like(vb))
-        what += [("velocity", 1.0, j, i) for j in range(J) for i in range(n)]
-    P = np.concatenate([x.reshape(N, -1) for x in P], axis=1)
-    Q = np.concatenate([x.reshape(N, -1) for x in Q], axis=1)
-    R = np.concatenate([x.reshape(N, -1) for x in R], axis=1)
-    pad = np.concatenate([np.repeat(use, r, axis=1)] * (2 * len(signs))
-                         + [np.repeat(use, n, axis=1)] * len(signs), axis=1)
-    # a state on a limit is allowed, rounding included (a boundary speed given at the cap)
-    P, Q, R = np.where(pad, P, 0.0), np.where(pad, Q, 0.0), np.where(pad, R + SLACK, 1.0)
-    # s'^2 >= 0 at the segment's far end
-    P = np.concatenate([P, -np.ones((N, 1))], axis=1)
-    Q = np.concatenate([Q, -2 * ds[:, None]], axis=1)
-    R = np.concatenate([R, np.zeros((N, 1))], axis=1)
-    what.append(("rest", 1.0, J - 1, 0))
+    c3 = np.ascontiguousarray
+    P, Q, R = assemble(c3(al), c3(be), c3(ga), c3(vl), c3(vb),
+                       tuple(c3(x) for x in (mal, mbe, mga, mvl, mvb)), c3(use), bool(uniform),
+                       ds, SLACK)
+    what = Labels(J, r, n, bool(uniform))
     X = problem.speed_limit(dyn) ** 2
     fin = np.isfinite(X)
     cap = X_CAP * (np.median(X[fin]) if fin.any() else 1.0)
