@@ -103,15 +103,20 @@ def clip(V, L, n, p, q, r, label, W, M, P, Q, R, S):
 
 
 @numba.njit(cache=True)
-def polygon(P, Q, R, box, V, L, W, M):
+def polygon(P, Q, R, box, V, L, W, M, first):
     """The box (xlo, xhi, ulo, uhi) cut by every row P[i] x + Q[i] u <= R[i] (labelled i), into
     V, L (each at least len(P) + 5 long; W, M the same size, scratch).  Returns (n, last): the
     vertex count and, when it is 0, the row that emptied it (else -1); on emptiness V[:2], L[:2]
-    hold the vertex of the last non-empty polygon that broke that row least and its two edges."""
+    hold the vertex of the last non-empty polygon that broke that row least and its two edges.
+    The rows `first` (indices, any) are cut by before the rest: the same polygon (each vertex is
+    solved from its two rows' own coefficients), but rows likely to bind, taken first, leave the
+    polygon small early, so most others are passed over by its bounding box alone."""
     n = box_polygon(box[0], box[1], box[2], box[3], V, L)
     S = special_lines(box)
     xlo, xhi, ulo, uhi = box[0], box[1], box[2], box[3]
-    for i in range(len(P)):
+    nf = len(first)
+    for t in range(nf + len(P)):
+        i = first[t] if t < nf else t - nf
         p, q = P[i], Q[i]
         # a row that holds on the polygon's bounding box cuts nothing (padding rows among them)
         if p * (xhi if p > 0 else xlo) + q * (uhi if q > 0 else ulo) <= R[i]:
@@ -162,7 +167,7 @@ def lp2d(c, A, b, box):
     m = len(b)
     V, L = np.empty((m + 5, 2)), np.empty(m + 5, np.int64)
     W, M = np.empty((m + 5, 2)), np.empty(m + 5, np.int64)
-    n, _ = polygon(A[:, 0].copy(), A[:, 1].copy(), b, box, V, L, W, M)
+    n, _ = polygon(A[:, 0].copy(), A[:, 1].copy(), b, box, V, L, W, M, np.zeros(0, np.int64))
     z = np.full(2, np.nan)
     if n == 0:
         return INFEASIBLE, z, np.nan, False

@@ -29,9 +29,17 @@ def controllable(P, Q, R, box, ds, x_end, V, L, nv):
     W, M = np.empty((m + 7, 2)), np.empty(m + 7, np.int64)
     W2, M2 = np.empty((m + 7, 2)), np.empty(m + 7, np.int64)
     why = np.full(3, -100, np.int64)
+    first = np.empty(m + 7, np.int64)
     for i in range(S - 1, -1, -1):
         Vi, Li = V[i], L[i]
-        n, last = polygon(P[i], Q[i], R[i], box[i], Vi, Li, W, M)
+        # the rows on the next stage's polygon first: a row binds on neighbouring stages alike
+        nf = 0
+        if i < S - 1:
+            for k in range(nv[i + 1]):
+                if L[i + 1, k] >= 0:
+                    first[nf] = L[i + 1, k]
+                    nf += 1
+        n, last = polygon(P[i], Q[i], R[i], box[i], Vi, Li, W, M, first[:nf])
         if n == 0:
             why[0], why[1], why[2] = last, Li[0], Li[1]
             return K, i, why
