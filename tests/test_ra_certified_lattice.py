@@ -5,6 +5,8 @@ import numpy as np
 import pytest
 from numpy.polynomial import chebyshev, polynomial
 
+from bench.sweep.runner import make_problem
+from paths.copp_spline import fixture_name
 from paths.stress import ProfilePath
 from robots import Kinematic
 from solvers import get_solver
@@ -72,3 +74,16 @@ def test_on_a_velocity_limited_arc_it_is_the_socps_optimum_and_the_greedy_pass_i
     assert greedy.claimed_cost > socp.claimed_cost * (1 + 1e-2)
     assert greedy.claimed_cost == pytest.approx(ours.info["greedy_cost"], rel=1e-12)
 
+
+
+@pytest.mark.parametrize("instance", [4, 6])
+def test_the_exact_step_holds_where_its_few_rows_do_not_converge(instance):
+    # the exact step solves over the rows on the stage polygons' edges; on copp-spline 0:4 the
+    # interior-point method's restart after a cut fails on those, and it must then solve over
+    # every row instead of keeping the greedy profile, about 1 % slower there (measured: without
+    # the fall-back it kept the greedy one); 0:6 converges on the few rows
+    problem = make_problem(fixture_name(0, instance), 1.0)
+    sol = get_solver("ra-certified").solve(problem, warmup=False, grid=400)
+    assert sol.status == "optimal", sol.message
+    assert sol.info["exact_iterations"] > 0
+    assert sol.claimed_cost < sol.info["greedy_cost"] * (1 - 5e-3)

@@ -209,16 +209,17 @@ def greedy_is_exact(x: np.ndarray, al, be, rho) -> bool:
     return not np.any(not_a_lattice(al, be) & tight)
 
 
-def polish(x: np.ndarray, ds: np.ndarray, al, be, rho) -> tuple[np.ndarray | None, int]:
-    """The convex optimum over the rows, from the greedy profile x, and the steps it took; None
-    where the greedy profile stops inside the path, the method does not converge, or its answer is
-    no better.  The rows far from binding at x (slack above NEAR of their size) are left out, then
-    checked at its answer: those it breaks, and those near it, join and it runs again (CUTS)."""
+def polish(x: np.ndarray, ds: np.ndarray, al, be, rho) -> tuple[np.ndarray | None, int, bool]:
+    """The convex optimum over the rows, from the greedy profile x, the steps it took and whether
+    the method converged; None where the greedy profile stops inside the path, the method does not
+    converge, or its answer is no better.  The rows far from binding at x (slack above NEAR of
+    their size) are left out, then checked at its answer: those it breaks, and those near it, join
+    and it runs again (CUTS)."""
     al, be = al.copy(), be.copy()
     al[0, be[0] == 0], be[-1, al[-1] == 0] = 0.0, 0.0  # rows on a fixed end node alone: constants
     on = (al != 0) | (be != 0)
     if len(ds) < 2 or not np.all(x[1:-1] > 1e-9 * x.max()):  # a stop inside the path (a cusp): T's
-        return None, 0  # derivatives are not finite there, and the greedy profile stands
+        return None, 0, True  # derivatives are not finite there, and the greedy profile stands
     near = on & (_slack(x, al, be, rho) < NEAR * _size(x, al, be, rho))
     total, keep, start = 0, near, x
     for _ in range(CUTS):
@@ -226,7 +227,7 @@ def polish(x: np.ndarray, ds: np.ndarray, al, be, rho) -> tuple[np.ndarray | Non
         y, ok, steps = barrier_optimum(start, ds, stg, al[keep], be[keep], rho[keep])
         total += steps
         if not ok:
-            return None, total
+            return None, total, False
         slack = _slack(y, al, be, rho)
         if np.all(slack[on] >= 0.0):
             break
@@ -234,10 +235,10 @@ def polish(x: np.ndarray, ds: np.ndarray, al, be, rho) -> tuple[np.ndarray | Non
         # the next run starts from this answer (the method needs no feasible start)
         keep, start = keep | (on & (slack < NEAR * _size(y, al, be, rho))), y
     else:
-        return None, total
+        return None, total, False
     if not travel_time(y, ds) < travel_time(x, ds):
-        return None, total
-    return y, total
+        return None, total, True
+    return y, total, True
 
 
 def _size(x, al, be, rho):

@@ -264,7 +264,10 @@ def _exact(x: np.ndarray, rows: tuple, edges: tuple, info: dict) -> np.ndarray:
     if greedy_is_exact(x, al, be, rho):
         return x
     t0 = time.perf_counter()
-    y, info["exact_iterations"] = polish(x, ds, al, be, rho)
+    y, info["exact_iterations"], converged = polish(x, ds, al, be, rho)
+    if not converged:  # the method is sensitive to its rows (a restart after a cut can fail):
+        y, steps, _ = polish(x, ds, *node_rows(P, Q, R, ds, X))  # then over every row
+        info["exact_iterations"] += steps
     info["exact_s"] = time.perf_counter() - t0
     if y is None or worst_excess(y, P, Q, R, ds) > 1e-12:
         return x
