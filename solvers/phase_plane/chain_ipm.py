@@ -209,19 +209,20 @@ def greedy_is_exact(x: np.ndarray, al, be, rho) -> bool:
     return not np.any(not_a_lattice(al, be) & tight)
 
 
-def polish(x: np.ndarray, ds: np.ndarray, al, be, rho) -> tuple[np.ndarray | None, int, bool]:
+def polish(x: np.ndarray, ds: np.ndarray, al, be, rho,
+           near: float | None = NEAR) -> tuple[np.ndarray | None, int, bool]:
     """The convex optimum over the rows, from the greedy profile x, the steps it took and whether
     the method converged; None where the greedy profile stops inside the path, the method does not
     converge, or its answer is no better.  The rows far from binding at x (slack above NEAR of
-    their size) are left out, then checked at its answer: those it breaks, and those near it, join
-    and it runs again (CUTS)."""
+    their size; `near`, None: none) are left out, then checked at its answer: those it breaks,
+    and those near it, join and it runs again (CUTS)."""
     al, be = al.copy(), be.copy()
     al[0, be[0] == 0], be[-1, al[-1] == 0] = 0.0, 0.0  # rows on a fixed end node alone: constants
     on = (al != 0) | (be != 0)
     if len(ds) < 2 or not np.all(x[1:-1] > 1e-9 * x.max()):  # a stop inside the path (a cusp): T's
         return None, 0, True  # derivatives are not finite there, and the greedy profile stands
-    near = on & (_slack(x, al, be, rho) < NEAR * _size(x, al, be, rho))
-    total, keep, start = 0, near, x
+    keep = on if near is None else on & (_slack(x, al, be, rho) < near * _size(x, al, be, rho))
+    total, start = 0, x
     for _ in range(CUTS):
         stg = np.ascontiguousarray(np.nonzero(keep)[0])  # a view of nonzero's rows: strided
         y, ok, steps = barrier_optimum(start, ds, stg, al[keep], be[keep], rho[keep])
@@ -231,9 +232,11 @@ def polish(x: np.ndarray, ds: np.ndarray, al, be, rho) -> tuple[np.ndarray | Non
         slack = _slack(y, al, be, rho)
         if np.all(slack[on] >= 0.0):
             break
+        if near is None:  # every row was in: nothing to cut in
+            return None, total, False
         # cutting planes: the rows left out that the answer breaks, and those near it, join;
         # the next run starts from this answer (the method needs no feasible start)
-        keep, start = keep | (on & (slack < NEAR * _size(y, al, be, rho))), y
+        keep, start = keep | (on & (slack < near * _size(y, al, be, rho))), y
     else:
         return None, total, False
     if not travel_time(y, ds) < travel_time(x, ds):

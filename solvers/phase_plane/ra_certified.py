@@ -34,7 +34,7 @@ from solvers.base import Solver, Supports
 from solvers.chord_bound import MARGIN, chord_margins, exact_path_ends  # noqa: F401 (MARGIN: read here too)
 from solvers.feasibility import SLACK
 from solvers.interior_peaks import bumpy, peak_fractions, sample_rows
-from solvers.phase_plane.chain_ipm import greedy_is_exact, node_rows, polish, travel_time, worst_excess
+from solvers.phase_plane.chain_ipm import NEAR, greedy_is_exact, node_rows, polish, travel_time, worst_excess
 from solvers.phase_plane.ra_rows import Labels, assemble
 from solvers.phase_plane.reach import STRIP_HI, STRIP_LO, controllable, forward, polygon_rows
 from solvers.problem import Problem, Solution, gauss_fractions
@@ -265,8 +265,12 @@ def _exact(x: np.ndarray, rows: tuple, edges: tuple, info: dict) -> np.ndarray:
         return x
     t0 = time.perf_counter()
     y, info["exact_iterations"], converged = polish(x, ds, al, be, rho)
-    if not converged:  # the method is sensitive to its rows (a restart after a cut can fail):
-        y, steps, _ = polish(x, ds, *node_rows(P, Q, R, ds, X))  # then over every row
+    # the method is sensitive to its rows (a restart after a cut can fail): then these rows all at
+    # once, and failing that every row, cut in as before
+    for rows, near in (((al, be, rho), None), (node_rows(P, Q, R, ds, X), NEAR)):
+        if converged:
+            break
+        y, steps, converged = polish(x, ds, *rows, near=near)
         info["exact_iterations"] += steps
     info["exact_s"] = time.perf_counter() - t0
     if y is None or worst_excess(y, P, Q, R, ds) > 1e-12:
