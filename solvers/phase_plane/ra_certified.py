@@ -61,10 +61,12 @@ def sample_points(problem: Problem, dyn: PathDynamics, k: int, certify: bool):
     N = len(dyn.s) - 1
     s0, s1 = dyn.s[:-1], dyn.s[1:]
     h = rows.h if len(rows.h) else np.ones(0)
-    t0 = time.perf_counter()
     frac = (np.arange(1, k) / k if certify else gauss_fractions(k)[0]) if k > 0 else np.zeros(0)
+    t_dyn = 0.0  # seconds of the path dynamics inside the segments and of the peak search
     if k > 0:
+        t0 = time.perf_counter()
         a, b, c, _, dq, _ = sample_rows(problem, s0, s1, np.tile(frac, (N, 1)))
+        t_dyn = time.perf_counter() - t0
     else:  # the nodes only
         a = b = c = np.zeros((N, 0, len(rows.h)))
         dq = np.zeros((N, 0, dyn.dq.shape[1]))
@@ -76,6 +78,7 @@ def sample_points(problem: Problem, dyn: PathDynamics, k: int, certify: bool):
     use = np.ones(sig.shape, bool)
     refine = np.zeros(0, int)
     if k > 0 and len(rows.h):
+        t0 = time.perf_counter()
         # bumps are looked for among the nodes' samples too (a cusp right beside a node stands
         # out of no line through the points inside alone), and such a segment is refined even
         # where its sharpest point is the node: the row s'^2 mixes in can still peak inside it.
@@ -94,7 +97,7 @@ def sample_points(problem: Problem, dyn: PathDynamics, k: int, certify: bool):
             sig, A, B, C, DQ = (np.concatenate([x, y], axis=1) for x, y in
                                 zip((sig, A, B, C, DQ), extra, strict=True))
             use = np.concatenate([use, peak[:, None]], axis=1)
-    t_dyn = time.perf_counter() - t0 if k > 0 else 0.0
+        t_dyn += time.perf_counter() - t0
     uniform = k + 1 if certify and k > 0 else 0
     return Points(sig, A, B, C, _vel_weights(problem, DQ), use, uniform, t_dyn, refine)
 
