@@ -160,6 +160,8 @@ def barrier_optimum(x0, ds, stg, al, be, rho):
             gap += s[k] * z[k]
         if gap <= GAP * travel_time(x, ds) and worst <= 0.0 and stat <= 1e-8:
             return x, True, it
+        if not np.isfinite(gap):  # diverged: no later step recovers
+            return x, False, it
         mu = gap / m
         _factor(d, e, 1, S, c, piv)
         for k in range(m):  # predictor: the affine step
