@@ -160,6 +160,8 @@ def barrier_optimum(x0, ds, stg, al, be, rho):
             gap += s[k] * z[k]
         if gap <= GAP * travel_time(x, ds) and worst <= 0.0 and stat <= 1e-8:
             return x, True, it
+        if not np.isfinite(gap):  # diverged: no later step recovers
+            return x, False, it
         mu = gap / m
         _factor(d, e, 1, S, c, piv)
         for k in range(m):  # predictor: the affine step
@@ -209,35 +211,39 @@ def greedy_is_exact(x: np.ndarray, al, be, rho) -> bool:
     return not np.any(not_a_lattice(al, be) & tight)
 
 
-def polish(x: np.ndarray, ds: np.ndarray, al, be, rho) -> tuple[np.ndarray | None, int]:
-    """The convex optimum over the rows, from the greedy profile x, and the steps it took; None
-    where the greedy profile stops inside the path, the method does not converge, or its answer is
-    no better.  The rows far from binding at x (slack above NEAR of their size) are left out, then
-    checked at its answer: those it breaks, and those near it, join and it runs again (CUTS)."""
+def polish(x: np.ndarray, ds: np.ndarray, al, be, rho,
+           near: float | None = NEAR) -> tuple[np.ndarray | None, int, bool]:
+    """The convex optimum over the rows, from the greedy profile x, the steps it took and whether
+    the method converged; None where the greedy profile stops inside the path, the method does not
+    converge, or its answer is no better.  The rows far from binding at x (slack above NEAR of
+    their size; `near`, None: none) are left out, then checked at its answer: those it breaks,
+    and those near it, join and it runs again (CUTS)."""
     al, be = al.copy(), be.copy()
     al[0, be[0] == 0], be[-1, al[-1] == 0] = 0.0, 0.0  # rows on a fixed end node alone: constants
     on = (al != 0) | (be != 0)
     if len(ds) < 2 or not np.all(x[1:-1] > 1e-9 * x.max()):  # a stop inside the path (a cusp): T's
-        return None, 0  # derivatives are not finite there, and the greedy profile stands
-    near = on & (_slack(x, al, be, rho) < NEAR * _size(x, al, be, rho))
-    total, keep, start = 0, near, x
+        return None, 0, True  # derivatives are not finite there, and the greedy profile stands
+    keep = on if near is None else on & (_slack(x, al, be, rho) < near * _size(x, al, be, rho))
+    total, start = 0, x
     for _ in range(CUTS):
         stg = np.ascontiguousarray(np.nonzero(keep)[0])  # a view of nonzero's rows: strided
         y, ok, steps = barrier_optimum(start, ds, stg, al[keep], be[keep], rho[keep])
         total += steps
         if not ok:
-            return None, total
+            return None, total, False
         slack = _slack(y, al, be, rho)
         if np.all(slack[on] >= 0.0):
             break
+        if near is None:  # every row was in: nothing to cut in
+            return None, total, False
         # cutting planes: the rows left out that the answer breaks, and those near it, join;
         # the next run starts from this answer (the method needs no feasible start)
-        keep, start = keep | (on & (slack < NEAR * _size(y, al, be, rho))), y
+        keep, start = keep | (on & (slack < near * _size(y, al, be, rho))), y
     else:
-        return None, total
+        return None, total, False
     if not travel_time(y, ds) < travel_time(x, ds):
-        return None, total
-    return y, total
+        return None, total, True
+    return y, total, True
 
 
 def _size(x, al, be, rho):
@@ -250,9 +256,25 @@ def _slack(x, al, be, rho):
     return rho - al * x[:-1, None] - be * x[1:, None]
 
 
+@numba.njit(cache=True, error_model="numpy")
+def worst_excess(x, P, Q, R, ds):
+    """The largest (P x_i + Q u_i - R) / (|P x_i| + |Q u_i| + |R|) over every stage row at the
+    profile x (u_i = (x_{i+1} - x_i) / (2 ds_i)): <= 0 where every row holds."""
+    worst = -np.inf
+    for i in range(P.shape[0]):
+        u = (x[i + 1] - x[i]) / (2.0 * ds[i])
+        for j in range(P.shape[1]):
+            a, b = P[i, j] * x[i], Q[i, j] * u
+            size = abs(a) + abs(b) + abs(R[i, j])
+            if size > 0.0:
+                worst = max(worst, (a + b - R[i, j]) / size)
+    return worst
+
+
 def warm_up() -> None:
     """Compile the kernels on a three-segment chain (the forkserver's compile-ahead run): the
     sweep's rows call them only where the greedy pass is not exact, too late for its warm-up."""
     x, ds = np.array([0.0, 1.0, 1.0, 0.0]), np.full(3, 1.0 / 3.0)
     barrier_optimum(x, ds, np.array([1], np.int64), np.array([0.5]), np.array([0.5]),
                     np.array([0.9]))
+    worst_excess(x, np.ones((3, 2)), np.ones((3, 2)), np.ones((3, 2)), ds)

@@ -29,9 +29,17 @@ def controllable(P, Q, R, box, ds, x_end, V, L, nv):
     W, M = np.empty((m + 7, 2)), np.empty(m + 7, np.int64)
     W2, M2 = np.empty((m + 7, 2)), np.empty(m + 7, np.int64)
     why = np.full(3, -100, np.int64)
+    first = np.empty(m + 7, np.int64)
     for i in range(S - 1, -1, -1):
         Vi, Li = V[i], L[i]
-        n, last = polygon(P[i], Q[i], R[i], box[i], Vi, Li, W, M)
+        # the rows on the next stage's polygon first: a row binds on neighbouring stages alike
+        nf = 0
+        if i < S - 1:
+            for k in range(nv[i + 1]):
+                if L[i + 1, k] >= 0:
+                    first[nf] = L[i + 1, k]
+                    nf += 1
+        n, last = polygon(P[i], Q[i], R[i], box[i], Vi, Li, W, M, first[:nf])
         if n == 0:
             why[0], why[1], why[2] = last, Li[0], Li[1]
             return K, i, why
@@ -93,3 +101,31 @@ def forward(V, nv, K, ds, x_start):
         u = min(_slice_top(V[i], nv[i], xi), (K[i + 1, 1] - xi) / g)
         x[i + 1] = min(max(xi + g * u, K[i + 1, 0]), K[i + 1, 1])
     return x
+
+
+@numba.njit(cache=True)
+def polygon_rows(P, Q, R, L, nv):
+    """The rows each stage's polygon (from `controllable`: L, nv) has an edge on, packed to the
+    left of (S, most edges) arrays, padding P = Q = 0, R = 1.  The polygon is the box cut by every
+    row, so these rows and the box describe the same set as all of them (the others are implied):
+    the exact step solves over these few instead of every row."""
+    S = P.shape[0]
+    width = 1
+    for i in range(S):
+        width = max(width, nv[i])
+    Pc, Qc, Rc = np.zeros((S, width)), np.zeros((S, width)), np.ones((S, width))
+    for i in range(S):
+        n = 0
+        for k in range(nv[i]):
+            j = L[i, k]
+            if j < 0:
+                continue
+            seen = False
+            for t in range(n):  # a row with two edges (a rounding-split one) once
+                if Pc[i, t] == P[i, j] and Qc[i, t] == Q[i, j] and Rc[i, t] == R[i, j]:
+                    seen = True
+            if not seen:
+                Pc[i, n], Qc[i, n], Rc[i, n] = P[i, j], Q[i, j], R[i, j]
+                n += 1
+    return Pc, Qc, Rc
+
