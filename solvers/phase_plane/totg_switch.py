@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from solvers.phase_plane.integration import max_x, point_rows
-from solvers.phase_plane.totg_rows import CANCEL
+from solvers.phase_plane.totg_scan import condition, derivatives
 from solvers.problem import Problem
 
 FD_STEP = 1e-6  # q''' by a central difference of q'' where the path gives no third derivative
@@ -35,54 +35,35 @@ def _derivatives(problem: Problem, s: np.ndarray):
     return d.dq, d.ddq, np.asarray(third, float)
 
 
+class SlopeCondition:
+    """x_mvc, g = x_mvc' - 2 s''_min, whether the VLC is the binding curve, and which curve binds
+    (an index: a joint's VLC, a pair's ALC or a joint's q'' bound), at points s: computed by
+    `totg_scan.condition` from the path's exact derivatives up to the third, read off its own
+    pieces (compiled), or for a path without them from its own evaluation."""
+
+    def __init__(self, problem: Problem):
+        self.problem = problem
+        pieces = problem.path.pieces() if problem.path.space == "joint" else None
+        self.pieces = None if pieces is None else (np.ascontiguousarray(pieces.x, float), *(
+            np.ascontiguousarray(pieces.derivative(k).c, float) for k in (1, 2, 3)))
+        acc = problem.a_hi is not None
+        nj = problem.robot.n_joints
+        self.limits = (np.asarray(problem.a_lo if acc else np.full(nj, -np.inf), float),
+                       np.asarray(problem.a_hi if acc else np.full(nj, np.inf), float),
+                       np.asarray(problem.v_lo, float), np.asarray(problem.v_hi, float), acc)
+
+    def __call__(self, s):
+        s = np.ascontiguousarray(np.atleast_1d(np.asarray(s, float)))
+        if self.pieces is not None:
+            dq, ddq, d3 = derivatives(*self.pieces, s)
+        else:
+            dq, ddq, d3 = (np.ascontiguousarray(a, float) for a in _derivatives(self.problem, s))
+        return condition(dq, ddq, d3, *self.limits)
+
+
 def mvc_slope_condition(problem: Problem, s):
-    """x_mvc, g = x_mvc' - 2 s''_min, whether the VLC is the binding curve, and which curve
-    binds (an index: a joint's VLC, a pair's ALC or a joint's q'' bound), at points s."""
-    s = np.atleast_1d(np.asarray(s, float))
-    dq, ddq, d3 = _derivatives(problem, s)
-    N_, n = dq.shape
-    live = np.abs(dq) > 1e-300
-    sdq = np.where(live, dq, 1.0)
-    # the VLC per joint, and its slope -2 x q'' / q'
-    vb = np.where(dq > 0, problem.v_hi, problem.v_lo)
-    xv = np.where(live, (vb / sdq) ** 2, np.inf)
-    sv = np.where(live, -2 * xv * ddq / sdq, 0.0)
-    cands, slopes = [xv], [sv]
-    if problem.a_hi is not None:
-        alo, ahi = problem.a_lo, problem.a_hi
-        a_i = np.where(dq > 0, alo, ahi)[:, :, None]  # lower bounds of s'', joint i
-        A_j = np.where(dq > 0, ahi, alo)[:, None, :]  # upper bounds of s'', joint j
-        qi, qj = dq[:, :, None], dq[:, None, :]
-        sg = np.where(qi * qj > 0, 1.0, -1.0)
-        D = sg * (ddq[:, None, :] * qi - ddq[:, :, None] * qj)
-        N = sg * (A_j * qi - a_i * qj)
-        Dp = sg * (d3[:, None, :] * qi - d3[:, :, None] * qj)
-        Np = sg * (A_j * ddq[:, :, None] - a_i * ddq[:, None, :])
-        scale = np.abs(ddq[:, None, :] * qi) + np.abs(ddq[:, :, None] * qj)
-        pair = live[:, :, None] & live[:, None, :] & (D > CANCEL * scale)  # else parallel
-        with np.errstate(divide="ignore", invalid="ignore"):
-            xa = np.where(pair, N / D, np.inf).reshape(N_, n * n)
-            sa = np.where(pair, (Np * D - N * Dp) / D**2, 0.0).reshape(N_, n * n)
-            bdead = np.where(ddq > 0, ahi, alo)  # a joint at rest in q': q'' x alone
-            xd = np.where(~live & (ddq != 0), bdead / np.where(ddq != 0, ddq, 1.0), np.inf)
-            sd = np.where(~live & (ddq != 0), -xd * d3 / np.where(ddq != 0, ddq, 1.0), 0.0)
-        cands += [xa, xd]
-        slopes += [sa, sd]
-    cand, slope = np.hstack(cands), np.hstack(slopes)
-    j = np.argmin(cand, axis=1)
-    rows = np.arange(N_)
-    x, xs = cand[rows, j], slope[rows, j]
-    vel = j < n
-    lo = np.full(N_, -np.inf)
-    if problem.a_hi is not None:
-        r = ddq * x[:, None]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            e = np.where(dq > 0, (problem.a_lo - r) / sdq, (problem.a_hi - r) / sdq)
-        lo = np.where(live, e, -np.inf).max(axis=1)
-    with np.errstate(invalid="ignore"):
-        g = xs - 2 * lo
-    g = np.where(np.isfinite(x) & (x > 0) & np.isfinite(g), g, np.nan)
-    return x, g, vel, j
+    """`SlopeCondition` at points s, for one call."""
+    return SlopeCondition(problem)(s)
 
 
 def scan_points(n: int, sing0: bool, sing1: bool, eps: float) -> np.ndarray:
@@ -95,20 +76,20 @@ def scan_points(n: int, sing0: bool, sing1: bool, eps: float) -> np.ndarray:
     return np.unique(s)
 
 
-def with_kinks(problem: Problem, s: np.ndarray, rounds: int = 3) -> np.ndarray:
+def with_kinks(cond: SlopeCondition, s: np.ndarray, rounds: int = 3) -> np.ndarray:
     """The scan with the MVC's kinks added: where the binding curve changes between two scan
     points, g can change sign and back within the interval (a short stretch of the ALC between
     the VLC and a kink of the ALC), so each change is bisected to its point and scan points are
     put just either side of it."""
     for _ in range(rounds):
-        which = mvc_slope_condition(problem, s)[3]
+        which = cond(s)[3]
         i = np.flatnonzero(which[:-1] != which[1:])
         if not len(i):
             break
         a, b, wa = s[i], s[i + 1], which[i]
         for _ in range(KINK_BISECT):
             m = 0.5 * (a + b)
-            same = mvc_slope_condition(problem, m)[3] == wa
+            same = cond(m)[3] == wa
             a, b = np.where(same, m, a), np.where(same, b, m)
         gap = 1e-12 * np.maximum(1.0, b - a)
         new = np.concatenate([a - gap, b + gap, a, b])
@@ -124,18 +105,19 @@ def switching_points(problem: Problem, n: int, sing0: bool, sing1: bool, eps: fl
     """(s, x, is_velocity, kind) arrays of every switching point in order of s."""
     s = scan_points(n, sing0, sing1, eps)
     s = s[(s >= (eps if sing0 else 0.0)) & (s <= (1 - eps if sing1 else 1.0))]
-    s = with_kinks(problem, s)
-    g = mvc_slope_condition(problem, s)[1]
+    cond = SlopeCondition(problem)
+    s = with_kinks(cond, s)
+    g = cond(s)[1]
     i = np.flatnonzero((g[:-1] < 0) & (g[1:] >= 0))  # nan compares False: no bracket there
     a, b = s[i], s[i + 1]
     for _ in range(BISECT):
         if not len(a):
             break
         m = 0.5 * (a + b)
-        gm = mvc_slope_condition(problem, m)[1]
+        gm = cond(m)[1]
         left = gm < 0  # nan (a point off both curves) counts as the + side
         a, b = np.where(left, m, a), np.where(left, b, m)
-    x, _, vel, _ = mvc_slope_condition(problem, b) if len(b) else (b, b, b.astype(bool), b)
+    x, _, vel, _ = cond(b) if len(b) else (b, b, b.astype(bool), b)
     out = [(float(p), float(q), bool(v), "velocity" if v else "acceleration")
            for p, q, v in zip(b, x, vel, strict=True) if np.isfinite(q) and q > 0]
     for sb in problem.path.breakpoints:  # the ALC jumps where q'' does: take its lower side
