@@ -97,7 +97,7 @@ def meets(S, X, k, B, BX, kb):
 @dual
 def follow_step(P, L, F, C, state, W):
     """One time step along the VLC from state = (s, x): (s1, x1, LEAVE / BACK / CONT,
-    evaluations)."""
+    evaluations); on CONT, q', q'' at s1 are in W[2], W[3]."""
     s, x = state
     alo, ahi, vlo, vhi = L
     acc, sing0, sing1 = F
@@ -126,7 +126,8 @@ def follow_step(P, L, F, C, state, W):
 @dual
 def plain_step(P, L, F, C, state, W):
     """One time step with the largest s'' from state = (s, x) (q', q'' there in W[0], W[1]):
-    (s1, x1, CONT / FOLLOW / BACK / a failure, whether a limit curve ended it, evaluations)."""
+    (s1, x1, CONT / FOLLOW / BACK / a failure, whether a limit curve ended it, evaluations);
+    where s1 > s, q', q'' at s1 are in W[2], W[3]."""
     s, x = state
     alo, ahi, vlo, vhi = L
     acc, sing0, sing1 = F
@@ -185,8 +186,8 @@ def backward(P, L, F, C, curves, W):
     acc, sing0, sing1 = F
     dt, cap, eps, max_steps = C
     sb, xb, steps = BS[kb - 1], BX[kb - 1], 0
-    while steps <= max_steps:
-        path_at(P, sb, W[0], W[1])
+    path_at(P, sb, W[0], W[1])
+    while steps <= max_steps:  # W[0], W[1]: q', q'' at sb
         lo = bounds(W[0], W[1], alo, ahi, acc, xb)[0]
         sd = np.sqrt(max(xb, 0.0))
         d = min(dt * (sd + max(sd - dt * lo, 0.0)) / 2, _cap(sb, 2.0, sing0, sing1), cap)
@@ -196,12 +197,14 @@ def backward(P, L, F, C, curves, W):
             return BS, BX, kb, STALL_BACK, sb, steps
         # where the rows change fast (a step of constant s'' would end above the limit curve)
         # the step is halved, down to 2^-20 of its length, before a failure is said
+        fits = False  # whether the last trial, at sb - d, is under the limit curve
         for _ in range(20):
             steps += 1
             if sb - d <= 0:
                 break
             path_at(P, sb - d, W[2], W[3])
-            if excess(W[2], W[3], alo, ahi, vlo, vhi, acc, xb - 2 * lo * d) <= 0:
+            fits = excess(W[2], W[3], alo, ahi, vlo, vhi, acc, xb - 2 * lo * d) <= 0
+            if fits:
                 break
             d *= 0.5
         s0, x0 = sb - d, xb - 2 * lo * d
@@ -216,10 +219,12 @@ def backward(P, L, F, C, curves, W):
                 return BS, BX, kb, OK, b, steps
             if s0 <= 0:
                 return BS, BX, kb, BRAKE_START, sb, steps
-        path_at(P, s0, W[2], W[3])
-        if excess(W[2], W[3], alo, ahi, vlo, vhi, acc, x0) > 1e-3:
-            return BS, BX, kb, CROSSES, s0, steps
+        if not fits:  # else the trial was this point, under the curve
+            path_at(P, s0, W[2], W[3])
+            if excess(W[2], W[3], alo, ahi, vlo, vhi, acc, x0) > 1e-3:
+                return BS, BX, kb, CROSSES, s0, steps
         sb, xb = s0, x0
+        W[0][:], W[1][:] = W[2], W[3]
         BS, BX, kb = _push(BS, BX, kb, sb, xb)
     return BS, BX, kb, BUDGET, sb, steps
 
@@ -269,8 +274,8 @@ def integrate(P, L, F, C, sw, ends):
                 continue
             if code not in (CONT, FOLLOW):
                 break
-            if s1 != s:
-                path_at(P, s1, W[0], W[1])
+            if s1 != s:  # a step's q', q'' at s1 are in W[2], W[3]
+                W[0][:], W[1][:] = W[2], W[3]
             s, x = s1, x1
             S, X, k = _push(S, X, k, s, x)
         if steps > max_steps:

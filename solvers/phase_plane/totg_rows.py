@@ -37,6 +37,20 @@ def dual(f):
     return f
 
 
+@numba.njit(cache=True)
+def piece(brk, s):
+    """The piece holding s: the last i <= len(brk) - 2 with brk[i] <= s (as searchsorted(brk, s,
+    "right") - 1, clipped, by bisection written out: numba's searchsorted costs twice as much)."""
+    lo, hi = 0, brk.shape[0]
+    while lo < hi:
+        m = (lo + hi) >> 1
+        if brk[m] <= s:
+            lo = m + 1
+        else:
+            hi = m
+    return min(max(lo - 1, 0), brk.shape[0] - 2)
+
+
 def path_at(P, s, dq, ddq):
     """q'(s), q''(s) into dq, ddq: from Python, P is an evaluator with an `at` method."""
     P.at(s, dq, ddq)
@@ -47,7 +61,7 @@ def _path_at_compiled(P, s, dq, ddq):
     def impl(P, s, dq, ddq):  # P = (breaks, coefficients of q', of q''), PPoly layout
         brk, c1, c2 = P
         s = min(max(s, brk[0]), brk[-1])
-        i = min(max(np.searchsorted(brk, s, side="right") - 1, 0), len(brk) - 2)
+        i = piece(brk, s)
         d = s - brk[i]
         for j in range(dq.shape[0]):
             v = 0.0

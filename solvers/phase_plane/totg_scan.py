@@ -12,7 +12,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from solvers.phase_plane.totg_rows import CANCEL
+from solvers.phase_plane.totg_rows import CANCEL, piece
 
 LIVE = 1e-300  # |q'| above this: the joint's rows involve s''
 
@@ -24,7 +24,7 @@ def derivatives(brk, c1, c2, c3, s):
     out = (np.empty((n, nj)), np.empty((n, nj)), np.empty((n, nj)))
     for p in range(n):
         t = min(max(s[p], brk[0]), brk[-1])
-        i = min(max(np.searchsorted(brk, t, side="right") - 1, 0), len(brk) - 2)
+        i = piece(brk, t)
         d = t - brk[i]
         for j in range(nj):
             for c, o in ((c1, out[0]), (c2, out[1]), (c3, out[2])):
