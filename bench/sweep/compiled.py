@@ -1,7 +1,7 @@
-"""The sweep's machine code: numba compiles the DP's, idp's, ra-certified's, bobrow's and totg's kernels on first
-use and keeps them in its on-disk cache.  `compile_all` makes every kernel a row calls ready, on
-toy problems with the argument types of the real calls; run as a script it is the forkserver's
-compile-ahead process.
+"""The sweep's machine code: numba compiles the DP's, idp's, ra-certified's, bobrow's and
+totg's kernels on first use and keeps them in its on-disk cache.  `compile_all` makes every
+kernel a row calls ready, on toy problems with the argument types of the real calls; run as a
+script it is the forkserver's compile-ahead process.
 
 On a fresh clone numba's cache is empty and compiling takes 15-20 s of one core; the forkserver
 starts this as a process of its own on the other core while it imports the backends, then loads
@@ -16,7 +16,9 @@ import sys
 def compile_all() -> None:
     # lazily: run as a script this module is the compile-ahead child, which must tie its life to
     # its parent (die_with_parent) before it spends seconds importing the solvers
-    from paths.stress import straight
+    import numpy as np
+
+    from paths.stress import ProfilePath, straight
     from robots.kinematic import Kinematic
     from solvers import get_solver
     from solvers.dp import core as dp_core
@@ -35,10 +37,19 @@ def compile_all() -> None:
     if sol.status != "optimal":
         raise RuntimeError(f"ra-certified's compile run ended {sol.status}: {sol.message}")
     chain_ipm.warm_up()  # its exact optimum's kernels, which the toy's greedy answer does not need
-    # totg's loop on a path's pieces and its sampling (argument types fixed for every path)
-    sol = get_solver("totg").solve(toy, grid=8, warmup=False)
-    if sol.status != "optimal":
-        raise RuntimeError(f"totg's compile run ended {sol.status}: {sol.message}")
+    # totg's loop and scan on a path's pieces and its sampling (argument types fixed for every
+    # path: totg hands the kernels writable copies)
+    # and on a path without pieces: the loop runs in Python, calling its compiled helpers, and
+    # the switching-point scan takes the path's own evaluation
+    class Unpieced(ProfilePath):
+        def pieces(self):
+            return None
+
+    line = Unpieced("compile", np.zeros(2), [(np.array([1.0, 0.5]), [1.0, 0.0])])
+    for pr in (toy, Problem.make(Kinematic(2), line, vmax=0.3, amax=3.0)):  # VLC followed
+        sol = get_solver("totg").solve(pr, grid=8, warmup=False)
+        if sol.status != "optimal":
+            raise RuntimeError(f"totg's compile run ended {sol.status}: {sol.message}")
 
 
 if __name__ == "__main__":  # the forkserver's compile-ahead child: `compiled.py <its pid>`

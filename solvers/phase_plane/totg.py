@@ -137,7 +137,9 @@ class Totg(Solver):
         nj = problem.robot.n_joints
         alo = problem.a_lo if acc else np.full(nj, -np.inf)
         ahi = problem.a_hi if acc else np.full(nj, np.inf)
-        L = tuple(np.asarray(v, float) for v in (alo, ahi, problem.v_lo, problem.v_hi))
+        # fresh writable copies: a problem's limits may be read-only arrays, and numba compiles
+        # a kernel anew for each flag (bench.sweep.compiled compiles the writable one ahead)
+        L = tuple(np.array(v, float) for v in (alo, ahi, problem.v_lo, problem.v_hi))
         S, X, used, code, where, steps, junctions = run(
             P if P is not None else PathEvaluator(problem), L, (acc, sing0, sing1),
             (float(dt), 1.0 / n, EPS, float(MAX_STEPS)), (sw_s, sw_x, sw_vel),

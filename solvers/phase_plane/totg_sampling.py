@@ -47,8 +47,9 @@ def node_profile(problem, s, dq, ddq, x: np.ndarray) -> tuple[np.ndarray, int]:
     x = np.array(x, float)
     if problem.a_hi is None:
         return x, 0
-    dq, ddq = np.ascontiguousarray(dq, float), np.ascontiguousarray(ddq, float)
-    lo, hi = np.asarray(problem.a_lo, float), np.asarray(problem.a_hi, float)
+    # writable copies: read-only inputs (a cached grid) would make numba compile anew
+    s, dq, ddq = np.array(s, float), np.array(dq, float), np.array(ddq, float)
+    lo, hi = np.array(problem.a_lo, float), np.array(problem.a_hi, float)
     low = np.zeros(len(x), bool)
     for _ in range(20):
         before = x.copy()

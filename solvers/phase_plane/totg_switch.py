@@ -48,9 +48,10 @@ class SlopeCondition:
             np.ascontiguousarray(pieces.derivative(k).c, float) for k in (1, 2, 3)))
         acc = problem.a_hi is not None
         nj = problem.robot.n_joints
-        self.limits = (np.asarray(problem.a_lo if acc else np.full(nj, -np.inf), float),
-                       np.asarray(problem.a_hi if acc else np.full(nj, np.inf), float),
-                       np.asarray(problem.v_lo, float), np.asarray(problem.v_hi, float), acc)
+        # writable copies (as totg's loop takes them): one kernel signature for every problem
+        self.limits = (np.array(problem.a_lo if acc else np.full(nj, -np.inf), float),
+                       np.array(problem.a_hi if acc else np.full(nj, np.inf), float),
+                       np.array(problem.v_lo, float), np.array(problem.v_hi, float), acc)
 
     def __call__(self, s):
         s = np.ascontiguousarray(np.atleast_1d(np.asarray(s, float)))
