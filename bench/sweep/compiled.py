@@ -16,8 +16,6 @@ import sys
 def compile_all() -> None:
     # lazily: run as a script this module is the compile-ahead child, which must tie its life to
     # its parent (die_with_parent) before it spends seconds importing the solvers
-    import numpy as np
-
     from paths.stress import ProfilePath, straight
     from robots.kinematic import Kinematic
     from solvers import get_solver
@@ -45,7 +43,7 @@ def compile_all() -> None:
         def pieces(self):
             return None
 
-    line = Unpieced("compile", np.zeros(2), [(np.array([1.0, 0.5]), [1.0, 0.0])])
+    line = Unpieced("compile", [0.0, 0.0], [([1.0, 0.5], [1.0, 0.0])])
     for pr in (toy, Problem.make(Kinematic(2), line, vmax=0.3, amax=3.0)):  # VLC followed
         sol = get_solver("totg").solve(pr, grid=8, warmup=False)
         if sol.status != "optimal":
