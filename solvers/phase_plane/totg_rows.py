@@ -6,7 +6,8 @@ The path comes as its own piecewise polynomial (`GeometricPath.pieces`: the spli
 on each knot interval, evaluated by Horner's rule: the spline's values up to rounding).  Helpers
 take arrays only, so that the Python run calls their compiled form.  numba's cache is keyed on
 the file of the function it compiles: `totg_kernels`' cache does not see an edit here, so clear
-numba's cache (the __pycache__ *.nbi / *.nbc files of both modules) after editing this file.
+numba's cache (the __pycache__ *.nbi / *.nbc files of totg_rows, totg_kernels and totg_scan)
+after editing this file.
 """
 
 from __future__ import annotations

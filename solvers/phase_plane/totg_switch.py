@@ -62,11 +62,6 @@ class SlopeCondition:
         return condition(dq, ddq, d3, *self.limits)
 
 
-def mvc_slope_condition(problem: Problem, s):
-    """`SlopeCondition` at points s, for one call."""
-    return SlopeCondition(problem)(s)
-
-
 def scan_points(n: int, sing0: bool, sing1: bool, eps: float) -> np.ndarray:
     s = np.linspace(0.0, 1.0, n + 1)
     near = np.geomspace(eps, 1.0 / n, 20 * max(1, int(np.log10(1.0 / (n * eps)))))
