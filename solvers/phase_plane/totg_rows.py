@@ -6,7 +6,8 @@ The path comes as its own piecewise polynomial (`GeometricPath.pieces`: the spli
 on each knot interval, evaluated by Horner's rule: the spline's values up to rounding).  Helpers
 take arrays only, so that the Python run calls their compiled form.  numba's cache is keyed on
 the file of the function it compiles: `totg_kernels`' cache does not see an edit here, so clear
-numba's cache (the __pycache__ *.nbi / *.nbc files of both modules) after editing this file.
+numba's cache (the __pycache__ *.nbi / *.nbc files of totg_rows, totg_kernels and totg_scan)
+after editing this file.
 """
 
 from __future__ import annotations
@@ -37,6 +38,20 @@ def dual(f):
     return f
 
 
+@numba.njit(cache=True)
+def piece(brk, s):
+    """The piece holding s: the last i <= len(brk) - 2 with brk[i] <= s (as searchsorted(brk, s,
+    "right") - 1, clipped, by bisection written out: numba's searchsorted costs twice as much)."""
+    lo, hi = 0, brk.shape[0]
+    while lo < hi:
+        m = (lo + hi) >> 1
+        if brk[m] <= s:
+            lo = m + 1
+        else:
+            hi = m
+    return min(max(lo - 1, 0), brk.shape[0] - 2)
+
+
 def path_at(P, s, dq, ddq):
     """q'(s), q''(s) into dq, ddq: from Python, P is an evaluator with an `at` method."""
     P.at(s, dq, ddq)
@@ -47,7 +62,7 @@ def _path_at_compiled(P, s, dq, ddq):
     def impl(P, s, dq, ddq):  # P = (breaks, coefficients of q', of q''), PPoly layout
         brk, c1, c2 = P
         s = min(max(s, brk[0]), brk[-1])
-        i = min(max(np.searchsorted(brk, s, side="right") - 1, 0), len(brk) - 2)
+        i = piece(brk, s)
         d = s - brk[i]
         for j in range(dq.shape[0]):
             v = 0.0
