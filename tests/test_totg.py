@@ -14,7 +14,7 @@ import pytest
 from bench.judge.row import solve_and_judge
 from paths.copp_spline import instance
 from paths.csv_path import SplinePath
-from paths.stress import ProfilePath, line_limits, trapezoid_time
+from paths.stress import ProfilePath, line_limits, straight, trapezoid_time
 from robots import Kinematic
 from solvers import get_solver
 from solvers.phase_plane import totg
@@ -141,3 +141,28 @@ def test_samples_grid_gives_the_grid_and_a_bad_value_is_refused():
     assert sol.status == "optimal" and len(sol.s) == 51
     with pytest.raises(ValueError, match="samples must be one of steps, grid"):
         get_solver("totg").solve(pr, grid=50, samples="time", warmup=False)
+
+
+def test_without_acceleration_limits_totg_says_so():
+    """TOTG integrates s'' between acceleration bounds; with velocity limits alone s'' is
+    unbounded and its forward pass used to end on an outcome code it had no message for
+    (KeyError: 100, a `failed` row).  Now `unsupported`, naming the option."""
+    pr = Problem.make(Kinematic(2), straight("vel-only", [1.0, 0.5]), vmax=1.0)
+    sol = get_solver("totg").solve(pr, grid=100, warmup=False)
+    assert sol.status == "unsupported" and "--amax" in sol.message, sol.message
+
+
+def test_a_start_speed_the_braking_curve_stays_below_is_infeasible_with_its_reason():
+    """A start above the braking curve into the end: the forward curve lies above that curve from
+    the start and meets it nowhere.  It used to be cut at a made-up meeting point and the answer
+    called optimal with a drop of s' that no limit allows; now `infeasible`, saying why.  Just
+    below the critical start speed (2 L a)^(1/2) for one joint, the same problem solves."""
+    L, a = 1.0, 0.5
+    crit = np.sqrt(2 * L * a)  # the start speed that brakes to rest exactly at the end
+    for sd, expected in ((1.2 * crit, "infeasible"), (0.8 * crit, "optimal")):
+        pr = Problem.make(Kinematic(1), straight("brake", [L]), vmax=5.0, amax=a, sd_start=sd)
+        sol = get_solver("totg").solve(pr, grid=100, warmup=False)
+        assert sol.status == expected, (sd, sol.status, sol.message)
+    assert "cannot be braked in time" in get_solver("totg").solve(
+        Problem.make(Kinematic(1), straight("brake", [L]), vmax=5.0, amax=a, sd_start=1.2 * crit),
+        grid=100, warmup=False).message

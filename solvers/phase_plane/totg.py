@@ -109,6 +109,9 @@ class Totg(Solver):
         if problem.has_dynamics:
             return ("totg takes joint velocity and acceleration limits only; this problem has "
                     "torque limits")
+        if problem.a_hi is None:  # MoveIt's TOTG takes acceleration limits on every joint
+            return ("totg integrates s'' between joint acceleration limits, and this problem has "
+                    "none: give --amax")
         return super().unsupported_reason(problem)
 
     def check_param(self, key, value):

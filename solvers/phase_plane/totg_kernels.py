@@ -249,6 +249,10 @@ def integrate(P, L, F, C, sw, ends):
     if kf == 0:
         return S[:k], X[:k], used[:nu], NO_BOUND, 1.0, steps, E[:ke]
     B, BX_ = FS[:kf][::-1].copy(), FX[:kf][::-1].copy()
+    if B[0] <= s and traj_x(B, BX_, kf, s) < x * (1 - 1e-9):
+        # the braking curve into the end reaches the start below its speed: no profile from
+        # there stops in time (a forward curve above it would meet it nowhere)
+        return S[:k], X[:k], used[:nu], BRAKE_START, 1.0, steps, E[:ke]
     follow, nxt = False, 0
     while True:
         code = END
@@ -280,6 +284,8 @@ def integrate(P, L, F, C, sw, ends):
             S, X, k = _push(S, X, k, s, x)
         if steps > max_steps:
             return S[:k], X[:k], used[:nu], BUDGET, s, steps, E[:ke]
+        if code == CONT or code == FOLLOW:  # the last step reached the end: no curve met on the way
+            code = END
         if code not in (END, BACK):
             return S[:k], X[:k], used[:nu], code, s, steps, E[:ke]
         while nxt < len(sw[0]) and sw[0][nxt] <= s + 1e-12:
