@@ -4,13 +4,12 @@ the configuration class itself, so a key added to it later is checked without ed
 each is changed in turn, the run resumed, and the resume must be refused naming that key."""
 
 import dataclasses
-import json
 from pathlib import Path
 
 import pytest
+from run_folder import one_row_run
 
-from bench.store.schema import RESULTS
-from bench.store.table import ResultsError, write_table
+from bench.store.table import ResultsError
 from bench.sweep.config import Config, load_config
 from bench.sweep.runner import run_sweep
 
@@ -48,15 +47,7 @@ def run(tmp_path) -> tuple[Config, Path]:
     f = tmp_path / "c.toml"
     f.write_text(TOML)
     cfg = load_config(f)
-    out = tmp_path / "run"
-    out.mkdir()
-    row = {c: "" for c in RESULTS.columns} | {
-        "solver": "toppra", "fixture": "arch", "kappa": "1.0", "grid": "50", "status": "failed",
-        "message": "a row, so the folder holds results"}
-    row["key"] = RESULTS.key(row)
-    write_table(out / "results.csv", RESULTS, [row])
-    (out / "meta.json").write_text(json.dumps({"config_meaning": cfg.meaning()}))
-    return cfg, out
+    return cfg, one_row_run(tmp_path / "run", cfg, solver="toppra", fixture="arch", grid=50)
 
 
 def test_the_meaning_holds_every_key_of_the_configuration_but_how_a_run_is_made(run):

@@ -5,16 +5,14 @@ full.toml's jerk problem is run by the third-order solvers only, each row under 
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
+from run_folder import one_row_run
 
 from bench import ROOT
 from bench.cli import main
 from bench.judge.optimum import reference_key
-from bench.store.schema import RESULTS
-from bench.store.table import ResultsError, write_table
+from bench.store.table import ResultsError
 from bench.sweep.config import ConfigError, load_config
 from bench.sweep.runner import make_problem, row_task, run_sweep
 from paths import get_fixture, write_path_csv
@@ -107,14 +105,7 @@ def test_editing_the_csv_or_its_interp_changes_the_reference_key_and_refuses_a_r
     key = _key(cfg)
     assert _key(load_config(toml)) == key  # the same file: the same key
     # a run of it, with a row, to resume
-    out = tmp_path / "run"
-    out.mkdir()
-    row = {c: "" for c in RESULTS.columns} | {
-        "solver": "socp-clarabel", "fixture": "p", "kappa": "1.0", "grid": "40", "status": "failed",
-        "message": "a row, so the folder holds results"}
-    row["key"] = RESULTS.key(row)
-    write_table(out / "results.csv", RESULTS, [row])
-    (out / "meta.json").write_text(json.dumps({"config_meaning": cfg.meaning()}))
+    out = one_row_run(tmp_path / "run", cfg, solver="socp-clarabel", fixture="p", grid=40)
     # the same numbers written with other digits: other bytes, so another key (content hashed)
     f.write_text(f.read_text().replace("0.000000000000", "0.0"))
     edited = load_config(toml)
