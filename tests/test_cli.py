@@ -42,7 +42,7 @@ def test_list_shows_every_solver(capsys):
     (["--fixture", "arch", "--solver", "singh", "--ref-joint", "7"], "--ref-joint must be 1..3"),
     (["--fixture", "arch", "--solver", "idp", "--param", "bogus=1"],
      "--param bogus=1: not KEY=VALUE with a parameter of idp (passes, shrink, grid_schedule, tol, "
-     "refine, refine_tol)"),
+     "refine, refine_tol, guide)"),
     (["--fixture", "arch", "--solver", "idp", "--param", "tol"], "--param tol: not KEY=VALUE"),
     (["--fixture", "arch", "--solver", "idp", "--param", "shrink=2"], "shrink must be a number in (0, 1]"),
     (["--fixture", "arch", "--solver", "copp-ra", "--param", "tol=1"], "it has none besides"),

@@ -167,6 +167,18 @@ def _receive(sock, n: int, end: float, where: str) -> bytes:
     return data
 
 
+def _drop_all_exit(loop, context) -> None:
+    """distributed ends its own pending gathers with AllExit when the client closes while they wait
+    (the run stopping on an ExecutorError mid-wait); asyncio then logs "Task exception was never
+    retrieved" with a traceback at exit, six lines after the run's one-line error.  AllExit is
+    distributed's internal stop signal, not news about the run; anything else goes to asyncio's
+    own handler, as before."""
+    from distributed.client import AllExit  # lazily: dask loads only for a dask run
+
+    if not isinstance(context.get("exception"), AllExit):
+        loop.default_exception_handler(context)
+
+
 @contextmanager
 def dask_client(scheduler: str | None, jobs: int):
     """A client of the cluster at `scheduler`, or of a LocalCluster of `jobs` single-threaded
@@ -187,6 +199,7 @@ def dask_client(scheduler: str | None, jobs: int):
         first = str(e).splitlines()[0] if str(e) else type(e).__name__
         raise ExecutorError(f"--scheduler {scheduler}: cannot use it as a dask scheduler within "
                             f"{CONNECT_TIMEOUT_S} s ({type(e).__name__}: {first})") from None
+    client.loop.asyncio_loop.set_exception_handler(_drop_all_exit)
     try:
         yield client
     finally:
