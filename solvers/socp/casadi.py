@@ -17,10 +17,9 @@ from robots.base import PathDynamics
 from solvers.base import Backend, Solver, Supports
 from solvers.deadline import below_minimum, time_optimal
 from solvers.problem import Problem, Solution
-from solvers.socp.certify import CERTIFY_DEFAULT, imposed_rows
+from solvers.socp.certify import SOCP_PARAMS, imposed_rows
 from solvers.socp.common import cost_from_b
 from solvers.socp.conic import b_upper, boundary_b, limit_rows, speed_guess, torque_rows
-from solvers.socp.interior import INTERIOR_DEFAULT
 from solvers.status_map import map_status
 
 ca = Backend("casadi")
@@ -48,7 +47,7 @@ class SocpCasadi(Solver):
     family = "socp"
     description = "Verscheure 2009 problem modelled in casadi, solved by IPOPT"
     supports = Supports(mixed_cost=True, final_time=True, boundary_speeds=True)
-    params = {"grid": 400, "interior": INTERIOR_DEFAULT, "lazy": True, "certify": CERTIFY_DEFAULT}
+    params = dict(SOCP_PARAMS)  # a copy each: a class's params are its own
     bytes_per_node = 7.3e4  # measured 58 kB a node with interior=8 (17 kB with 0), +25 %
 
     def _solve(self, problem: Problem, dyn: PathDynamics, grid, interior, lazy, certify) -> Solution:

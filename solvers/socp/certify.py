@@ -30,13 +30,15 @@ from robots.base import PathDynamics
 from solvers.chord_bound import chord_margins, exact_path_ends, uniform_fractions
 from solvers.interior_peaks import bumpy, peak_fractions, sample_rows
 from solvers.problem import Problem
-from solvers.socp.interior import Interior, LazyRows, interior_points, solve_lazy
+from solvers.socp.interior import INTERIOR_DEFAULT, Interior, LazyRows, interior_points, solve_lazy
 from solvers.worst_point import worst_points
 
 # `certify`: the socp-* default (docs/solvers.md, "One well-conditioned SOCP").  Off: with a
 # deadline at N = 800 the certified problem ends AlmostSolved or InsufficientProgress in Clarabel
 # and takes 20x the time (line, kappa = 0, tf = 0.3 t_free); the reference optimum sets it on.
 CERTIFY_DEFAULT = False
+# the parameters and defaults of the three adapters of the one SOCP (socp-clarabel, -cvxpy, -casadi)
+SOCP_PARAMS = {"grid": 400, "interior": INTERIOR_DEFAULT, "lazy": True, "certify": CERTIFY_DEFAULT}
 # a peaked segment's worst point is imposed while it breaks a limit by more than this: above the
 # solver's own feasibility tolerance (1e-8), so a point already imposed is not added again
 REFINE_TOL = 1e-7

@@ -11,9 +11,8 @@ import scipy.sparse as sp
 from robots.base import PathDynamics
 from solvers.base import Backend, Solver, Supports
 from solvers.problem import Problem, Solution
-from solvers.socp.certify import CERTIFY_DEFAULT
+from solvers.socp.certify import SOCP_PARAMS
 from solvers.socp.common import CLARABEL_SETTINGS, solve_socp
-from solvers.socp.interior import INTERIOR_DEFAULT
 
 clarabel = Backend("clarabel")
 
@@ -40,7 +39,7 @@ class SocpClarabel(Solver):
     family = "socp"
     description = "Verscheure 2009 SOCP in (a, b), written directly to Clarabel's API"
     supports = Supports(mixed_cost=True, final_time=True, boundary_speeds=True)
-    params = {"grid": 400, "interior": INTERIOR_DEFAULT, "lazy": True, "certify": CERTIFY_DEFAULT}
+    params = dict(SOCP_PARAMS)  # a copy each: a class's params are its own
     bytes_per_node = 6.4e4  # measured 51 kB a node with interior=8 (18 kB with 0), +25 %
 
     def _solve(self, problem: Problem, dyn: PathDynamics, grid, interior, lazy, certify) -> Solution:

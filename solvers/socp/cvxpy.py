@@ -10,9 +10,8 @@ from __future__ import annotations
 from robots.base import PathDynamics
 from solvers.base import Backend, Solver, Supports
 from solvers.problem import Problem, Solution
-from solvers.socp.certify import CERTIFY_DEFAULT
+from solvers.socp.certify import SOCP_PARAMS
 from solvers.socp.common import CLARABEL_SETTINGS, solve_socp
-from solvers.socp.interior import INTERIOR_DEFAULT
 from solvers.status_map import map_status
 
 cp = Backend("cvxpy")
@@ -56,7 +55,7 @@ class SocpCvxpy(Solver):
     family = "socp"
     description = "Verscheure 2009 SOCP in (a, b), modelled in cvxpy, solved by Clarabel"
     supports = Supports(mixed_cost=True, final_time=True, boundary_speeds=True)
-    params = {"grid": 400, "interior": INTERIOR_DEFAULT, "lazy": True, "certify": CERTIFY_DEFAULT}
+    params = dict(SOCP_PARAMS)  # a copy each: a class's params are its own
     bytes_per_node = 9e4  # measured 72 kB a node with interior=8 (25 kB with 0), +25 %
 
     def _solve(self, problem: Problem, dyn: PathDynamics, grid, interior, lazy, certify) -> Solution:
