@@ -118,6 +118,7 @@ PARAM_RULES = {
     "lazy": _flag,  # the SOCPs' interior rows entering only where broken (solvers.socp.interior)
     "certify": _flag,  # ra-certified, socp-*: rows tightened to hold on the whole segment, or at points
     "guide": _choice("band", "ra"),  # idp's first guide: solvers.dp.idp_guide.GUIDES
+    "kkt": _choice("banded", "clarabel"),  # socp3-clarabel's passes at kappa = 1: solvers.third_order
     "grid_schedule": _numbers(_whole(1), "whole divisors of the grid, descending, ending in 1"),
 }
 

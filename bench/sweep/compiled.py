@@ -1,5 +1,5 @@
-"""The sweep's machine code: numba compiles the DP's, idp's, ra-certified's, bobrow's and
-totg's kernels on first use and keeps them in its on-disk cache.  `compile_all` makes every
+"""The sweep's machine code: numba compiles the DP's, idp's, ra-certified's, bobrow's, totg's and
+socp3-clarabel's kernels on first use and keeps them in its on-disk cache.  `compile_all` makes every
 kernel a row calls ready, on toy problems with the argument types of the real calls; run as a
 script it is the forkserver's compile-ahead process.
 
@@ -22,6 +22,7 @@ def compile_all() -> None:
     from solvers.dp import core as dp_core
     from solvers.phase_plane import bobrow_kernels, chain_ipm
     from solvers.problem import Problem
+    from solvers.third_order import banded_ipm
 
     dp_core.warm_up()
     bobrow_kernels.warm_up()  # bobrow's curve and step
@@ -35,6 +36,7 @@ def compile_all() -> None:
     if sol.status != "optimal":
         raise RuntimeError(f"ra-certified's compile run ended {sol.status}: {sol.message}")
     chain_ipm.warm_up()  # its exact optimum's kernels, which the toy's greedy answer does not need
+    banded_ipm.warm_up()  # socp3-clarabel's time-optimal passes
     # totg's loop and scan on a path's pieces and its sampling (argument types fixed for every
     # path: totg hands the kernels writable copies)
     # and on a path without pieces: the loop runs in Python, calling its compiled helpers, and

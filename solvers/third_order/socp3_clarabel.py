@@ -27,7 +27,15 @@ s'_k+1) on moving segments and 3 ds / s'_1 on a rest segment, through one rotate
 segment as in socp/conic.py (time and energy share it).  The claimed cost is then recomputed in the
 representation itself (Gauss-Legendre), never read off the objective.
 
-Row screening (speed: Clarabel's time grows with the rows, ~30 per point).  Each pass first
+Solves.  At kappa = 1 (`kkt="banded"`, the default) each solve is solvers/third_order/
+banded_ipm.py's: the same problem (the same rows, the cones' time), by a primal-dual interior-point
+method whose Newton systems are banded, since every row and equality ties two neighbouring nodes;
+about a seventh of Clarabel's time on copp-spline3 at 1000 segments, where Clarabel's general
+KKT factorisations were most of a solve.  A solve it does not converge on goes to Clarabel, and
+`info["screening"]` records each solve's method.  With an energy term (kappa < 1), or with
+`kkt="clarabel"`, every solve is Clarabel's.  The second-order seed is always socp-clarabel's.
+
+Row screening (speed: a solve's time grows with the rows, ~30 per point).  Each pass first
 solves with only the rows whose slack at the reference profile is below SCREEN of their size;
 the answer is then checked against *every* row, and rows it breaks are added and the pass is
 solved again.  A relaxation's optimum that keeps every row is the full problem's optimum, so the
@@ -48,13 +56,14 @@ from solvers.problem import BREAK_EPS, Problem, Solution
 from solvers.socp import (
     CLARABEL_SETTINGS,
     Conic,
-    clarabel,
     clarabel_status,
     cost_scale,
     solve_conic,
     solve_socp,
 )
+from solvers.third_order import banded_ipm
 from solvers.third_order.boundary import boundary_reason
+from solvers.third_order.conic3 import cones, solve_clarabel, time_weights
 from solvers.third_order.rows import JerkRows, end_torques, equalities, fractions, limit_block, point_maps
 
 REL_STOP = 1e-7
@@ -65,85 +74,6 @@ REL_STOP = 1e-7
 SCREEN = 0.1
 VIOLATION = 1e-9  # relative: a screened-out row broken by more than this enters, and it re-solves
 MAX_ROUNDS = 6  # screening rounds per pass before every row is imposed
-
-
-def _cones(s: np.ndarray, b_guess, fx: _Fixed):
-    """The speed cones c_k^2 <= bt_k and per segment one rotated cone d_k sigma_k >= w2_k (kappa +
-    (1 - kappa) (|u_start|^2 + |u_end|^2) / 2) / J0 (w2 = 2 ds, 3 ds on a rest segment), balanced
-    as (lam d + sigma / lam, lam d - sigma / lam, 2 w...); torq = (A_u, g_u) of the end torques.
-    b_guess's ends are the boundary b (0 at rest; a moving end's c is the constant sqrt(b / B)).
-    Returns (A, b, soc_blocks); the problem's sizes, kappa, J0 and torq come from `fx`."""
-    B, ni, nx, kappa, J0, torq = fx.B, fx.ni, fx.nx, fx.kappa, fx.J0, fx.torq
-    K = len(s) - 1
-    mu = np.maximum(b_guess[1:-1] / B, 1e-6)
-    kn = np.arange(ni)
-    r3 = 3 * kn
-    cone_c = sp.csr_matrix((np.concatenate([-1 / mu, -2 * np.ones(ni), -1 / mu]),
-                            (np.concatenate([r3, r3 + 1, r3 + 2]),
-                             np.concatenate([kn, 2 * ni + kn, kn]))), shape=(3 * ni, nx))
-    b_c = np.stack([mu, np.zeros(ni), -mu], 1).ravel()
-    ds = np.diff(s)
-    w2 = 2 * ds
-    sq = np.sqrt(np.maximum(b_guess / B, 1e-6))
-    sig = sq[:-1] + sq[1:]
-    rest = b_guess[0] == 0, b_guess[-1] == 0
-    if rest[0]:
-        w2[0], sig[0] = 3 * ds[0], sq[1]
-    if rest[1]:
-        w2[-1], sig[-1] = 3 * ds[-1], sq[-2]
-    lam = np.sqrt(sig / (w2 / sig))
-    k = np.arange(K)
-    st, en = k[k >= 1], k[k <= K - 2]  # segments with an interior start / end node
-    rows = np.concatenate([3 * st, 3 * st + 1, 3 * en, 3 * en + 1, 3 * k, 3 * k + 1])
-    cols = np.concatenate([2 * ni + st - 1] * 2 + [2 * ni + en] * 2 + [3 * ni + k] * 2)
-    vals = np.concatenate([-1 / lam[st], 1 / lam[st], -1 / lam[en], 1 / lam[en], -lam, -lam])
-    cone_t = sp.csr_matrix((vals, (rows, cols)), shape=(3 * K, nx))
-    b_t = np.stack([np.zeros(K), np.zeros(K), 2 * np.sqrt(w2 * kappa / J0)], 1).ravel()
-    for k, node, moving in ((0, 0, not rest[0]), (K - 1, -1, not rest[1])):
-        if moving:  # sigma_k holds the end's constant speed c = sqrt(b_end / B)
-            c_end = np.sqrt(b_guess[node] / B)
-            b_t[3 * k] += c_end / lam[k]
-            b_t[3 * k + 1] -= c_end / lam[k]
-    if kappa == 1:
-        return sp.vstack([cone_c, cone_t]), np.concatenate([b_c, b_t]), [(3, ni + K)]
-    A_u, g_u = torq
-    m = A_u.shape[0] // K  # 2 n torques per segment
-    e = np.repeat(2 * np.sqrt(w2 * (1 - kappa) / (2 * J0)), m)
-    E = -sp.diags(e) @ A_u * B
-    order = np.concatenate([np.arange(3 * K).reshape(K, 3), 3 * K + np.arange(m * K).reshape(K, m)],
-                           1).ravel()
-    A = sp.vstack([cone_t, E]).tocsr()[order]
-    bv = np.concatenate([b_t, e * g_u])[order]
-    return sp.vstack([cone_c, A]), np.concatenate([b_c, bv]), [(3, ni), (3 + m, K)]
-
-
-# Clarabel's iterative refinement of each KKT solve, to 1e-13 relative by default, was 40 % of a
-# pass's solve at 1000 segments; refined to 1e-10 the answers agree to 1e-9 (measured on
-# copp-spline3).  A solve that does not end `optimal` with it is solved again with the suite's own
-# settings, then (if `failed`) with Clarabel's own KKT regularisation, 1e-8 instead of the suite's
-# 1e-10: near kappa = 1 the energy entries of the cones are ~sqrt(1 - kappa) of the time's, and at
-# kappa = 0.999 on arch every pass ended InsufficientProgress at 1e-10, none at 1e-8.
-ATTEMPTS = ({"iterative_refinement_reltol": 1e-10, "iterative_refinement_abstol": 1e-10}, {},
-            {"static_regularization_constant": 1e-8})
-
-
-def _solve_conic(conic: Conic):
-    """(raw status, x, objective) of Clarabel on a `Conic`, through ATTEMPTS until `optimal`."""
-    cones = [clarabel.ZeroConeT(conic.n_zero), clarabel.NonnegativeConeT(conic.n_nonneg)]
-    for dim, count in conic.soc_blocks:
-        cones += [clarabel.SecondOrderConeT(dim)] * count
-    n = len(conic.q)
-    for i, over in enumerate(ATTEMPTS):
-        settings = clarabel.DefaultSettings()
-        settings.verbose = False
-        for k, v in {**CLARABEL_SETTINGS, **over}.items():
-            setattr(settings, k, v)
-        sol = clarabel.DefaultSolver(sp.csc_matrix((n, n)), conic.q, conic.A, conic.b, cones,
-                                     settings).solve()
-        status = clarabel_status(str(sol.status))
-        if status == "optimal" or (i == 1 and status != "failed"):
-            break
-    return str(sol.status), sol.x, sol.obj_val
 
 
 class _Fixed:
@@ -186,19 +116,31 @@ class _Fixed:
             self.torq = (tq.matrix(self.nx), np.concatenate(tq.rhs) + tq.const)
 
 
-def _solve_pass(fx: _Fixed, s, b_guess, *, G, h, x_ref, screen: bool, imposed=None):
+def _solve_pass(fx: _Fixed, s, b_guess, *, G, h, x_ref, screen: bool, imposed=None,
+                kkt: str = "banded"):
     """One linearised problem, min J s.t. G x <= h and the rest, with row screening around x_ref
     and the rows `imposed` at the end of the previous pass (G's first rows are fx.G's): (raw
-    status, x or None, {"rows": imposed rows, "rounds": solves}, the imposed rows' mask).
-    A screened solve that does not end `optimal` or `inaccurate` is solved again with every row,
-    so screening never changes a status."""
-    A_c, b_c, socs = _cones(s, b_guess, fx)
-    q = np.zeros(fx.nx)
-    q[3 * fx.ni:] = fx.J0 / np.sqrt(fx.B)
+    status, x or None, {"rows": imposed rows, "rounds": solves, "objective", "solves": each
+    solve's method and its iterations or Clarabel's status}, the imposed rows' mask).
+    At kappa = 1 with kkt = "banded" each solve is banded_ipm's, and Clarabel's where that does
+    not converge; otherwise Clarabel's.  A screened solve that does not end `optimal` or
+    `inaccurate` is solved again with every row, so screening never changes a status."""
     absG = abs(G)
+    built = []  # on the first conic solve: (A_c, b_c, soc blocks, q)
 
     def loose(x):  # rows with room: slack above SCREEN of the size of their terms
         return h - G @ x > SCREEN * (np.abs(h) + absG @ np.abs(x))
+
+    def conic_solve(keep):
+        if not built:
+            q = np.zeros(fx.nx)
+            q[3 * fx.ni:] = fx.J0 / np.sqrt(fx.B)
+            built.extend([*cones(s, b_guess, fx), q])
+        A_c, b_c, socs, q = built
+        A = sp.vstack([fx.eq, G[keep], A_c]).tocsc()
+        return solve_clarabel(Conic(q=q, A=A, b=np.concatenate([fx.eq_rhs, h[keep], b_c]),
+                                  n_zero=fx.eq.shape[0], n_nonneg=int(keep.sum()),
+                                  soc_blocks=socs, B=fx.B, J0=fx.J0, n_inner=fx.ni))
 
     keep = ~loose(x_ref) if screen else np.ones(len(h), bool)
     keep[: len(fx.always)] |= fx.always
@@ -208,26 +150,48 @@ def _solve_pass(fx: _Fixed, s, b_guess, *, G, h, x_ref, screen: bool, imposed=No
         # spline3, 1000 segments), and a round is a whole solve
         keep |= imposed
     raw, x, obj, rounds = "", None, np.nan, 0
+    banded, start, solves = fx.kappa == 1 and kkt == "banded", x_ref, []
     for rounds in range(1, MAX_ROUNDS + 2):
         if rounds == MAX_ROUNDS + 1:
             keep[:] = True  # screening did not settle: every row
-        A = sp.vstack([fx.eq, G[keep], A_c]).tocsc()
-        conic = Conic(q=q, A=A, b=np.concatenate([fx.eq_rhs, h[keep], b_c]),
-                      n_zero=fx.eq.shape[0], n_nonneg=int(keep.sum()), soc_blocks=socs, B=fx.B,
-                      J0=fx.J0, n_inner=fx.ni)
-        raw, x, obj = _solve_conic(conic)
+        x = None
+        if banded:
+            x, obj, iterations = _solve_banded(fx, s, b_guess, G[keep], h[keep], start)
+            solves.append(("banded" if x is not None else "banded, not converged", iterations))
+            raw = "Solved"  # the status Clarabel gives a converged solve
+        if x is None:
+            raw, x, obj = conic_solve(keep)
+            solves.append(("clarabel", str(raw)))
         if clarabel_status(raw) not in ("optimal", "inaccurate") or x is None:
             x = None
             if keep.all():
                 break
             keep[:] = True  # a screened solve that failed: every row, once
             continue
-        x = np.asarray(x, float)
+        x = start = np.asarray(x, float)
         broken = (G @ x - h > VIOLATION * (np.abs(h) + absG @ np.abs(x))) & ~keep
         if not broken.any():
             break
         keep |= broken | ~loose(x)
-    return raw, x, {"rows": int(keep.sum()), "rounds": rounds, "objective": obj}, keep
+    return raw, x, {"rows": int(keep.sum()), "rounds": rounds, "objective": obj,
+                    "solves": solves}, keep
+
+
+def _solve_banded(fx: _Fixed, s, b_guess, G, h, start):
+    """(x, T, iterations) of the pass by solvers/third_order/banded_ipm.py from `start`; x None
+    where it does not apply or converge (the pass then goes to Clarabel)."""
+    w, rest = time_weights(s, b_guess)
+    c_end = tuple(0.0 if r else float(np.sqrt(b_guess[i] / fx.B))
+                  for r, i in zip(rest, (0, -1), strict=True))
+    ch = banded_ipm.chain(G, h, fx.eq, fx.eq_rhs, ni=fx.ni, w=w, c_end=c_end)
+    if ch is None:
+        return None, np.nan, 0
+    xi, ok, iterations, f, _ = banded_ipm.solve(ch, start[: 2 * fx.ni])
+    if not ok:
+        return None, np.nan, iterations
+    x = np.zeros(fx.nx)
+    x[: 2 * fx.ni] = xi
+    return x, f / np.sqrt(fx.B), iterations
 
 
 def profile_time(s: np.ndarray, b: np.ndarray, a: np.ndarray) -> float:
@@ -295,13 +259,14 @@ class Socp3Clarabel(Solver):
     backends = ("clarabel",)
     family = "socp"
     description = ("jerk-limited J(kappa) SOCP in (b, a): limits at the referee's points, jerk by "
-                   "conservative tangents, re-linearised to a fixed point (Clarabel)")
+                   "conservative tangents, re-linearised to a fixed point (Clarabel; at kappa = 1 "
+                   "a banded interior-point method)")
     supports = Supports(mixed_cost=True, final_time=False, jerk_limits=True, boundary_speeds=True)
-    params = {"grid": 400, "passes": 12, "interior": True, "screen": True}
+    params = {"grid": 400, "passes": 12, "interior": True, "screen": True, "kkt": "banded"}
     bytes_per_node = 2e5
 
-    def _solve(self, problem: Problem, dyn: PathDynamics, grid, passes, interior,
-               screen=True) -> Solution:
+    def _solve(self, problem: Problem, dyn: PathDynamics, *, grid, passes, interior,
+               screen=True, kkt="banded") -> Solution:
         if not (isinstance(passes, int) and passes >= 1):
             raise ValueError(f"{self.name}: passes must be an integer >= 1, got {passes!r}")
         s = dyn.s
@@ -340,7 +305,7 @@ class Socp3Clarabel(Solver):
                 Mj, hj = rows3.at(np.maximum(Bj_ref, 1e-9 * float(Bj_ref.max())))
                 G, h = sp.vstack([G, Mj * B]).tocsr(), np.r_[h, hj]
             raw, x, st, imposed = _solve_pass(fx, s, b_ref, G=G, h=h, x_ref=x_ref,
-                                              screen=bool(screen), imposed=imposed)
+                                              screen=bool(screen), imposed=imposed, kkt=kkt)
             imposed = None if x is None or imposed.all() else imposed  # all: screening gave up
             screening.append(st)
             if x is None:
