@@ -62,7 +62,9 @@ class PiecewisePath(GeometricPath):
     def __init__(self, name: str, pieces: list[tuple]):
         # piece: ("line", start(3), end(3)) or ("arc", centre(3), radius, u(3), v(3), a0, a1):
         # point = centre + radius (cos t u + sin t v), t from a0 to a1
-        self.name, self.pieces = name, pieces
+        # `parts`, not `pieces`: GeometricPath.pieces() is the path's polynomial form (None here:
+        # arcs are not polynomials in s), and an attribute of that name hid the method
+        self.name, self.parts = name, pieces
         lengths = []
         for pc in pieces:
             if pc[0] == "line":
@@ -83,10 +85,10 @@ class PiecewisePath(GeometricPath):
 
     def _eval(self, s):
         s = np.clip(np.asarray(s, float), 0, 1)
-        k = np.clip(np.searchsorted(self.breaks, s, side="right") - 1, 0, len(self.pieces) - 1)
+        k = np.clip(np.searchsorted(self.breaks, s, side="right") - 1, 0, len(self.parts) - 1)
         p, dp, ddp, d3p = (np.zeros((len(s), 3)) for _ in range(4))
         L = self.total
-        for i, pc in enumerate(self.pieces):
+        for i, pc in enumerate(self.parts):
             sel = k == i
             if not sel.any():
                 continue

@@ -5,7 +5,7 @@ are too bumpy for the chord bound (solvers.chord_bound).
 A row whose second derivative changes over a small share of a segment (a turning point's q''
 peaking over 1e-4 of s: solvers.interior_peaks) is not bounded by second differences of samples
 an eighth of a segment apart.  On those segments the profile's own worst point is found instead:
-every row and joint velocity ratio at SCAN points, then a golden-section search around the worst
+every row and joint velocity ratio at SCAN points, then ROUNDS of zooming in around the worst
 sample; the solver imposes the rows there too and solves again (cutting planes), until no point
 breaks a limit.
 """
@@ -18,8 +18,9 @@ from robots.base import PathDynamics
 from solvers.problem import Problem
 
 SCAN = 256  # points per segment: a feature 1e-4 of s wide spans ten at 400 segments
-GOLDEN = 40  # golden-section steps: the bracket of 2 / SCAN shrinks to ~1e-11
-_PHI = (np.sqrt(5.0) - 1) / 2
+ZOOM, ROUNDS = 17, 4  # then 4 rounds of 17 points across the bracket around the worst so far:
+# it shrinks 8-fold a round, from 2 / SCAN to ~2e-6 of a segment, where a row's value is within
+# ~1e-12 of its peak (its curvature there times the square); one call to the path a round
 
 
 def _ratios(problem: Problem, dyn: PathDynamics, x, segs, sig):
@@ -43,10 +44,15 @@ def worst_points(problem: Problem, dyn: PathDynamics, x: np.ndarray, segs: np.nd
     grid = np.linspace(0.0, 1.0, SCAN + 2)[1:-1]
     f = _ratios(problem, dyn, x, segs, np.tile(grid, (len(segs), 1)))
     j = np.argmax(f, axis=1)
-    lo, hi = grid[np.maximum(j - 1, 0)], grid[np.minimum(j + 1, SCAN - 1)]
-    for _ in range(GOLDEN):
-        a, b = hi - _PHI * (hi - lo), lo + _PHI * (hi - lo)
-        fa, fb = _ratios(problem, dyn, x, segs, np.stack([a, b], axis=1)).T
-        lo, hi = np.where(fa < fb, a, lo), np.where(fa < fb, hi, b)
-    at = 0.5 * (lo + hi)
-    return at, _ratios(problem, dyn, x, segs, at[:, None])[:, 0]
+    at, best = grid[j], f[np.arange(len(segs)), j]
+    half = np.full(len(segs), 1.0 / (SCAN + 1))
+    for _ in range(ROUNDS):
+        sig = np.clip(at[:, None] + half[:, None] * np.linspace(-1.0, 1.0, ZOOM)[None, :],
+                      grid[0], grid[-1])  # inside the segment: its ends are nodes, imposed
+        f = _ratios(problem, dyn, x, segs, sig)
+        j = np.argmax(f, axis=1)
+        better = f[np.arange(len(segs)), j] > best
+        at = np.where(better, sig[np.arange(len(segs)), j], at)
+        best = np.maximum(best, f[np.arange(len(segs)), j])
+        half = half * 2.0 / (ZOOM - 1)
+    return at, best

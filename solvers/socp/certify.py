@@ -28,7 +28,7 @@ import numpy as np
 
 from robots.base import PathDynamics
 from solvers.chord_bound import chord_margins, exact_path_ends, uniform_fractions
-from solvers.interior_peaks import bumpy, peak_fractions, sample_rows
+from solvers.interior_peaks import bumpy, narrow_pieces, peak_fractions, sample_rows
 from solvers.problem import Problem
 from solvers.socp.interior import INTERIOR_DEFAULT, Interior, LazyRows, interior_points, solve_lazy
 from solvers.worst_point import worst_points
@@ -49,7 +49,8 @@ REFINE_ROUNDS = 12
 def _columns(problem: Problem, dyn: PathDynamics, k: int):
     """The rows a, b, c over h and the joint velocities q' at sigma = j / k (the nodes from dyn),
     then the sharp peak's column: (sig (N, J), a, b, c (N, J, r), dq (N, J, n), peak or None,
-    and the segments whose samples are bumpy).  Bumps are looked for among all k + 1 points, the
+    the segments whose samples are bumpy, those with a path knot near an end (bool (N,) each)).
+    Bumps are looked for among all k + 1 points, the
     nodes included: a cusp on a node stands out of no line through the points inside alone; and
     such a segment is refined even where its sharpest point is the node (no peak column), since
     the row s'^2 mixes in can still peak inside it."""
@@ -65,9 +66,10 @@ def _columns(problem: Problem, dyn: PathDynamics, k: int):
     dq = cat(dyn.dq[:-1], dq, dyn.end.dq[1:])
     frac = peak_fractions(problem, s0, s1, sig, b) if len(rows.h) else np.full(N, np.nan)
     peak = np.isfinite(frac)
-    rough = np.flatnonzero(bumpy(b)) if len(rows.h) else np.zeros(0, int)
+    rough = bumpy(b) if len(rows.h) else np.zeros(N, bool)
+    knots = narrow_pieces(problem, dyn.s, k)
     if not peak.any():
-        return sig, a, b, c, dq, None, rough
+        return sig, a, b, c, dq, None, rough, knots
     extra = [np.zeros((N, 1) + x.shape[2:]) for x in (sig, a, b, c, dq)]
     new = sample_rows(problem, s0[peak], s1[peak], frac[peak][:, None])
     extra[0][peak, 0] = frac[peak]
@@ -75,7 +77,7 @@ def _columns(problem: Problem, dyn: PathDynamics, k: int):
         x[peak] = y
     sig, a, b, c, dq = (np.concatenate([x, y], axis=1) for x, y in
                         zip((sig, a, b, c, dq), extra, strict=True))
-    return sig, a, b, c, dq, peak, rough
+    return sig, a, b, c, dq, peak, rough, knots
 
 
 def _tightened(problem: Problem, g, abc, dq, margins=None):
@@ -101,7 +103,7 @@ def _tightened(problem: Problem, g, abc, dq, margins=None):
 def certified_points(problem: Problem, dyn: PathDynamics, k: int):
     """The certified Interior (no velocity-curve rows: the joint velocities are rows) and the
     segments where a row's samples are too bumpy to trust the margins (refined)."""
-    sig, a, b, c, dq, peak, rough = _columns(problem, dyn, k)
+    sig, a, b, c, dq, peak, rough, knots = _columns(problem, dyn, k)
     N, J = sig.shape
     g = 2 * sig * np.diff(dyn.s)[:, None]
     w = problem.velocity_ratio(dq) ** 2
@@ -117,7 +119,9 @@ def certified_points(problem: Problem, dyn: PathDynamics, k: int):
         A[:, k + 1:], Bc[:, k + 1:], C[:, k + 1:] = _tightened(
             problem, g[:, k + 1:], (a[:, k + 1:], b[:, k + 1:], c[:, k + 1:]), dq[:, k + 1:])
         use[:, k + 1] = peak
-    return Interior(sig, A, Bc, C, np.full((N, J), np.inf), use), rough
+    # a segment with a knot near its end keeps its margins (smooth on each side of the knot) and
+    # is refined at the profile's worst point as well (solvers.interior_peaks.narrow_pieces)
+    return Interior(sig, A, Bc, C, np.full((N, J), np.inf), use), np.flatnonzero(rough | knots)
 
 
 def with_exact_points(problem: Problem, dyn: PathDynamics, it: Interior, segs, frac) -> Interior:
