@@ -270,10 +270,10 @@ def _exact(x: np.ndarray, rows: tuple, edges: tuple, info: dict) -> np.ndarray:
     y, info["exact_iterations"], converged = polish(x, ds, al, be, rho)
     # the method is sensitive to its rows (a restart after a cut can fail): then these rows all at
     # once, and failing that every row, cut in as before
-    for rows, near in (((al, be, rho), None), (node_rows(P, Q, R, ds, X), NEAR)):
+    for rows, near in ((lambda: (al, be, rho), None), (lambda: node_rows(P, Q, R, ds, X), NEAR)):
         if converged:
             break
-        y, steps, converged = polish(x, ds, *rows, near=near)
+        y, steps, converged = polish(x, ds, *rows(), near=near)  # every row: built only if needed
         info["exact_iterations"] += steps
     info["exact_s"] = time.perf_counter() - t0
     if y is None or worst_excess(y, P, Q, R, ds) > 1e-12:
