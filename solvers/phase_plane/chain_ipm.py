@@ -125,13 +125,26 @@ def _direction(s, z, rc, rp, stg, al, be, rd, fac, dx, dz, dsl, rhs):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _to_boundary(v, dv, frac):
+def to_boundary(v, dv, frac):
     """The largest step in (0, 1] keeping v + t dv above (1 - frac) of v (v > 0)."""
     t = 1.0
     for k in range(len(v)):
         if dv[k] < 0.0:
             t = min(t, -frac * v[k] / dv[k])
     return t
+
+
+@numba.njit(cache=True, error_model="numpy")
+def corrector(s, z, dsl, dz, tp, td, mu, rc):
+    """Mehrotra's corrector from the affine step (dsl, dz, its lengths tp, td) at s . z = m mu:
+    the centring sigma = (mu after the step / mu)^3 and rc = s z + ds dz - sigma mu (shared with
+    socp3-clarabel's banded method)."""
+    after = 0.0
+    for k in range(len(s)):
+        after += (s[k] + tp * dsl[k]) * (z[k] + td * dz[k])
+    sigma = (after / (mu * max(len(s), 1))) ** 3
+    for k in range(len(s)):
+        rc[k] = s[k] * z[k] + dsl[k] * dz[k] - sigma * mu
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -167,17 +180,12 @@ def barrier_optimum(x0, ds, stg, al, be, rho):
         for k in range(m):  # predictor: the affine step
             rc[k] = s[k] * z[k]
         _direction(s, z, rc, rp, stg, al, be, rd, fac, dx, dz, dsl, rhs)
-        tp = min(_to_boundary(s, dsl, 1.0), _to_boundary(x[1:S], dx[1:S], 1.0))
-        td = _to_boundary(z, dz, 1.0)
-        after = 0.0
-        for k in range(m):
-            after += (s[k] + tp * dsl[k]) * (z[k] + td * dz[k])
-        sigma = (after / gap) ** 3
-        for k in range(m):  # corrector
-            rc[k] = s[k] * z[k] + dsl[k] * dz[k] - sigma * mu
+        tp = min(to_boundary(s, dsl, 1.0), to_boundary(x[1:S], dx[1:S], 1.0))
+        td = to_boundary(z, dz, 1.0)
+        corrector(s, z, dsl, dz, tp, td, mu, rc)
         _direction(s, z, rc, rp, stg, al, be, rd, fac, dx, dz, dsl, rhs)
-        tp = min(_to_boundary(s, dsl, 0.99), _to_boundary(x[1:S], dx[1:S], 0.99))
-        td = _to_boundary(z, dz, 0.99)
+        tp = min(to_boundary(s, dsl, 0.99), to_boundary(x[1:S], dx[1:S], 0.99))
+        td = to_boundary(z, dz, 0.99)
         if not (np.isfinite(tp) and np.isfinite(td)):
             return x, False, it
         for j in range(1, S):

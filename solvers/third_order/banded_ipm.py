@@ -27,6 +27,8 @@ import numba
 import numpy as np
 import scipy.sparse as sp
 
+from solvers.phase_plane.chain_ipm import corrector, to_boundary  # ra-certified's exact step's
+
 KL = KU = 4  # half-bandwidths of the Newton matrix in the interleaved order
 DIAG = KL + KU  # the band row of the diagonal in LAPACK's storage (A[i, j] at [DIAG + i - j, j])
 GAP = 1e-10  # stop when s . z is below this share of f ...
@@ -189,16 +191,6 @@ def _band_solve(ab, piv, b):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _to_boundary(v, dv, frac):
-    """The largest step in (0, 1] keeping v + t dv above (1 - frac) of v (v > 0)."""
-    t = 1.0
-    for k in range(len(v)):
-        if dv[k] < 0.0:
-            t = min(t, -frac * v[k] / dv[k])
-    return t
-
-
-@numba.njit(cache=True, error_model="numpy")
 def _direction(ab, piv, Pg, Vg, Pe, s, z, rc, rp, rd, re, dy, dsl, dz):
     """The Newton step for the complementarity residual rc (s z - sigma mu): the banded system
     [[H + G' Z/S G, E'], [E, 0]] (dx, dlam) = (-rd + G' S^-1 (rc - Z rp), -re), then
@@ -328,20 +320,15 @@ def _ipm(y, Pg, Vg, h, Pe, Ve, e, w, c0, c1, last):
         for r in range(m):  # predictor: the affine step
             rc[r] = s[r] * z[r]
         _direction(ab, piv, Pg, Vg, Pe, s, z, rc, rp, rd, re, dy, dsl, dz)
-        tp = min(_to_boundary(s, dsl, 1.0), _b_boundary(y, dy, ni, 1.0))
-        td = _to_boundary(z, dz, 1.0)
-        after = 0.0
-        for r in range(m):
-            after += (s[r] + tp * dsl[r]) * (z[r] + td * dz[r])
-        sigma = (after / gap) ** 3
-        for r in range(m):  # corrector
-            rc[r] = s[r] * z[r] + dsl[r] * dz[r] - sigma * mu
+        tp = min(to_boundary(s, dsl, 1.0), _b_boundary(y, dy, ni, 1.0))
+        td = to_boundary(z, dz, 1.0)
+        corrector(s, z, dsl, dz, tp, td, mu, rc)
         _direction(ab, piv, Pg, Vg, Pe, s, z, rc, rp, rd, re, dy, dsl, dz)
         # one step for primal and dual: the dual residual has grad f(x) in it, so it follows the
         # primal step (with an LP's separate steps it stalled at a dual residual ~1 on
         # jerk-sparse-20 and copp-spline3 for some START)
-        t = min(_to_boundary(s, dsl, STEP), _b_boundary(y, dy, ni, STEP),
-                _to_boundary(z, dz, STEP))
+        t = min(to_boundary(s, dsl, STEP), _b_boundary(y, dy, ni, STEP),
+                to_boundary(z, dz, STEP))
         if not np.isfinite(t):
             return False, it, f
         for j in range(n3):
