@@ -52,39 +52,37 @@ def bumpy(f: np.ndarray) -> np.ndarray:
     return off > BUMP * np.maximum(top, np.median(top))
 
 
-NARROW = 3  # sample steps: the chord bound's stencil (solvers.chord_bound)
-
-
-def narrow_pieces(problem: Problem, s: np.ndarray, k: int) -> np.ndarray:
+def knot_segments(problem: Problem, s: np.ndarray) -> np.ndarray:
     """The segments of the grid s with a knot of the path's polynomial pieces (its `pieces()`, e.g.
-    a CSV spline's rows) inside, closer than NARROW - 1 sample steps (1 / k of the segment) to one
-    of its ends or NARROW steps to the next knot.  A row's curvature jumps at a knot (a cubic
-    spline's third derivative does), and the margins, second differences of samples 1 / k apart
-    within the segment, see the far side of the knot only through stencils that straddle it, so
-    they need not bound it there.  Measured: two CSV rows 2.5e-3 of the median step apart made the
-    spline ring, and at 100 and 200 segments a row was 0.1 and 0.4 % over its limit a fifth of a
-    segment from a knot two pieces away (the audit found it; bumpy() did not).  The callers refine
-    those segments at the profile's worst point.  Bool (N,); all False for a path without pieces."""
+    a CSV spline's rows) inside.  A row's curvature jumps at a knot (a cubic spline's third
+    derivative does), and the margins, second differences of samples within the segment, see the
+    knot only through stencils that straddle it, so they need not bound the row there.  Measured on
+    CSV splines that ring around two rows 1e-3 to 3e-2 of the median step apart (the robustness
+    suite's near-repeated-waypoints among them): a row 0.04 to 0.5 % over its limit beside a knot,
+    near a segment's end and in its middle, at 100 to 300 segments; the audit found it, bumpy() and
+    the referee did not.  The callers refine those segments at the profile's worst point
+    (solvers.worst_point, which looks at the knots too).  Bool (N,); all False for a path without
+    pieces."""
     N = len(s) - 1
     out = np.zeros(N, bool)
+    inside = knots_inside(problem, s)
+    if inside is not None:
+        out[inside[0]] = True
+    return out
+
+
+def knots_inside(problem: Problem, s: np.ndarray):
+    """(segment, fraction) of every knot of the path's pieces strictly inside a segment of the
+    grid s (a knot within rounding of a node is on the node), or None without pieces."""
     pp = problem.path.pieces()
-    if pp is None or k < 1:
-        return out
+    if pp is None:
+        return None
+    N = len(s) - 1
     x = np.asarray(pp.x, float)
     seg = np.clip(np.searchsorted(s, x, side="right") - 1, 0, N - 1)
-    tol = 1e-9 * (s[seg + 1] - s[seg])  # a knot within rounding of a node is on the node
-    j = np.flatnonzero((x > s[seg] + tol) & (x < s[seg + 1] - tol))  # knots inside a segment
-    if not j.size:
-        return out
-    i = seg[j]
-    before = np.where(j > 0, x[j] - x[np.maximum(j - 1, 0)], np.inf)
-    after = np.where(j < len(x) - 1, x[np.minimum(j + 1, len(x) - 1)] - x[j], np.inf)
-    # three points of the far side of the knot make one stencil: two steps from a node (a node
-    # is a point), three between two knots (whose points need not line up with them)
-    step = (s[i + 1] - s[i]) / k
-    near = np.minimum(x[j] - s[i], s[i + 1] - x[j]) < (NARROW - 1) * step
-    out[i[near | (np.minimum(before, after) < NARROW * step)]] = True
-    return out
+    ds = s[seg + 1] - s[seg]
+    j = (x > s[seg] + 1e-9 * ds) & (x < s[seg + 1] - 1e-9 * ds)
+    return seg[j], (x[j] - s[seg[j]]) / ds[j]
 
 
 def peak_fractions(problem: Problem, s0: np.ndarray, s1: np.ndarray, theta: np.ndarray,

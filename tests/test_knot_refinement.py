@@ -1,10 +1,13 @@
-"""Certified rows across a path's knots (solvers.interior_peaks.narrow_pieces): a row's curvature
-jumps at a spline knot, and the chord bound's margins (second differences of samples within the
-segment) do not see the far side of a knot near a segment's end.  On the robustness suite's
-near-repeated-waypoints CSV path the spline rings, and before the knots were refined ra-certified
-and socp-clarabel (certify) broke joint 2's acceleration by 0.1 % at 100 segments and 0.4 % at
-200 inside a segment with a knot a fifth of a segment from its end; the referee passed them, the
-audit did not."""
+"""Certified rows across a path's knots (solvers.interior_peaks.knot_segments, and the worst-point
+search's starts at the knots): a row's curvature jumps at a spline knot, and the chord bound's
+margins (second differences of samples within the segment) see a knot only through stencils that
+straddle it.  On CSV splines that ring around two near-repeated rows, before the knots were
+refined, ra-certified and socp-clarabel (certify) broke an acceleration limit beside a knot: on
+the robustness suite's near-repeated-waypoints path by 0.1 % at 100 segments, 0.4 % at 200 and
+0.2 % at 300 (the knot in a segment's middle there), and by 1.6e-5 at 100 on the same kind of
+path with the rows near its start, where the search zoomed in on the scan's best point beside
+one knot and missed the higher peak beside the next.  The referee passed them all, the audit did
+not."""
 
 import numpy as np
 import pytest
@@ -15,20 +18,40 @@ from bench.sweep.robustness import CASES
 from paths.csv_path import SplinePath
 from robots.kinematic import Kinematic
 from solvers import get_solver
-from solvers.interior_peaks import NARROW, narrow_pieces
+from solvers.interior_peaks import knot_segments
 from solvers.problem import Problem
 
 
-@pytest.mark.parametrize("grid", [100, 200])
-@pytest.mark.parametrize("solver, params", [("ra-certified", {}), ("socp-clarabel", {"certify": True})])
+def _near_repeat(at: int):
+    """Three joints through 12 CSV rows, two of them 2.5e-3 of the step apart after row `at`."""
+    u = np.linspace(0.0, 1.0, 11)
+    pts = np.stack([0.8 * u, 0.5 * np.sin(np.pi * u), 0.3 * u**2], axis=1)
+    step = np.linalg.norm(pts[at + 1] - pts[at])
+    pts = np.insert(pts, at + 1, pts[at] + 2.5e-3 * step * np.array([0.6, 0.8, 0.0]), axis=0)
+    return Problem.make(Kinematic(3), SplinePath("near", pts, space="joint"), vmax=1.0, amax=2.0)
+
+
+CERTIFIED = [("ra-certified", {}), ("socp-clarabel", {"certify": True})]
+
+
+@pytest.mark.parametrize("grid", [100, 200, 300])
+@pytest.mark.parametrize("solver, params", CERTIFIED)
 def test_certified_answers_hold_across_the_knots(solver, params, grid):
-    pr = CASES["near-repeated-waypoints"].problem()
+    _holds(CASES["near-repeated-waypoints"].problem(), solver, params, grid)
+
+
+@pytest.mark.parametrize("solver, params", CERTIFIED)
+def test_the_search_looks_beside_every_knot(solver, params):
+    _holds(_near_repeat(2), solver, params, 100)
+
+
+def _holds(pr, solver, params, grid):
     sol = get_solver(solver).solve(pr, grid=grid, warmup=False, **params)
     assert sol.status == "optimal", sol.message
     verdict = judge(pr, sol.s, sol.sd)
     assert verdict.feasible and verdict.repair_scale == 1.0
     found = audit(pr, sol.s, sol.sd)
-    assert found.worst <= 1 + 1e-6, found
+    assert found.worst <= 1 + 1e-7, found
 
 
 def _problem(knots):
@@ -39,17 +62,14 @@ def _problem(knots):
     return Problem.make(Kinematic(1), path, vmax=1.0, amax=1.0)
 
 
-def test_a_segment_is_flagged_where_a_knot_sits_near_its_end_or_its_neighbour():
-    k, grid = 8, np.linspace(0.0, 1.0, 11)  # segments 0.1 wide, sample steps 0.0125
-    step = 0.1 / k
-    near_end = 0.3 + 0.5 * (NARROW - 1) * step  # inside segment 3, closer than NARROW - 1 steps
-    middle = 0.55  # segment 5, in its middle
-    pair = (0.72, 0.72 + 0.5 * NARROW * step)  # segment 7, two knots closer than NARROW steps
-    pr = _problem([0.0, near_end, middle, *pair, 1.0])
-    got = narrow_pieces(pr, grid, k)
-    assert np.flatnonzero(got).tolist() == [3, 7]
-    # a knot on a node is no knot inside a segment
-    assert not narrow_pieces(_problem([0.0, 0.3, 0.6, 1.0]), grid, k).any()
+def test_a_segment_is_flagged_where_a_knot_lies_inside_it():
+    grid = np.linspace(0.0, 1.0, 11)  # segments 0.1 wide
+    pr = _problem([0.0, 0.314, 0.555, 0.72, 0.7231, 1.0])
+    assert np.flatnonzero(knot_segments(pr, grid)).tolist() == [3, 5, 7]
+    # a knot on a node (to rounding) is no knot inside a segment
+    assert not knot_segments(_problem([0.0, 0.3, 0.6, 1.0]), grid).any()
+    # a finer grid: the same knots, in their own segments
+    assert np.flatnonzero(knot_segments(pr, np.linspace(0.0, 1.0, 101))).tolist() == [31, 55, 72]
 
 
 def test_a_path_without_pieces_flags_nothing():
@@ -58,4 +78,4 @@ def test_a_path_without_pieces_flags_nothing():
 
     pr = Problem.make(Delta(), get_fixture("arch"))
     assert pr.path.pieces() is None
-    assert not narrow_pieces(pr, np.linspace(0.0, 1.0, 41), 8).any()
+    assert not knot_segments(pr, np.linspace(0.0, 1.0, 41)).any()

@@ -33,7 +33,7 @@ from robots.base import PathDynamics
 from solvers.base import Solver, Supports
 from solvers.chord_bound import MARGIN, chord_margins, exact_path_ends  # noqa: F401 (MARGIN: read here too)
 from solvers.feasibility import SLACK
-from solvers.interior_peaks import bumpy, narrow_pieces, peak_fractions, sample_rows
+from solvers.interior_peaks import bumpy, knot_segments, peak_fractions, sample_rows
 from solvers.phase_plane.chain_ipm import NEAR, greedy_is_exact, node_rows, polish, travel_time, worst_excess
 from solvers.phase_plane.ra_rows import Labels, assemble
 from solvers.phase_plane.reach import STRIP_HI, STRIP_LO, controllable, forward, polygon_rows
@@ -87,7 +87,7 @@ def sample_points(problem: Problem, dyn: PathDynamics, k: int, certify: bool):
         got = peak_fractions(problem, s0, s1, sig[:, inner], B[:, inner])
         peak = np.isfinite(got)
         if certify:
-            refine = np.flatnonzero(bumpy(B) | narrow_pieces(problem, dyn.s, k))
+            refine = np.flatnonzero(bumpy(B) | knot_segments(problem, dyn.s))
         if peak.any():  # one more column: the sharp peak (padding where no row peaks)
             na, nb, nc, _, ndq, _ = sample_rows(problem, s0[peak], s1[peak], got[peak][:, None])
             extra = [np.zeros((N, 1) + x.shape[2:]) for x in (sig, A, B, C, DQ)]

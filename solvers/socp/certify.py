@@ -28,7 +28,7 @@ import numpy as np
 
 from robots.base import PathDynamics
 from solvers.chord_bound import chord_margins, exact_path_ends, uniform_fractions
-from solvers.interior_peaks import bumpy, narrow_pieces, peak_fractions, sample_rows
+from solvers.interior_peaks import bumpy, knot_segments, peak_fractions, sample_rows
 from solvers.problem import Problem
 from solvers.socp.interior import INTERIOR_DEFAULT, Interior, LazyRows, interior_points, solve_lazy
 from solvers.worst_point import worst_points
@@ -49,7 +49,7 @@ REFINE_ROUNDS = 12
 def _columns(problem: Problem, dyn: PathDynamics, k: int):
     """The rows a, b, c over h and the joint velocities q' at sigma = j / k (the nodes from dyn),
     then the sharp peak's column: (sig (N, J), a, b, c (N, J, r), dq (N, J, n), peak or None,
-    the segments whose samples are bumpy, those with a path knot near an end (bool (N,) each)).
+    the segments whose samples are bumpy, those with a path knot inside (bool (N,) each)).
     Bumps are looked for among all k + 1 points, the
     nodes included: a cusp on a node stands out of no line through the points inside alone; and
     such a segment is refined even where its sharpest point is the node (no peak column), since
@@ -67,7 +67,7 @@ def _columns(problem: Problem, dyn: PathDynamics, k: int):
     frac = peak_fractions(problem, s0, s1, sig, b) if len(rows.h) else np.full(N, np.nan)
     peak = np.isfinite(frac)
     rough = bumpy(b) if len(rows.h) else np.zeros(N, bool)
-    knots = narrow_pieces(problem, dyn.s, k)
+    knots = knot_segments(problem, dyn.s)
     if not peak.any():
         return sig, a, b, c, dq, None, rough, knots
     extra = [np.zeros((N, 1) + x.shape[2:]) for x in (sig, a, b, c, dq)]
@@ -119,7 +119,7 @@ def certified_points(problem: Problem, dyn: PathDynamics, k: int):
         A[:, k + 1:], Bc[:, k + 1:], C[:, k + 1:] = _tightened(
             problem, g[:, k + 1:], (a[:, k + 1:], b[:, k + 1:], c[:, k + 1:]), dq[:, k + 1:])
         use[:, k + 1] = peak
-    # a segment with a knot near its end keeps its margins (smooth on each side of the knot) and
+    # a segment with a knot inside keeps its margins (smooth on each side of the knot) and
     # is refined at the profile's worst point as well (solvers.interior_peaks.narrow_pieces)
     return Interior(sig, A, Bc, C, np.full((N, J), np.inf), use), np.flatnonzero(rough | knots)
 
