@@ -19,6 +19,7 @@ from solvers.interior_peaks import knots_inside
 from solvers.problem import Problem
 
 SCAN = 256  # points per segment: a feature 1e-4 of s wide spans ten at 400 segments
+KNOT_SCAN = 64  # on a segment refined for a path knot alone: smooth rows on each side of it
 ZOOM, ROUNDS = 17, 4  # then 4 rounds of 17 points across the bracket around the worst so far:
 # it shrinks 8-fold a round, from 2 / SCAN to ~2e-6 of a segment, where a row's value is within
 # ~1e-12 of its peak (its curvature there times the square); one call to the path a round
@@ -41,14 +42,28 @@ def _ratios(problem: Problem, dyn: PathDynamics, x, segs, sig):
     return worst.reshape(K, M)
 
 
-def worst_points(problem: Problem, dyn: PathDynamics, x: np.ndarray, segs: np.ndarray):
+def worst_points(problem: Problem, dyn: PathDynamics, x: np.ndarray, segs: np.ndarray,
+                 fine: np.ndarray | None = None):
     """Per segment of segs the fraction where the profile's worst ratio peaks, and that ratio.
     The zoom starts from several places at once (LEADS): the scan's largest local maxima and the
     path's knots inside the segment, where a row's curvature jumps.  From the scan's best alone
     it missed a higher peak beside a knot a fortieth of a segment from it (a row 1.6e-5 over its
-    limit, CSV rows 2.5e-3 of the median step apart, 100 segments)."""
+    limit, CSV rows 2.5e-3 of the median step apart, 100 segments).  fine (bool per segment of
+    segs, None: all): the segments scanned at SCAN points, where a row's samples are bumpy (a
+    feature far below a segment); the others, refined for a knot alone, at KNOT_SCAN (each piece
+    is a smooth row, and every knot is a start)."""
+    if fine is None or fine.all():
+        return _worst(problem, dyn, x, segs, SCAN)
+    at, worst = np.empty(len(segs)), np.empty(len(segs))
+    for sel, scan in ((fine, SCAN), (~fine, KNOT_SCAN)):
+        if sel.any():
+            at[sel], worst[sel] = _worst(problem, dyn, x, segs[sel], scan)
+    return at, worst
+
+
+def _worst(problem: Problem, dyn: PathDynamics, x: np.ndarray, segs: np.ndarray, scan: int):
     K = len(segs)
-    grid = np.linspace(0.0, 1.0, SCAN + 2)[1:-1]
+    grid = np.linspace(0.0, 1.0, scan + 2)[1:-1]
     f = _ratios(problem, dyn, x, segs, np.tile(grid, (K, 1)))
     peak = np.ones(f.shape, bool)  # the local maxima of the scan
     peak[:, 1:] &= f[:, 1:] >= f[:, :-1]
@@ -73,7 +88,7 @@ def worst_points(problem: Problem, dyn: PathDynamics, x: np.ndarray, segs: np.nd
             starts.append(extra)
     at = np.concatenate(starts, axis=1)  # (K, C) starting fractions
     best = np.full(at.shape, -np.inf)
-    half = 1.0 / (SCAN + 1)
+    half = 1.0 / (scan + 1)
     offsets = np.linspace(-1.0, 1.0, ZOOM)
     for _ in range(ROUNDS):
         sig = np.clip(at[:, :, None] + half * offsets, grid[0], grid[-1])  # nodes are imposed

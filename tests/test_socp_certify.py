@@ -114,9 +114,9 @@ def test_the_socp_rows_are_ra_certifieds_rows(fixture):
     dyn = problem.dynamics(np.linspace(0.0, 1.0, N + 1))
     b = get_solver("socp-clarabel").solve(problem, warmup=False, grid=N, interior=0).sd ** 2
     b = b * np.random.default_rng(2).uniform(0.7, 1.1, N + 1)  # off the optimum: rows break
-    it, rough = certified_points(problem, dyn, K)
+    it, (refined, bumpy) = certified_points(problem, dyn, K)
     ours = interior_excess(it, dyn.s, b)[:, :K + 1]
-    smooth = np.setdiff1d(np.arange(N), rough)  # bumpy segments: exact rows and refinement
+    smooth = np.setdiff1d(np.arange(N), refined[bumpy])  # bumpy segments: exact rows, refinement
     assert len(smooth) >= N - 2
     pts = ra_certified.sample_points(problem, dyn, K, True)
     P, Q, R, _, ds, _, what, _ = ra_certified.stage_rows(problem, dyn, pts)

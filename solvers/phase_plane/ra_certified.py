@@ -76,7 +76,7 @@ def sample_points(problem: Problem, dyn: PathDynamics, k: int, certify: bool):
                ((rows.a, a, end.a), (rows.b, b, end.b), (rows.c, c, end.c)))
     DQ = cat(dyn.dq[:-1], dq, dyn.end.dq[1:])
     use = np.ones(sig.shape, bool)
-    refine = np.zeros(0, int)
+    refine, fine = np.zeros(0, int), np.zeros(0, bool)
     if k > 0 and len(rows.h):
         t0 = time.perf_counter()
         # bumps are looked for among the nodes' samples too (a cusp right beside a node stands
@@ -87,7 +87,9 @@ def sample_points(problem: Problem, dyn: PathDynamics, k: int, certify: bool):
         got = peak_fractions(problem, s0, s1, sig[:, inner], B[:, inner])
         peak = np.isfinite(got)
         if certify:
-            refine = np.flatnonzero(bumpy(B) | knot_segments(problem, dyn.s))
+            rough, knots = bumpy(B), knot_segments(problem, dyn.s)
+            refine = np.flatnonzero(rough | knots)
+            fine = rough[refine]
         if peak.any():  # one more column: the sharp peak (padding where no row peaks)
             na, nb, nc, _, ndq, _ = sample_rows(problem, s0[peak], s1[peak], got[peak][:, None])
             extra = [np.zeros((N, 1) + x.shape[2:]) for x in (sig, A, B, C, DQ)]
@@ -99,7 +101,7 @@ def sample_points(problem: Problem, dyn: PathDynamics, k: int, certify: bool):
             use = np.concatenate([use, peak[:, None]], axis=1)
         t_dyn += time.perf_counter() - t0
     uniform = k + 1 if certify and k > 0 else 0
-    return Points(sig, A, B, C, _vel_weights(problem, DQ), use, uniform, t_dyn, refine)
+    return Points(sig, A, B, C, _vel_weights(problem, DQ), use, uniform, t_dyn, refine, fine)
 
 
 @dataclass
@@ -107,7 +109,8 @@ class Points:
     """Where a stage's rows are imposed: fractions sig (N, J) of each segment, the rows there
     (a, b, c over h: A, B, C (N, J, r)), the velocity weights w (N, J, n), use (N, J) (False:
     padding), the leading `uniform` columns carry margins; t_dyn: the seconds the path dynamics
-    inside the segments took; peaks: the segments whose samples are bumpy (refined)."""
+    inside the segments took; peaks: the segments refined (whose samples are bumpy, or with a path
+    knot inside); fine: which of them are bumpy (solvers.worst_point scans those finer)."""
 
     sig: np.ndarray
     A: np.ndarray
@@ -118,6 +121,7 @@ class Points:
     uniform: int
     t_dyn: float
     peaks: np.ndarray
+    fine: np.ndarray
 
 
 def with_column(problem: Problem, dyn: PathDynamics, pts: Points, segs, frac) -> Points:
@@ -209,7 +213,7 @@ class RaCertified(Solver):
             # where a row's samples are too bumpy for the margins: the profile's own worst point
             # of each such segment, added while any breaks a limit (cutting planes)
             t1 = time.perf_counter()
-            frac, worst = worst_points(problem, dyn, x, pts.peaks)
+            frac, worst = worst_points(problem, dyn, x, pts.peaks, pts.fine)
             bad = worst > 1 + REFINE_TOL
             info["interior_dynamics_s"] += time.perf_counter() - t1
             if not bad.any():

@@ -102,7 +102,8 @@ def _tightened(problem: Problem, g, abc, dq, margins=None):
 
 def certified_points(problem: Problem, dyn: PathDynamics, k: int):
     """The certified Interior (no velocity-curve rows: the joint velocities are rows) and the
-    segments where a row's samples are too bumpy to trust the margins (refined)."""
+    segments refined at the profile's worst point: (their indices, which of them are bumpy --
+    their margins not trusted -- rather than refined for a path knot inside alone)."""
     sig, a, b, c, dq, peak, rough, knots = _columns(problem, dyn, k)
     N, J = sig.shape
     g = 2 * sig * np.diff(dyn.s)[:, None]
@@ -120,8 +121,9 @@ def certified_points(problem: Problem, dyn: PathDynamics, k: int):
             problem, g[:, k + 1:], (a[:, k + 1:], b[:, k + 1:], c[:, k + 1:]), dq[:, k + 1:])
         use[:, k + 1] = peak
     # a segment with a knot inside keeps its margins (smooth on each side of the knot) and
-    # is refined at the profile's worst point as well (solvers.interior_peaks.narrow_pieces)
-    return Interior(sig, A, Bc, C, np.full((N, J), np.inf), use), np.flatnonzero(rough | knots)
+    # is refined at the profile's worst point as well (solvers.interior_peaks.knot_segments)
+    peaks = np.flatnonzero(rough | knots)
+    return Interior(sig, A, Bc, C, np.full((N, J), np.inf), use), (peaks, rough[peaks])
 
 
 def with_exact_points(problem: Problem, dyn: PathDynamics, it: Interior, segs, frac) -> Interior:
@@ -143,14 +145,15 @@ def with_exact_points(problem: Problem, dyn: PathDynamics, it: Interior, segs, f
                     cat(it.ub, np.full((N, 1), np.inf)), cat(it.use, use))
 
 
-def refine(rows: LazyRows, peaks: np.ndarray, problem: Problem, dyn: PathDynamics, solve):
+def refine(rows: LazyRows, refined: tuple, problem: Problem, dyn: PathDynamics, solve):
     """solve_lazy, then on the peaked segments the profile's worst point imposed exactly while it
     breaks a limit by more than REFINE_TOL (at most REFINE_ROUNDS more solves)."""
+    peaks, fine = refined  # the segments, and which are bumpy (scanned finer)
     sol = solve_lazy(rows, dyn.s, solve)
     rounds = 0
     while peaks.size and sol.status == "optimal" and sol.has_profile and rounds < REFINE_ROUNDS:
         b = sol.sd**2
-        frac, worst = worst_points(problem, dyn, b, peaks)
+        frac, worst = worst_points(problem, dyn, b, peaks, fine)
         bad = worst > 1 + REFINE_TOL
         if not bad.any():
             break
@@ -170,6 +173,6 @@ def imposed_rows(problem: Problem, dyn: PathDynamics, interior: int, *, certify:
     if not certify or interior <= 0:
         rows = LazyRows(interior_points(problem, dyn, interior), lazy)
         return lambda solve: solve_lazy(rows, dyn.s, solve)
-    it, peaks = certified_points(problem, dyn, interior)
+    it, refined = certified_points(problem, dyn, interior)
     rows = LazyRows(it, lazy)
-    return lambda solve: refine(rows, peaks, problem, dyn, solve)
+    return lambda solve: refine(rows, refined, problem, dyn, solve)
