@@ -19,6 +19,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from solvers.mehrotra import corrector, to_boundary
+
 START = 1e-3  # the first slacks: at least this share of the row's terms
 ZSTART = 10.0  # the first complementarity s z: this times T over the rows
 GAP = 1e-10  # stop when the duality gap s . z is below this share of T
@@ -122,29 +124,6 @@ def _direction(s, z, rc, rp, stg, al, be, rd, fac, dx, dz, dsl, rhs):
         i = stg[k]
         dsl[k] = -rp[k] - al[k] * dx[i] - be[k] * dx[i + 1]
         dz[k] = (-rc[k] - z[k] * dsl[k]) / s[k]
-
-
-@numba.njit(cache=True, error_model="numpy")
-def to_boundary(v, dv, frac):
-    """The largest step in (0, 1] keeping v + t dv above (1 - frac) of v (v > 0)."""
-    t = 1.0
-    for k in range(len(v)):
-        if dv[k] < 0.0:
-            t = min(t, -frac * v[k] / dv[k])
-    return t
-
-
-@numba.njit(cache=True, error_model="numpy")
-def corrector(s, z, dsl, dz, tp, td, mu, rc):
-    """Mehrotra's corrector from the affine step (dsl, dz, its lengths tp, td) at s . z = m mu:
-    the centring sigma = (mu after the step / mu)^3 and rc = s z + ds dz - sigma mu (shared with
-    socp3-clarabel's banded method)."""
-    after = 0.0
-    for k in range(len(s)):
-        after += (s[k] + tp * dsl[k]) * (z[k] + td * dz[k])
-    sigma = (after / (mu * max(len(s), 1))) ** 3
-    for k in range(len(s)):
-        rc[k] = s[k] * z[k] + dsl[k] * dz[k] - sigma * mu
 
 
 @numba.njit(cache=True, error_model="numpy")

@@ -27,7 +27,7 @@ import numba
 import numpy as np
 import scipy.sparse as sp
 
-from solvers.phase_plane.chain_ipm import corrector, to_boundary  # ra-certified's exact step's
+from solvers.mehrotra import corrector, to_boundary
 
 KL = KU = 4  # half-bandwidths of the Newton matrix in the interleaved order
 DIAG = KL + KU  # the band row of the diagonal in LAPACK's storage (A[i, j] at [DIAG + i - j, j])
