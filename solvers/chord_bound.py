@@ -18,7 +18,13 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-MARGIN = 2.0  # the bound on |f''| over a sub-interval: this times the nearby second differences
+# the bound on |f''| over a sub-interval: this times the nearby second differences.  4 covers a
+# kink of f anywhere in a sub-interval (f'' a point mass M: the bow is at most M h / 4, and the
+# second difference of the stencil around the nearest point at least M h / 2); 2 covered only a
+# spread f''.  A row of a cubic spline's path has such kinks (q'' is piecewise linear), and a
+# joint with a smoothed tent in q'' broke its acceleration limit by 0.9 % at MARGIN = 2 between
+# two samples (a hostile review: ra-certified and socp-clarabel, certify, 10 to 400 segments)
+MARGIN = 4.0
 
 
 def uniform_fractions(k: int) -> np.ndarray:

@@ -24,6 +24,7 @@ ZOOM, ROUNDS = 17, 4  # then 4 rounds of 17 points across the bracket around the
 # it shrinks 8-fold a round, from 2 / SCAN to ~2e-6 of a segment, where a row's value is within
 # ~1e-12 of its peak (its curvature there times the square); one call to the path a round
 LEADS = 3  # the scan's largest local maxima the zoom starts from (and every knot inside)
+EDGE = 1e-6  # the zoom's closest approach to a node, as a fraction of the segment
 
 
 def _ratios(problem: Problem, dyn: PathDynamics, x, segs, sig):
@@ -91,7 +92,9 @@ def _worst(problem: Problem, dyn: PathDynamics, x: np.ndarray, segs: np.ndarray,
     half = 1.0 / (scan + 1)
     offsets = np.linspace(-1.0, 1.0, ZOOM)
     for _ in range(ROUNDS):
-        sig = np.clip(at[:, :, None] + half * offsets, grid[0], grid[-1])  # nodes are imposed
+        # up to EDGE of the nodes (which are imposed): clipped to the scan's own first and last
+        # points, a knot at 0.9936 of a segment was never reached (a row 3e-5 over beside it)
+        sig = np.clip(at[:, :, None] + half * offsets, EDGE, 1.0 - EDGE)
         g = _ratios(problem, dyn, x, segs, sig.reshape(K, -1)).reshape(sig.shape)
         j = np.argmax(g, axis=2)
         val = np.take_along_axis(g, j[..., None], axis=2)[..., 0]

@@ -79,3 +79,32 @@ def test_a_path_without_pieces_flags_nothing():
     pr = Problem.make(Delta(), get_fixture("arch"))
     assert pr.path.pieces() is None
     assert not knot_segments(pr, np.linspace(0.0, 1.0, 41)).any()
+
+
+def _tent(G: int):
+    """A joint path whose q'' is a tent (smoothed over 1e-3 of a sample step) peaking in the
+    middle of a sub-interval of segment G / 2, where q' = 0 and the profile rides the limit: no
+    pieces, no bumpy samples (the tent's step is 1.8 % of the peak), so only the margins hold it.
+    At MARGIN = 2 both certified solvers broke the acceleration limit there by 0.9 %."""
+    from paths.base import FunctionPath
+
+    h = 1 / (8 * G)
+    m, c, e = 2 * 0.018 / h, (G // 2 + 3.5 / 8) / G, 1e-3 * h
+
+    def parts(s):
+        t = s - c
+        R, ash = np.sqrt(t * t + e * e), np.arcsinh(t / e)
+        return (t * t / 2 - m / 2 * (R**3 / 3 + e * e * (t * ash - R)),
+                t - m / 2 * (t * R + e * e * ash), 1.0 - m * R)
+
+    zero = np.zeros_like
+    path = FunctionPath("tent", lambda s: np.stack([parts(s)[0], s, zero(s)], -1),
+                        lambda s: np.stack([parts(s)[1], np.ones_like(s), zero(s)], -1),
+                        lambda s: np.stack([parts(s)[2], zero(s), zero(s)], -1))
+    path.space = "joint"
+    return Problem.make(Kinematic(3), path, vmax=[1e3, 1.2, 100.0], amax=[1.0, 100.0, 100.0])
+
+
+@pytest.mark.parametrize("solver, params", CERTIFIED)
+def test_a_kink_in_a_row_between_two_points_holds(solver, params):
+    _holds(_tent(100), solver, params, 100)

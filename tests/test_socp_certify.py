@@ -65,10 +65,24 @@ def test_the_chord_bound_check_sees_a_bump_the_samples_miss():
     assert _chord_gap(bump).max() > 0.5
 
 
-def test_a_quadratic_gets_twice_its_bow():
+def test_a_quadratic_gets_margin_times_its_bow():
     f = np.poly1d([3.0, -1.0, 0.5])  # f'' = 6: the bow over 1 / K is 6 / (8 K^2)
     m = chord_margins(f(uniform_fractions(K))[None, :], K)[0]
-    assert np.allclose(m, 2 * 6 / (8 * K**2), rtol=1e-12)
+    assert np.allclose(m, chord_bound.MARGIN * 6 / (8 * K**2), rtol=1e-12)
+
+
+@pytest.mark.parametrize("at", [0.5, 0.3, 0.1])
+@pytest.mark.parametrize("j", [2, 4])
+def test_a_kink_anywhere_in_a_sub_interval_is_bounded(j, at):
+    """A row with one slope kink (its f'' a point mass, as a cubic spline's rows have at a knot
+    and a smoothed tent in q'' gives) between two points j / K apart: the bow is at most a
+    quarter of the slope's jump times the step, and the margins hold it wherever the kink sits.
+    At MARGIN = 2 a kink in a sub-interval's middle bowed twice past them."""
+    c = (j + at) / K
+    f = lambda x: 0.3 * x + np.abs(np.asarray(x) - c)  # noqa: E731
+    assert _chord_gap(f)[j] <= 1e-12
+    if at == 0.5:  # in the middle the bound is tight: MARGIN = 4 is the least that holds it
+        assert _chord_gap(f, factor=0.99)[j] > 0
 
 
 def test_both_families_take_the_same_margin_function():

@@ -251,7 +251,14 @@ class RaCertified(Solver):
         if exact:
             x = _exact(x, (P, Q, R, box, ds), (L, nv), info)
         sd = np.sqrt(np.maximum(x, 0.0))
-        T = float(np.sum(2 * ds / np.maximum(sd[:-1] + sd[1:], 1e-300)))
+        stop = np.flatnonzero(sd[:-1] + sd[1:] <= 0.0)
+        if stop.size:  # standing still on a whole segment: no finite travel time
+            i = int(stop[0])
+            return Solution(self.name, "failed", info=info,
+                            message=f"the profile stops on the segment [{dyn.s[i]:.6g}, "
+                                    f"{dyn.s[i + 1]:.6g}] ({stop.size} such segments): s' = 0 at "
+                                    f"both its nodes, so no finite travel time"), None
+        T = float(np.sum(2 * ds / (sd[:-1] + sd[1:])))
         if not np.isfinite(T):
             return Solution(self.name, "failed", info=info, message=f"travel time {T}"), None
         return Solution(self.name, "optimal", s=dyn.s, sd=sd, claimed_cost=T, info=info), x
