@@ -108,3 +108,20 @@ def _tent(G: int):
 @pytest.mark.parametrize("solver, params", CERTIFIED)
 def test_a_kink_in_a_row_between_two_points_holds(solver, params):
     _holds(_tent(100), solver, params, 100)
+
+
+def test_a_profile_standing_still_on_a_segment_is_never_optimal():
+    """220 random-walk CSV rows at 150 segments: ra-certified's greedy pass ends with s' = 0 at
+    both nodes of the last segment (its controllable set's top there admits only a stop).  It
+    reported that `optimal` with a travel time of 1e298 (a 1e-300 floor under s'_i + s'_i+1);
+    an answer must have a finite time or say why not."""
+    rng = np.random.default_rng(7)
+    rng.normal(size=(8, 3))
+    rows = np.cumsum(rng.normal(size=(220, 3)) * 0.05, axis=0)
+    pr = Problem.make(Kinematic(3), SplinePath("walk", rows, space="joint"), vmax=1.0, amax=1.0)
+    sol = get_solver("ra-certified").solve(pr, grid=150, warmup=False)
+    if sol.status == "optimal":
+        assert np.all(sol.sd[:-1] + sol.sd[1:] > 0) and np.isfinite(sol.claimed_cost)
+        assert sol.claimed_cost < 1e6
+    else:
+        assert "stops on the segment" in sol.message, sol.message
