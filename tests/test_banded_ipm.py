@@ -84,8 +84,8 @@ def test_a_pass_it_does_not_converge_on_goes_to_clarabel(monkeypatch):
     real = banded_ipm.solve
 
     def fails(ch, x0):
-        x, ok, it, f, last = real(ch, x0)
-        return x, False, it, f, last
+        x, ok, it, f = real(ch, x0)
+        return x, False, it, f
 
     monkeypatch.setattr(banded_ipm, "solve", fails)
     sol = solver.solve(pr, grid=grid, warmup=False)

@@ -2,18 +2,18 @@
 rows by Mehrotra's primal-dual interior-point method, whose Newton systems are banded.
 
 Why: a pass at 1000 segments is ~19 k linear rows on 2 x 999 node variables, and Clarabel's
-factorisations of its general KKT system were ~80 % of socp3-clarabel's time (about 9 ms an
-iteration, 30 iterations a pass, on copp-spline3).  But every row ties the (b, a) of two
+solves were ~70 % of socp3-clarabel's time (about 9 ms an iteration, 30 iterations a pass, on
+copp-spline3; its KKT factorisations and solves ~80 % of an iteration).  But every row ties the (b, a) of two
 neighbouring nodes, so does every equality of the representation, and the travel time
     f(x) = sum_k w_k / (c_k + c_k+1),  c = sqrt(x_b)   (= T sqrt(B); w = 2 ds, 3 ds on a rest
                                                        segment; an end's c is its constant)
 couples neighbours only.  Ordered (lam_0, b_1, a_1, lam_1, b_2, a_2, ..., lam_N-1), with lam_k the
 multiplier of segment k's equality, the Newton system [[H + G' W G, E'], [E, 0]] is banded with
-half-bandwidth 4: LAPACK's banded LU (dgbtrf, partial pivoting, for a saddle-point matrix)
-factors it in O(N), once an iteration for both the predictor's and the corrector's right-hand
-side.  The pass's problem is unchanged (the same rows, the same cost as the conic's cones), so
-its optimum is the same; a solve that does not converge is left to Clarabel
-(solvers/third_order/socp3_clarabel.py).
+half-bandwidth 4: a banded LU with partial pivoting (LAPACK's dgbtf2, written here in numba;
+pivoting, since the matrix is a saddle point) factors it in O(N), once an iteration for both the
+predictor's and the corrector's right-hand side.  The pass's problem is unchanged (the same
+rows, the same cost as the conic's cones), so its optimum is the same; a solve that does not
+converge is left to Clarabel (solvers/third_order/socp3_clarabel.py).
 
 Variables are scaled as the conic's: x = (b, a) / B at the interior nodes.  Each row is scaled to
 unit norm (its feasible set is unchanged), as Clarabel's equilibration would.
@@ -105,18 +105,16 @@ def chain(G: sp.csr_matrix, h: np.ndarray, E: sp.csr_matrix, e: np.ndarray, *, n
 
 def solve(ch: Chain, x0: np.ndarray):
     """Mehrotra's predictor-corrector method from x0 = (b, a) / B at the interior nodes (the rows
-    and equalities need not hold there): (x, ok, iterations, f, the last iteration's residuals:
-    gap / f, row excess, equality residual, dual residual / |grad f|).  ok: converged to GAP, FEAS
-    and STAT."""
+    and equalities need not hold there): (x, ok, iterations, f).  ok: converged to GAP, FEAS and
+    STAT."""
     ni = (ch.n3 - 1) // 3
     pb = 3 * np.arange(1, ni + 1) - 2  # b's positions; a's are pb + 1
     y = np.zeros(ch.n3)
     y[pb] = np.maximum(x0[:ni], 1e-6 * max(float(x0[:ni].max()), 1e-12))
     y[pb + 1] = x0[ni: 2 * ni]
-    last = np.full(4, np.nan)
     ok, it, f = _ipm(y=y, Pg=ch.Pg, Vg=ch.Vg, h=ch.h, Pe=ch.Pe, Ve=ch.Ve, e=ch.e, w=ch.w,
-                     c0=float(ch.c_end[0]), c1=float(ch.c_end[1]), last=last)
-    return np.concatenate([y[pb], y[pb + 1]]), bool(ok), int(it), float(f), last
+                     c0=float(ch.c_end[0]), c1=float(ch.c_end[1]))
+    return np.concatenate([y[pb], y[pb + 1]]), bool(ok), int(it), float(f)
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -235,10 +233,9 @@ def _start(y, Pg, Vg, h, f, s, z):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _residuals(y, s, z, Pg, Vg, h, Pe, Ve, e, grad, rp, re, rd, last):
+def _residuals(y, s, z, Pg, Vg, h, Pe, Ve, e, grad, rp, re, rd):
     """The primal residuals rp = G x + s - h and re = E x - e, the dual one rd = grad f + E' lam
-    + G' z (at x's positions), into `last` the convergence measures (gap / f is completed by the
-    caller); returns (gap, row excess, |re|, |rd|, |grad f|)."""
+    + G' z (at x's positions); returns (gap, row excess, |re|, |rd|, |grad f|)."""
     excess, gap = -np.inf, 0.0
     rd[:] = 0.0
     for r in range(len(h)):
@@ -292,9 +289,8 @@ def _newton_matrix(ab, s, z, Pg, Vg, Pe, Ve, d, o):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _ipm(y, Pg, Vg, h, Pe, Ve, e, w, c0, c1, last):
-    """Mehrotra's method on y (updated in place): (ok, iterations, f); `last` gets the last
-    iteration's gap / f, row excess, equality residual and dual residual / |grad f|."""
+def _ipm(y, Pg, Vg, h, Pe, Ve, e, w, c0, c1):
+    """Mehrotra's method on y (updated in place): (ok, iterations, f)."""
     n3, m, K = len(y), len(h), len(e)
     ni = K - 1
     grad, d, o = np.zeros(ni), np.zeros(ni), np.zeros(max(ni - 1, 0))
@@ -307,8 +303,7 @@ def _ipm(y, Pg, Vg, h, Pe, Ve, e, w, c0, c1, last):
     for it in range(ITERATIONS):
         f = _cost(y, w, c0, c1, grad, d, o)
         gap, excess, rmax, stat, gmax = _residuals(y, s, z, Pg, Vg, h, Pe, Ve, e, grad, rp, re,
-                                                   rd, last)
-        last[0], last[1], last[2], last[3] = gap / f, excess, rmax, stat / max(gmax, 1e-300)
+                                                   rd)
         if gap <= GAP * f and excess <= FEAS and rmax <= FEAS and stat <= STAT * gmax:
             return True, it, f
         if not (np.isfinite(gap) and np.isfinite(f)):
@@ -341,7 +336,7 @@ def _ipm(y, Pg, Vg, h, Pe, Ve, e, w, c0, c1, last):
 
 @numba.njit(cache=True, error_model="numpy")
 def _b_boundary(y, dy, ni, frac):
-    """_to_boundary for the interior nodes' b (kept > 0: the cost has sqrt b)."""
+    """to_boundary for the interior nodes' b (kept > 0: the cost has sqrt b)."""
     t = 1.0
     for i in range(ni):
         j = 3 * i + 1

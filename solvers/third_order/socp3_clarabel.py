@@ -186,7 +186,7 @@ def _solve_banded(fx: _Fixed, s, b_guess, G, h, start):
     ch = banded_ipm.chain(G, h, fx.eq, fx.eq_rhs, ni=fx.ni, w=w, c_end=c_end)
     if ch is None:
         return None, np.nan, 0
-    xi, ok, iterations, f, _ = banded_ipm.solve(ch, start[: 2 * fx.ni])
+    xi, ok, iterations, f = banded_ipm.solve(ch, start[: 2 * fx.ni])
     if not ok:
         return None, np.nan, iterations
     x = np.zeros(fx.nx)
